@@ -1,0 +1,7 @@
+# Regularised incompressible neo-Hookean solid, f(phi) = g(phi) (the paper's model)
+elasticity: neo_hookean
+mass: degraded
+ell0_over_xi: 0.29
+beta: 0.28
+J_min: 0.2
+residual: 1.0e-6

@@ -1,0 +1,2 @@
+amplitude: 0.0
+seed: 0

@@ -1,0 +1,3 @@
+dt: 0.01
+t_end: 200.0
+arrest_time: 40.0

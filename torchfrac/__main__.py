@@ -1,0 +1,3 @@
+from torchfrac.cli import main
+
+main()

@@ -1,0 +1,86 @@
+"""Diagnostics that read a State and never change it.
+
+Crack tip: the most advanced point (largest x) of the phi = 1/2 contour.
+In each node row the rightmost crossing of phi = 1/2 is found by linear
+interpolation between nodes; the tip row is the row with the largest
+crossing, and a parabola through that row and its two neighbours gives the
+sub-grid tip (x, y). A mirror-symmetric field gives y_tip = 0 exactly.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from torchfrac.model import Model, elastic_energy, kinetic_energy, surface_energy
+from torchfrac.state import State
+
+
+def row_crossings(phi: torch.Tensor, dx: float, level: float = 0.5) -> torch.Tensor:
+    """Rightmost x (xi) of the phi = level crossing in each row, ``[B, ny]``; -inf where none."""
+    p = phi[:, 0]
+    B, ny, nx = p.shape
+    below = p < level
+    idx = torch.arange(nx, device=p.device)
+    last = torch.where(below, idx, torch.full_like(idx, -1)).amax(dim=-1)  # [B, ny]
+    has = last >= 0
+    i0 = last.clamp(min=0)
+    i1 = (i0 + 1).clamp(max=nx - 1)
+    p0 = p.gather(-1, i0.unsqueeze(-1)).squeeze(-1)
+    p1 = p.gather(-1, i1.unsqueeze(-1)).squeeze(-1)
+    frac = torch.where((i1 > i0) & (p1 > p0), (level - p0) / (p1 - p0), torch.zeros_like(p0))
+    x = (i0.to(p.dtype) + frac.clamp(0.0, 1.0)) * dx
+    return torch.where(has, x, torch.full_like(x, float("-inf")))
+
+
+def tip_position(phi: torch.Tensor, dx: float, y0: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Sub-grid crack tip ``(tip_x, tip_y)`` (xi), each ``[B]``; NaN where there is no crack.
+
+    ``y0`` is the y of row 0.
+    """
+    xr = row_crossings(phi, dx)
+    B, ny = xr.shape
+    jt = xr.argmax(dim=-1)
+    # argmax of a symmetric row profile must not prefer a side: take the middle of tied rows
+    xmax = xr.gather(-1, jt.unsqueeze(-1))
+    ties = xr == xmax
+    rows = torch.arange(ny, device=xr.device).expand(B, ny)
+    first = torch.where(ties, rows, torch.full_like(rows, ny)).amin(dim=-1)
+    lastr = torch.where(ties, rows, torch.full_like(rows, -1)).amax(dim=-1)
+    jt = (first + lastr) // 2
+    b = xr.gather(-1, jt.unsqueeze(-1)).squeeze(-1)
+    a = xr.gather(-1, (jt - 1).clamp(min=0).unsqueeze(-1)).squeeze(-1)
+    c = xr.gather(-1, (jt + 1).clamp(max=ny - 1).unsqueeze(-1)).squeeze(-1)
+    ok = torch.isfinite(a) & torch.isfinite(c) & (jt > 0) & (jt < ny - 1)
+    a = torch.where(ok, a, b)
+    c = torch.where(ok, c, b)
+    curv = a - 2.0 * b + c
+    s = torch.where(curv < 0, (a - c) / (2.0 * torch.where(curv < 0, curv, -torch.ones_like(curv))), torch.zeros_like(b))
+    s = s.clamp(-0.5, 0.5)
+    x_tip = b - 0.25 * (a - c) * s
+    y_tip = y0 + (jt.to(b.dtype) + s) * dx
+    none = ~torch.isfinite(b)
+    nan = torch.full_like(b, float("nan"))
+    return torch.where(none, nan, x_tip), torch.where(none, nan, y_tip)
+
+
+def energies(model: Model, s: State) -> dict[str, torch.Tensor]:
+    """Per-member energies ``[B]`` in e_c xi^2: kinetic, elastic, surface, potential, dissipated, total."""
+    T = kinetic_energy(model, s.p, s.phi)
+    Ue = elastic_energy(model, s.u, s.phi)
+    Us = surface_energy(model, s.phi)
+    return {
+        "kinetic_energy": T,
+        "elastic_energy": Ue,
+        "surface_energy": Us,
+        "potential_energy": Ue + Us,
+        "dissipated_energy": s.dissipated,
+        "total_energy": T + Ue + Us + s.dissipated,
+    }
+
+
+def finite_members(s: State) -> torch.Tensor:
+    """``[B]`` bool: True where every field of the member is finite."""
+    ok = torch.isfinite(s.u).flatten(1).all(dim=1)
+    ok &= torch.isfinite(s.p).flatten(1).all(dim=1)
+    ok &= torch.isfinite(s.phi).flatten(1).all(dim=1)
+    return ok

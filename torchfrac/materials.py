@@ -1,0 +1,89 @@
+"""Strain-energy laws W(F) = e_strain / mu and their stress P = dW/dF.
+
+F is given by its four components (any matching shapes). Two laws:
+
+- ``neo_hookean``: the paper's 2D plane-stress incompressible neo-Hookean
+  energy ``W = (F:F + 1/J^2 - 3) / 2`` with the J_min regularisation of 1/J^2
+  (Supplementary Information) and a guard for inverted cells (below).
+- ``linear``: its small-strain quadratic expansion about F = I,
+  ``W = |eps|^2 + (tr eps)^2`` (shear modulus mu, in-plane lambda = 2 mu).
+
+Guard: the paper's regularised branch ``8/(det+J_min)^2 - 1/J_min^2`` diverges
+again at ``det = -J_min``. For ``det < 0`` (an inverted cell, which has no
+physical meaning) we continue 1/J^2 linearly with the slope it has at
+``det = 0``, so the energy is C^1 and finite for every F.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+
+Components = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+
+
+def inv_j2(d: torch.Tensor, j_min: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Regularised ``1/J^2`` as a function of ``d = det F`` and its derivative."""
+    big = d > j_min
+    d1 = torch.where(big, d, torch.full_like(d, j_min))
+    h_big = 1.0 / (d1 * d1)
+    dh_big = -2.0 / (d1 * d1 * d1)
+    d2 = torch.clamp(d, min=0.0) + j_min
+    h_mid = 8.0 / (d2 * d2) - 1.0 / j_min**2
+    dh_mid = -16.0 / (d2 * d2 * d2)
+    h0 = 7.0 / j_min**2
+    dh0 = -16.0 / j_min**3
+    h_neg = h0 + dh0 * d
+    neg = d < 0
+    h = torch.where(big, h_big, torch.where(neg, h_neg, h_mid))
+    dh = torch.where(big, dh_big, torch.where(neg, torch.full_like(d, dh0), dh_mid))
+    return h, dh
+
+
+def neo_hookean(F11, F12, F21, F22, j_min: float = 0.2, need_stress: bool = True):
+    """Regularised neo-Hookean ``W`` and ``P`` (mu units)."""
+    d = F11 * F22 - F12 * F21
+    h, dh = inv_j2(d, j_min)
+    W = 0.5 * (F11 * F11 + F12 * F12 + F21 * F21 + F22 * F22 + h - 3.0)
+    if not need_stress:
+        return W, None
+    c = 0.5 * dh
+    P = (F11 + c * F22, F12 - c * F21, F21 - c * F12, F22 + c * F11)
+    return W, P
+
+
+def linear(F11, F12, F21, F22, j_min: float = 0.2, need_stress: bool = True):
+    """Small-strain energy ``|eps|^2 + (tr eps)^2`` and its stress (mu units)."""
+    e11 = F11 - 1.0
+    e22 = F22 - 1.0
+    e12 = 0.5 * (F12 + F21)
+    tr = e11 + e22
+    W = e11 * e11 + e22 * e22 + 2.0 * e12 * e12 + tr * tr
+    if not need_stress:
+        return W, None
+    s = 2.0 * e12
+    P = (2.0 * e11 + 2.0 * tr, s, s, 2.0 * e22 + 2.0 * tr)
+    return W, P
+
+
+MATERIALS: dict[str, Callable] = {"neo_hookean": neo_hookean, "linear": linear}
+
+
+def get_material(name: str) -> Callable:
+    """Look up a strain-energy law by name (``neo_hookean`` or ``linear``)."""
+    try:
+        return MATERIALS[name]
+    except KeyError:
+        raise ValueError(
+            f"material.elasticity={name!r} is unknown; allowed: {sorted(MATERIALS)}"
+        ) from None
+
+
+def uniaxial_energy(eps: float, name: str, j_min: float = 0.2) -> float:
+    """W of the background state F = diag(1, 1 + eps) (mu units)."""
+    t = torch.tensor(float(eps), dtype=torch.float64)
+    one = torch.ones((), dtype=torch.float64)
+    zero = torch.zeros((), dtype=torch.float64)
+    W, _ = get_material(name)(one, zero, zero, one + t, j_min=j_min, need_stress=False)
+    return float(W)

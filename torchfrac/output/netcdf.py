@@ -1,0 +1,239 @@
+"""CF-1.10 netCDF output of a batched torchfrac run.
+
+All quantities are in the model's dimensionless units: lengths in xi (dissipation-zone
+size), time in tau (dissipation time), velocities in c_s (shear wave speed), energies
+per unit thickness in e_c xi^2, energy densities in mu.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import uuid
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+STATUS_MEANINGS: tuple[str, ...] = ("running", "arrested", "reached_end", "diverged")
+"""Status words, indexed by status code (int8)."""
+
+REFERENCES = (
+    "C.-H. Chen, E. Bouchbinder, A. Karma, Nature Physics 13, 1186 (2017), "
+    "doi:10.1038/nphys4237"
+)
+
+UNITS_NOTE = (
+    "All quantities are dimensionless: lengths in xi (dissipation-zone size), "
+    "time in tau (dissipation time), velocities in c_s (shear wave speed), "
+    "energies per unit thickness in e_c xi^2 (e_c: critical strain-energy density), "
+    "energy densities in mu (shear modulus)."
+)
+
+MEMBER_ATTRS: dict[str, tuple[str, str]] = {
+    "G0_over_Gamma0": ("1", "load G_0 / Gamma_0"),
+    "ell0_over_xi": ("1", "initial crack length ell_0 / xi"),
+    "ec_over_mu": ("1", "e_c / mu"),
+    "beta": ("1", "beta = tau c_s / xi"),
+    "seed": ("1", "random seed"),
+    "eps_yy": ("1", "applied far-field strain eps_yy (fraction)"),
+}
+
+SERIES_ATTRS: dict[str, tuple[str, str]] = {
+    "tip_x": ("xi", "crack tip x position (phi = 1/2 contour)"),
+    "tip_y": ("xi", "crack tip y position (phi = 1/2 contour)"),
+    "vx": ("c_s", "crack tip velocity x component"),
+    "vy": ("c_s", "crack tip velocity y component"),
+    "v": ("c_s", "crack tip speed"),
+    "d": ("xi", "crack propagation distance along the path"),
+    "kinetic_energy": ("e_c xi^2", "kinetic energy"),
+    "elastic_energy": ("e_c xi^2", "elastic strain energy"),
+    "surface_energy": ("e_c xi^2", "phase-field surface energy"),
+    "potential_energy": ("e_c xi^2", "potential energy (elastic + surface)"),
+    "dissipated_energy": ("e_c xi^2", "cumulative dissipated energy int 2D dt"),
+    "total_energy": ("e_c xi^2", "kinetic + potential + dissipated energy"),
+}
+
+SNAPSHOT_ATTRS: dict[str, tuple[str, str]] = {
+    "phi": ("1", "phase field phi (1 intact, 0 broken)"),
+    "strain_energy": ("mu", "strain-energy density e_strain / mu"),
+    "ux": ("xi", "displacement x component"),
+    "uy": ("xi", "displacement y component"),
+}
+
+SNAPSHOT_DIMS = ("snapshot_time", "member", "y", "x")
+
+
+@dataclass
+class RunRecord:
+    """Numpy-only record of a batched run (B members, T recorded times).
+
+    snapshots, when given, holds "time" [S] (tau), "x" [nx] and "y" [ny] (xi node
+    coordinates) and float32 fields "phi", "strain_energy", "ux", "uy" of shape
+    [S, B, ny, nx].
+    """
+
+    time: np.ndarray
+    members: dict[str, np.ndarray]
+    series: dict[str, np.ndarray]
+    status: np.ndarray
+    diverged_time: np.ndarray
+    snapshots: dict[str, np.ndarray] | None = None
+    config_yaml: str = ""
+    attrs: dict[str, str | int | float] = field(default_factory=dict)
+
+
+def _var_attrs(units: str, long_name: str) -> dict[str, str]:
+    return {"units": units, "long_name": long_name}
+
+
+def _status_attrs(long_name: str) -> dict[str, object]:
+    return {
+        "units": "1",
+        "long_name": long_name,
+        "flag_values": np.arange(len(STATUS_MEANINGS), dtype=np.int8),
+        "flag_meanings": " ".join(STATUS_MEANINGS),
+    }
+
+
+def _check_keys(
+    what: str, got: dict[str, np.ndarray], expected: dict[str, object]
+) -> None:
+    missing = sorted(set(expected) - set(got))
+    extra = sorted(set(got) - set(expected))
+    if missing or extra:
+        raise ValueError(f"{what}: missing keys {missing}, unexpected keys {extra}")
+
+
+def _check_shape(name: str, arr: np.ndarray, shape: tuple[int, ...]) -> None:
+    if arr.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+
+
+def _versions() -> tuple[str, str]:
+    try:
+        version = importlib.metadata.version("torchfrac")
+    except importlib.metadata.PackageNotFoundError:
+        version = "0+unknown"
+    import torch
+
+    return version, torch.__version__
+
+
+def _global_attrs(record: RunRecord) -> dict[str, object]:
+    version, torch_version = _versions()
+    stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    attrs: dict[str, object] = {
+        "Conventions": "CF-1.10",
+        "title": "torchfrac phase-field dynamic fracture run",
+        "source": f"torchfrac {version} (torch {torch_version})",
+        "history": f"{stamp} created by torchfrac",
+        "references": REFERENCES,
+        "units_note": UNITS_NOTE,
+        "config": record.config_yaml,
+    }
+    for key, value in record.attrs.items():
+        attrs[key] = int(value) if isinstance(value, bool) else value
+    return attrs
+
+
+def build_dataset(record: RunRecord) -> xr.Dataset:
+    """Build the CF-annotated xarray Dataset of a run (dims member, time[, snapshot_time, y, x])."""
+    time = np.asarray(record.time, dtype=np.float64)
+    status = np.asarray(record.status, dtype=np.int8)
+    if time.ndim != 1 or status.ndim != 2:
+        raise ValueError("time must be [T] and status [B, T]")
+    n_member, n_time = status.shape
+    _check_shape("time", time, (n_time,))
+    _check_keys("members", record.members, MEMBER_ATTRS)
+    _check_keys("series", record.series, SERIES_ATTRS)
+
+    coords: dict[str, xr.Variable] = {
+        "member": xr.Variable(
+            "member", np.arange(n_member), _var_attrs("1", "ensemble member index")
+        ),
+        "time": xr.Variable("time", time, _var_attrs("tau", "simulated time")),
+    }
+    for name, (units, long_name) in MEMBER_ATTRS.items():
+        dtype = np.int64 if name == "seed" else np.float64
+        values = np.asarray(record.members[name], dtype=dtype)
+        _check_shape(f"members[{name!r}]", values, (n_member,))
+        coords[name] = xr.Variable("member", values, _var_attrs(units, long_name))
+
+    data_vars: dict[str, xr.Variable] = {}
+    for name, (units, long_name) in SERIES_ATTRS.items():
+        values = np.asarray(record.series[name], dtype=np.float64)
+        _check_shape(f"series[{name!r}]", values, (n_member, n_time))
+        data_vars[name] = xr.Variable(
+            ("member", "time"), values, _var_attrs(units, long_name)
+        )
+
+    data_vars["status"] = xr.Variable(
+        ("member", "time"), status, _status_attrs("member run status")
+    )
+    final_status = status[:, -1] if n_time else np.zeros(n_member, dtype=np.int8)
+    data_vars["final_status"] = xr.Variable(
+        "member",
+        final_status,
+        _status_attrs("member run status at the last recorded time"),
+    )
+    diverged_time = np.asarray(record.diverged_time, dtype=np.float64)
+    _check_shape("diverged_time", diverged_time, (n_member,))
+    data_vars["diverged_time"] = xr.Variable(
+        "member", diverged_time, _var_attrs("tau", "time at which the member diverged")
+    )
+
+    if record.snapshots is not None:
+        snaps = record.snapshots
+        _check_keys("snapshots", snaps, {"time": 0, "x": 0, "y": 0, **SNAPSHOT_ATTRS})
+        s_time = np.asarray(snaps["time"], dtype=np.float64)
+        x = np.asarray(snaps["x"], dtype=np.float64)
+        y = np.asarray(snaps["y"], dtype=np.float64)
+        coords["snapshot_time"] = xr.Variable(
+            "snapshot_time", s_time, _var_attrs("tau", "simulated time of snapshot")
+        )
+        coords["x"] = xr.Variable(
+            "x", x, _var_attrs("xi", "node x coordinate (material frame)")
+        )
+        coords["y"] = xr.Variable(
+            "y", y, _var_attrs("xi", "node y coordinate (material frame)")
+        )
+        shape = (s_time.size, n_member, y.size, x.size)
+        for name, (units, long_name) in SNAPSHOT_ATTRS.items():
+            values = np.asarray(snaps[name], dtype=np.float32)
+            _check_shape(f"snapshots[{name!r}]", values, shape)
+            data_vars[name] = xr.Variable(
+                SNAPSHOT_DIMS, values, _var_attrs(units, long_name)
+            )
+
+    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=_global_attrs(record))
+
+
+def _encoding(ds: xr.Dataset) -> dict[str, dict[str, object]]:
+    encoding: dict[str, dict[str, object]] = {}
+    for name, var in ds.variables.items():
+        enc: dict[str, object] = {"zlib": True, "complevel": 4}
+        if name in ds.coords or not np.issubdtype(var.dtype, np.floating):
+            enc["_FillValue"] = None
+        if var.dims == SNAPSHOT_DIMS:
+            enc["chunksizes"] = (1, 1, ds.sizes["y"], ds.sizes["x"])
+        encoding[str(name)] = enc
+    return encoding
+
+
+def write_netcdf(ds: xr.Dataset, path: str | os.PathLike[str]) -> Path:
+    """Write ds atomically to path (netCDF4, zlib level 4); return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp_path = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    try:
+        ds.to_netcdf(
+            tmp_path, engine="netcdf4", format="NETCDF4", encoding=_encoding(ds)
+        )
+        os.replace(tmp_path, path)
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise
+    return path

@@ -1,0 +1,61 @@
+"""Fixed-width text summary of a torchfrac run, one row per member."""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from torchfrac.output.netcdf import STATUS_MEANINGS
+
+COLUMNS: tuple[tuple[str, int], ...] = (
+    ("member", 6),
+    ("G0/Gamma0", 9),
+    ("ell0/xi", 8),
+    ("beta", 8),
+    ("seed", 6),
+    ("eps_yy [%]", 10),
+    ("v_final [c_s]", 13),
+    ("v_max [c_s]", 11),
+    ("d [xi]", 9),
+    ("status", 11),
+)
+
+
+def _last_finite(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite[-1]) if finite.size else float("nan")
+
+
+def _max_finite(values: np.ndarray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(finite.max()) if finite.size else float("nan")
+
+
+def _status_words(ds: xr.Dataset) -> list[str]:
+    meanings = ds["final_status"].attrs.get("flag_meanings")
+    return str(meanings).split() if meanings else list(STATUS_MEANINGS)
+
+
+def summary_table(ds: xr.Dataset) -> str:
+    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), status."""
+    words = _status_words(ds)
+    header = " ".join(f"{name:>{width}}" for name, width in COLUMNS)
+    lines = [header, "-" * len(header)]
+    for m in range(ds.sizes["member"]):
+        code = int(ds["final_status"][m])
+        status = words[code] if 0 <= code < len(words) else f"code {code}"
+        v = ds["v"][m].values
+        cells = (
+            f"{int(ds['member'][m])}",
+            f"{float(ds['G0_over_Gamma0'][m]):.4g}",
+            f"{float(ds['ell0_over_xi'][m]):.4g}",
+            f"{float(ds['beta'][m]):.4g}",
+            f"{int(ds['seed'][m])}",
+            f"{100.0 * float(ds['eps_yy'][m]):.4g}",
+            f"{_last_finite(v):.4f}",
+            f"{_max_finite(v):.4f}",
+            f"{_last_finite(ds['d'][m].values):.2f}",
+            status,
+        )
+        lines.append(" ".join(f"{c:>{w}}" for c, (_, w) in zip(cells, COLUMNS)))
+    return "\n".join(lines)
