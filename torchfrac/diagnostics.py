@@ -18,7 +18,7 @@ from torchfrac.state import State
 def row_crossings(phi: torch.Tensor, dx: float, level: float = 0.5) -> torch.Tensor:
     """Rightmost x (xi) of the phi = level crossing in each row, ``[B, ny]``; -inf where none."""
     p = phi[:, 0]
-    B, ny, nx = p.shape
+    _B, _ny, nx = p.shape
     below = p < level
     idx = torch.arange(nx, device=p.device)
     last = torch.where(below, idx, torch.full_like(idx, -1)).amax(dim=-1)  # [B, ny]

@@ -198,13 +198,13 @@ def kinetic_energy_v(model: Model, v: torch.Tensor, phi: torch.Tensor) -> torch.
 
 
 def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: str = "degraded", j_min: float = 0.2,
-               residual: float = 1e-6, free: torch.Tensor | None = None,
+               residual: float = 1e-6, free: torch.Tensor | None = None, stencil: str = "shift",
                dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> Model:
     """Build a Model; ``ec`` and ``beta`` are per-member sequences (length B)."""
     get_material(elasticity)
     if mass not in MASS_OPTIONS:
         raise ValueError(f"material.mass={mass!r} is unknown; allowed: {list(MASS_OPTIONS)}")
-    st = Stencils.build(grid.dx, dtype, device)
+    st = Stencils.build(grid.dx, dtype, device, stencil)
     ec_t = torch.as_tensor(ec, dtype=dtype, device=device).reshape(-1, 1, 1, 1)
     beta_t = torch.as_tensor(beta, dtype=dtype, device=device).reshape(-1, 1, 1, 1)
     if free is None:

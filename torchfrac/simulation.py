@@ -207,8 +207,8 @@ class Simulation:
     def run(self, progress: bool | None = None):
         """Run to ``time.t_end`` (or until every member is done); return the xarray Dataset."""
         cfg = self.cfg
-        steps_per_out = max(1, int(round(cfg.output.interval / self.dt)))
-        n_total = int(math.ceil(cfg.time.t_end / self.dt - 1e-9))
+        steps_per_out = max(1, round(cfg.output.interval / self.dt))
+        n_total = math.ceil(cfg.time.t_end / self.dt - 1e-9)
         snap_times = sorted(float(t) for t in cfg.output.snapshot_times)
         show = cfg.output.progress if progress is None else progress
         bar = _Progress(cfg.time.t_end, enabled=show, members=len(self.members))

@@ -1,0 +1,36 @@
+"""Small builders shared by the physics tests."""
+
+from __future__ import annotations
+
+import torch
+
+from torchfrac.geometry import (
+    background_strain,
+    ec_over_mu,
+    free_mask,
+    grid_from_lengths,
+    seed_crack_phi,
+    stretched_u,
+)
+from torchfrac.model import make_model
+from torchfrac.relax import relax
+from torchfrac.stepper import init_fn
+
+
+def strip(H=8.4, W=16.8, dx=0.21, G=2.6, ell0=0.29, beta=0.28, tip=0.5, dtype=torch.float64, relax_u=True,
+          elasticity="neo_hookean", mass="degraded"):
+    """A cracked, stretched strip: (model, state, grid)."""
+    grid = grid_from_lengths(H, W, dx)
+    Gs = G if isinstance(G, (list, tuple)) else [G]
+    eps = [background_strain(g, ell0, grid.H, elasticity) for g in Gs]
+    B = len(Gs)
+    m64 = make_model(grid, [ec_over_mu(ell0)] * B, [beta] * B, elasticity=elasticity, mass=mass,
+                     free=free_mask(grid, torch.float64, "cpu"))
+    phi = torch.from_numpy(seed_crack_phi(grid, tip * grid.W)).expand(B, 1, -1, -1).clone()
+    u = stretched_u(grid, torch.tensor(eps, dtype=torch.float64))
+    if relax_u:
+        u, _ = relax(m64, u, phi, tol=1e-8)
+    m = make_model(grid, [ec_over_mu(ell0)] * B, [beta] * B, elasticity=elasticity, mass=mass,
+                   free=free_mask(grid, dtype, "cpu"), dtype=dtype)
+    s = init_fn(m, u.to(dtype), torch.zeros_like(u, dtype=dtype), phi.to(dtype))
+    return m, s, grid
