@@ -171,6 +171,11 @@ def resolve(cfg: Any) -> Resolved:
     _positive("geometry.end_margin", g.end_margin, allow_zero=True)
     if not 0.0 < g.crack_tip < 1.0:
         raise ValueError(f"geometry.crack_tip={g.crack_tip!r} is out of range: must be in (0, 1) (fraction of W)")
+    if g.crack_tip * g.W >= g.W - g.end_margin:
+        raise ValueError(
+            f"geometry.end_margin={g.end_margin} leaves no room: the seed tip at x = {g.crack_tip * g.W:.4g} xi is "
+            f"already within end_margin of the right edge x = {g.W} xi; lower geometry.end_margin or geometry.crack_tip"
+        )
     if m.J_min >= 1.0:
         raise ValueError(f"material.J_min={m.J_min!r} is out of range: must be in (0, 1)")
     if cfg.noise.amplitude > 0.5:

@@ -1,0 +1,84 @@
+"""Config composition, validation and batch expansion (no solver work)."""
+
+import pytest
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+import torchfrac
+from torchfrac.config import resolve, to_config
+from torchfrac.simulation import Simulation
+
+TINY = ["geometry.H=4.2", "geometry.W=8.4", "geometry.end_margin=1", "time.t_end=1", "output.progress=false"]
+
+
+def test_compose_defaults():
+    cfg = torchfrac.compose()
+    assert cfg.material.elasticity == "neo_hookean" and cfg.material.mass == "degraded"
+    assert cfg.grid.dx == 0.21 and cfg.dtype == "float32"
+
+
+def test_list_values_make_a_cartesian_batch():
+    cfg = torchfrac.compose(["load.G0_over_Gamma0=[2,2.6,3]", "noise.seed=[1,2]"])
+    r = resolve(cfg)
+    assert len(r.members) == 6
+    assert {m.G0_over_Gamma0 for m in r.members} == {2.0, 2.6, 3.0}
+    assert {m.seed for m in r.members} == {1, 2}
+
+
+def test_presets_compose():
+    for over in (["material=linear"], ["material=constant_mass"], ["noise=quenched"], ["init=released"]):
+        resolve(torchfrac.compose(over))
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("geometry.H=0", "geometry.H"),
+        ("geometry.H=-4.2", "geometry.H"),
+        ("geometry.W=0", "geometry.W"),
+        ("grid.dx=0", "grid.dx"),
+        ("time.dt=0", "time.dt"),
+        ("time.dt=-0.01", "time.dt"),
+        ("time.t_end=0", "time.t_end"),
+        ("material.ell0_over_xi=0", "material.ell0_over_xi"),
+        ("material.ell0_over_xi=[0.29,-1]", "material.ell0_over_xi"),
+        ("material.beta=-0.28", "material.beta"),
+        ("load.G0_over_Gamma0=0", "load.G0_over_Gamma0"),
+        ("material.elasticity=rubber", "material.elasticity"),
+        ("material.mass=heavy", "material.mass"),
+        ("geometry.H=4.3", "geometry.H"),
+        ("geometry.W=8.5", "geometry.W"),
+        ("geometry.H=2.1", "geometry.H"),
+        ("time.dt=0.02", "time.dt"),
+        ("noise.seed=-1", "noise.seed"),
+        ("dtype=float16", "dtype"),
+    ],
+)
+def test_bad_input_names_the_key(override, key):
+    cfg = torchfrac.compose([*TINY, override])
+    with pytest.raises(ValueError) as err:
+        Simulation.from_config(cfg)
+    assert key in str(err.value)
+
+
+def test_dt_above_stability_limit_says_so():
+    with pytest.raises(ValueError, match="stability limit"):
+        Simulation.from_config(torchfrac.compose([*TINY, "time.dt=0.02"]))
+
+
+def test_non_whole_cells_suggests_valid_lengths():
+    with pytest.raises(ValueError, match="not a whole number of cells.*4.2"):
+        Simulation.from_config(torchfrac.compose([*TINY, "geometry.H=4.3"]))
+
+
+def test_unknown_key_fails_at_once():
+    from hydra.errors import ConfigCompositionException
+
+    with pytest.raises(ConfigCompositionException):
+        torchfrac.compose(["material.youngs_modulus=3"])
+    with pytest.raises(ConfigKeyError):
+        to_config({"material": {"youngs_modulus": 3}})
+
+
+def test_wrong_type_fails_at_once():
+    with pytest.raises(ValidationError):
+        to_config({"geometry": {"H": "tall"}})
