@@ -51,6 +51,9 @@ def test_presets_compose():
         ("time.dt=0.02", "time.dt"),
         ("noise.seed=-1", "noise.seed"),
         ("dtype=float16", "dtype"),
+        ("material.J_guard=0.3", "material.J_guard"),
+        ("material.mass_floor=-1", "material.mass_floor"),
+        ("geometry.end_margin=10", "geometry.end_margin"),
     ],
 )
 def test_bad_input_names_the_key(override, key):

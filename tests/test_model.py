@@ -59,8 +59,8 @@ def test_neo_hookean_guard_is_finite_and_C1_through_inversion():
         assert torch.isfinite(U).all() and torch.isfinite(f).all()
     from torchfrac.materials import inv_j2
 
-    d = torch.tensor([0.2 - 1e-9, 0.2 + 1e-9, -1e-9, 1e-9], dtype=torch.float64)
-    h, dh = inv_j2(d, 0.2)
+    d = torch.tensor([0.2 - 1e-9, 0.2 + 1e-9, 0.1 - 1e-9, 0.1 + 1e-9], dtype=torch.float64)
+    h, dh = inv_j2(d, 0.2, 0.1)
     assert abs(h[0] - h[1]) < 1e-6 and abs(dh[0] - dh[1]) < 1e-4
     assert abs(h[2] - h[3]) < 1e-5 and abs(dh[2] - dh[3]) < 1e-4
 

@@ -31,7 +31,9 @@ class MaterialConfig:
     ell0_over_xi: Any = 0.29
     beta: Any = 0.28
     J_min: float = 0.2
+    J_guard: float = 0.1
     residual: float = 1.0e-6
+    mass_floor: float = 0.0
 
 
 @dataclass
@@ -41,9 +43,9 @@ class LoadConfig:
 
 @dataclass
 class GeometryConfig:
-    H: float = 30.03
-    W: float = 60.06
-    crack_tip: float = 0.5
+    H: float = 20.16
+    W: float = 50.4
+    crack_tip: float = 0.3
     end_margin: float = 6.0
 
 
@@ -167,6 +169,9 @@ def resolve(cfg: Any) -> Resolved:
                 "output.interval", "material.J_min"):
         _positive(key, OmegaConf.select(cfg, key))
     _positive("material.residual", m.residual, allow_zero=True)
+    _positive("material.mass_floor", m.mass_floor, allow_zero=True)
+    if m.residual >= 0.1 or m.mass_floor >= 0.1:
+        raise ValueError("material.residual and material.mass_floor must be below 0.1 (fractions of the intact values)")
     _positive("noise.amplitude", cfg.noise.amplitude, allow_zero=True)
     _positive("geometry.end_margin", g.end_margin, allow_zero=True)
     if not 0.0 < g.crack_tip < 1.0:
@@ -178,6 +183,9 @@ def resolve(cfg: Any) -> Resolved:
         )
     if m.J_min >= 1.0:
         raise ValueError(f"material.J_min={m.J_min!r} is out of range: must be in (0, 1)")
+    _positive("material.J_guard", m.J_guard, allow_zero=True)
+    if m.J_guard > m.J_min:
+        raise ValueError(f"material.J_guard={m.J_guard!r} is out of range: must be in [0, material.J_min={m.J_min}]")
     if cfg.noise.amplitude > 0.5:
         raise ValueError(f"noise.amplitude={cfg.noise.amplitude!r} is out of range: must be in [0, 0.5]")
     if cfg.output.interval < cfg.time.dt:

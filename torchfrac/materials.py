@@ -9,9 +9,10 @@ F is given by its four components (any matching shapes). Two laws:
   ``W = |eps|^2 + (tr eps)^2`` (shear modulus mu, in-plane lambda = 2 mu).
 
 Guard: the paper's regularised branch ``8/(det+J_min)^2 - 1/J_min^2`` diverges
-again at ``det = -J_min``. For ``det < 0`` (an inverted cell, which has no
-physical meaning) we continue 1/J^2 linearly with the slope it has at
-``det = 0``, so the energy is C^1 and finite for every F.
+again at ``det = -J_min`` and stiffens steeply below J_min. Below
+``det = J_guard`` (default J_min/2) 1/J^2 continues linearly with the slope it
+has there, so the energy is C^1, finite for every F, and its curvature in det
+is bounded (docs/numerics.md).
 """
 
 from __future__ import annotations
@@ -23,28 +24,34 @@ import torch
 Components = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
 
 
-def inv_j2(d: torch.Tensor, j_min: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Regularised ``1/J^2`` as a function of ``d = det F`` and its derivative."""
+def inv_j2(d: torch.Tensor, j_min: float, j_guard: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """Regularised ``1/J^2`` as a function of ``d = det F``, and its derivative.
+
+    ``1/d^2`` above ``j_min``; the paper's ``8/(d + j_min)^2 - 1/j_min^2`` between
+    ``j_guard`` and ``j_min``; below ``j_guard`` (``0 <= j_guard <= j_min``) the
+    linear continuation with the slope at ``j_guard`` (the guard).
+    """
     big = d > j_min
     d1 = torch.where(big, d, torch.full_like(d, j_min))
     h_big = 1.0 / (d1 * d1)
     dh_big = -2.0 / (d1 * d1 * d1)
-    d2 = torch.clamp(d, min=0.0) + j_min
+    d2 = torch.clamp(d, min=j_guard) + j_min
     h_mid = 8.0 / (d2 * d2) - 1.0 / j_min**2
     dh_mid = -16.0 / (d2 * d2 * d2)
-    h0 = 7.0 / j_min**2
-    dh0 = -16.0 / j_min**3
-    h_neg = h0 + dh0 * d
-    neg = d < 0
-    h = torch.where(big, h_big, torch.where(neg, h_neg, h_mid))
-    dh = torch.where(big, dh_big, torch.where(neg, torch.full_like(d, dh0), dh_mid))
+    g2 = j_guard + j_min
+    h0 = 8.0 / g2**2 - 1.0 / j_min**2
+    dh0 = -16.0 / g2**3
+    h_low = h0 + dh0 * (d - j_guard)
+    low = d < j_guard
+    h = torch.where(big, h_big, torch.where(low, h_low, h_mid))
+    dh = torch.where(big, dh_big, torch.where(low, torch.full_like(d, dh0), dh_mid))
     return h, dh
 
 
-def neo_hookean(F11, F12, F21, F22, j_min: float = 0.2, need_stress: bool = True):
+def neo_hookean(F11, F12, F21, F22, j_min: float = 0.2, j_guard: float = 0.1, need_stress: bool = True):
     """Regularised neo-Hookean ``W`` and ``P`` (mu units)."""
     d = F11 * F22 - F12 * F21
-    h, dh = inv_j2(d, j_min)
+    h, dh = inv_j2(d, j_min, j_guard)
     W = 0.5 * (F11 * F11 + F12 * F12 + F21 * F21 + F22 * F22 + h - 3.0)
     if not need_stress:
         return W, None
@@ -53,7 +60,7 @@ def neo_hookean(F11, F12, F21, F22, j_min: float = 0.2, need_stress: bool = True
     return W, P
 
 
-def linear(F11, F12, F21, F22, j_min: float = 0.2, need_stress: bool = True):
+def linear(F11, F12, F21, F22, j_min: float = 0.2, j_guard: float = 0.1, need_stress: bool = True):
     """Small-strain energy ``|eps|^2 + (tr eps)^2`` and its stress (mu units)."""
     e11 = F11 - 1.0
     e22 = F22 - 1.0

@@ -52,7 +52,7 @@ class Model:
     - ``free``: ``[1, 2, ny, nx]`` 1 on free displacement DOF, 0 on held ones.
     - ``area``: ``[1, 1, ny, nx]`` node area fraction V_n.
     - ``elasticity``: name of the strain-energy law; ``mass``: ``degraded``
-      (f = g) or ``constant`` (f = 1); ``j_min``; ``residual`` (eta).
+      (f = g) or ``constant`` (f = 1); ``j_min``, ``j_guard``; ``residual`` (eta).
     """
 
     grid: Grid
@@ -64,7 +64,9 @@ class Model:
     elasticity: str = "neo_hookean"
     mass: str = "degraded"
     j_min: float = 0.2
+    j_guard: float = 0.1
     residual: float = 1e-6
+    mass_floor: float = 0.0
 
     @property
     def material(self) -> Callable:
@@ -113,22 +115,27 @@ def cell_weights(model: Model, phi: torch.Tensor):
 def strain_energy(model: Model, u: torch.Tensor, need_stress: bool = True):
     """Cell-mean ``<W>_c`` ``[B, 1, ...]`` and, optionally, the edge stress ``[B, 8, ...]``."""
     E = edge_diff(u, model.st)
-    W, P = model.material(*_triangle_F(E), j_min=model.j_min, need_stress=need_stress)
+    W, P = model.material(*_triangle_F(E), j_min=model.j_min, j_guard=model.j_guard, need_stress=need_stress)
     Wc = W.mean(dim=1, keepdim=True)
     return Wc, (_edge_stress(P) if need_stress else None)
+
+
+def stress_force(model: Model, sig: torch.Tensor, g_c: torch.Tensor) -> torch.Tensor:
+    """Force ``-(e_c/mu) dU_h/du`` (mu xi) from the edge stress of u and the cell weights g_c."""
+    force = -(model.grid.dx**2) * edge_div((g_c + model.residual) * sig, model.st)
+    return force * model.free
 
 
 def elastic_force(model: Model, u: torch.Tensor, g_c: torch.Tensor):
     """Force ``-(e_c/mu) dU_h/du`` (mu xi) and the cell energy ``<W>_c`` it came with."""
     Wc, sig = strain_energy(model, u)
-    force = -(model.grid.dx**2) * edge_div((g_c + model.residual) * sig, model.st)
-    return force * model.free, Wc
+    return stress_force(model, sig, g_c), Wc
 
 
 def nodal_mass(model: Model, g_c: torch.Tensor) -> torch.Tensor:
     """Lumped mass ``M_n = dx^2 sum_c (f_c + eta) / 4``, ``[B, 1, ny, nx]`` (xi^2)."""
     if model.mass == "degraded":
-        fc = g_c + model.residual
+        fc = g_c + (model.residual + model.mass_floor)
     else:
         fc = torch.ones_like(g_c)
     return model.grid.dx**2 * cell_avg_T(fc, model.st)
@@ -198,6 +205,7 @@ def kinetic_energy_v(model: Model, v: torch.Tensor, phi: torch.Tensor) -> torch.
 
 
 def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: str = "degraded", j_min: float = 0.2,
+               j_guard: float = 0.1, mass_floor: float = 0.0,
                residual: float = 1e-6, free: torch.Tensor | None = None, stencil: str = "shift",
                dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> Model:
     """Build a Model; ``ec`` and ``beta`` are per-member sequences (length B)."""
@@ -212,4 +220,5 @@ def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: s
     ones = torch.ones(1, 1, grid.ny - 1, grid.nx - 1, dtype=dtype, device=device)
     area = cell_avg_T(ones, st)
     return Model(grid=grid, st=st, ec=ec_t, beta=beta_t, free=free.to(dtype=dtype, device=device), area=area,
-                 elasticity=elasticity, mass=mass, j_min=j_min, residual=residual)
+                 elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard, residual=residual,
+                 mass_floor=mass_floor)

@@ -86,7 +86,7 @@ class Simulation:
         self.ec = np.array([ec_over_mu(mb.ell0_over_xi) for mb in self.members])
         self.beta = np.array([mb.beta for mb in self.members])
         self.dt = float(cfg.time.dt)
-        self.limits = dt_limits(self.grid.dx, self.beta, self.eps, m.elasticity, m.mass, m.J_min)
+        self.limits = dt_limits(self.grid.dx, self.beta, self.eps, m.elasticity, m.mass, m.J_min, m.J_guard)
         check_dt(self.dt, self.limits)
         self.model = self._model(self.dtype)
         self.tip_x0 = g.crack_tip * self.grid.W
@@ -110,7 +110,7 @@ class Simulation:
     # construction -----------------------------------------------------------------
     def _model(self, dtype: torch.dtype) -> Model:
         m = self.cfg.material
-        return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min,
+        return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min, j_guard=m.J_guard, mass_floor=m.mass_floor,
                           residual=m.residual, free=free_mask(self.grid, dtype, self.device), dtype=dtype,
                           device=self.device)
 
@@ -271,9 +271,10 @@ class Simulation:
         attrs = {
             "dx": self.grid.dx, "H": self.grid.H, "W": self.grid.W, "nx": self.grid.nx, "ny": self.grid.ny,
             "dt": self.dt, "elasticity": cfg.material.elasticity, "mass": cfg.material.mass,
-            "J_min": cfg.material.J_min, "residual": cfg.material.residual, "dtype": cfg.dtype,
+            "J_min": cfg.material.J_min, "J_guard": cfg.material.J_guard, "residual": cfg.material.residual, "dtype": cfg.dtype,
             "device": str(self.device), "scheme": "velocity Verlet (momentum form) + explicit midpoint phi",
-            "dt_limit_elastic": self.limits["elastic"], "dt_limit_phi": self.limits["phi"],
+            "dt_limit_elastic": self.limits["elastic"], "dt_limit_compressed": self.limits["compressed"],
+            "dt_limit_phi": self.limits["phi"],
             "relax_iterations": int(self.relax_info["iterations"]),
             "command": " ".join(sys.argv),
         }

@@ -23,6 +23,8 @@ class State:
       acceleration of velocity Verlet; recomputable from (u, phi).
     - ``rate``: ``[B, 1, ny, nx]`` unconstrained phi-rate
       ``(-dU_h/dphi + dT_h/dphi) / (2 V)`` at (u, p, phi), 1/tau.
+    - ``strain``: ``[B, 1, ny-1, nx-1]`` cell-mean strain energy ``<W>_c`` of u
+      (mu units), cached for the next step's phi update.
     - ``dissipated``: ``[B]`` cumulative dissipated energy ``int 2 D dt``,
       e_c xi^2.
     """
@@ -32,6 +34,7 @@ class State:
     phi: torch.Tensor
     force: torch.Tensor
     rate: torch.Tensor
+    strain: torch.Tensor
     dissipated: torch.Tensor
 
     @property

@@ -3,10 +3,15 @@
 Scheme (``verlet_midpoint``), second order in dt for u and phi:
 
 1. half kick      p* = p + dt/2 beta^2 F(u, phi)
-2. phi predictor  phi* = phi + dt/2 min(0, R(u, p, phi))        (midpoint)
+2. phi predictor  phi* = phi + dt/2 min(0, R(u, p, phi))
 3. drift          u' = u + dt p* / M(phi*)
-4. phi step       phi' = phi + dt min(0, R((u + u')/2, p*, phi*)), then >= 0
+4. phi step       phi' = phi + dt min(0, R*), then >= 0, with R* the rate at
+                  (phi*, v* = p*/M(phi*)) and the cell energy (W(u) + W(u'))/2
 5. half kick      p' = p* + dt/2 beta^2 F(u', phi')
+
+The strain energy W and stress of u' do not depend on phi, so one strain
+evaluation per step serves both step 4 and step 5 (W(u) is carried in the
+State).
 
 Written with the momentum p = M du/dt, the u-equation ``d(M u_t)/dt = F``
 has no velocity-dependent force (the paper's ``-rho f_t u_t`` term is the
@@ -18,20 +23,21 @@ from __future__ import annotations
 
 import torch
 
-from torchfrac.model import Model, cell_weights, elastic_force, nodal_mass, phi_rate, strain_energy
+from torchfrac.model import Model, cell_weights, nodal_mass, phi_rate, strain_energy, stress_force
 from torchfrac.state import State
 
 
 def init_fn(model: Model, u: torch.Tensor, p: torch.Tensor, phi: torch.Tensor, dissipated: torch.Tensor | None = None) -> State:
     """Build a State with its cached force and phi-rate."""
     _, g_c, dg_c = cell_weights(model, phi)
-    force, Wc = elastic_force(model, u, g_c)
+    Wc, sig = strain_energy(model, u)
+    force = stress_force(model, sig, g_c)
     p = p * model.free
     v = p / nodal_mass(model, g_c)
     rate = phi_rate(model, phi, v, Wc, dg_c)
     if dissipated is None:
         dissipated = torch.zeros(u.shape[0], dtype=u.dtype, device=u.device)
-    return State(u=u, p=p, phi=phi, force=force, rate=rate, dissipated=dissipated)
+    return State(u=u, p=p, phi=phi, force=force, rate=rate, strain=Wc, dissipated=dissipated)
 
 
 def step_fn(model: Model, s: State, dt: float) -> State:
@@ -42,16 +48,16 @@ def step_fn(model: Model, s: State, dt: float) -> State:
     _, g_h, dg_h = cell_weights(model, phi_h)
     v_h = p_h / nodal_mass(model, g_h)
     u1 = s.u + dt * v_h
-    Wm, _ = strain_energy(model, 0.5 * (s.u + u1), need_stress=False)
-    r_m = phi_rate(model, phi_h, v_h, Wm, dg_h)
+    W1, sig1 = strain_energy(model, u1)
+    r_m = phi_rate(model, phi_h, v_h, 0.5 * (s.strain + W1), dg_h)
     phi1 = torch.clamp(s.phi + dt * torch.clamp(r_m, max=0.0), min=0.0)
     _, g1, dg1 = cell_weights(model, phi1)
-    f1, W1 = elastic_force(model, u1, g1)
+    f1 = stress_force(model, sig1, g1)
     p1 = p_h + b2dt * f1
     r1 = phi_rate(model, phi1, p1 / nodal_mass(model, g1), W1, dg1)
     dphi = phi1 - s.phi
     diss = s.dissipated + (2.0 * model.grid.dx**2 / dt) * (model.area * dphi * dphi).sum(dim=(1, 2, 3))
-    return State(u=u1, p=p1, phi=phi1, force=f1, rate=r1, dissipated=diss)
+    return State(u=u1, p=p1, phi=phi1, force=f1, rate=r1, strain=W1, dissipated=diss)
 
 
 def advance(model: Model, s: State, dt: float, n_steps: int, step=step_fn) -> State:

@@ -4,4 +4,5 @@ mass: degraded
 ell0_over_xi: 0.29
 beta: 0.28
 J_min: 0.2
+J_guard: 0.1
 residual: 1.0e-6
