@@ -10,7 +10,8 @@ TINY = ["geometry.H=4.2", "geometry.W=8.4", "geometry.end_margin=1", "time.t_end
 
 
 def _run(args, cwd):
-    return subprocess.run([sys.executable, "-m", "torchfrac", *args], cwd=cwd, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "torchfrac", *args], check=False, cwd=cwd, capture_output=True,
+                          text=True,
                           timeout=300)
 
 

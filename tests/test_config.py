@@ -52,7 +52,7 @@ def test_presets_compose():
         ("noise.seed=-1", "noise.seed"),
         ("dtype=float16", "dtype"),
         ("material.J_guard=0.3", "material.J_guard"),
-        ("material.mass_floor=-1", "material.mass_floor"),
+        ("material.residual=-1", "material.residual"),
         ("geometry.end_margin=10", "geometry.end_margin"),
     ],
 )

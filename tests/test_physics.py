@@ -37,7 +37,7 @@ def _pulse_speed(component: int, elasticity: str, beta=0.28, dx=0.21, width=3.0,
     v = torch.zeros_like(u)
     v[:, component] = -c0 * slope
     s = init_fn(m, u, M * v * free, phi)
-    n = int(round(travel_time / dt))
+    n = round(travel_time / dt)
     s = advance(m, s, dt, n)
     prof = s.u[0, component, g.ny // 2]
     w = prof.clamp(min=0) ** 2
@@ -68,7 +68,7 @@ def test_energy_identity_second_order():
         E0 = energies(m, s)["total_energy"]
         worst = 0.0
         for _ in range(6):
-            s = advance(m, s, dt, int(round(1.0 / dt)))
+            s = advance(m, s, dt, round(1.0 / dt))
             worst = max(worst, float((energies(m, s)["total_energy"] - E0).abs().max()))
         errs.append(worst)
         diss.append(float(s.dissipated[0]))

@@ -33,7 +33,6 @@ class MaterialConfig:
     J_min: float = 0.2
     J_guard: float = 0.1
     residual: float = 1.0e-6
-    mass_floor: float = 0.0
 
 
 @dataclass
@@ -44,7 +43,7 @@ class LoadConfig:
 @dataclass
 class GeometryConfig:
     H: float = 20.16
-    W: float = 50.4
+    W: float = 44.1
     crack_tip: float = 0.3
     end_margin: float = 6.0
 
@@ -56,7 +55,7 @@ class GridConfig:
 
 @dataclass
 class TimeConfig:
-    dt: float = 0.01
+    dt: float = 0.005
     t_end: float = 200.0
     arrest_time: float = 40.0
 
@@ -169,9 +168,8 @@ def resolve(cfg: Any) -> Resolved:
                 "output.interval", "material.J_min"):
         _positive(key, OmegaConf.select(cfg, key))
     _positive("material.residual", m.residual, allow_zero=True)
-    _positive("material.mass_floor", m.mass_floor, allow_zero=True)
-    if m.residual >= 0.1 or m.mass_floor >= 0.1:
-        raise ValueError("material.residual and material.mass_floor must be below 0.1 (fractions of the intact values)")
+    if m.residual >= 0.1:
+        raise ValueError(f"material.residual={m.residual!r} is out of range: must be in [0, 0.1)")
     _positive("noise.amplitude", cfg.noise.amplitude, allow_zero=True)
     _positive("geometry.end_margin", g.end_margin, allow_zero=True)
     if not 0.0 < g.crack_tip < 1.0:

@@ -3,8 +3,9 @@
 Crack tip: the most advanced point (largest x) of the phi = 1/2 contour.
 In each node row the rightmost crossing of phi = 1/2 is found by linear
 interpolation between nodes; the tip row is the row with the largest
-crossing, and a parabola through that row and its two neighbours gives the
-sub-grid tip (x, y). A mirror-symmetric field gives y_tip = 0 exactly.
+crossing, refined by a parabola through it and its two neighbours (or, for a
+blunt tip whose leading rows agree within 0.02 dx, the middle of those rows).
+A mirror-symmetric field gives y_tip = 0 exactly.
 """
 
 from __future__ import annotations
@@ -32,32 +33,35 @@ def row_crossings(phi: torch.Tensor, dx: float, level: float = 0.5) -> torch.Ten
     return torch.where(has, x, torch.full_like(x, float("-inf")))
 
 
-def tip_position(phi: torch.Tensor, dx: float, y0: float) -> tuple[torch.Tensor, torch.Tensor]:
+def tip_position(phi: torch.Tensor, dx: float, y0: float, flat: float = 0.02) -> tuple[torch.Tensor, torch.Tensor]:
     """Sub-grid crack tip ``(tip_x, tip_y)`` (xi), each ``[B]``; NaN where there is no crack.
 
-    ``y0`` is the y of row 0.
+    ``y0`` is the y of row 0. Rows whose crossing lies within ``flat * dx`` of
+    the most advanced one form the tip's plateau: a plateau of one row is
+    refined by the parabola through it and its neighbours; a wider (blunt)
+    plateau gives its most advanced x and the mean y of its rows, so round-off
+    between nearly equal rows cannot shift the tip sideways.
     """
     xr = row_crossings(phi, dx)
     B, ny = xr.shape
-    jt = xr.argmax(dim=-1)
-    # argmax of a symmetric row profile must not prefer a side: take the middle of tied rows
-    xmax = xr.gather(-1, jt.unsqueeze(-1))
-    ties = xr == xmax
     rows = torch.arange(ny, device=xr.device).expand(B, ny)
-    first = torch.where(ties, rows, torch.full_like(rows, ny)).amin(dim=-1)
-    lastr = torch.where(ties, rows, torch.full_like(rows, -1)).amax(dim=-1)
-    jt = (first + lastr) // 2
+    xmax = xr.amax(dim=-1, keepdim=True)
+    plateau = xr >= xmax - flat * dx
+    n_plat = plateau.sum(dim=-1)
+    y_plat = (plateau * rows).sum(dim=-1).to(xr.dtype) / n_plat.clamp(min=1)
+    jt = xr.argmax(dim=-1)
     b = xr.gather(-1, jt.unsqueeze(-1)).squeeze(-1)
     a = xr.gather(-1, (jt - 1).clamp(min=0).unsqueeze(-1)).squeeze(-1)
     c = xr.gather(-1, (jt + 1).clamp(max=ny - 1).unsqueeze(-1)).squeeze(-1)
-    ok = torch.isfinite(a) & torch.isfinite(c) & (jt > 0) & (jt < ny - 1)
+    ok = torch.isfinite(a) & torch.isfinite(c) & (jt > 0) & (jt < ny - 1) & (n_plat == 1)
     a = torch.where(ok, a, b)
     c = torch.where(ok, c, b)
     curv = a - 2.0 * b + c
-    s = torch.where(curv < 0, (a - c) / (2.0 * torch.where(curv < 0, curv, -torch.ones_like(curv))), torch.zeros_like(b))
-    s = s.clamp(-0.5, 0.5)
+    safe = torch.where(curv < 0, curv, -torch.ones_like(curv))
+    s = torch.where(curv < 0, (a - c) / (2.0 * safe), torch.zeros_like(b)).clamp(-0.5, 0.5)
     x_tip = b - 0.25 * (a - c) * s
-    y_tip = y0 + (jt.to(b.dtype) + s) * dx
+    j_tip = torch.where(n_plat == 1, jt.to(b.dtype) + s, y_plat)
+    y_tip = y0 + j_tip * dx
     none = ~torch.isfinite(b)
     nan = torch.full_like(b, float("nan"))
     return torch.where(none, nan, x_tip), torch.where(none, nan, y_tip)

@@ -66,7 +66,6 @@ class Model:
     j_min: float = 0.2
     j_guard: float = 0.1
     residual: float = 1e-6
-    mass_floor: float = 0.0
 
     @property
     def material(self) -> Callable:
@@ -135,7 +134,7 @@ def elastic_force(model: Model, u: torch.Tensor, g_c: torch.Tensor):
 def nodal_mass(model: Model, g_c: torch.Tensor) -> torch.Tensor:
     """Lumped mass ``M_n = dx^2 sum_c (f_c + eta) / 4``, ``[B, 1, ny, nx]`` (xi^2)."""
     if model.mass == "degraded":
-        fc = g_c + (model.residual + model.mass_floor)
+        fc = g_c + model.residual
     else:
         fc = torch.ones_like(g_c)
     return model.grid.dx**2 * cell_avg_T(fc, model.st)
@@ -205,7 +204,7 @@ def kinetic_energy_v(model: Model, v: torch.Tensor, phi: torch.Tensor) -> torch.
 
 
 def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: str = "degraded", j_min: float = 0.2,
-               j_guard: float = 0.1, mass_floor: float = 0.0,
+               j_guard: float = 0.1,
                residual: float = 1e-6, free: torch.Tensor | None = None, stencil: str = "shift",
                dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> Model:
     """Build a Model; ``ec`` and ``beta`` are per-member sequences (length B)."""
@@ -220,5 +219,4 @@ def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: s
     ones = torch.ones(1, 1, grid.ny - 1, grid.nx - 1, dtype=dtype, device=device)
     area = cell_avg_T(ones, st)
     return Model(grid=grid, st=st, ec=ec_t, beta=beta_t, free=free.to(dtype=dtype, device=device), area=area,
-                 elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard, residual=residual,
-                 mass_floor=mass_floor)
+                 elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard, residual=residual)

@@ -110,7 +110,7 @@ class Simulation:
     # construction -----------------------------------------------------------------
     def _model(self, dtype: torch.dtype) -> Model:
         m = self.cfg.material
-        return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min, j_guard=m.J_guard, mass_floor=m.mass_floor,
+        return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min, j_guard=m.J_guard,
                           residual=m.residual, free=free_mask(self.grid, dtype, self.device), dtype=dtype,
                           device=self.device)
 
