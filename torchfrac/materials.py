@@ -29,22 +29,17 @@ def inv_j2(d: torch.Tensor, j_min: float, j_guard: float = 0.0) -> tuple[torch.T
 
     ``1/d^2`` above ``j_min``; the paper's ``8/(d + j_min)^2 - 1/j_min^2`` between
     ``j_guard`` and ``j_min``; below ``j_guard`` (``0 <= j_guard <= j_min``) the
-    linear continuation with the slope at ``j_guard`` (the guard).
+    linear continuation with the slope at ``j_guard`` (the guard). Written as a
+    sum of clamped pieces, each constant outside its interval, so no branch
+    masks are needed.
     """
-    big = d > j_min
-    d1 = torch.where(big, d, torch.full_like(d, j_min))
-    h_big = 1.0 / (d1 * d1)
-    dh_big = -2.0 / (d1 * d1 * d1)
-    d2 = torch.clamp(d, min=j_guard) + j_min
-    h_mid = 8.0 / (d2 * d2) - 1.0 / j_min**2
-    dh_mid = -16.0 / (d2 * d2 * d2)
-    g2 = j_guard + j_min
-    h0 = 8.0 / g2**2 - 1.0 / j_min**2
-    dh0 = -16.0 / g2**3
-    h_low = h0 + dh0 * (d - j_guard)
-    low = d < j_guard
-    h = torch.where(big, h_big, torch.where(low, h_low, h_mid))
-    dh = torch.where(big, dh_big, torch.where(low, torch.full_like(d, dh0), dh_mid))
+    d1 = torch.clamp(d, min=j_min)
+    d2 = torch.clamp(d, min=j_guard, max=j_min) + j_min
+    inv1 = 1.0 / d1
+    inv2 = 1.0 / d2
+    slope0 = -16.0 / (j_guard + j_min) ** 3
+    h = inv1 * inv1 + 8.0 * inv2 * inv2 - 2.0 / j_min**2 + slope0 * torch.clamp(d - j_guard, max=0.0)
+    dh = -2.0 * inv1 * inv1 * inv1 - 16.0 * inv2 * inv2 * inv2 + 2.0 / j_min**3
     return h, dh
 
 

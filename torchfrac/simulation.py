@@ -200,12 +200,12 @@ class Simulation:
                                         "ux": host(s.u[:, 0]), "uy": host(s.u[:, 1])}))
 
     def done(self) -> bool:
-        """True when every member has reached the end, diverged, or arrested."""
-        return bool(np.all(self.status != RUNNING))
+        """True when every member has reached the end or diverged (arrested members may restart)."""
+        return bool(np.all((self.status == REACHED_END) | (self.status == DIVERGED)))
 
     # the loop -------------------------------------------------------------------------
     def run(self, progress: bool | None = None):
-        """Run to ``time.t_end`` (or until every member is done); return the xarray Dataset."""
+        """Run to ``time.t_end`` or until every member has reached the end or diverged; return the Dataset."""
         cfg = self.cfg
         steps_per_out = max(1, round(cfg.output.interval / self.dt))
         n_total = math.ceil(cfg.time.t_end / self.dt - 1e-9)

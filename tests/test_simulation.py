@@ -1,0 +1,65 @@
+"""The Python API: simulate(), Simulation step control, divergence of one member."""
+
+import numpy as np
+import torch
+import xarray as xr
+
+import torchfrac
+from torchfrac.simulation import DIVERGED, RUNNING, Simulation
+
+SMALL = {"geometry": {"H": 6.3, "W": 12.6, "end_margin": 1.0}, "time": {"t_end": 3.0},
+         "output": {"interval": 0.5, "progress": False}, "dtype": "float64"}
+
+
+def test_simulate_plain_dict_without_hydra_writes_file(tmp_path):
+    ds = torchfrac.simulate(SMALL, path=tmp_path / "a.nc")
+    assert (tmp_path / "a.nc").exists() and (tmp_path / "a.png").exists()
+    back = xr.open_dataset(tmp_path / "a.nc")
+    assert np.allclose(back.tip_x.values, ds.tip_x.values, equal_nan=True)
+    assert back.sizes["time"] == 7
+
+
+def test_step_level_control():
+    sim = Simulation.from_config(SMALL)
+    e0 = sim.energies()
+    sim.advance(50)
+    assert sim.step == 50 and abs(sim.t - 50 * sim.dt) < 1e-12
+    e1 = sim.energies()
+    assert set(e0) >= {"kinetic_energy", "potential_energy", "dissipated_energy", "total_energy"}
+    assert abs(e1["total_energy"][0] - e0["total_energy"][0]) < 1e-2 * (1 + e1["dissipated_energy"][0])
+    tx, ty = sim.tip()
+    assert tx.shape == (1,) and np.isfinite(tx).all()
+
+
+def test_one_diverged_member_does_not_disturb_the_others():
+    cfg = {**SMALL, "load": {"G0_over_Gamma0": [2.0, 2.6]}}
+    batch = Simulation.from_config(cfg)
+    u = batch.state.u.clone()
+    u[1, 1, 10, 10] = float("nan")
+    batch.state = batch.state.replace(u=u)
+    ds = batch.run()
+    solo = Simulation.from_config({**SMALL, "load": {"G0_over_Gamma0": 2.0}}).run()
+    assert int(ds.final_status.values[1]) == DIVERGED
+    assert ds.diverged_time.values[1] == 0.0 or np.isfinite(ds.diverged_time.values[1])
+    assert int(ds.final_status.values[0]) in (RUNNING, 1, 2)
+    assert np.allclose(ds.tip_x.values[0], solo.tip_x.values[0], rtol=0, atol=1e-12)
+    assert np.isnan(ds.tip_x.values[1, 1:]).all()
+    assert torch.isfinite(batch.state.u[0]).all()
+
+
+def test_noise_is_seeded_and_breaks_the_mirror_symmetry():
+    base = {**SMALL, "noise": {"amplitude": 1e-3, "seed": [3, 3, 4]}}
+    sim = Simulation.from_config(base)
+    phi = sim.state.phi
+    assert torch.equal(phi[0], phi[1]) and not torch.equal(phi[0], phi[2])
+    assert (phi[0] - phi[0].flip(-2)).abs().max() > 1e-5
+    clean = Simulation.from_config(SMALL).state.phi[0]
+    assert torch.equal(clean, clean.flip(-2))
+    assert float((clean - phi[0]).abs().max()) <= 1e-3
+
+
+def test_snapshots_at_requested_times_and_at_the_end():
+    ds = Simulation.from_config({**SMALL, "output": {**SMALL["output"], "snapshot_times": [1.0, 2.0]}}).run()
+    assert list(np.round(ds.snapshot_time.values, 6)) == [1.0, 2.0, 3.0]
+    assert ds.phi.dims == ("snapshot_time", "member", "y", "x")
+    assert float(ds.strain_energy.max()) > 0 and ds.strain_energy.attrs["units"] == "mu"
