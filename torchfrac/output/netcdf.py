@@ -34,11 +34,11 @@ UNITS_NOTE = (
 
 MEMBER_ATTRS: dict[str, tuple[str, str]] = {
     "G0_over_Gamma0": ("1", "load G_0 / Gamma_0"),
-    "ell0_over_xi": ("1", "initial crack length ell_0 / xi"),
+    "ell0_over_xi": ("1", "ell_0 / xi with ell_0 = Gamma_0 / mu"),
     "ec_over_mu": ("1", "e_c / mu"),
     "beta": ("1", "beta = tau c_s / xi"),
-    "seed": ("1", "random seed"),
-    "eps_yy": ("1", "applied far-field strain eps_yy (fraction)"),
+    "seed": ("1", "noise seed"),
+    "eps_yy": ("1", "background strain eps_yy of the stretched intact strip (fraction)"),
 }
 
 SERIES_ATTRS: dict[str, tuple[str, str]] = {
@@ -58,7 +58,7 @@ SERIES_ATTRS: dict[str, tuple[str, str]] = {
 
 SNAPSHOT_ATTRS: dict[str, tuple[str, str]] = {
     "phi": ("1", "phase field phi (1 intact, 0 broken)"),
-    "strain_energy": ("mu", "strain-energy density e_strain / mu"),
+    "strain_energy": ("mu", "strain-energy density e_strain / mu (undegraded, node average of cells)"),
     "ux": ("xi", "displacement x component"),
     "uy": ("xi", "displacement y component"),
 }
