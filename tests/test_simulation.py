@@ -28,6 +28,7 @@ def test_step_level_control():
     assert set(e0) >= {"kinetic_energy", "potential_energy", "dissipated_energy", "total_energy"}
     assert abs(e1["total_energy"][0] - e0["total_energy"][0]) < 1e-2 * (1 + e1["dissipated_energy"][0])
     tx, ty = sim.tip()
+    assert np.isfinite(ty).all()
     assert tx.shape == (1,) and np.isfinite(tx).all()
 
 

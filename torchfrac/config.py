@@ -42,8 +42,8 @@ class LoadConfig:
 
 @dataclass
 class GeometryConfig:
-    H: float = 20.16
-    W: float = 44.1
+    H: float = 20.37
+    W: float = 39.9
     crack_tip: float = 0.3
     end_margin: float = 6.0
 

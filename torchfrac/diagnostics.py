@@ -3,9 +3,11 @@
 Crack tip: the most advanced point (largest x) of the phi = 1/2 contour.
 In each node row the rightmost crossing of phi = 1/2 is found by linear
 interpolation between nodes; the tip row is the row with the largest
-crossing, refined by a parabola through it and its two neighbours (or, for a
-blunt tip whose leading rows agree within 0.02 dx, the middle of those rows).
-A mirror-symmetric field gives y_tip = 0 exactly.
+crossing, refined by a parabola through it and its two neighbours (not for a
+blunt tip whose leading rows agree within 0.02 dx). The tip's y is the
+centroid of the broken region (weight max(0, 1/2 - phi)) in the last xi
+behind the tip: the crack's centre line there, robust to round-off between
+nearly equal rows. A mirror-symmetric field gives y_tip = 0 exactly.
 """
 
 from __future__ import annotations
@@ -33,22 +35,20 @@ def row_crossings(phi: torch.Tensor, dx: float, level: float = 0.5) -> torch.Ten
     return torch.where(has, x, torch.full_like(x, float("-inf")))
 
 
-def tip_position(phi: torch.Tensor, dx: float, y0: float, flat: float = 0.02) -> tuple[torch.Tensor, torch.Tensor]:
+def tip_position(phi: torch.Tensor, dx: float, y0: float, flat: float = 0.02,
+                 window: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
     """Sub-grid crack tip ``(tip_x, tip_y)`` (xi), each ``[B]``; NaN where there is no crack.
 
-    ``y0`` is the y of row 0. Rows whose crossing lies within ``flat * dx`` of
-    the most advanced one form the tip's plateau: a plateau of one row is
-    refined by the parabola through it and its neighbours; a wider (blunt)
-    plateau gives its most advanced x and the mean y of its rows, so round-off
-    between nearly equal rows cannot shift the tip sideways.
+    ``y0`` is the y of row 0. tip_x: the largest row crossing, refined by the
+    parabola through it and its neighbours unless the leading rows agree within
+    ``flat * dx`` (a blunt tip). tip_y: the centroid, weighted by
+    ``max(0, 1/2 - phi)``, of the broken region in the last ``window`` xi behind
+    tip_x, i.e. the crack's centre line at the tip; exact 0 for a symmetric field.
     """
     xr = row_crossings(phi, dx)
-    B, ny = xr.shape
-    rows = torch.arange(ny, device=xr.device).expand(B, ny)
+    ny, nx = phi.shape[-2], phi.shape[-1]
     xmax = xr.amax(dim=-1, keepdim=True)
-    plateau = xr >= xmax - flat * dx
-    n_plat = plateau.sum(dim=-1)
-    y_plat = (plateau * rows).sum(dim=-1).to(xr.dtype) / n_plat.clamp(min=1)
+    n_plat = (xr >= xmax - flat * dx).sum(dim=-1)
     jt = xr.argmax(dim=-1)
     b = xr.gather(-1, jt.unsqueeze(-1)).squeeze(-1)
     a = xr.gather(-1, (jt - 1).clamp(min=0).unsqueeze(-1)).squeeze(-1)
@@ -60,8 +60,13 @@ def tip_position(phi: torch.Tensor, dx: float, y0: float, flat: float = 0.02) ->
     safe = torch.where(curv < 0, curv, -torch.ones_like(curv))
     s = torch.where(curv < 0, (a - c) / (2.0 * safe), torch.zeros_like(b)).clamp(-0.5, 0.5)
     x_tip = b - 0.25 * (a - c) * s
-    j_tip = torch.where(n_plat == 1, jt.to(b.dtype) + s, y_plat)
-    y_tip = y0 + j_tip * dx
+    xs = torch.arange(nx, device=phi.device, dtype=phi.dtype) * dx
+    ys = y0 + torch.arange(ny, device=phi.device, dtype=phi.dtype) * dx
+    cols = (xs.view(1, -1) <= x_tip.view(-1, 1)) & (xs.view(1, -1) >= x_tip.view(-1, 1) - window)
+    w = torch.clamp(0.5 - phi[:, 0], min=0.0) * cols.unsqueeze(1)
+    wsum = w.sum(dim=(1, 2))
+    y_tip = (w * ys.view(1, -1, 1)).sum(dim=(1, 2)) / torch.where(wsum > 0, wsum, torch.ones_like(wsum))
+    y_tip = torch.where(wsum > 0, y_tip, y0 + (jt.to(b.dtype) + s) * dx)
     none = ~torch.isfinite(b)
     nan = torch.full_like(b, float("nan"))
     return torch.where(none, nan, x_tip), torch.where(none, nan, y_tip)

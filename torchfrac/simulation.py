@@ -80,6 +80,10 @@ class Simulation:
             raise ValueError(
                 f"geometry.H={g.H} gives {self.grid.ny - 1} cells across the strip; at least {MIN_CELLS_ACROSS} are needed"
             )
+        if (self.grid.ny - 1) % 2 == 0:
+            log.warning("geometry.H=%g is an even number of cells (%d): the crack line is a node row; an odd number "
+                        "of cells (e.g. geometry.H=%g) puts it between rows (recommended, docs/numerics.md)",
+                        g.H, self.grid.ny - 1, (self.grid.ny) * self.grid.dx)
         self.eps = np.array([
             background_strain(mb.G0_over_Gamma0, mb.ell0_over_xi, self.grid.H, m.elasticity, m.J_min) for mb in self.members
         ])

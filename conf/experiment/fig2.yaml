@@ -5,7 +5,7 @@
 defaults:
   - override /noise: quenched
 geometry:
-  H: 299.88
+  H: 300.09
   W: 900.06
   crack_tip: 0.5
   end_margin: 30.0

@@ -3,7 +3,7 @@
 defaults:
   - override /noise: quenched
 geometry:
-  H: 299.88
+  H: 300.09
   W: 300.09
   crack_tip: 0.5
   end_margin: 20.0
