@@ -51,6 +51,7 @@ def test_presets_compose():
         ("time.dt=0.02", "time.dt"),
         ("noise.seed=-1", "noise.seed"),
         ("dtype=float16", "dtype"),
+        ("grid.stencil=fft", "grid.stencil"),
         ("material.J_guard=0.3", "material.J_guard"),
         ("material.residual=-1", "material.residual"),
         ("geometry.end_margin=10", "geometry.end_margin"),

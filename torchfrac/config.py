@@ -51,6 +51,7 @@ class GeometryConfig:
 @dataclass
 class GridConfig:
     dx: float = 0.21
+    stencil: str = "conv"
 
 
 @dataclass
@@ -160,6 +161,8 @@ def resolve(cfg: Any) -> Resolved:
         raise ValueError(f"material.elasticity={m.elasticity!r} is unknown; allowed: linear, neo_hookean")
     if m.mass not in ("degraded", "constant"):
         raise ValueError(f"material.mass={m.mass!r} is unknown; allowed: constant, degraded")
+    if cfg.grid.stencil not in ("conv", "shift"):
+        raise ValueError(f"grid.stencil={cfg.grid.stencil!r} is unknown; allowed: conv, shift")
     if cfg.device not in ("auto", "cpu", "cuda"):
         raise ValueError(f"device={cfg.device!r} is unknown; allowed: auto, cpu, cuda")
     if cfg.dtype not in ("float32", "float64"):

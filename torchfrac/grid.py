@@ -8,10 +8,10 @@ xi.
 Every spatial derivative is a 2x2 convolution from nodes to cells, and every
 divergence is its exact transpose with the same kernel, so forces computed
 with them are exact gradients of the discrete energy. Two interchangeable
-evaluations of the same kernels: ``conv`` (``conv2d`` / ``conv_transpose2d``)
-and ``shift`` (the kernel's non-zero taps applied as shifted slices, which
-Inductor fuses and which is several times faster on CPU). The default is
-``shift``; tests check both agree and are exact transposes.
+evaluations of the same kernels (``grid.stencil``): ``conv`` (``conv2d`` /
+``conv_transpose2d``, the default) and ``shift`` (the kernel's non-zero taps
+applied as shifted slices, which torch.compile can fuse with the pointwise
+work around them). Tests check both agree and are exact transposes.
 """
 
 from __future__ import annotations
@@ -79,10 +79,10 @@ class Stencils:
     edge2: torch.Tensor
     avg: torch.Tensor
     dx: float = 1.0
-    backend: str = "shift"
+    backend: str = "conv"
 
     @staticmethod
-    def build(dx: float, dtype: torch.dtype, device: str | torch.device, backend: str = "shift") -> Stencils:
+    def build(dx: float, dtype: torch.dtype, device: str | torch.device, backend: str = "conv") -> Stencils:
         if backend not in STENCIL_BACKENDS:
             raise ValueError(f"grid.stencil={backend!r} is unknown; allowed: {list(STENCIL_BACKENDS)}")
         k = torch.tensor(_EDGE_KERNELS, dtype=torch.float64).unsqueeze(1) / dx
@@ -96,7 +96,7 @@ class Stencils:
         )
 
 
-STENCIL_BACKENDS = ("shift", "conv")
+STENCIL_BACKENDS = ("conv", "shift")
 _AVG_KERNELS = (((0.25, 0.25), (0.25, 0.25)),)
 
 

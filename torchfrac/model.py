@@ -205,7 +205,7 @@ def kinetic_energy_v(model: Model, v: torch.Tensor, phi: torch.Tensor) -> torch.
 
 def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: str = "degraded", j_min: float = 0.2,
                j_guard: float = 0.1,
-               residual: float = 1e-6, free: torch.Tensor | None = None, stencil: str = "shift",
+               residual: float = 1e-6, free: torch.Tensor | None = None, stencil: str = "conv",
                dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> Model:
     """Build a Model; ``ec`` and ``beta`` are per-member sequences (length B)."""
     get_material(elasticity)

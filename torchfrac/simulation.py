@@ -116,6 +116,7 @@ class Simulation:
         m = self.cfg.material
         return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min, j_guard=m.J_guard,
                           residual=m.residual, free=free_mask(self.grid, dtype, self.device), dtype=dtype,
+                          stencil=self.cfg.grid.stencil,
                           device=self.device)
 
     def _initial_state(self) -> State:
