@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import torch
 
@@ -45,11 +45,3 @@ class State:
     def replace(self, **changes: torch.Tensor) -> State:
         """A copy with some fields replaced."""
         return replace(self, **changes)
-
-    def to(self, dtype: torch.dtype | None = None, device: torch.device | str | None = None) -> State:
-        """The same state on another dtype/device."""
-        return State(**{f.name: getattr(self, f.name).to(dtype=dtype, device=device) for f in fields(self)})
-
-    def select(self, index: torch.Tensor | list[int]) -> State:
-        """The sub-batch of the given members."""
-        return State(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
