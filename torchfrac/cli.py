@@ -16,8 +16,8 @@ log = logging.getLogger("torchfrac")
 
 
 def _run(cfg: DictConfig) -> int:
-    from torchfrac.output import plot_run, summary_table, write_netcdf
-    from torchfrac.simulation import DIVERGED, Simulation
+    from torchfrac.output import summary_table
+    from torchfrac.simulation import DIVERGED, Simulation, save
 
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     if cfg.output.path is None:
@@ -34,10 +34,7 @@ def _run(cfg: DictConfig) -> int:
         log.info("relaxed to static equilibrium in %d iterations (residual %.2g)",
                  sim.relax_info["iterations"], sim.relax_info["residual"])
     ds = sim.run()
-    path = write_netcdf(ds, cfg.output.path)
-    log.info("wrote %s", path)
-    if cfg.output.plot:
-        log.info("wrote %s", plot_run(ds, Path(path).with_suffix(".png")))
+    save(ds, cfg.output.path, cfg.output.plot)
     steps = sim.step
     log.info("%d steps, %.1f s wall, %.3g cell-updates/s", steps, sim.wall_time,
              steps * g.n_cells * len(sim.members) / max(sim.wall_time, 1e-9))

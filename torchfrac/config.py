@@ -114,7 +114,6 @@ def to_config(cfg: Any) -> DictConfig:
         return base
     if not isinstance(cfg, DictConfig):
         cfg = OmegaConf.create(cfg)
-    cfg = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]) if "hydra" in cfg else cfg
     return OmegaConf.merge(base, cfg)
 
 

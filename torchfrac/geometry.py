@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import torch
@@ -59,8 +60,9 @@ def background_strain(G0_over_Gamma0: float, ell0_over_xi: float, H: float, elas
     return 0.5 * (lo + hi)
 
 
-def crack_profile(r: np.ndarray, r_max: float = 12.0, n: int = 24001) -> np.ndarray:
-    """1D equilibrium crack profile Phi(r), r >= 0 in xi (RK4 on a table, then interpolation)."""
+@lru_cache(maxsize=1)
+def _profile_table(r_max: float = 12.0, n: int = 24001) -> tuple[np.ndarray, np.ndarray]:
+    """Phi on ``n`` points of [0, r_max] by RK4 of Phi' = sqrt(1 - g(Phi)), Phi(0) = 0."""
     h = r_max / (n - 1)
     tab = np.zeros(n)
     p = 0.0
@@ -71,18 +73,13 @@ def crack_profile(r: np.ndarray, r_max: float = 12.0, n: int = 24001) -> np.ndar
         k4 = _profile_slope(np.array(p + h * k3))
         p = min(1.0, p + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0)
         tab[i] = p
-    rr = np.linspace(0.0, r_max, n)
+    return np.linspace(0.0, r_max, n), tab
+
+
+def crack_profile(r: np.ndarray) -> np.ndarray:
+    """1D equilibrium crack profile Phi(|r|) (r in xi), interpolated from the RK4 table; 1 beyond it."""
+    rr, tab = _profile_table()
     return np.interp(np.abs(r), rr, tab, right=1.0)
-
-
-_PROFILE_CACHE: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _profile_table() -> tuple[np.ndarray, np.ndarray]:
-    if 0 not in _PROFILE_CACHE:
-        rr = np.linspace(0.0, 12.0, 24001)
-        _PROFILE_CACHE[0] = (rr, crack_profile(rr))
-    return _PROFILE_CACHE[0]
 
 
 def seed_crack_phi(grid: Grid, tip_x: float) -> np.ndarray:
@@ -91,8 +88,7 @@ def seed_crack_phi(grid: Grid, tip_x: float) -> np.ndarray:
     y = (np.arange(grid.ny) - (grid.ny - 1) / 2) * grid.dx
     X, Y = np.meshgrid(x, y)
     r = np.where(X <= tip_x, np.abs(Y), np.hypot(X - tip_x, Y))
-    rr, tab = _profile_table()
-    return np.interp(r, rr, tab, right=1.0)
+    return crack_profile(r)
 
 
 def free_mask(grid: Grid, dtype: torch.dtype, device) -> torch.Tensor:

@@ -322,15 +322,22 @@ class _Progress:
             self.bar.close()
 
 
+def save(ds, path: str | Path, plot: bool = True) -> Path:
+    """Write the run's NetCDF to ``path`` and, if ``plot``, its PNG beside it; return the NetCDF path."""
+    from torchfrac.output import plot_run, write_netcdf
+
+    out = write_netcdf(ds, path)
+    log.info("wrote %s", out)
+    if plot:
+        log.info("wrote %s", plot_run(ds, Path(out).with_suffix(".png")))
+    return out
+
+
 def simulate(cfg: Any, path: str | Path | None = None):
     """Run a config to the end and return its Dataset; writes NetCDF (and PNG) when a path is set."""
     sim = Simulation.from_config(cfg)
     ds = sim.run()
     out = path if path is not None else sim.cfg.output.path
     if out:
-        from torchfrac.output import plot_run, write_netcdf
-
-        out = write_netcdf(ds, out)
-        if sim.cfg.output.plot:
-            plot_run(ds, Path(out).with_suffix(".png"))
+        save(ds, out, sim.cfg.output.plot)
     return ds
