@@ -1,10 +1,9 @@
 """Config composition, validation and batch expansion (no solver work)."""
 
 import pytest
-from omegaconf.errors import ConfigKeyError, ValidationError
 
 import torchfrac
-from torchfrac.config import resolve, to_config
+from torchfrac.config import ConfigError, resolve, to_config
 from torchfrac.simulation import Simulation
 
 TINY = ["geometry.H=4.2", "geometry.W=8.4", "geometry.end_margin=1", "time.t_end=1", "output.progress=false"]
@@ -79,10 +78,10 @@ def test_unknown_key_fails_at_once():
 
     with pytest.raises(ConfigCompositionException):
         torchfrac.compose(["material.youngs_modulus=3"])
-    with pytest.raises(ConfigKeyError):
+    with pytest.raises(ConfigError, match="material.youngs_modulus"):
         to_config({"material": {"youngs_modulus": 3}})
 
 
 def test_wrong_type_fails_at_once():
-    with pytest.raises(ValidationError):
+    with pytest.raises(ConfigError, match="geometry.H.*tall"):
         to_config({"geometry": {"H": "tall"}})

@@ -127,3 +127,16 @@ def test_mass_is_lumped_from_the_stiffness_weights():
     assert torch.allclose(M[0, 0, 3:-3, 3:-3], ref.expand(GRID.ny - 6, GRID.nx - 6))
     p = torch.randn(1, 2, GRID.ny, GRID.nx, dtype=torch.float64)
     assert torch.allclose(kinetic_energy(m, p, phi), kinetic_energy_v(m, p / M, phi))
+
+
+def test_seed_profile_solves_its_ode():
+    import numpy as np
+
+    from torchfrac.geometry import _profile_slope, crack_profile, profile_distance
+
+    r = np.linspace(0.0, 8.0, 8001)
+    phi = crack_profile(r)
+    slope = np.gradient(phi, r)
+    assert np.abs(slope - _profile_slope(phi))[1:-1].max() < 1e-5
+    assert np.abs(profile_distance(phi[:6000]) - r[:6000]).max() < 1e-6
+    assert phi[0] == 0.0 and 0.999 < phi[-1] < 1.0

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import sys
+import traceback
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, open_dict
 
 from torchfrac.config import CONF_DIR, register_configs
@@ -15,35 +19,48 @@ from torchfrac.config import CONF_DIR, register_configs
 log = logging.getLogger("torchfrac")
 
 
-def _run(cfg: DictConfig) -> int:
+def _run(cfg: DictConfig, out_dir: Path, status: dict) -> int:
     from torchfrac.output import summary_table
-    from torchfrac.simulation import DIVERGED, Simulation, save
+    from torchfrac.simulation import DIVERGED, STATUS_NAMES, Simulation
 
-    out_dir = Path(HydraConfig.get().runtime.output_dir)
     if cfg.output.path is None:
         with open_dict(cfg):
             cfg.output.path = str(out_dir / "run.nc")
     sim = Simulation.from_config(cfg)
+    status.update(run_status="running", output=cfg.output.path)
     g = sim.grid
     log.info("grid %d x %d nodes (dx = %g xi, H = %g xi, W = %g xi), %d member(s), dt = %g tau "
              "(limits: elastic %.3g, compressed %.3g, phi %.3g), device %s, %s", g.nx, g.ny, g.dx, g.H, g.W,
              len(sim.members), sim.dt, sim.limits["elastic"], sim.limits["compressed"], sim.limits["phi"], sim.device,
              cfg.dtype)
     log.info("eps_yy per member: %s (%%)", ", ".join(f"{100 * e:.3f}" for e in sim.eps))
-    if cfg.init.relax:
+    if cfg.init.relax and not cfg.resume:
         log.info("relaxed to static equilibrium in %d iterations (residual %.2g)",
                  sim.relax_info["iterations"], sim.relax_info["residual"])
-    ds = sim.run()
-    save(ds, cfg.output.path, cfg.output.plot)
-    steps = sim.step
-    log.info("%d steps, %.1f s wall, %.3g cell-updates/s", steps, sim.wall_time,
-             steps * g.n_cells * len(sim.members) / max(sim.wall_time, 1e-9))
+    try:
+        ds = sim.run()
+    finally:
+        status.update(run_status=sim.run_status, t=sim.t, step=sim.step,
+                      member_status=[STATUS_NAMES[int(x)] for x in sim.status])
+    log.info("%d steps, %.1f s wall, %.3g cell-updates/s", sim.step, sim.wall_time,
+             sim.step * g.n_cells * len(sim.members) / max(sim.wall_time, 1e-9))
     if cfg.output.summary:
         print(summary_table(ds))
+    if sim.run_status.startswith("interrupted"):
+        return 130 if "SIGINT" in sim.run_status else 143
     if (ds["final_status"].values == DIVERGED).all():
         log.error("every member diverged")
+        status["run_status"] = "diverged"
         return 1
     return 0
+
+
+def _write_status(out_dir: Path, status: dict) -> None:
+    """``status.json`` in the job's output directory: what became of the run (read by sweep mergers)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = out_dir / ".status.json.tmp"
+    tmp.write_text(json.dumps(status, indent=2, default=str) + "\n")
+    os.replace(tmp, out_dir / "status.json")
 
 
 register_configs()
@@ -51,12 +68,32 @@ register_configs()
 
 @hydra.main(config_path=str(CONF_DIR), config_name="config", version_base="1.3")
 def _app(cfg: DictConfig) -> None:
+    hc = HydraConfig.get()
+    out_dir = Path(hc.runtime.output_dir)
+    multirun = hc.mode == RunMode.MULTIRUN
+    status: dict = {"run_status": "starting", "overrides": list(hc.overrides.task)}
+    code = 0
     try:
-        code = _run(cfg)
+        code = _run(cfg, out_dir, status)
     except ValueError as e:
         log.error("%s", e)
+        status.update(run_status="invalid config" if status["run_status"] == "starting" else "failed", error=str(e))
         code = 2
-    if code:
+    except KeyboardInterrupt:
+        status.update(run_status="interrupted (second signal: stopped at once)")
+        code = 130
+    except Exception as e:
+        status.update(run_status=f"failed: {type(e).__name__}", error=str(e), traceback=traceback.format_exc())
+        if not multirun:
+            _write_status(out_dir, status)
+            raise
+        log.exception("job %s failed; the sweep goes on", out_dir)
+        code = 1
+    status["exit_code"] = code
+    _write_status(out_dir, status)
+    if code and multirun:
+        log.error("job %s ended with status %r (exit code %d); the sweep goes on", out_dir, status["run_status"], code)
+    elif code:
         sys.exit(code)
 
 

@@ -15,11 +15,17 @@ from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from torchfrac.geometry import grid_from_lengths
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 # Keys whose value may be a list: each list adds a batch axis (Cartesian product).
 BATCH_KEYS = ("load.G0_over_Gamma0", "material.ell0_over_xi", "material.beta", "noise.seed")
+# Upper bounds of the float batch keys (far beyond the paper's range; they only keep the root finders sane).
+BATCH_MAX = {"load.G0_over_Gamma0": 100.0, "material.ell0_over_xi": 100.0, "material.beta": 100.0}
+MIN_CELLS_ACROSS = 20
 
 
 @dataclass
@@ -59,6 +65,7 @@ class TimeConfig:
     dt: float = 0.005
     t_end: float = 200.0
     arrest_time: float = 40.0
+    check_dt: bool = True
 
 
 @dataclass
@@ -82,6 +89,8 @@ class OutputConfig:
     snapshot_times: list[float] = field(default_factory=list)
     progress: bool = True
     summary: bool = True
+    checkpoint_interval: float | None = 25.0
+    max_bytes: float | None = 2.0e10
 
 
 @dataclass
@@ -98,6 +107,7 @@ class Config:
     output: OutputConfig = field(default_factory=OutputConfig)
     device: str = "auto"
     dtype: str = "float32"
+    resume: str | None = None
 
 
 def register_configs() -> None:
@@ -107,14 +117,25 @@ def register_configs() -> None:
     ConfigStore.instance().store(name="base_config", node=Config)
 
 
+class ConfigError(ValueError):
+    """An invalid config: the message names the key, the value and what is allowed."""
+
+
 def to_config(cfg: Any) -> DictConfig:
-    """Merge a dict/DictConfig onto the schema (unknown keys and wrong types raise)."""
+    """Merge a dict/DictConfig onto the schema; unknown keys and wrong types raise :class:`ConfigError`."""
     base = OmegaConf.structured(Config)
     if cfg is None:
         return base
-    if not isinstance(cfg, DictConfig):
-        cfg = OmegaConf.create(cfg)
-    return OmegaConf.merge(base, cfg)
+    try:
+        if not isinstance(cfg, DictConfig):
+            cfg = OmegaConf.create(cfg)
+        return OmegaConf.merge(base, cfg)
+    except OmegaConfBaseException as e:
+        key = getattr(e, "full_key", None) or "?"
+        msg = (getattr(e, "msg", None) or str(e)).splitlines()[0]
+        raise ConfigError(f"invalid config at key {key!r}: {msg}") from None
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"invalid config: {e}") from None
 
 
 @dataclass(frozen=True)
@@ -135,70 +156,107 @@ class Resolved:
     members: tuple[Member, ...]
 
 
-def _positive(key: str, value: Any, allow_zero: bool = False) -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < 0 or (value == 0 and not allow_zero):
-        rng = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{key}={value!r} is out of range: must be a finite number {rng}")
+def _fail(key: str, value: Any, allowed: str) -> ConfigError:
+    return ConfigError(f"{key}={value!r} is out of range: must be {allowed}")
+
+
+def _number(key: str, value: Any, lo: float | None = None, hi: float | None = None, *, lo_open: bool = True,
+            hi_open: bool = False) -> float:
+    """A finite number in the interval (lo, hi] (openness set by lo_open / hi_open); else ConfigError."""
+    lo_s = "-inf" if lo is None else f"{lo:g}"
+    hi_s = "inf" if hi is None else f"{hi:g}"
+    allowed = f"a finite number in {'(' if lo_open else '['}{lo_s}, {hi_s}{')' if hi_open or hi is None else ']'}"
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise _fail(key, value, allowed)
+    if lo is not None and (value < lo or (lo_open and value == lo)):
+        raise _fail(key, value, allowed)
+    if hi is not None and (value > hi or (hi_open and value == hi)):
+        raise _fail(key, value, allowed)
     return float(value)
+
+
+def _positive(key: str, value: Any, allow_zero: bool = False) -> float:
+    return _number(key, value, 0.0, lo_open=not allow_zero)
+
+
+def _choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
+    if value not in allowed:
+        raise ConfigError(f"{key}={value!r} is unknown; allowed: {', '.join(allowed)}")
+    return value
 
 
 def _as_list(key: str, value: Any) -> list:
     if isinstance(value, (list, tuple, ListConfig)):
         vals = list(value)
         if not vals:
-            raise ValueError(f"{key}=[] is empty: give a number or a non-empty list")
+            raise ConfigError(f"{key}=[] is empty: give a number or a non-empty list")
         return vals
     return [value]
 
 
-def resolve(cfg: Any) -> Resolved:
-    """Validate a config and expand its members; raise ValueError naming the bad key."""
-    cfg = to_config(cfg)
-    m, g = cfg.material, cfg.geometry
-    if m.elasticity not in ("neo_hookean", "linear"):
-        raise ValueError(f"material.elasticity={m.elasticity!r} is unknown; allowed: linear, neo_hookean")
-    if m.mass not in ("degraded", "constant"):
-        raise ValueError(f"material.mass={m.mass!r} is unknown; allowed: constant, degraded")
-    if cfg.grid.stencil not in ("conv", "shift"):
-        raise ValueError(f"grid.stencil={cfg.grid.stencil!r} is unknown; allowed: conv, shift")
-    if cfg.device not in ("auto", "cpu", "cuda"):
-        raise ValueError(f"device={cfg.device!r} is unknown; allowed: auto, cpu, cuda")
-    if cfg.dtype not in ("float32", "float64"):
-        raise ValueError(f"dtype={cfg.dtype!r} is unknown; allowed: float32, float64")
-    for key in ("geometry.H", "geometry.W", "grid.dx", "time.dt", "time.t_end", "time.arrest_time",
-                "output.interval", "material.J_min"):
-        _positive(key, OmegaConf.select(cfg, key))
-    _positive("material.residual", m.residual, allow_zero=True)
-    if m.residual >= 0.1:
-        raise ValueError(f"material.residual={m.residual!r} is out of range: must be in [0, 0.1)")
-    _positive("noise.amplitude", cfg.noise.amplitude, allow_zero=True)
-    _positive("geometry.end_margin", g.end_margin, allow_zero=True)
-    if not 0.0 < g.crack_tip < 1.0:
-        raise ValueError(f"geometry.crack_tip={g.crack_tip!r} is out of range: must be in (0, 1) (fraction of W)")
+def _validate_scalars(cfg: DictConfig) -> None:
+    """Range checks of every non-batch key; raise ConfigError naming key, value and allowed range."""
+    m, g, t, o = cfg.material, cfg.geometry, cfg.time, cfg.output
+    _choice("material.elasticity", m.elasticity, ("linear", "neo_hookean"))
+    _choice("material.mass", m.mass, ("constant", "degraded"))
+    _choice("grid.stencil", cfg.grid.stencil, ("conv", "shift"))
+    _choice("device", cfg.device, ("auto", "cpu", "cuda"))
+    _choice("dtype", cfg.dtype, ("float32", "float64"))
+    _number("material.J_min", m.J_min, 0.0, 1.0, hi_open=True)
+    _number("material.J_guard", m.J_guard, 0.0, m.J_min, lo_open=False)
+    _number("material.residual", m.residual, 0.0, 0.1, lo_open=False, hi_open=True)
+    dx = _number("grid.dx", cfg.grid.dx, 0.0, 10.0)
+    _number("geometry.H", g.H, 0.0, 1.0e6)
+    _number("geometry.W", g.W, 0.0, 1.0e6)
+    try:
+        grid = grid_from_lengths(g.H, g.W, dx)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    ny = grid.ny - 1
+    if ny < MIN_CELLS_ACROSS:
+        raise ConfigError(f"geometry.H={g.H} gives {ny} cells of grid.dx={dx} across the strip; at least "
+                          f"{MIN_CELLS_ACROSS} are needed (geometry.H >= {MIN_CELLS_ACROSS * dx:.6g})")
+    _number("geometry.crack_tip", g.crack_tip, 0.0, 1.0, hi_open=True)
+    _number("geometry.end_margin", g.end_margin, 0.0, lo_open=False)
     if g.crack_tip * g.W >= g.W - g.end_margin:
-        raise ValueError(
+        raise ConfigError(
             f"geometry.end_margin={g.end_margin} leaves no room: the seed tip at x = {g.crack_tip * g.W:.4g} xi is "
             f"already within end_margin of the right edge x = {g.W} xi; lower geometry.end_margin or geometry.crack_tip"
         )
-    if m.J_min >= 1.0:
-        raise ValueError(f"material.J_min={m.J_min!r} is out of range: must be in (0, 1)")
-    _positive("material.J_guard", m.J_guard, allow_zero=True)
-    if m.J_guard > m.J_min:
-        raise ValueError(f"material.J_guard={m.J_guard!r} is out of range: must be in [0, material.J_min={m.J_min}]")
-    if cfg.noise.amplitude > 0.5:
-        raise ValueError(f"noise.amplitude={cfg.noise.amplitude!r} is out of range: must be in [0, 0.5]")
-    if cfg.output.interval < cfg.time.dt:
-        raise ValueError(f"output.interval={cfg.output.interval} is below time.dt={cfg.time.dt}")
+    _number("time.dt", t.dt, 0.0, 10.0)
+    _number("time.t_end", t.t_end, 0.0, 1.0e9)
+    _number("time.arrest_time", t.arrest_time, 0.0)
+    if t.t_end / t.dt > 1e12:
+        raise _fail("time.t_end", t.t_end, f"at most 1e12 steps of time.dt={t.dt}")
+    _number("noise.amplitude", cfg.noise.amplitude, 0.0, 0.5, lo_open=False)
+    _number("init.relax_tol", cfg.init.relax_tol, 0.0, 1.0)
+    _number("init.relax_max_iter", cfg.init.relax_max_iter, 0.0, 1e7, lo_open=False)
+    _number("output.interval", o.interval, 0.0)
+    if o.interval < t.dt:
+        raise ConfigError(f"output.interval={o.interval} is below time.dt={t.dt}: must be at least one step")
+    for i, ts in enumerate(o.snapshot_times):
+        _number(f"output.snapshot_times[{i}]", ts, 0.0, lo_open=False)
+    if o.checkpoint_interval is not None:
+        _number("output.checkpoint_interval", o.checkpoint_interval, 0.0)
+    if o.max_bytes is not None:
+        _number("output.max_bytes", o.max_bytes, 0.0)
+    if cfg.resume is not None and not Path(cfg.resume).exists():
+        raise ConfigError(f"resume={cfg.resume!r} does not exist: give a checkpoint file or a run directory")
+
+
+def resolve(cfg: Any) -> Resolved:
+    """Validate a config and expand its members; raise :class:`ConfigError` naming the bad key."""
+    cfg = to_config(cfg)
+    _validate_scalars(cfg)
     lists = {}
     for key in BATCH_KEYS:
         vals = _as_list(key, OmegaConf.select(cfg, key))
         if key == "noise.seed":
             for v in vals:
-                if not isinstance(v, int) or isinstance(v, bool) or v < 0:
-                    raise ValueError(f"{key}={v!r} is out of range: must be a non-negative integer")
+                if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v < 2**63:
+                    raise _fail(key, v, "an integer in [0, 2^63)")
         else:
-            vals = [_positive(key, v) for v in vals]
+            vals = [_number(key, v, 0.0, BATCH_MAX[key]) for v in vals]
         lists[key] = vals
     members = tuple(
         Member(G0_over_Gamma0=a, ell0_over_xi=b, beta=c, seed=int(d))

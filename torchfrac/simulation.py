@@ -19,9 +19,12 @@ import torch
 from omegaconf import OmegaConf
 
 from torchfrac import diagnostics
-from torchfrac.config import Member, Resolved, resolve
+from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
+from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from torchfrac.config import ConfigError, Member, Resolved, resolve, to_config
 from torchfrac.geometry import background_strain, ec_over_mu, free_mask, grid_from_lengths, seed_crack_phi, stretched_u
 from torchfrac.grid import cell_avg_T
+from torchfrac.interrupt import StopOnSignals
 from torchfrac.model import Model, make_model, strain_energy
 from torchfrac.relax import relax
 from torchfrac.stability import check_dt, dt_limits
@@ -32,7 +35,11 @@ log = logging.getLogger("torchfrac")
 
 RUNNING, ARRESTED, REACHED_END, DIVERGED = 0, 1, 2, 3
 STATUS_NAMES = ("running", "arrested", "reached_end", "diverged")
-MIN_CELLS_ACROSS = 20
+STATE_FIELDS = ("u", "p", "phi", "force", "rate", "strain", "dissipated")
+# Peak working sets per member and node, in fields of the run's dtype (stepping, eager) and in float64 fields
+# (the static relaxation), measured with ru_maxrss on a 165k-node, 2-member strip (docs/numerics.md).
+STEP_FIELDS = 130
+RELAX_FIELDS = 190
 
 
 def pick_device(name: str) -> torch.device:
@@ -76,10 +83,6 @@ class Simulation:
         self.dtype = torch.float32 if cfg.dtype == "float32" else torch.float64
         g, m = cfg.geometry, cfg.material
         self.grid = grid_from_lengths(g.H, g.W, cfg.grid.dx)
-        if self.grid.ny - 1 < MIN_CELLS_ACROSS:
-            raise ValueError(
-                f"geometry.H={g.H} gives {self.grid.ny - 1} cells across the strip; at least {MIN_CELLS_ACROSS} are needed"
-            )
         if (self.grid.ny - 1) % 2 == 0:
             log.warning("geometry.H=%g is an even number of cells (%d): the crack line is a node row; an odd number "
                         "of cells (e.g. geometry.H=%g) puts it between rows (recommended, docs/numerics.md)",
@@ -91,20 +94,41 @@ class Simulation:
         self.beta = np.array([mb.beta for mb in self.members])
         self.dt = float(cfg.time.dt)
         self.limits = dt_limits(self.grid.dx, self.beta, self.eps, m.elasticity, m.mass, m.J_min, m.J_guard)
-        check_dt(self.dt, self.limits)
+        if cfg.time.check_dt:
+            check_dt(self.dt, self.limits)
+        elif any(self.dt > v for v in self.limits.values()):
+            log.warning("time.dt=%g tau is above a stability limit (%s) and time.check_dt=false: members may diverge",
+                        self.dt, ", ".join(f"{k} {v:.4g}" for k, v in self.limits.items()))
+        self.sizes = estimate_sizes(self)
+        limit = cfg.output.max_bytes
+        if limit is not None and self.sizes["output_bytes"] > limit:
+            raise ConfigError(
+                f"output.max_bytes={limit:.4g}: this run would write about {self.sizes['output_bytes']:.4g} bytes "
+                f"({_describe_sizes(self.sizes)}); fewer output.snapshot_times, a smaller grid or a larger "
+                f"output.max_bytes (null: no limit) are the ways out")
+        log.info("estimated sizes: %s", _describe_sizes(self.sizes))
         self.model = self._model(self.dtype)
         self.tip_x0 = g.crack_tip * self.grid.W
-        self.state = self._initial_state()
         self.t = 0.0
         self.step = 0
-        self.status = np.full(len(self.members), RUNNING, dtype=np.int8)
-        self.diverged_time = np.full(len(self.members), np.nan)
+        B = len(self.members)
+        self.status = np.full(B, RUNNING, dtype=np.int8)
+        self.diverged_time = np.full(B, np.nan)
         self.series = _Series()
         self.snapshots: list[tuple[float, dict[str, np.ndarray]]] = []
-        self._d = np.zeros(len(self.members))
+        self._d = np.zeros(B)
         self._last_tip: tuple[np.ndarray, np.ndarray] | None = None
-        self._last_move_t = np.zeros(len(self.members))
-        self._last_move_x = None
+        self._last_move_t = np.zeros(B)
+        self._last_move_x: np.ndarray | None = None
+        self.run_status = "not started"
+        self._streams = None
+        self.checkpoints: list[dict[str, float]] = []
+        self.resumed_from: str | None = None
+        self.relax_info = {"iterations": 0, "residual": float("nan")}
+        if cfg.resume:
+            self._resume(load_checkpoint(cfg.resume))
+        else:
+            self.state = self._initial_state()
 
     @classmethod
     def from_config(cls, cfg: Any) -> Simulation:
@@ -131,7 +155,6 @@ class Simulation:
                 phi[b, 0] = phi[b, 0] * (1.0 - amp * r)
         phi = phi.to(self.device)
         u = stretched_u(self.grid, torch.tensor(self.eps, dtype=torch.float64, device=self.device))
-        self.relax_info = {"iterations": 0, "residual": float("nan")}
         if self.cfg.init.relax:
             m64 = self._model(torch.float64)
             u, self.relax_info = relax(m64, u, phi, tol=self.cfg.init.relax_tol, max_iter=self.cfg.init.relax_max_iter)
@@ -165,7 +188,9 @@ class Simulation:
             self.status[newly] = DIVERGED
             self.diverged_time[newly] = self.t
             for b in np.flatnonzero(newly):
-                log.warning("member %d diverged at t = %.4g tau (non-finite fields)", b, self.t)
+                log.warning("member %d diverged at t = %.4g tau (non-finite fields): frozen, its last good sample "
+                            "is kept", b, self.t)
+            self._freeze(newly)
         tx, ty = self.tip()
         en = self.energies()
         if self._last_tip is not None:
@@ -178,6 +203,19 @@ class Simulation:
         self._update_status(tx)
         self._last_tip = (tx, ty)
         self.series.add(self.t, vals, self.status)
+        if self._streams is not None:
+            self._streams.sample(self.t, vals, self.status)
+
+    def _freeze(self, members: np.ndarray) -> None:
+        """Put diverged members at rest (u = 0, p = 0, phi = 1: an exact fixed point of the step)."""
+        s = self.state
+        keep = torch.from_numpy(~members).to(self.device)
+        k4 = keep.view(-1, 1, 1, 1)
+        zero = torch.zeros((), dtype=self.dtype, device=self.device)
+        self.state = State(u=torch.where(k4, s.u, zero), p=torch.where(k4, s.p, zero),
+                           phi=torch.where(k4, s.phi, torch.ones((), dtype=self.dtype, device=self.device)),
+                           force=torch.where(k4, s.force, zero), rate=torch.where(k4, s.rate, zero),
+                           strain=torch.where(k4, s.strain, zero), dissipated=torch.where(keep, s.dissipated, zero))
 
     def _update_status(self, tx: np.ndarray) -> None:
         live = self.status != DIVERGED
@@ -193,46 +231,195 @@ class Simulation:
         self.status[still & arrested] = ARRESTED
         self.status[still & ~arrested] = RUNNING
 
-    def _snapshot(self) -> None:
+    def _snapshot(self, stream: bool = True) -> None:
         s = self.state
         Wc, _ = strain_energy(self.model, s.u, need_stress=False)
         Wn = cell_avg_T(Wc, self.model.st) / self.model.area
+        dead = self.status == DIVERGED
 
         def host(x):
-            return x.detach().float().cpu().numpy()
+            a = x.detach().float().cpu().numpy()
+            a[dead] = np.nan
+            return a
 
-        self.snapshots.append((self.t, {"phi": host(s.phi[:, 0]), "strain_energy": host(Wn[:, 0]),
-                                        "ux": host(s.u[:, 0]), "uy": host(s.u[:, 1])}))
+        fields = {"phi": host(s.phi[:, 0]), "strain_energy": host(Wn[:, 0]), "ux": host(s.u[:, 0]),
+                  "uy": host(s.u[:, 1])}
+        self.snapshots.append((self.t, fields))
+        if stream and self._streams is not None:
+            self._streams.snapshot(self.t, fields)
 
     def done(self) -> bool:
         """True when every member has reached the end or diverged (arrested members may restart)."""
         return bool(np.all((self.status == REACHED_END) | (self.status == DIVERGED)))
 
+    # checkpoints ----------------------------------------------------------------------
+    def checkpoint_payload(self) -> dict[str, Any]:
+        """Everything a resumed run needs to continue bitwise (tensors, str, int, float only)."""
+        def f64(a) -> torch.Tensor:
+            return torch.as_tensor(np.asarray(a, dtype=np.float64))
+
+        last_tip = self._last_tip if self._last_tip is not None else (np.full(len(self.members), np.nan),) * 2
+        host = {"status": torch.as_tensor(self.status.astype(np.int64)), "diverged_time": f64(self.diverged_time),
+                "d": f64(self._d), "last_tip_x": f64(last_tip[0]), "last_tip_y": f64(last_tip[1]),
+                "has_last_tip": self._last_tip is not None, "last_move_t": f64(self._last_move_t),
+                "last_move_x": f64(self._last_move_x if self._last_move_x is not None else np.full(len(self.members), np.nan)),
+                "has_last_move_x": self._last_move_x is not None}
+        series = {"time": f64(self.series.time), "status": torch.as_tensor(np.array(self.series.status, dtype=np.int64))}
+        for k, rows in self.series.rows.items():
+            series[k] = f64(rows)
+        return {"config_yaml": OmegaConf.to_yaml(self.cfg, resolve=True), "step": int(self.step), "t": float(self.t),
+                "state": {k: getattr(self.state, k).detach().cpu() for k in STATE_FIELDS}, "host": host,
+                "series": series, "rng": rng_state(),
+                "relax_iterations": int(self.relax_info["iterations"])}
+
+    def save_checkpoint(self, path: str | Path | None = None) -> Path:
+        """Write a checkpoint (default: ``checkpoint.pt`` beside ``output.path``) atomically; return its path."""
+        path = Path(path) if path is not None else self.checkpoint_file
+        if path is None:
+            raise ValueError("no checkpoint path: set output.path or pass a path")
+        out, secs, size = save_checkpoint(path, self.checkpoint_payload())
+        self.checkpoints.append({"t": self.t, "seconds": secs, "bytes": size})
+        log.info("checkpoint at t = %.4g tau: %s (%.3g MB in %.2f s)", self.t, out, size / 1e6, secs)
+        return out
+
+    @property
+    def checkpoint_file(self) -> Path | None:
+        """Where periodic checkpoints go: beside ``output.path`` (None without an output path)."""
+        p = self.cfg.output.path
+        return Path(p).with_name(CHECKPOINT_FILENAME) if p else None
+
+    def _resume(self, ck: dict[str, Any]) -> None:
+        old = OmegaConf.to_container(OmegaConf.create(ck["config_yaml"]), resolve=True)
+        new = OmegaConf.to_container(self.cfg, resolve=True)
+        diff = config_diff(old, new)
+        if diff:
+            flat_old, flat_new = flatten(old), flatten(new)
+            detail = "; ".join(f"{k}: checkpoint {flat_old.get(k, '<absent>')!r}, now {flat_new.get(k, '<absent>')!r}"
+                               for k in diff)
+            raise ConfigError(f"resume={self.cfg.resume!r}: the checkpoint was written with a different config "
+                              f"({detail}); only output.* and time.* keys may change on resume")
+        st = ck["state"]
+        self.state = State(**{k: st[k].to(device=self.device, dtype=self.dtype) for k in STATE_FIELDS})
+        self.step = int(ck["step"])
+        self.t = self.step * self.dt if abs(self.step * self.dt - ck["t"]) < 1e-9 * max(1.0, ck["t"]) else float(ck["t"])
+        h = ck["host"]
+        self.status = h["status"].numpy().astype(np.int8)
+        self.diverged_time = h["diverged_time"].numpy().copy()
+        self._d = h["d"].numpy().copy()
+        self._last_tip = (h["last_tip_x"].numpy().copy(), h["last_tip_y"].numpy().copy()) if h["has_last_tip"] else None
+        self._last_move_t = h["last_move_t"].numpy().copy()
+        self._last_move_x = h["last_move_x"].numpy().copy() if h["has_last_move_x"] else None
+        ser = ck["series"]
+        self.series = _Series(time=[float(x) for x in ser["time"]], status=[r for r in ser["status"].numpy().astype(np.int8)])
+        self.series.rows = {k: [r for r in v.numpy()] for k, v in ser.items() if k not in ("time", "status")}
+        set_rng_state(ck["rng"])
+        self.relax_info = {"iterations": int(ck.get("relax_iterations", 0)), "residual": float("nan")}
+        self.resumed_from = ck["path"]
+        self.snapshots = self._old_snapshots(old, ck["path"])
+        log.info("resumed from %s at t = %.6g tau (step %d)", ck["path"], self.t, self.step)
+
+    def _old_snapshots(self, old_cfg: dict[str, Any], ck_path: str) -> list[tuple[float, dict[str, np.ndarray]]]:
+        """Snapshots at requested times up to the checkpoint, from the old run's complete or partial file."""
+        from torchfrac.output.stream import partial_paths, read_snapshots
+
+        wanted = sorted(float(t) for t in old_cfg["output"]["snapshot_times"] if float(t) <= self.t + 1e-9)
+        if not wanted:
+            return []
+        old_path = old_cfg["output"]["path"]
+        if old_path is None:
+            log.warning("resume: the checkpoint's run had no output.path; snapshots before t = %.4g are lost", self.t)
+            return []
+        final = Path(old_path)
+        if not final.is_absolute() and not final.exists():
+            final = Path(ck_path).parent / final.name
+        candidates = [final, partial_paths(final)[1]]
+        for c in candidates:
+            if c.exists():
+                snaps = [s for s in read_snapshots(c, self.t) if any(abs(s[0] - w) < 1e-9 for w in wanted)]
+                if len(snaps) == len(wanted):
+                    return snaps
+        log.warning("resume: snapshots at t = %s tau were not found beside the checkpoint (%s); they are lost",
+                    wanted, ", ".join(str(c) for c in candidates))
+        return []
+
     # the loop -------------------------------------------------------------------------
     def run(self, progress: bool | None = None):
-        """Run to ``time.t_end`` or until every member has reached the end or diverged; return the Dataset."""
+        """Run to ``time.t_end`` or until every member has reached the end or diverged; return the Dataset.
+
+        With ``output.path`` set, the time series and snapshots stream to ``*.partial.nc`` files as the run
+        goes, checkpoints are written every ``output.checkpoint_interval`` tau and at the end, and the
+        complete NetCDF (and PNG) is written at the end, also when the run fails or is interrupted by
+        SIGINT/SIGTERM (``run_status`` says which).
+        """
         cfg = self.cfg
         steps_per_out = max(1, round(cfg.output.interval / self.dt))
         n_total = math.ceil(cfg.time.t_end / self.dt - 1e-9)
-        snap_times = sorted(float(t) for t in cfg.output.snapshot_times)
+        snap_times = sorted(float(t) for t in cfg.output.snapshot_times if float(t) > self.t + 1e-9)
+        ck_every = cfg.output.checkpoint_interval
+        next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
         show = cfg.output.progress if progress is None else progress
-        bar = _Progress(cfg.time.t_end, enabled=show, members=len(self.members))
+        bar = _Progress(cfg.time.t_end, enabled=show, members=len(self.members), t0=self.t)
         wall0 = _time.perf_counter()
-        if not self.series.time:
-            self._sample()
-        while self.step < n_total and not self.done():
-            n = min(steps_per_out, n_total - self.step)
-            self.advance(n)
-            self._sample()
-            while snap_times and self.t >= snap_times[0] - 1e-9:
-                snap_times.pop(0)
-                self._snapshot()
-            bar.update(self.t, self.series.rows["tip_x"][-1], self._speeds())
-        if not self.snapshots or self.snapshots[-1][0] != self.t:
-            self._snapshot()
-        bar.close()
+        self.run_status = "running"
+        self._open_streams()
+        try:
+            with StopOnSignals() as stop:
+                if not self.series.time:
+                    self._sample()
+                while self.step < n_total and not self.done() and stop.received is None:
+                    n = min(steps_per_out, n_total - self.step)
+                    self.advance(n)
+                    self._sample()
+                    while snap_times and self.t >= snap_times[0] - 1e-9:
+                        snap_times.pop(0)
+                        self._snapshot()
+                    if self.checkpoint_file is not None and self.t >= next_ck - 1e-9:
+                        self.save_checkpoint()
+                        next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every
+                    bar.update(self.t, self.series.rows["tip_x"][-1], self._speeds())
+            bar.close()
+            self.run_status = f"interrupted by {stop.name}" if stop.received is not None else "completed"
+            if stop.received is None and (not self.snapshots or self.snapshots[-1][0] != self.t):
+                self._snapshot(stream=False)
+            if self.checkpoint_file is not None:
+                self.save_checkpoint()
+        except BaseException as e:
+            bar.close()
+            self.run_status = f"failed: {type(e).__name__}: {e}"
+            self.wall_time = _time.perf_counter() - wall0
+            try:
+                self._finish()
+            except Exception as e2:  # noqa: BLE001 - the original error is re-raised below
+                log.error("could not write the output of the failed run: %s", e2)
+            raise
         self.wall_time = _time.perf_counter() - wall0
+        return self._finish()
+
+    def _open_streams(self) -> None:
+        self._streams = None
+        if not self.cfg.output.path:
+            return
+        from torchfrac.output.netcdf import SERIES_ATTRS
+        from torchfrac.output.stream import RunStreams
+
+        x, y = self.grid.coords()
+        self._streams = RunStreams(self.cfg.output.path, self._member_coords(), x.numpy(), y.numpy(),
+                                   OmegaConf.to_yaml(self.cfg, resolve=True), SERIES_ATTRS)
+        for t, st, i in zip(self.series.time, self.series.status, range(len(self.series.time))):
+            self._streams.sample(t, {k: v[i] for k, v in self.series.rows.items()}, st)
+        for t, fields in self.snapshots:
+            self._streams.snapshot(t, fields)
+
+    def _finish(self):
+        """Build the Dataset; with an output path write the complete file (and PNG), then drop the streams."""
         ds = self.dataset()
+        if self.cfg.output.path:
+            save(ds, self.cfg.output.path, self.cfg.output.plot)
+            if self._streams is not None:
+                self._streams.remove()
+        elif self._streams is not None:
+            self._streams.close()
+        self._streams = None
         return ds
 
     def _speeds(self) -> np.ndarray:
@@ -243,6 +430,16 @@ class Simulation:
         y = self.series.rows["tip_y"]
         dt = t[-1] - t[-2]
         return np.hypot(x[-1] - x[-2], y[-1] - y[-2]) / dt / self.beta
+
+    def _member_coords(self) -> dict[str, np.ndarray]:
+        return {
+            "G0_over_Gamma0": np.array([m.G0_over_Gamma0 for m in self.members]),
+            "ell0_over_xi": np.array([m.ell0_over_xi for m in self.members]),
+            "ec_over_mu": self.ec,
+            "beta": self.beta,
+            "seed": np.array([m.seed for m in self.members], dtype=np.int64),
+            "eps_yy": self.eps,
+        }
 
     def dataset(self):
         """The run so far as an xarray Dataset (see README for the schema)."""
@@ -258,14 +455,7 @@ class Simulation:
             vx = np.zeros_like(series["tip_x"])
             vy = np.zeros_like(series["tip_y"])
         series.update(vx=vx, vy=vy, v=np.hypot(vx, vy))
-        members = {
-            "G0_over_Gamma0": np.array([m.G0_over_Gamma0 for m in self.members]),
-            "ell0_over_xi": np.array([m.ell0_over_xi for m in self.members]),
-            "ec_over_mu": self.ec,
-            "beta": self.beta,
-            "seed": np.array([m.seed for m in self.members], dtype=np.int64),
-            "eps_yy": self.eps,
-        }
+        members = self._member_coords()
         snaps = None
         if self.snapshots:
             x, y = self.grid.coords()
@@ -282,7 +472,11 @@ class Simulation:
             "dt_limit_phi": self.limits["phi"],
             "relax_iterations": int(self.relax_info["iterations"]),
             "command": " ".join(sys.argv),
+            "run_status": self.run_status,
+            "steps": int(self.step),
         }
+        if self.resumed_from:
+            attrs["resumed_from"] = self.resumed_from
         rec = RunRecord(time=t, members=members, series=series, status=np.stack(self.series.status, axis=1),
                         diverged_time=self.diverged_time, snapshots=snaps,
                         config_yaml=OmegaConf.to_yaml(self.cfg, resolve=True), attrs=attrs)
@@ -292,7 +486,7 @@ class Simulation:
 class _Progress:
     """tqdm bar on a terminal, log lines otherwise."""
 
-    def __init__(self, t_end: float, enabled: bool, members: int):
+    def __init__(self, t_end: float, enabled: bool, members: int, t0: float = 0.0):
         self.enabled = enabled
         self.t_end = t_end
         self.tty = sys.stderr.isatty()
@@ -301,7 +495,7 @@ class _Progress:
         if enabled and self.tty:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=t_end, unit="tau", desc="torchfrac", leave=True,
+            self.bar = tqdm(total=t_end, initial=t0, unit="tau", desc="torchfrac", leave=True,
                             bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.1f}/{total:.1f} tau [{elapsed}<{remaining}] {postfix}")
 
     def update(self, t: float, tips: np.ndarray, speeds: np.ndarray) -> None:
@@ -334,10 +528,38 @@ def save(ds, path: str | Path, plot: bool = True) -> Path:
 
 
 def simulate(cfg: Any, path: str | Path | None = None):
-    """Run a config to the end and return its Dataset; writes NetCDF (and PNG) when a path is set."""
-    sim = Simulation.from_config(cfg)
-    ds = sim.run()
-    out = path if path is not None else sim.cfg.output.path
-    if out:
-        save(ds, out, sim.cfg.output.plot)
-    return ds
+    """Run a config to the end and return its Dataset; with a path (or ``output.path``) the run streams,
+    checkpoints and writes its NetCDF (and PNG) there."""
+    cfg = to_config(cfg)
+    if path is not None:
+        cfg.output.path = str(path)
+    return Simulation.from_config(cfg).run()
+
+
+def estimate_sizes(sim: Simulation) -> dict[str, float]:
+    """Upper bounds (bytes, uncompressed) of what a run writes and holds in memory, before it starts."""
+    cfg, g = sim.cfg, sim.grid
+    B, nodes = len(sim.members), g.nx * g.ny
+    item = 4 if cfg.dtype == "float32" else 8
+    n_samples = math.ceil(cfg.time.t_end / cfg.output.interval) + 1
+    series = n_samples * B * 16 * 8
+    n_req = sum(1 for t in cfg.output.snapshot_times if float(t) <= cfg.time.t_end)
+    snap_one = B * 4 * nodes * 4
+    final_file = series + (n_req + 1) * snap_one
+    checkpoint = B * 9 * nodes * item + series
+    streams = series + n_req * snap_one
+    writes_checkpoints = cfg.output.checkpoint_interval is not None or cfg.output.path is not None
+    output = final_file + streams + (2 * checkpoint if writes_checkpoints else 0)
+    work = max(STEP_FIELDS * item, RELAX_FIELDS * 8 if cfg.init.relax and not cfg.resume else 0)
+    memory = B * nodes * work + (n_req + 1) * snap_one
+    return {"output_bytes": float(output), "file_bytes": float(final_file), "checkpoint_bytes": float(checkpoint),
+            "snapshot_bytes": float(snap_one), "memory_bytes": float(memory)}
+
+
+def _describe_sizes(sz: dict[str, float]) -> str:
+    def mb(x: float) -> str:
+        return f"{x / 1e6:.3g} MB"
+
+    return (f"output {mb(sz['output_bytes'])} on disk at most (NetCDF {mb(sz['file_bytes'])} before compression, "
+            f"{mb(sz['snapshot_bytes'])} per snapshot, checkpoint {mb(sz['checkpoint_bytes'])}), "
+            f"memory about {mb(sz['memory_bytes'])}")

@@ -122,7 +122,8 @@ def _versions() -> tuple[str, str]:
     return version, torch.__version__
 
 
-def _global_attrs(record: RunRecord) -> dict[str, object]:
+def global_attrs(config_yaml: str, extra: dict[str, object] | None = None) -> dict[str, object]:
+    """CF global attributes (Conventions, title, source with versions, history, ...) plus ``extra``."""
     version, torch_version = _versions()
     stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     attrs: dict[str, object] = {
@@ -132,9 +133,9 @@ def _global_attrs(record: RunRecord) -> dict[str, object]:
         "history": f"{stamp} created by torchfrac",
         "references": REFERENCES,
         "units_note": UNITS_NOTE,
-        "config": record.config_yaml,
+        "config": config_yaml,
     }
-    for key, value in record.attrs.items():
+    for key, value in (extra or {}).items():
         attrs[key] = int(value) if isinstance(value, bool) else value
     return attrs
 
@@ -208,7 +209,7 @@ def build_dataset(record: RunRecord) -> xr.Dataset:
                 SNAPSHOT_DIMS, values, _var_attrs(units, long_name)
             )
 
-    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=_global_attrs(record))
+    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=global_attrs(record.config_yaml, record.attrs))
 
 
 def _encoding(ds: xr.Dataset) -> dict[str, dict[str, object]]:

@@ -1,0 +1,221 @@
+"""Checkpoints, exact restarts, crash-safe streams, SIGTERM/kill -9, divergence freezing, failing sweep jobs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import xarray as xr
+
+from torchfrac.checkpoint import load_checkpoint
+from torchfrac.config import ConfigError, to_config
+from torchfrac.simulation import DIVERGED, STATE_FIELDS, Simulation
+
+SMALL = {"geometry": {"H": 8.19, "W": 12.6, "end_margin": 1.0}, "time": {"t_end": 4.0},
+         "output": {"interval": 0.5, "progress": False, "plot": False, "snapshot_times": [1.0, 3.0],
+                    "checkpoint_interval": 1.0}}
+
+CLI = ["geometry.H=8.19", "geometry.W=12.6", "geometry.end_margin=1", "time.t_end=5", "output.interval=0.25",
+       "output.checkpoint_interval=1", "output.snapshot_times=[1,2,4.5]", "output.plot=false", "output.progress=false"]
+
+
+def _cfg(path, **over):
+    cfg = to_config(SMALL)
+    cfg.output.path = str(path)
+    for key, value in over.items():
+        section, name = key.split("__") if "__" in key else (None, key)
+        (cfg[section] if section else cfg)[name] = value
+    return cfg
+
+
+def _same_data(a: xr.Dataset, b: xr.Dataset) -> None:
+    assert set(a.data_vars) == set(b.data_vars)
+    for name in a.variables:
+        assert a[name].equals(b[name]), name
+
+
+def test_checkpoint_resume_is_bitwise_and_rewrites_the_same_series(tmp_path):
+    full = Simulation.from_config(_cfg(tmp_path / "full/run.nc"))
+    full.run()
+    first = Simulation.from_config(_cfg(tmp_path / "first/run.nc", time__t_end=2.0))
+    first.run()
+    ck = torch.load(tmp_path / "first/checkpoint.pt", weights_only=True)
+    assert ck["step"] == first.step and ck["t"] == pytest.approx(2.0) and "rng" in ck and ck["config_yaml"]
+    second = Simulation.from_config(_cfg(tmp_path / "second/run.nc", resume=str(tmp_path / "first")))
+    assert second.step == first.step
+    second.run()
+    assert second.step == full.step
+    for name in STATE_FIELDS:
+        assert torch.equal(getattr(full.state, name), getattr(second.state, name)), name
+    a = xr.open_dataset(tmp_path / "full/run.nc")
+    b = xr.open_dataset(tmp_path / "second/run.nc")
+    _same_data(a, b)
+    assert list(b.snapshot_time.values) == [1.0, 3.0, 4.0]
+    assert b.attrs["run_status"] == "completed" and b.attrs["resumed_from"].endswith("checkpoint.pt")
+    assert not list((tmp_path / "second").glob("*.partial.nc")), "streams are removed once run.nc is complete"
+
+
+def test_resume_refuses_a_different_config_and_names_the_keys(tmp_path):
+    Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0)).run()
+    bad = _cfg(tmp_path / "b/run.nc", resume=str(tmp_path / "a"))
+    bad.material.beta = 0.3
+    bad.load.G0_over_Gamma0 = 2.0
+    with pytest.raises(ConfigError, match=r"material\.beta.*0\.28.*0\.3.*load\.G0_over_Gamma0|load\.G0_over_Gamma0.*"
+                                          r"material\.beta"):
+        Simulation.from_config(bad)
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable torchfrac checkpoint"):
+        Simulation.from_config(_cfg(tmp_path / "c/run.nc", resume=str(junk)))
+    with pytest.raises(ConfigError, match="resume="):
+        Simulation.from_config(_cfg(tmp_path / "c/run.nc", resume=str(tmp_path / "nowhere")))
+
+
+def test_checkpoint_holds_plain_data_only(tmp_path):
+    sim = Simulation.from_config(_cfg(tmp_path / "run.nc", time__t_end=0.5))
+    path = sim.save_checkpoint(tmp_path / "ck.pt")
+    ck = load_checkpoint(path)
+    assert set(ck["state"]) == set(STATE_FIELDS)
+    assert ck["format"] == "torchfrac-checkpoint" and isinstance(ck["torchfrac_version"], str)
+    assert not list(tmp_path.glob(".*.tmp")), "no temporary file is left behind"
+
+
+def test_one_unstable_member_is_frozen_and_the_others_equal_solo_runs():
+    base = {"geometry": {"H": 8.19, "W": 12.6, "end_margin": 1.0}, "time": {"t_end": 1.5, "check_dt": False},
+            "output": {"interval": 0.5, "progress": False}, "dtype": "float64"}
+    batch = Simulation.from_config({**base, "material": {"beta": [0.28, 40.0, 0.3]}})
+    ds = batch.run()
+    assert list(ds.final_status.values) == [0, DIVERGED, 0]
+    assert ds.diverged_time.values[1] == pytest.approx(0.5)
+    assert np.isfinite(ds.tip_x.values[1, 0]) and np.isnan(ds.tip_x.values[1, 1:]).all(), "last good sample kept"
+    assert np.isnan(ds.phi.values[:, 1]).all() and np.isfinite(ds.phi.values[:, 0]).all()
+    frozen = batch.state.u[1].clone()
+    batch.advance(20)
+    assert torch.equal(batch.state.u[1], frozen), "a frozen member does not move"
+    for b, beta in ((0, 0.28), (2, 0.3)):
+        solo = Simulation.from_config({**base, "material": {"beta": beta}})
+        dsolo = solo.run()
+        for name in ("tip_x", "total_energy", "dissipated_energy"):
+            assert np.array_equal(ds[name].values[b], dsolo[name].values[0]), (b, name)
+
+
+def _cli(args, **kw):
+    return [sys.executable, "-m", "torchfrac", *args], kw
+
+
+def _wait_for_records(proc, part: Path, n: int, timeout: float = 180.0) -> int:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        assert proc.poll() is None, "the run ended before it could be stopped"
+        if part.exists() and (part.parent / "checkpoint.pt").exists():
+            try:
+                with xr.open_dataset(part) as ds:
+                    if ds.sizes["time"] >= n:
+                        return ds.sizes["time"]
+            except (OSError, ValueError):
+                pass
+        time.sleep(0.05)
+    raise AssertionError("no records appeared")
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted CLI run of the kill/SIGTERM tests' config."""
+    out = tmp_path_factory.mktemp("ref")
+    r = subprocess.run([sys.executable, "-m", "torchfrac", *CLI, f"hydra.run.dir={out}"], capture_output=True,
+                       text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    return xr.open_dataset(out / "run.nc")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_killed_run_leaves_readable_output_and_resumes_to_the_same_file(tmp_path, reference, sig):
+    run1 = tmp_path / "run1"
+    proc = subprocess.Popen([sys.executable, "-m", "torchfrac", *CLI, f"hydra.run.dir={run1}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_records(proc, run1 / "run.partial.nc", 10)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    if sig == signal.SIGKILL:
+        assert proc.returncode == -signal.SIGKILL
+        with xr.open_dataset(run1 / "run.partial.nc") as part:
+            n = part.sizes["time"]
+            assert n >= 10 and part.tip_x.attrs["units"] == "xi"
+            assert np.array_equal(part.tip_x.values.T, reference.tip_x.values[:, :n]), "streamed records are exact"
+        assert not (run1 / "run.nc").exists()
+    else:
+        assert proc.returncode == 143, err
+        with xr.open_dataset(run1 / "run.nc") as ds:
+            assert ds.attrs["run_status"] == "interrupted by SIGTERM"
+            t_stop = float(ds.time.values[-1])
+        assert load_checkpoint(run1)["t"] == pytest.approx(t_stop)
+        assert json.loads((run1 / "status.json").read_text())["run_status"] == "interrupted by SIGTERM"
+        assert not list(run1.glob("*.partial.nc"))
+    run2 = tmp_path / "run2"
+    r = subprocess.run([sys.executable, "-m", "torchfrac", *CLI, f"hydra.run.dir={run2}", f"resume={run1}"],
+                       capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    with xr.open_dataset(run2 / "run.nc") as resumed:
+        _same_data(reference, resumed)
+
+
+def test_a_failing_job_does_not_stop_the_sweep_and_says_why(tmp_path):
+    sweep = tmp_path / "sweep"
+    args = ["-m", "geometry.H=8.19", "geometry.W=12.6", "geometry.end_margin=1", "time.t_end=1", "output.interval=0.5",
+            "time.check_dt=false", "output.plot=false", "material.beta=0.28,40,-1", f"hydra.sweep.dir={sweep}"]
+    r = subprocess.run([sys.executable, "-m", "torchfrac", *args], capture_output=True, text=True, timeout=300,
+                       check=False)
+    assert r.returncode == 0, r.stderr
+    status = {int(p.parent.name): json.loads(p.read_text()) for p in sweep.glob("*/status.json")}
+    assert sorted(status) == [0, 1, 2]
+    assert status[0]["run_status"] == "completed" and status[0]["exit_code"] == 0
+    assert status[1]["run_status"] == "diverged" and status[1]["member_status"] == ["diverged"]
+    with xr.open_dataset(sweep / "1" / "run.nc") as ds:
+        assert int(ds.final_status.values[0]) == DIVERGED
+    assert status[2]["run_status"] == "invalid config" and "material.beta" in status[2]["error"]
+    assert not (sweep / "2" / "run.nc").exists()
+
+
+def test_output_size_is_estimated_and_capped(tmp_path):
+    cfg = _cfg(tmp_path / "run.nc", time__t_end=1.0)
+    sim = Simulation.from_config(cfg)
+    sz = sim.sizes
+    nodes = sim.grid.nx * sim.grid.ny
+    assert sz["snapshot_bytes"] == 4 * nodes * 4
+    assert sz["output_bytes"] > sz["file_bytes"] >= 2 * sz["snapshot_bytes"]
+    cfg.output.snapshot_times = [0.1 * i for i in range(10)]
+    cfg.output.max_bytes = 1.0e5
+    with pytest.raises(ConfigError, match=r"output\.max_bytes.*per snapshot"):
+        Simulation.from_config(cfg)
+    cfg.output.max_bytes = None
+    Simulation.from_config(cfg)
+    assert not (tmp_path / "run.nc").exists()
+
+
+def test_sigint_in_process_stops_with_checkpoint_and_complete_file(tmp_path):
+    import threading
+
+    cfg = _cfg(tmp_path / "run.nc", time__t_end=500.0, load__G0_over_Gamma0=0.8)  # arrests: runs until stopped
+    sim = Simulation.from_config(cfg)
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        sim.run()
+    finally:
+        timer.cancel()
+    assert sim.run_status == "interrupted by SIGINT" and 0 < sim.t < 500.0
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, "the handler is restored"
+    with xr.open_dataset(tmp_path / "run.nc") as ds:
+        assert ds.attrs["run_status"] == "interrupted by SIGINT"
+        assert float(ds.time.values[-1]) == pytest.approx(sim.t)
+    assert load_checkpoint(tmp_path)["step"] == sim.step

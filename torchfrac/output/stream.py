@@ -1,0 +1,160 @@
+"""Crash-safe streaming of a run's records while it runs.
+
+A :class:`RecordStream` is an append-only netCDF file in the CDF-5 format
+(``NETCDF3_64BIT_DATA``) with one unlimited record dimension. Each record is
+written, then the file is synced, which updates the record count in the
+header last: a process killed at any moment (``kill -9`` included) leaves a
+file that opens with xarray and holds every record synced before the kill.
+(HDF5-based NETCDF4 files are not used here: a write interrupted mid-way can
+leave an HDF5 file that no longer opens.) The complete, compressed NETCDF4
+file is written separately at the end of the run.
+
+Layout of the two streams of a run ``run.nc``:
+
+- ``run.partial.nc``: dims (time, member); every time series sampled at the
+  output interval, the member coordinates and ``status`` (int8 flags).
+- ``run.snapshots.partial.nc``: dims (snapshot_time, member, y, x); the
+  float32 snapshot fields.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import netCDF4
+import numpy as np
+
+from torchfrac.output.netcdf import (
+    MEMBER_ATTRS,
+    SNAPSHOT_ATTRS,
+    STATUS_MEANINGS,
+    global_attrs,
+)
+
+STREAM_SERIES = ("tip_x", "tip_y", "d", "kinetic_energy", "elastic_energy", "surface_energy", "potential_energy",
+                 "dissipated_energy", "total_energy")
+
+
+def partial_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
+    """The series and snapshot stream files that go with the final file ``path``."""
+    p = Path(path)
+    return p.with_name(p.stem + ".partial.nc"), p.with_name(p.stem + ".snapshots.partial.nc")
+
+
+class RecordStream:
+    """Append-only CDF-5 file with an unlimited record dimension; each :meth:`append` is synced to disk.
+
+    ``fixed``: ``{name: (dims, values, units, long_name)}`` written once;
+    ``records``: ``{name: (dims after the record dim, numpy dtype, units, long_name)}``.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], record_dim: str, record_attrs: tuple[str, str],
+                 dims: dict[str, int], fixed: dict[str, tuple], records: dict[str, tuple],
+                 attrs: dict[str, object]):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.record_dim = record_dim
+        self.n = 0
+        nc = netCDF4.Dataset(self.path, "w", format="NETCDF3_64BIT_DATA")
+        nc.createDimension(record_dim, None)
+        for name, size in dims.items():
+            nc.createDimension(name, size)
+        v = nc.createVariable(record_dim, "f8", (record_dim,))
+        v.units, v.long_name = record_attrs
+        for name, (vdims, values, units, long_name) in fixed.items():
+            values = np.asarray(values)
+            var = nc.createVariable(name, values.dtype, vdims)
+            var.units, var.long_name = units, long_name
+            var[:] = values
+        for name, (vdims, dtype, units, long_name) in records.items():
+            var = nc.createVariable(name, dtype, (record_dim, *vdims))
+            var.units, var.long_name = units, long_name
+            if name == "status":
+                var.flag_values = np.arange(len(STATUS_MEANINGS), dtype=np.int8)
+                var.flag_meanings = " ".join(STATUS_MEANINGS)
+        nc.setncatts({k: v for k, v in attrs.items() if v is not None})
+        nc.sync()
+        self.nc = nc
+
+    def append(self, coord: float, values: dict[str, np.ndarray]) -> None:
+        """Write one record (the record coordinate last), then sync."""
+        i = self.n
+        for name, val in values.items():
+            self.nc.variables[name][i] = val
+        self.nc.variables[self.record_dim][i] = coord
+        self.nc.sync()
+        self.n += 1
+
+    def close(self) -> None:
+        if self.nc is not None and self.nc.isopen():
+            self.nc.close()
+        self.nc = None
+
+
+def series_stream(path: Path, members: dict[str, np.ndarray], config_yaml: str,
+                  series_attrs: dict[str, tuple[str, str]]) -> RecordStream:
+    """The stream of time series (``*.partial.nc``) of a batch."""
+    n = len(next(iter(members.values())))
+    fixed = {name: (("member",), np.asarray(members[name], dtype=np.int64 if name == "seed" else np.float64), *ua)
+             for name, ua in MEMBER_ATTRS.items()}
+    records = {name: (("member",), "f8", *series_attrs[name]) for name in STREAM_SERIES}
+    records["status"] = (("member",), "i1", "1", "member run status")
+    attrs = global_attrs(config_yaml, {"run_status": "in progress: partial stream (the complete file is written at "
+                                                     "the end of the run)"})
+    return RecordStream(path, "time", ("tau", "simulated time"), {"member": n}, fixed, records, attrs)
+
+
+def snapshot_stream(path: Path, n_member: int, x: np.ndarray, y: np.ndarray, config_yaml: str) -> RecordStream:
+    """The stream of snapshot fields (``*.snapshots.partial.nc``)."""
+    fixed = {"x": (("x",), np.asarray(x, np.float64), "xi", "node x coordinate (material frame)"),
+             "y": (("y",), np.asarray(y, np.float64), "xi", "node y coordinate (material frame)")}
+    records = {name: (("member", "y", "x"), "f4", *ua) for name, ua in SNAPSHOT_ATTRS.items()}
+    attrs = global_attrs(config_yaml, {"run_status": "in progress: partial stream of snapshots"})
+    return RecordStream(path, "snapshot_time", ("tau", "simulated time of snapshot"),
+                        {"member": n_member, "y": len(y), "x": len(x)}, fixed, records, attrs)
+
+
+def read_snapshots(path: str | os.PathLike[str], upto: float) -> list[tuple[float, dict[str, np.ndarray]]]:
+    """Snapshots at times <= ``upto`` (tau) from a snapshot stream or a complete run file."""
+    out: list[tuple[float, dict[str, np.ndarray]]] = []
+    with netCDF4.Dataset(path) as nc:
+        if "snapshot_time" not in nc.variables:
+            return out
+        times = np.asarray(nc.variables["snapshot_time"][:], dtype=np.float64)
+        for i, t in enumerate(times):
+            if t <= upto + 1e-9:
+                fields = {}
+                for name in SNAPSHOT_ATTRS:
+                    var = nc.variables[name]
+                    var.set_auto_mask(False)
+                    fields[name] = np.asarray(var[i], dtype=np.float32)
+                out.append((float(t), fields))
+    return out
+
+
+class RunStreams:
+    """The two streams of a run (series and snapshots), opened together and removed once the final file exists."""
+
+    def __init__(self, final_path: str | os.PathLike[str], members: dict[str, np.ndarray], x: np.ndarray,
+                 y: np.ndarray, config_yaml: str, series_attrs: dict[str, tuple[str, str]]):
+        self.series_path, self.snap_path = partial_paths(final_path)
+        n = len(next(iter(members.values())))
+        self.series = series_stream(self.series_path, members, config_yaml, series_attrs)
+        self.snaps = snapshot_stream(self.snap_path, n, x, y, config_yaml)
+
+    def sample(self, t: float, values: dict[str, np.ndarray], status: np.ndarray) -> None:
+        self.series.append(t, {**{k: values[k] for k in STREAM_SERIES}, "status": status.astype(np.int8)})
+
+    def snapshot(self, t: float, fields: dict[str, np.ndarray]) -> None:
+        self.snaps.append(t, fields)
+
+    def close(self) -> None:
+        self.series.close()
+        self.snaps.close()
+
+    def remove(self) -> None:
+        """Close and delete both streams (after the complete file has been written)."""
+        self.close()
+        self.series_path.unlink(missing_ok=True)
+        self.snap_path.unlink(missing_ok=True)
