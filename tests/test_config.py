@@ -54,6 +54,12 @@ def test_presets_compose():
         ("material.J_guard=0.3", "material.J_guard"),
         ("material.residual=-1", "material.residual"),
         ("geometry.end_margin=10", "geometry.end_margin"),
+        ("output.path=/tmp/torchfrac-test-dir-not-a-file", "output.path"),
+        ("output.path=/proc/torchfrac/run.nc", "output.path"),
+        ("output.checkpoint_interval=-1", "output.checkpoint_interval"),
+        ("output.snapshot_times=[1,nan]", "output.snapshot_times[1]"),
+        ("init.relax_tol=0", "init.relax_tol"),
+        ("resume=/nonexistent/checkpoint.pt", "resume"),
     ],
 )
 def test_bad_input_names_the_key(override, key):

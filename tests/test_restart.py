@@ -219,3 +219,12 @@ def test_sigint_in_process_stops_with_checkpoint_and_complete_file(tmp_path):
         assert ds.attrs["run_status"] == "interrupted by SIGINT"
         assert float(ds.time.values[-1]) == pytest.approx(sim.t)
     assert load_checkpoint(tmp_path)["step"] == sim.step
+
+
+def test_resume_with_another_dt_keeps_counting_time_from_the_checkpoint(tmp_path):
+    Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0, output__snapshot_times=[])).run()
+    sim = Simulation.from_config(_cfg(tmp_path / "b/run.nc", time__t_end=2.0, time__dt=0.0025,
+                                      output__snapshot_times=[], resume=str(tmp_path / "a")))
+    ds = sim.run()
+    assert sim.t == pytest.approx(2.0) and sim.step == 200 + 400
+    assert np.allclose(np.diff(ds.time.values), 0.5)

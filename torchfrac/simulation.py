@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import sys
 import time as _time
 from dataclasses import dataclass, field
@@ -99,6 +100,7 @@ class Simulation:
         elif any(self.dt > v for v in self.limits.values()):
             log.warning("time.dt=%g tau is above a stability limit (%s) and time.check_dt=false: members may diverge",
                         self.dt, ", ".join(f"{k} {v:.4g}" for k, v in self.limits.items()))
+        _check_output_path(cfg.output.path)
         self.sizes = estimate_sizes(self)
         limit = cfg.output.max_bytes
         if limit is not None and self.sizes["output_bytes"] > limit:
@@ -111,6 +113,8 @@ class Simulation:
         self.tip_x0 = g.crack_tip * self.grid.W
         self.t = 0.0
         self.step = 0
+        # t = t_base + (step - step_base) dt; (0, 0) unless resumed with a different time.dt
+        self._t_base, self._step_base = 0.0, 0
         B = len(self.members)
         self.status = np.full(B, RUNNING, dtype=np.int8)
         self.diverged_time = np.full(B, np.nan)
@@ -167,7 +171,7 @@ class Simulation:
         """Advance every member by ``n_steps`` steps of ``time.dt``."""
         self.state = advance(self.model, self.state, self.dt, int(n_steps))
         self.step += int(n_steps)
-        self.t = self.step * self.dt
+        self.t = self._t_base + (self.step - self._step_base) * self.dt
         return self.state
 
     def energies(self) -> dict[str, np.ndarray]:
@@ -301,7 +305,9 @@ class Simulation:
         st = ck["state"]
         self.state = State(**{k: st[k].to(device=self.device, dtype=self.dtype) for k in STATE_FIELDS})
         self.step = int(ck["step"])
-        self.t = self.step * self.dt if abs(self.step * self.dt - ck["t"]) < 1e-9 * max(1.0, ck["t"]) else float(ck["t"])
+        self.t = float(ck["t"])
+        if self.step * self.dt != self.t:  # time.dt changed on resume: count time from the checkpoint
+            self._t_base, self._step_base = self.t, self.step
         h = ck["host"]
         self.status = h["status"].numpy().astype(np.int8)
         self.diverged_time = h["diverged_time"].numpy().copy()
@@ -353,7 +359,7 @@ class Simulation:
         """
         cfg = self.cfg
         steps_per_out = max(1, round(cfg.output.interval / self.dt))
-        n_total = math.ceil(cfg.time.t_end / self.dt - 1e-9)
+        n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
         snap_times = sorted(float(t) for t in cfg.output.snapshot_times if float(t) > self.t + 1e-9)
         ck_every = cfg.output.checkpoint_interval
         next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
@@ -534,6 +540,21 @@ def simulate(cfg: Any, path: str | Path | None = None):
     if path is not None:
         cfg.output.path = str(path)
     return Simulation.from_config(cfg).run()
+
+
+def _check_output_path(path: str | None) -> None:
+    """A writable ``*.nc`` file path (its directory is created), checked before any work."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.suffix != ".nc" or p.is_dir():
+        raise ConfigError(f"output.path={path!r} must name a .nc file (not a directory)")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"output.path={path!r}: cannot create its directory ({e.strerror})") from None
+    if not os.access(p.parent, os.W_OK):
+        raise ConfigError(f"output.path={path!r}: its directory is not writable")
 
 
 def estimate_sizes(sim: Simulation) -> dict[str, float]:
