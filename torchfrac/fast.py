@@ -1,0 +1,389 @@
+"""Fast paths of the step: torch.compile of a staged form of ``step_fn``.
+
+``make_advance(model, dt, mode)`` returns ``advance(state, n_steps) -> State``:
+
+- ``mode="false"``: the eager :func:`torchfrac.stepper.step_fn` loop.
+- ``mode="true"``: the compiled staged step (below); Inductor C++ on CPU,
+  Triton on CUDA, where the ``n_steps`` loop is also captured in a CUDA
+  graph (replayed for every full chunk of steps).
+- ``mode="auto"``: compiled on CUDA, and on CPU for batches of at least
+  ``AUTO_CPU_MIN_CELLS`` members x nodes; eager otherwise (docs/performance.md).
+
+Why a staged step: compiling ``step_fn`` as written lets Inductor fuse the
+whole step (eight chained 2x2 stencils, node -> cell -> node -> ...) into
+one loop nest that recomputes neighbour values many times over (slower than
+eager, docs/performance.md). :func:`staged_step` is the same discrete
+scheme, term by term, split into nine stages, each a single stencil level
+(a cell stage reads node fields at the four corners, a node stage reads cell
+fields of the four surrounding cells); each stage is compiled on its own
+(``fullgraph=True``, ``dynamic=False``), so its outputs are materialised and
+nothing is recomputed across stages. Cell fields that node stages gather
+over are written into persistent buffers with a ring of zeros, and the
+Laplacian of phi is taken from weighted edge differences in such buffers,
+so no kernel needs bounds masks or clamped indices (both defeat Inductor's
+C++ vectorisation). It differs from ``step_fn`` only by floating-point
+round-off (summation order), checked by tests/test_fast.py and
+scripts/bench.py.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+
+import torch
+
+from torchfrac.model import Model, dg_fn, g_fn
+from torchfrac.state import State
+from torchfrac.stepper import step_fn
+
+MODES = ("auto", "true", "false")
+
+
+# ----------------------------------------------------------------------------------------------
+# stencil pieces as shifted slices (the kernels of grid.py, written out)
+
+def _corners(x: torch.Tensor):
+    """The four corner nodes (SW, SE, NW, NE) of every cell of a node field."""
+    return x[..., :-1, :-1], x[..., :-1, 1:], x[..., 1:, :-1], x[..., 1:, 1:]
+
+
+def _into(P: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+    """Write a cell field into the interior of ``P`` ``[..., ny+1, nx+1]``, a buffer with a ring of zero cells.
+
+    Cell stages hand the fields that node stages gather over in this form, so
+    the gathers below are plain shifted slices. (``F.pad`` in the graph does the
+    same but Inductor's C++ code for it, masked vector loads, ran 2x slower than
+    this in-place write into a persistent buffer whose ring stays zero.)
+    """
+    P[..., 1:-1, 1:-1] = c
+    return P
+
+
+def _at(P: torch.Tensor, a: int, b: int) -> torch.Tensor:
+    """Node-shaped view of a padded cell field: the cell that has node (j, i) as its corner (a, b)."""
+    return P[..., (1 if a == 0 else 0):(None if a == 0 else -1), (1 if b == 0 else 0):(None if b == 0 else -1)]
+
+
+def _avg_T(P: torch.Tensor) -> torch.Tensor:
+    """``cell_avg_T`` of a padded cell field: each cell gives 1/4 of its value to each corner."""
+    return 0.25 * ((_at(P, 0, 0) + _at(P, 0, 1)) + (_at(P, 1, 0) + _at(P, 1, 1)))
+
+
+def _edges_into(Ph: torch.Tensor, Pv: torch.Tensor, phi: torch.Tensor, wy: torch.Tensor, wx: torch.Tensor):
+    """Weighted edge differences of a node field into zero-ringed buffers (see :func:`_lap`)."""
+    Ph[..., :, 1:-1] = wy * (phi[..., :, 1:] - phi[..., :, :-1])
+    Pv[..., 1:-1, :] = wx * (phi[..., 1:, :] - phi[..., :-1, :])
+
+
+def _lap(Ph: torch.Tensor, Pv: torch.Tensor, dx: float) -> torch.Tensor:
+    """``-edge_div(edge_diff(phi))`` from :func:`_edges_into` buffers.
+
+    It is the sum over a node's edges of (number of cells sharing the edge) x
+    (difference along it) / dx^2: ``wy [ny, 1]`` counts the cells of a horizontal
+    edge in row j (1 on the top and bottom rows, 2 inside), ``wx [nx]`` those of a
+    vertical edge in column i. ``Ph`` ``[..., ny, nx+1]`` and ``Pv`` ``[..., ny+1, nx]``
+    have zero first/last columns/rows, so the sums are plain slices.
+    """
+    return ((Ph[..., :, 1:] - Ph[..., :, :-1]) + (Pv[..., 1:, :] - Pv[..., :-1, :])) * (1.0 / dx**2)
+
+
+# ----------------------------------------------------------------------------------------------
+# the eight stages of one step (node stages N*, cell stages C*)
+
+class _Stages:
+    """The stages of :func:`staged_step` for one model and dt (constants closed over)."""
+
+    def __init__(self, model: Model, dt: float):
+        g = model.grid
+        self.model = model
+        self.dt = float(dt)
+        self.dx = float(g.dx)
+        self.b2dt = (0.5 * self.dt) * model.beta**2
+        self.kin = 1.0 / (2.0 * model.ec * model.beta**2)
+        self.inv_ec = 1.0 / model.ec
+        self.eta = float(model.residual)
+        self.degraded = model.mass == "degraded"
+        dev, dt_ = model.device, model.dtype
+        wy = torch.full((g.ny, 1), 2.0, dtype=dt_, device=dev)
+        wy[0] = wy[-1] = 1.0
+        wx = torch.full((g.nx,), 2.0, dtype=dt_, device=dev)
+        wx[0] = wx[-1] = 1.0
+        self.wy, self.wx = wy, wx
+        self.half_inv_area = 0.5 / model.area
+        self.const_mass = (g.dx**2) * model.area
+
+    # node: phi predictor
+    def n_half(self, phi, rate):
+        return torch.clamp(phi + (0.5 * self.dt) * torch.clamp(rate, max=0.0), min=0.0)
+
+    # node -> cell: g and g' of the predicted phi*
+    def c_phi_half(self, ph, Pgw, Ph, Pv):
+        _edges_into(Ph, Pv, ph, self.wy, self.wx)
+        a, b, c, d = _corners(ph)
+        pc = 0.25 * (a + b + c + d)
+        return _into(Pgw, g_fn(pc) + self.eta), dg_fn(pc)
+
+    def _mass(self, gw):
+        if self.degraded:
+            return (self.dx**2) * _avg_T(gw)
+        return self.const_mass
+
+    # cell -> node: half kick and drift
+    def n_drift(self, u, p, force, gw_h):
+        p_h = p + self.b2dt * force
+        v_h = p_h / self._mass(gw_h)
+        return p_h, v_h, u + self.dt * v_h
+
+    # node -> cell: strain energy and edge stress of u', phi-rate drive at the midpoint
+    def c_strain(self, u1, v_h, strain, dg_h, Pq):
+        m = self.model
+        inv = 1.0 / self.dx
+        ux, uy = u1[:, 0:1], u1[:, 1:2]
+        a, b, c, d = _corners(ux)
+        xb, xt, xl, xr = (b - a) * inv, (d - c) * inv, (c - a) * inv, (d - b) * inv
+        a, b, c, d = _corners(uy)
+        yb, yt, yl, yr = (b - a) * inv, (d - c) * inv, (c - a) * inv, (d - b) * inv
+        # triangles SW, SE, NW, NE: F11 = 1 + ux_x, F12 = ux_y, F21 = uy_x, F22 = 1 + uy_y
+        tri = ((xb, xl, yb, yl), (xb, xr, yb, yr), (xt, xl, yt, yl), (xt, xr, yt, yr))
+        Ws, Ps = [], []
+        for f11, f12, f21, f22 in tri:
+            W, P = m.material(1.0 + f11, f12, f21, 1.0 + f22, j_min=m.j_min, j_guard=m.j_guard)
+            Ws.append(W)
+            Ps.append(P)
+        W1 = 0.25 * (Ws[0] + Ws[1] + Ws[2] + Ws[3])
+        sw, se, nw, ne = Ps
+        sig = torch.cat([
+            0.25 * (sw[0] + se[0]), 0.25 * (nw[0] + ne[0]), 0.25 * (sw[1] + nw[1]), 0.25 * (se[1] + ne[1]),
+            0.25 * (sw[2] + se[2]), 0.25 * (nw[2] + ne[2]), 0.25 * (sw[3] + nw[3]), 0.25 * (se[3] + ne[3]),
+        ], dim=1)
+        q = (0.5 * (strain + W1)) * self.inv_ec - 1.0
+        if self.degraded:
+            v2 = (v_h * v_h).sum(dim=1, keepdim=True)
+            a, b, c, d = _corners(v2)
+            q = q - self.kin * (0.25 * (a + b + c + d))
+        return W1, sig, _into(Pq, dg_h * q)
+
+    # cell -> node: phi step
+    def n_phi(self, phi, Ph, Pv, q_m):
+        r = (_lap(Ph, Pv, self.dx) - _avg_T(q_m)) * self.half_inv_area
+        return torch.clamp(phi + self.dt * torch.clamp(r, max=0.0), min=0.0)
+
+    # node -> cell: g and g' of phi', weighted edge stress (g + eta) sig
+    def c_phi(self, phi1, sig, Pgw, Pw, Ph, Pv):
+        _edges_into(Ph, Pv, phi1, self.wy, self.wx)
+        a, b, c, d = _corners(phi1)
+        pc = 0.25 * (a + b + c + d)
+        gw = g_fn(pc) + self.eta
+        return _into(Pgw, gw), dg_fn(pc), _into(Pw, gw * sig)
+
+    # cell -> node: force, second half kick, velocity
+    def n_kick(self, p_h, wsig, gw1):
+        # edge_div of (g + eta) sig: corner (a, b) of a cell gets the kernel taps k[a][b] of its
+        # edges (bottom e0: -1 at (0,0), +1 at (0,1); top e1: -1 (1,0), +1 (1,1); left e2: -1 (0,0),
+        # +1 (1,0); right e3: -1 (0,1), +1 (1,1))
+        comps = []
+        for k in (0, 4):
+            def e(j, a, b, k=k):
+                return _at(wsig[:, k + j:k + j + 1], a, b)
+
+            comps.append(((-e(0, 0, 0) - e(2, 0, 0)) + (e(0, 0, 1) - e(3, 0, 1)))
+                         + ((e(2, 1, 0) - e(1, 1, 0)) + (e(1, 1, 1) + e(3, 1, 1))))
+        f1 = (-self.dx * torch.cat(comps, dim=1)) * self.model.free
+        p1 = p_h + self.b2dt * f1
+        return f1, p1, p1 / self._mass(gw1)
+
+    # node -> cell: phi-rate drive at the new state
+    def c_drive(self, v1, W1, dg1, Pq):
+        q = W1 * self.inv_ec - 1.0
+        if self.degraded:
+            v2 = (v1 * v1).sum(dim=1, keepdim=True)
+            a, b, c, d = _corners(v2)
+            q = q - self.kin * (0.25 * (a + b + c + d))
+        return _into(Pq, dg1 * q)
+
+    # cell -> node: phi-rate at the new state, dissipation of the step
+    def n_rate(self, phi1, q1, phi, Ph, Pv):
+        r1 = (_lap(Ph, Pv, self.dx) - _avg_T(q1)) * self.half_inv_area
+        dphi = phi1 - phi
+        ddiss = (2.0 * self.dx**2 / self.dt) * (self.model.area * dphi * dphi).sum(dim=(1, 2, 3))
+        return r1, ddiss
+
+    def buffers(self, s: State):
+        """Persistent padded cell buffers (zero ring) for a batch of this shape: g+eta, phi drive, weighted stress."""
+        b, _, ny, nx = s.phi.shape
+        key = (b, s.phi.dtype, s.phi.device)
+        if getattr(self, "_buf_key", None) != key:
+            z = s.phi.new_zeros
+            self._buf = (z(b, 1, ny + 1, nx + 1), z(b, 1, ny + 1, nx + 1), z(b, 8, ny + 1, nx + 1),
+                         z(b, 1, ny, nx + 1), z(b, 1, ny + 1, nx))
+            self._buf_key = key
+        return self._buf
+
+    NAMES = ("n_half", "c_phi_half", "n_drift", "c_strain", "n_phi", "c_phi", "n_kick", "c_drive", "n_rate")
+
+
+def _staged(S, s: State, buffers) -> State:
+    Pgw, Pq, Pw, Ph, Pv = buffers
+    ph = S.n_half(s.phi, s.rate)
+    gw_h, dg_h = S.c_phi_half(ph, Pgw, Ph, Pv)
+    p_h, v_h, u1 = S.n_drift(s.u, s.p, s.force, gw_h)
+    W1, sig, q_m = S.c_strain(u1, v_h, s.strain, dg_h, Pq)
+    phi1 = S.n_phi(s.phi, Ph, Pv, q_m)
+    gw1, dg1, wsig = S.c_phi(phi1, sig, Pgw, Pw, Ph, Pv)
+    f1, p1, v1 = S.n_kick(p_h, wsig, gw1)
+    q1 = S.c_drive(v1, W1, dg1, Pq)
+    r1, ddiss = S.n_rate(phi1, q1, s.phi, Ph, Pv)
+    return State(u=u1, p=p1, phi=phi1, force=f1, rate=r1, strain=W1, dissipated=s.dissipated + ddiss)
+
+
+def staged_step(model: Model, s: State, dt: float) -> State:
+    """``step_fn`` as eight single-stencil stages (eager; same scheme, round-off apart)."""
+    S = _Stages(model, dt)
+    return _staged(S, s, S.buffers(s))
+
+
+class _Compiled:
+    """Each stage of :class:`_Stages` compiled on its own (``fullgraph=True``, ``dynamic=False``)."""
+
+    def __init__(self, stages: _Stages, **compile_kw):
+        for name in _Stages.NAMES:
+            setattr(self, name, torch.compile(getattr(stages, name), fullgraph=True, dynamic=False, **compile_kw))
+
+
+def compiled_step(model: Model, dt: float, split: bool = True, **compile_kw) -> Callable[[State], State]:
+    """``state -> state`` of the staged step, compiled per stage (``split``) or as one graph."""
+    S = _Stages(model, dt)
+    if split:
+        C = _Compiled(S, **compile_kw)
+        return lambda s: _staged(C, s, S.buffers(s))
+    one = torch.compile(lambda s, buf: _staged(S, s, buf), fullgraph=True, dynamic=False, **compile_kw)
+    return lambda s: one(s, S.buffers(s))
+
+
+def compile_available(device: torch.device | str) -> bool:
+    """Whether torch.compile can build kernels for ``device`` (a C++ compiler on CPU, Triton on CUDA)."""
+    return _compile_available(torch.device(device).type)
+
+
+@functools.lru_cache(maxsize=None)
+def _compile_available(kind: str) -> bool:
+    dev = torch.device(kind)
+    try:
+        if dev.type == "cuda":
+            from torch.utils._triton import has_triton
+
+            return torch.cuda.is_available() and has_triton()
+        if dev.type == "cpu":
+            import shutil
+
+            from torch._inductor import cpp_builder
+
+            return shutil.which(cpp_builder.get_cpp_compiler()) is not None
+    except Exception:  # noqa: BLE001 - any failure to probe means "not available"
+        return False
+    return False
+
+
+AUTO_CPU_MIN_CELLS = 256 * 256
+
+
+def resolve_mode(mode: str, model: Model) -> bool:
+    """``True`` if ``mode`` (auto | true | false) selects the compiled path for ``model``.
+
+    ``auto``: compiled on CUDA; on CPU compiled only for batches of at least
+    ``AUTO_CPU_MIN_CELLS`` members x nodes, where the compiled step was several
+    times faster than eager (docs/performance.md); below that eager (no compile
+    time, and small grids gain less).
+    """
+    if mode not in MODES:
+        raise ValueError(f"solver.compile={mode!r} is unknown; allowed: {', '.join(MODES)}")
+    dev = model.device
+    if mode == "false":
+        return False
+    if mode == "true":
+        if not compile_available(dev):
+            raise ValueError(f"solver.compile=true but torch.compile has no backend for device {dev.type!r} here "
+                             "(no C++ compiler on CPU / no Triton on CUDA); use solver.compile=auto or false")
+        return True
+    if not compile_available(dev):
+        return False
+    return dev.type == "cuda" or model.ec.shape[0] * model.grid.n_cells >= AUTO_CPU_MIN_CELLS
+
+
+def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool = True,
+                 chunk: int = 16) -> Callable[[State, int], State]:
+    """``advance(state, n_steps) -> State`` for ``model`` and ``dt``, eager or compiled (see module doc).
+
+    On CUDA with ``cuda_graph`` the compiled path captures ``chunk`` steps in one
+    CUDA graph (static input/output buffers, replayed; the remainder runs
+    uncaptured). The returned state owns its tensors.
+    """
+    if not resolve_mode(mode, model):
+        def eager(s: State, n_steps: int) -> State:
+            for _ in range(int(n_steps)):
+                s = step_fn(model, s, dt)
+            return s
+
+        eager.compiled = False
+        return eager
+    step = compiled_step(model, dt)
+    if model.device.type == "cuda" and cuda_graph:
+        run = _CudaGraphLoop(step, chunk)
+    else:
+        def run(s: State, n_steps: int) -> State:
+            for _ in range(int(n_steps)):
+                s = step(s)
+            return s
+
+    run.compiled = True
+    return run
+
+
+_FIELDS = ("u", "p", "phi", "force", "rate", "strain", "dissipated")
+
+
+class _CudaGraphLoop:
+    """``chunk`` compiled steps captured in one ``torch.cuda.CUDAGraph`` and replayed (CUDA only).
+
+    The captured graph ends by copying its result into its own static input,
+    so replays chain without host work; a remainder of ``n_steps % chunk``
+    runs as plain compiled calls.
+    """
+
+    def __init__(self, step: Callable[[State], State], chunk: int):
+        self.step = step
+        self.chunk = max(1, int(chunk))
+        self.graph = None
+        self.static: State | None = None
+
+    def _capture(self, s: State) -> None:
+        self.static = State(**{k: getattr(s, k).clone() for k in _FIELDS})
+        side = torch.cuda.Stream()
+        side.wait_stream(torch.cuda.current_stream())
+        with torch.cuda.stream(side):  # compile and allocate outside the capture
+            x = self.static
+            for _ in range(2):
+                x = self.step(x)
+        torch.cuda.current_stream().wait_stream(side)
+        self.graph = torch.cuda.CUDAGraph()
+        with torch.cuda.graph(self.graph):
+            x = self.static
+            for _ in range(self.chunk):
+                x = self.step(x)
+            for k in _FIELDS:
+                getattr(self.static, k).copy_(getattr(x, k))
+
+    def __call__(self, s: State, n_steps: int) -> State:
+        full, rest = divmod(int(n_steps), self.chunk)
+        if full:
+            if self.graph is None or any(getattr(s, k).shape != getattr(self.static, k).shape for k in _FIELDS):
+                self._capture(s)
+            for k in _FIELDS:
+                getattr(self.static, k).copy_(getattr(s, k))
+            for _ in range(full):
+                self.graph.replay()
+            s = State(**{k: getattr(self.static, k).clone() for k in _FIELDS})
+        for _ in range(rest):
+            s = self.step(s)
+        return s
