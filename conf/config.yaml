@@ -9,6 +9,7 @@ defaults:
   - noise: none
   - init: relaxed
   - output: default
+  - solver: default
   - optional experiment: null
   - _self_
 

@@ -75,6 +75,13 @@ class InitConfig:
 
 
 @dataclass
+class SolverConfig:
+    """How the step runs: ``compile`` auto | true | false (torchfrac.fast.make_advance)."""
+
+    compile: str = "auto"
+
+
+@dataclass
 class OutputConfig:
     interval: float = 1.0
     path: str | None = None
@@ -96,6 +103,7 @@ class Config:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     init: InitConfig = field(default_factory=InitConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    solver: SolverConfig = field(default_factory=SolverConfig)
     device: str = "auto"
     dtype: str = "float32"
 
@@ -164,6 +172,12 @@ def resolve(cfg: Any) -> Resolved:
         raise ValueError(f"grid.stencil={cfg.grid.stencil!r} is unknown; allowed: conv, shift")
     if cfg.device not in ("auto", "cpu", "cuda"):
         raise ValueError(f"device={cfg.device!r} is unknown; allowed: auto, cpu, cuda")
+    # YAML / override booleans (true, false) reach the str field as "True" / "False"
+    comp = cfg.solver.compile
+    if isinstance(comp, str) and comp in ("True", "False"):
+        cfg.solver.compile = comp = comp.lower()
+    if comp not in ("auto", "true", "false"):
+        raise ValueError(f"solver.compile={comp!r} is unknown; allowed: auto, true, false")
     if cfg.dtype not in ("float32", "float64"):
         raise ValueError(f"dtype={cfg.dtype!r} is unknown; allowed: float32, float64")
     for key in ("geometry.H", "geometry.W", "grid.dx", "time.dt", "time.t_end", "time.arrest_time",

@@ -20,13 +20,14 @@ from omegaconf import OmegaConf
 
 from torchfrac import diagnostics
 from torchfrac.config import Member, Resolved, resolve
+from torchfrac.fast import make_advance
 from torchfrac.geometry import background_strain, ec_over_mu, free_mask, grid_from_lengths, seed_crack_phi, stretched_u
 from torchfrac.grid import cell_avg_T
 from torchfrac.model import Model, make_model, strain_energy
 from torchfrac.relax import relax
 from torchfrac.stability import check_dt, dt_limits
 from torchfrac.state import State
-from torchfrac.stepper import advance, init_fn
+from torchfrac.stepper import init_fn
 
 log = logging.getLogger("torchfrac")
 
@@ -142,7 +143,9 @@ class Simulation:
     # stepping -----------------------------------------------------------------------
     def advance(self, n_steps: int) -> State:
         """Advance every member by ``n_steps`` steps of ``time.dt``."""
-        self.state = advance(self.model, self.state, self.dt, int(n_steps))
+        if getattr(self, "_advance", (None,))[0] is not self.model:  # solver.compile path, built on first use
+            self._advance = (self.model, make_advance(self.model, self.dt, self.cfg.solver.compile))
+        self.state = self._advance[1](self.state, int(n_steps))
         self.step += int(n_steps)
         self.t = self.step * self.dt
         return self.state
