@@ -152,22 +152,30 @@ def time_steps(step, s: State, device, min_time: float, max_steps: int) -> tuple
     return best, n
 
 
+CHECK_MAX_CELLS = 2**24
+
+
 def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
-    m64, s64 = random_case(ny, nx, B)
-    ref = s64
-    for _ in range(args.check_steps):
-        ref = step_fn(m64, ref, DT)
     nodes = ny * nx
+    # correctness reference: eager float64 on the bench device; above CHECK_MAX_CELLS members x nodes the
+    # check runs on a smaller batch of the same grid (a separate compile), the timing on the full batch
+    Bc = B if B * nodes <= CHECK_MAX_CELLS else max(1, CHECK_MAX_CELLS // nodes)
+    m64c, s64c = to(*random_case(ny, nx, Bc), torch.float64, device)
+    ref = s64c
+    for _ in range(args.check_steps):
+        ref = step_fn(m64c, ref, DT)
+    m64, s64 = (m64c, s64c) if Bc == B else random_case(ny, nx, B)
     floor_s = FLOOR_WORDS * torch.finfo(dtype).bits // 8 * B * nodes / bw
     eager_t = None
     for name, build in paths.items():
         if name.startswith("compiled") and not compile_available(device):
             print(f"  {name}: no torch.compile backend on {device}; skipped", flush=True)
             continue
-        m, s = to(m64, s64, dtype, device, stencil="shift" if name in ("eager-shift", "compiled-stepfn") else "conv")
-        step = (lambda s, m=m: step_fn(m, s, DT)) if name == "eager-shift" else build(m)
+        stencil = "shift" if name in ("eager-shift", "compiled-stepfn") else "conv"
+        mc, sc = to(m64c, s64c, dtype, device, stencil=stencil)
+        step = (lambda s, m=mc: step_fn(m, s, DT)) if name == "eager-shift" else build(mc)
         t0 = time.perf_counter()
-        x = step(s)
+        x = step(sc)
         sync(device)
         first = time.perf_counter() - t0
         for _ in range(args.check_steps - 1):
@@ -181,6 +189,10 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
             row.update(t=float("nan"), cups=float("nan"), speedup=float("nan"), floor=float("nan"))
             out_rows.append(row)
             continue
+        if Bc != B:
+            m, x = to(m64, s64, dtype, device, stencil=stencil)
+            step = (lambda s, m=m: step_fn(m, s, DT)) if name == "eager-shift" else build(m)
+            x = step(x)
         t, n = time_steps(step, x, device, args.min_time, args.max_steps)
         if name == "eager":
             eager_t = t

@@ -5,13 +5,12 @@ from pathlib import Path
 
 import pytest
 import torch
+from helpers import strip
 
 import torchfrac
 from torchfrac.fast import compile_available, make_advance, resolve_mode, staged_step
 from torchfrac.simulation import Simulation
 from torchfrac.stepper import step_fn
-
-from helpers import strip
 
 FIELDS = ("u", "p", "phi", "force", "rate", "strain", "dissipated")
 TINY = ["geometry.H=4.41", "geometry.W=8.4", "geometry.end_margin=1", "time.t_end=1", "output.progress=false",

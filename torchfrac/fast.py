@@ -266,7 +266,7 @@ def compile_available(device: torch.device | str) -> bool:
     return _compile_available(torch.device(device).type)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compile_available(kind: str) -> bool:
     dev = torch.device(kind)
     try:
