@@ -82,6 +82,13 @@ class InitConfig:
 
 
 @dataclass
+class SolverConfig:
+    """How the step runs: ``compile`` auto | true | false (torchfrac.fast.make_advance)."""
+
+    compile: str = "auto"
+
+
+@dataclass
 class OutputConfig:
     interval: float = 1.0
     path: str | None = None
@@ -105,6 +112,7 @@ class Config:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     init: InitConfig = field(default_factory=InitConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    solver: SolverConfig = field(default_factory=SolverConfig)
     device: str = "auto"
     dtype: str = "float32"
     resume: str | None = None
@@ -202,6 +210,10 @@ def _validate_scalars(cfg: DictConfig) -> None:
     _choice("grid.stencil", cfg.grid.stencil, ("conv", "shift"))
     _choice("device", cfg.device, ("auto", "cpu", "cuda"))
     _choice("dtype", cfg.dtype, ("float32", "float64"))
+    # YAML / override booleans (true, false) reach the str field as "True" / "False"
+    if cfg.solver.compile in ("True", "False"):
+        cfg.solver.compile = cfg.solver.compile.lower()
+    _choice("solver.compile", cfg.solver.compile, ("auto", "true", "false"))
     _number("material.J_min", m.J_min, 0.0, 1.0, hi_open=True)
     _number("material.J_guard", m.J_guard, 0.0, m.J_min, lo_open=False)
     _number("material.residual", m.residual, 0.0, 0.1, lo_open=False, hi_open=True)
