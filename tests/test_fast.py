@@ -89,3 +89,31 @@ def test_bench_quick_correctness_check():
     rc = bench.main(["--quick", "--sizes", "33", "--batches", "1,2", "--paths", "eager,staged-eager", "--no-write",
                      "--min-time", "0.01", "--threads", str(torch.get_num_threads())])
     assert rc == 0
+
+
+def test_auto_compiles_long_cpu_runs_only_where_a_compiler_exists():
+    m, _, _ = strip(H=4.2, W=8.4, relax_u=False)
+    cells = m.grid.n_cells
+    assert resolve_mode("auto", m, n_steps=100) is False
+    assert resolve_mode("auto", m, n_steps=int(2e8 / cells)) is compile_available("cpu")
+
+
+def test_auto_falls_back_to_eager_when_the_compile_fails(monkeypatch, caplog):
+    import torchfrac.fast as fast
+
+    m, s, _ = strip(H=4.2, W=8.4, relax_u=False)
+
+    def broken(model, dt, **kw):
+        def step(state):
+            raise RuntimeError("no compiler today")
+        return step
+
+    monkeypatch.setattr(fast, "compiled_step", broken)
+    monkeypatch.setattr(fast, "resolve_mode", lambda mode, model, n_steps=None: True)
+    adv = fast.make_advance(m, 0.005, "auto")
+    out = adv(s, 3)
+    ref = make_advance(m, 0.005, "false")(s, 3)
+    assert adv.compiled is False and "running eager" in caplog.text
+    assert torch.equal(out.u, ref.u) and torch.equal(out.phi, ref.phi)
+    with pytest.raises(RuntimeError, match="no compiler today"):
+        fast.make_advance(m, 0.005, "true")(s, 1)

@@ -7,7 +7,10 @@
   Triton on CUDA, where the ``n_steps`` loop is also captured in a CUDA
   graph (replayed for every full chunk of steps).
 - ``mode="auto"``: compiled on CUDA, and on CPU for batches of at least
-  ``AUTO_CPU_MIN_CELLS`` members x nodes; eager otherwise (docs/performance.md).
+  ``AUTO_CPU_MIN_CELLS`` members x cells or runs of at least
+  ``AUTO_CPU_MIN_WORK`` member-cell-steps (where the compile time, 20-30 s,
+  is repaid); eager otherwise, and eager (with a warning) if compiling fails
+  (docs/performance.md).
 
 Why a staged step: compiling ``step_fn`` as written lets Inductor fuse the
 whole step (eight chained 2x2 stencils, node -> cell -> node -> ...) into
@@ -29,6 +32,7 @@ scripts/bench.py.
 from __future__ import annotations
 
 import functools
+import logging
 from collections.abc import Callable
 
 import torch
@@ -38,6 +42,7 @@ from torchfrac.state import State
 from torchfrac.stepper import step_fn
 
 MODES = ("auto", "true", "false")
+log = logging.getLogger("torchfrac")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -286,15 +291,18 @@ def _compile_available(kind: str) -> bool:
 
 
 AUTO_CPU_MIN_CELLS = 256 * 256
+AUTO_CPU_MIN_WORK = 1.0e8
 
 
-def resolve_mode(mode: str, model: Model) -> bool:
+def resolve_mode(mode: str, model: Model, n_steps: int | None = None) -> bool:
     """``True`` if ``mode`` (auto | true | false) selects the compiled path for ``model``.
 
-    ``auto``: compiled on CUDA; on CPU compiled only for batches of at least
-    ``AUTO_CPU_MIN_CELLS`` members x nodes, where the compiled step was several
-    times faster than eager (docs/performance.md); below that eager (no compile
-    time, and small grids gain less).
+    ``auto``: compiled on CUDA; on CPU compiled for batches of at least
+    ``AUTO_CPU_MIN_CELLS`` members x cells, where the compiled step was several
+    times faster than eager (docs/performance.md), or when the run's
+    ``n_steps`` make at least ``AUTO_CPU_MIN_WORK`` member-cell-steps (the
+    default run: 3e8; eager about 110 s, compiled 35 s plus a 20-30 s cold
+    compile on 2 cores); below that eager (no compile time).
     """
     if mode not in MODES:
         raise ValueError(f"solver.compile={mode!r} is unknown; allowed: {', '.join(MODES)}")
@@ -308,36 +316,61 @@ def resolve_mode(mode: str, model: Model) -> bool:
         return True
     if not compile_available(dev):
         return False
-    return dev.type == "cuda" or model.ec.shape[0] * model.grid.n_cells >= AUTO_CPU_MIN_CELLS
+    cells = model.ec.shape[0] * model.grid.n_cells
+    return dev.type == "cuda" or cells >= AUTO_CPU_MIN_CELLS or (n_steps is not None and
+                                                                 cells * n_steps >= AUTO_CPU_MIN_WORK)
 
 
 def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool = True,
-                 chunk: int = 16) -> Callable[[State, int], State]:
+                 chunk: int = 16, n_steps: int | None = None) -> Callable[[State, int], State]:
     """``advance(state, n_steps) -> State`` for ``model`` and ``dt``, eager or compiled (see module doc).
 
-    On CUDA with ``cuda_graph`` the compiled path captures ``chunk`` steps in one
+    ``n_steps`` (optional) is the run's total step count, used by ``auto``. On
+    CUDA with ``cuda_graph`` the compiled path captures ``chunk`` steps in one
     CUDA graph (static input/output buffers, replayed; the remainder runs
-    uncaptured). The returned state owns its tensors.
+    uncaptured). The returned state owns its tensors. With ``auto``, a compile
+    that fails on the first call falls back to eager with a warning.
     """
-    if not resolve_mode(mode, model):
-        def eager(s: State, n_steps: int) -> State:
-            for _ in range(int(n_steps)):
-                s = step_fn(model, s, dt)
-            return s
+    def eager(s: State, n: int) -> State:
+        for _ in range(int(n)):
+            s = step_fn(model, s, dt)
+        return s
 
-        eager.compiled = False
+    eager.compiled = False
+    if not resolve_mode(mode, model, n_steps):
         return eager
     step = compiled_step(model, dt)
     if model.device.type == "cuda" and cuda_graph:
         run = _CudaGraphLoop(step, chunk)
     else:
-        def run(s: State, n_steps: int) -> State:
-            for _ in range(int(n_steps)):
+        def run(s: State, n: int) -> State:
+            for _ in range(int(n)):
                 s = step(s)
             return s
 
     run.compiled = True
-    return run
+    return run if mode == "true" else _EagerOnFailure(run, eager)
+
+
+class _EagerOnFailure:
+    """The compiled loop, replaced for good by the eager one if its first call (the compile) raises."""
+
+    def __init__(self, run: Callable[[State, int], State], eager: Callable[[State, int], State]):
+        self.run, self.eager, self.tried = run, eager, False
+        self.compiled = True
+
+    def __call__(self, s: State, n: int) -> State:
+        if self.tried:
+            return self.run(s, n)
+        try:
+            out = self.run(s, n)
+        except Exception as e:  # noqa: BLE001 - any compile failure: the step is pure, rerun s eagerly
+            log.warning("solver.compile=auto: compiling the step failed (%s: %s); running eager",
+                        type(e).__name__, str(e).splitlines()[0] if str(e) else "")
+            self.run, self.compiled = self.eager, False
+            out = self.run(s, n)
+        self.tried = True
+        return out
 
 
 _FIELDS = ("u", "p", "phi", "force", "rate", "strain", "dissipated")

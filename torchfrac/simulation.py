@@ -171,7 +171,10 @@ class Simulation:
     def advance(self, n_steps: int) -> State:
         """Advance every member by ``n_steps`` steps of ``time.dt``."""
         if getattr(self, "_advance", (None,))[0] is not self.model:  # solver.compile path, built on first use
-            self._advance = (self.model, make_advance(self.model, self.dt, self.cfg.solver.compile))
+            n_run = math.ceil(self.cfg.time.t_end / self.dt)
+            self._advance = (self.model, make_advance(self.model, self.dt, self.cfg.solver.compile, n_steps=n_run))
+            log.info("step: %s (solver.compile=%s)", "compiled" if self._advance[1].compiled else "eager",
+                     self.cfg.solver.compile)
         self.state = self._advance[1](self.state, int(n_steps))
         self.step += int(n_steps)
         self.t = self._t_base + (self.step - self._step_base) * self.dt
