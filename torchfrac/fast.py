@@ -248,10 +248,18 @@ def staged_step(model: Model, s: State, dt: float) -> State:
     return _staged(S, s, S.buffers(s))
 
 
+RECOMPILE_LIMIT = 1024
+
+
 class _Compiled:
     """Each stage of :class:`_Stages` compiled on its own (``fullgraph=True``, ``dynamic=False``)."""
 
     def __init__(self, stages: _Stages, **compile_kw):
+        # Each stage is a method of _Stages, so every model (and grid shape) of a process adds one compiled
+        # entry to the same code object; the default limit (8) would end a parameter scan with a hard error.
+        dyn = torch._dynamo.config
+        dyn.recompile_limit = max(dyn.recompile_limit, RECOMPILE_LIMIT)
+        dyn.accumulated_recompile_limit = max(dyn.accumulated_recompile_limit, 64 * RECOMPILE_LIMIT)
         for name in _Stages.NAMES:
             setattr(self, name, torch.compile(getattr(stages, name), fullgraph=True, dynamic=False, **compile_kw))
 
