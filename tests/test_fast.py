@@ -99,7 +99,7 @@ def test_auto_compiles_long_cpu_runs_only_where_a_compiler_exists():
 
 
 def test_auto_falls_back_to_eager_when_the_compile_fails(monkeypatch, caplog):
-    import torchfrac.fast as fast
+    from torchfrac import fast
 
     m, s, _ = strip(H=4.2, W=8.4, relax_u=False)
 

@@ -183,10 +183,6 @@ def _number(key: str, value: Any, lo: float | None = None, hi: float | None = No
     return float(value)
 
 
-def _positive(key: str, value: Any, allow_zero: bool = False) -> float:
-    return _number(key, value, 0.0, lo_open=not allow_zero)
-
-
 def _choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise ConfigError(f"{key}={value!r} is unknown; allowed: {', '.join(allowed)}")

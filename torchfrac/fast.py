@@ -38,7 +38,7 @@ from collections.abc import Callable
 import torch
 
 from torchfrac.model import Model, dg_fn, g_fn
-from torchfrac.state import State
+from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import step_fn
 
 MODES = ("auto", "true", "false")
@@ -381,7 +381,6 @@ class _EagerOnFailure:
         return out
 
 
-_FIELDS = ("u", "p", "phi", "force", "rate", "strain", "dissipated")
 
 
 class _CudaGraphLoop:
@@ -399,7 +398,7 @@ class _CudaGraphLoop:
         self.static: State | None = None
 
     def _capture(self, s: State) -> None:
-        self.static = State(**{k: getattr(s, k).clone() for k in _FIELDS})
+        self.static = State(**{k: getattr(s, k).clone() for k in STATE_FIELDS})
         side = torch.cuda.Stream()
         side.wait_stream(torch.cuda.current_stream())
         with torch.cuda.stream(side):  # compile and allocate outside the capture
@@ -412,19 +411,19 @@ class _CudaGraphLoop:
             x = self.static
             for _ in range(self.chunk):
                 x = self.step(x)
-            for k in _FIELDS:
+            for k in STATE_FIELDS:
                 getattr(self.static, k).copy_(getattr(x, k))
 
     def __call__(self, s: State, n_steps: int) -> State:
         full, rest = divmod(int(n_steps), self.chunk)
         if full:
-            if self.graph is None or any(getattr(s, k).shape != getattr(self.static, k).shape for k in _FIELDS):
+            if self.graph is None or any(getattr(s, k).shape != getattr(self.static, k).shape for k in STATE_FIELDS):
                 self._capture(s)
-            for k in _FIELDS:
+            for k in STATE_FIELDS:
                 getattr(self.static, k).copy_(getattr(s, k))
             for _ in range(full):
                 self.graph.replay()
-            s = State(**{k: getattr(self.static, k).clone() for k in _FIELDS})
+            s = State(**{k: getattr(self.static, k).clone() for k in STATE_FIELDS})
         for _ in range(rest):
             s = self.step(s)
         return s

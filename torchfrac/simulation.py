@@ -30,14 +30,13 @@ from torchfrac.interrupt import StopOnSignals
 from torchfrac.model import Model, make_model, strain_energy
 from torchfrac.relax import relax
 from torchfrac.stability import check_dt, dt_limits
-from torchfrac.state import State
+from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import init_fn
 
 log = logging.getLogger("torchfrac")
 
 RUNNING, ARRESTED, REACHED_END, DIVERGED = 0, 1, 2, 3
 STATUS_NAMES = ("running", "arrested", "reached_end", "diverged")
-STATE_FIELDS = ("u", "p", "phi", "force", "rate", "strain", "dissipated")
 # Peak working sets per member and node, in fields of the run's dtype (stepping, eager) and in float64 fields
 # (the static relaxation), measured with ru_maxrss on a 165k-node, 2-member strip (docs/numerics.md).
 STEP_FIELDS = 130

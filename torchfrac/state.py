@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import torch
 
@@ -45,3 +45,7 @@ class State:
     def replace(self, **changes: torch.Tensor) -> State:
         """A copy with some fields replaced."""
         return replace(self, **changes)
+
+
+STATE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(State))
+"""Names of the State's tensor fields, in declaration order."""
