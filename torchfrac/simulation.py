@@ -162,6 +162,10 @@ class Simulation:
         if self.cfg.init.relax:
             m64 = self._model(torch.float64)
             u, self.relax_info = relax(m64, u, phi, tol=self.cfg.init.relax_tol, max_iter=self.cfg.init.relax_max_iter)
+            if not self.relax_info["residual"] <= self.cfg.init.relax_tol:
+                log.warning("init.relax stopped after %d iterations at relative residual %.3g > init.relax_tol=%g: "
+                            "the run starts from a state that is not in equilibrium (raise init.relax_max_iter)",
+                            self.relax_info["iterations"], self.relax_info["residual"], self.cfg.init.relax_tol)
         u = u.to(self.dtype)
         phi = phi.to(self.dtype)
         return init_fn(self.model, u, torch.zeros_like(u), phi)
