@@ -39,6 +39,7 @@ class MaterialConfig:
     J_min: float = 0.2
     J_guard: float = 0.1
     residual: float = 1.0e-6
+    void_quench: bool = True
 
 
 @dataclass

@@ -117,6 +117,8 @@ class _Stages:
         self.wy, self.wx = wy, wx
         self.half_inv_area = 0.5 / model.area
         self.const_mass = (g.dx**2) * model.area
+        self.quench = model.quenches
+        self.void_mass = (2.0 * g.dx**2 * model.residual) * model.area
 
     # node: phi predictor
     def n_half(self, phi, rate):
@@ -182,7 +184,7 @@ class _Stages:
         gw = g_fn(pc) + self.eta
         return _into(Pgw, gw), dg_fn(pc), _into(Pw, gw * sig)
 
-    # cell -> node: force, second half kick, velocity
+    # cell -> node: force, second half kick (and void quench), velocity
     def n_kick(self, p_h, wsig, gw1):
         # edge_div of (g + eta) sig: corner (a, b) of a cell gets the kernel taps k[a][b] of its
         # edges (bottom e0: -1 at (0,0), +1 at (0,1); top e1: -1 (1,0), +1 (1,1); left e2: -1 (0,0),
@@ -196,7 +198,14 @@ class _Stages:
                          + ((e(2, 1, 0) - e(1, 1, 0)) + (e(1, 1, 1) + e(3, 1, 1))))
         f1 = (-self.dx * torch.cat(comps, dim=1)) * self.model.free
         p1 = p_h + self.b2dt * f1
-        return f1, p1, p1 / self._mass(gw1)
+        M1 = self._mass(gw1)
+        if not self.quench:
+            return f1, p1, p1 / M1, None
+        void = M1 < self.void_mass
+        pv = torch.where(void, p1, 0.0)
+        removed = ((self.kin * (pv * pv).sum(dim=1, keepdim=True)) / M1).sum(dim=(1, 2, 3))
+        p1 = torch.where(void, 0.0, p1)
+        return f1, p1, p1 / M1, removed
 
     # node -> cell: phi-rate drive at the new state
     def c_drive(self, v1, W1, dg1, Pq):
@@ -236,10 +245,11 @@ def _staged(S, s: State, buffers) -> State:
     W1, sig, q_m = S.c_strain(u1, v_h, s.strain, dg_h, Pq)
     phi1 = S.n_phi(s.phi, Ph, Pv, q_m)
     gw1, dg1, wsig = S.c_phi(phi1, sig, Pgw, Pw, Ph, Pv)
-    f1, p1, v1 = S.n_kick(p_h, wsig, gw1)
+    f1, p1, v1, removed = S.n_kick(p_h, wsig, gw1)
     q1 = S.c_drive(v1, W1, dg1, Pq)
     r1, ddiss = S.n_rate(phi1, q1, s.phi, Ph, Pv)
-    return State(u=u1, p=p1, phi=phi1, force=f1, rate=r1, strain=W1, dissipated=s.dissipated + ddiss)
+    diss = s.dissipated + ddiss if removed is None else s.dissipated + ddiss + removed
+    return State(u=u1, p=p1, phi=phi1, force=f1, rate=r1, strain=W1, dissipated=diss)
 
 
 def staged_step(model: Model, s: State, dt: float) -> State:

@@ -52,7 +52,9 @@ class Model:
     - ``free``: ``[1, 2, ny, nx]`` 1 on free displacement DOF, 0 on held ones.
     - ``area``: ``[1, 1, ny, nx]`` node area fraction V_n.
     - ``elasticity``: name of the strain-energy law; ``mass``: ``degraded``
-      (f = g) or ``constant`` (f = 1); ``j_min``, ``j_guard``; ``residual`` (eta).
+      (f = g) or ``constant`` (f = 1); ``j_min``, ``j_guard``; ``residual`` (eta);
+      ``void_quench``: zero the momentum of void nodes after each step
+      (:func:`void_mask`; docs/numerics.md "Void nodes").
     """
 
     grid: Grid
@@ -66,6 +68,12 @@ class Model:
     j_min: float = 0.2
     j_guard: float = 0.1
     residual: float = 1e-6
+    void_quench: bool = True
+
+    @property
+    def quenches(self) -> bool:
+        """Whether the step zeroes void momentum (only with f = g: with f = 1 no node is void)."""
+        return self.void_quench and self.mass == "degraded"
 
     @property
     def material(self) -> Callable:
@@ -140,6 +148,24 @@ def nodal_mass(model: Model, g_c: torch.Tensor) -> torch.Tensor:
     return model.grid.dx**2 * cell_avg_T(fc, model.st)
 
 
+def void_mask(model: Model, M: torch.Tensor) -> torch.Tensor:
+    """Void nodes: lumped mass below twice its floor ``dx^2 V_n eta`` (every cell around them broken).
+
+    ``M`` is the nodal mass ``[B, 1, ny, nx]``; with f = g, M < 2 dx^2 V_n eta means the mean g of the
+    node's cells is below eta (phi_c below about 0.006 in all of them).
+    """
+    return M < (2.0 * model.grid.dx**2 * model.residual) * model.area
+
+
+def quench_void(model: Model, p: torch.Tensor, M: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Zero the momentum of void nodes; return it and the kinetic energy removed ``[B]`` (e_c xi^2)."""
+    void = void_mask(model, M)
+    pv = torch.where(void, p, torch.zeros_like(p))
+    removed = ((pv * pv).sum(dim=1, keepdim=True) / M).sum(dim=(1, 2, 3)) / (
+        2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
+    return torch.where(void, torch.zeros_like(p), p), removed
+
+
 def phi_rate(model: Model, phi: torch.Tensor, v: torch.Tensor, Wc: torch.Tensor, dg_c: torch.Tensor) -> torch.Tensor:
     """Unconstrained phi-rate ``(-dU_h/dphi + dT_h/dphi|_v) / (2 dx^2 V_n)`` (1/tau).
 
@@ -205,7 +231,8 @@ def kinetic_energy_v(model: Model, v: torch.Tensor, phi: torch.Tensor) -> torch.
 
 def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: str = "degraded", j_min: float = 0.2,
                j_guard: float = 0.1,
-               residual: float = 1e-6, free: torch.Tensor | None = None, stencil: str = "conv",
+               residual: float = 1e-6, void_quench: bool = True, free: torch.Tensor | None = None,
+               stencil: str = "conv",
                dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> Model:
     """Build a Model; ``ec`` and ``beta`` are per-member sequences (length B)."""
     get_material(elasticity)
@@ -219,4 +246,5 @@ def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: s
     ones = torch.ones(1, 1, grid.ny - 1, grid.nx - 1, dtype=dtype, device=device)
     area = cell_avg_T(ones, st)
     return Model(grid=grid, st=st, ec=ec_t, beta=beta_t, free=free.to(dtype=dtype, device=device), area=area,
-                 elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard, residual=residual)
+                 elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard, residual=residual,
+                 void_quench=void_quench)

@@ -8,6 +8,9 @@ Scheme (``verlet_midpoint``), second order in dt for u and phi:
 4. phi step       phi' = phi + dt min(0, R*), then >= 0, with R* the rate at
                   (phi*, v* = p*/M(phi*)) and the cell energy (W(u) + W(u'))/2
 5. half kick      p' = p* + dt/2 beta^2 F(u', phi')
+6. void quench    p' = 0 on void nodes (every cell around them broken; only
+                  with f = g and ``material.void_quench``), their kinetic
+                  energy counted as dissipated (docs/numerics.md, "Void nodes")
 
 The strain energy W and stress of u' do not depend on phi, so one strain
 evaluation per step serves both step 4 and step 5 (W(u) is carried in the
@@ -23,7 +26,7 @@ from __future__ import annotations
 
 import torch
 
-from torchfrac.model import Model, cell_weights, nodal_mass, phi_rate, strain_energy, stress_force
+from torchfrac.model import Model, cell_weights, nodal_mass, phi_rate, quench_void, strain_energy, stress_force
 from torchfrac.state import State
 
 
@@ -54,9 +57,13 @@ def step_fn(model: Model, s: State, dt: float) -> State:
     _, g1, dg1 = cell_weights(model, phi1)
     f1 = stress_force(model, sig1, g1)
     p1 = p_h + b2dt * f1
-    r1 = phi_rate(model, phi1, p1 / nodal_mass(model, g1), W1, dg1)
+    M1 = nodal_mass(model, g1)
     dphi = phi1 - s.phi
     diss = s.dissipated + (2.0 * model.grid.dx**2 / dt) * (model.area * dphi * dphi).sum(dim=(1, 2, 3))
+    if model.quenches:
+        p1, removed = quench_void(model, p1, M1)
+        diss = diss + removed
+    r1 = phi_rate(model, phi1, p1 / M1, W1, dg1)
     return State(u=u1, p=p1, phi=phi1, force=f1, rate=r1, strain=W1, dissipated=diss)
 
 
