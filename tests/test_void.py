@@ -6,9 +6,11 @@ import pytest
 import torch
 from helpers import strip
 
-from torchfrac.fast import staged_step
+from torchfrac.fast import compile_available, make_advance, staged_step
 from torchfrac.model import cell_weights, kinetic_energy, nodal_mass, void_mask
 from torchfrac.stepper import init_fn, step_fn
+
+needs_compile = pytest.mark.skipif(not compile_available("cpu"), reason="no C++ compiler for torch.compile")
 
 
 def _with_void(mass="degraded"):
@@ -60,3 +62,18 @@ def test_staged_step_quenches_like_step_fn(quench):
     for k in ("u", "p", "phi", "force", "rate", "strain", "dissipated"):
         x, y = getattr(b, k), getattr(a, k)
         assert float((x - y).abs().max()) <= 1e-12 * float(y.abs().max().clamp_min(1e-300)), k
+
+
+@needs_compile
+def test_compiled_step_quenches_like_step_fn():
+    m, s = _with_void()
+    adv = make_advance(m, 0.005, "true")
+    assert adv.compiled
+    a = s
+    for _ in range(20):
+        a = step_fn(m, a, 0.005)
+    b = adv(s, 20)
+    void = void_mask(m, nodal_mass(m, cell_weights(m, b.phi)[1])).expand_as(b.p)
+    assert void.any() and torch.equal(b.p[void], torch.zeros_like(b.p[void]))
+    torch.testing.assert_close(b.p, a.p, rtol=0, atol=1e-12 * float(a.p.abs().max()))
+    torch.testing.assert_close(b.dissipated, a.dissipated, rtol=1e-12, atol=0)
