@@ -67,6 +67,7 @@ class TimeConfig:
     t_end: float = 200.0
     arrest_time: float = 40.0
     check_dt: bool = True
+    phi_keep: float = 0.5
 
 
 @dataclass
@@ -233,6 +234,7 @@ def _validate_scalars(cfg: DictConfig) -> None:
             f"already within end_margin of the right edge x = {g.W} xi; lower geometry.end_margin or geometry.crack_tip"
         )
     _number("time.dt", t.dt, 0.0, 10.0)
+    _number("time.phi_keep", t.phi_keep, 0.0, 1.0, lo_open=False, hi_open=True)
     _number("time.t_end", t.t_end, 0.0, 1.0e9)
     _number("time.arrest_time", t.arrest_time, 0.0)
     if t.t_end / t.dt > 1e12:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 from collections.abc import Callable
 
 import torch
@@ -118,11 +119,13 @@ class _Stages:
         self.half_inv_area = 0.5 / model.area
         self.const_mass = (g.dx**2) * model.area
         self.quench = model.quenches
+        self.keep, self.keep_h = float(model.phi_keep), math.sqrt(float(model.phi_keep))
         self.void_mass = (2.0 * g.dx**2 * model.residual) * model.area
 
     # node: phi predictor
     def n_half(self, phi, rate):
-        return torch.clamp(phi + (0.5 * self.dt) * torch.clamp(rate, max=0.0), min=0.0)
+        return torch.maximum(torch.clamp(phi + (0.5 * self.dt) * torch.clamp(rate, max=0.0), min=0.0),
+                             self.keep_h * phi)
 
     # node -> cell: g and g' of the predicted phi*
     def c_phi_half(self, ph, Pgw, Ph, Pv):
@@ -174,7 +177,7 @@ class _Stages:
     # cell -> node: phi step
     def n_phi(self, phi, Ph, Pv, q_m):
         r = (_lap(Ph, Pv, self.dx) - _avg_T(q_m)) * self.half_inv_area
-        return torch.clamp(phi + self.dt * torch.clamp(r, max=0.0), min=0.0)
+        return torch.maximum(torch.clamp(phi + self.dt * torch.clamp(r, max=0.0), min=0.0), self.keep * phi)
 
     # node -> cell: g and g' of phi', weighted edge stress (g + eta) sig
     def c_phi(self, phi1, sig, Pgw, Pw, Ph, Pv):

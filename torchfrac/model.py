@@ -54,7 +54,9 @@ class Model:
     - ``elasticity``: name of the strain-energy law; ``mass``: ``degraded``
       (f = g) or ``constant`` (f = 1); ``j_min``, ``j_guard``; ``residual`` (eta);
       ``void_quench``: zero the momentum of void nodes after each step
-      (:func:`void_mask`; docs/numerics.md "Void nodes").
+      (:func:`void_mask`; docs/numerics.md "Void nodes");
+      ``phi_keep`` (theta): a step lowers phi to no less than theta phi
+      (the predictor half step to sqrt(theta) phi); 0 turns the limit off.
     """
 
     grid: Grid
@@ -69,6 +71,7 @@ class Model:
     j_guard: float = 0.1
     residual: float = 1e-6
     void_quench: bool = True
+    phi_keep: float = 0.5
 
     @property
     def quenches(self) -> bool:
@@ -231,7 +234,8 @@ def kinetic_energy_v(model: Model, v: torch.Tensor, phi: torch.Tensor) -> torch.
 
 def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: str = "degraded", j_min: float = 0.2,
                j_guard: float = 0.1,
-               residual: float = 1e-6, void_quench: bool = True, free: torch.Tensor | None = None,
+               residual: float = 1e-6, void_quench: bool = True, phi_keep: float = 0.5,
+               free: torch.Tensor | None = None,
                stencil: str = "conv",
                dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> Model:
     """Build a Model; ``ec`` and ``beta`` are per-member sequences (length B)."""
@@ -247,4 +251,4 @@ def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: s
     area = cell_avg_T(ones, st)
     return Model(grid=grid, st=st, ec=ec_t, beta=beta_t, free=free.to(dtype=dtype, device=device), area=area,
                  elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard, residual=residual,
-                 void_quench=void_quench)
+                 void_quench=void_quench, phi_keep=float(phi_keep))

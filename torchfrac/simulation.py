@@ -143,7 +143,8 @@ class Simulation:
     def _model(self, dtype: torch.dtype) -> Model:
         m = self.cfg.material
         return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min, j_guard=m.J_guard,
-                          residual=m.residual, void_quench=m.void_quench, free=free_mask(self.grid, dtype, self.device), dtype=dtype,
+                          residual=m.residual, void_quench=m.void_quench,
+                          phi_keep=self.cfg.time.phi_keep, free=free_mask(self.grid, dtype, self.device), dtype=dtype,
                           stencil=self.cfg.grid.stencil,
                           device=self.device)
 
@@ -482,7 +483,7 @@ class Simulation:
             "dx": self.grid.dx, "H": self.grid.H, "W": self.grid.W, "nx": self.grid.nx, "ny": self.grid.ny,
             "dt": self.dt, "elasticity": cfg.material.elasticity, "mass": cfg.material.mass,
             "J_min": cfg.material.J_min, "J_guard": cfg.material.J_guard, "residual": cfg.material.residual,
-            "void_quench": int(cfg.material.void_quench), "dtype": cfg.dtype,
+            "void_quench": int(cfg.material.void_quench), "phi_keep": cfg.time.phi_keep, "dtype": cfg.dtype,
             "device": str(self.device), "scheme": "velocity Verlet (momentum form) + explicit midpoint phi",
             "dt_limit_elastic": self.limits["elastic"], "dt_limit_compressed": self.limits["compressed"],
             "dt_limit_phi": self.limits["phi"],

@@ -3,10 +3,12 @@
 Scheme (``verlet_midpoint``), second order in dt for u and phi:
 
 1. half kick      p* = p + dt/2 beta^2 F(u, phi)
-2. phi predictor  phi* = phi + dt/2 min(0, R(u, p, phi))
+2. phi predictor  phi* = max(phi + dt/2 min(0, R(u, p, phi)), sqrt(theta) phi)
 3. drift          u' = u + dt p* / M(phi*)
-4. phi step       phi' = phi + dt min(0, R*), then >= 0, with R* the rate at
-                  (phi*, v* = p*/M(phi*)) and the cell energy (W(u) + W(u'))/2
+4. phi step       phi' = max(phi + dt min(0, R*), theta phi), with R* the rate at
+                  (phi*, v* = p*/M(phi*)) and the cell energy (W(u) + W(u'))/2;
+                  theta = ``model.phi_keep`` (0.5: phi at most halves in a step;
+                  0: plain clamp at phi >= 0)
 5. half kick      p' = p* + dt/2 beta^2 F(u', phi')
 6. void quench    p' = 0 on void nodes (every cell around them broken; only
                   with f = g and ``material.void_quench``), their kinetic
@@ -23,6 +25,8 @@ time-reversible for fixed phi. See docs/numerics.md.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 
@@ -47,13 +51,14 @@ def step_fn(model: Model, s: State, dt: float) -> State:
     """Advance every member by one step dt (tau). Pure; no host syncs."""
     b2dt = (0.5 * dt) * model.beta**2
     p_h = s.p + b2dt * s.force
-    phi_h = torch.clamp(s.phi + (0.5 * dt) * torch.clamp(s.rate, max=0.0), min=0.0)
+    phi_h = torch.maximum(torch.clamp(s.phi + (0.5 * dt) * torch.clamp(s.rate, max=0.0), min=0.0),
+                          math.sqrt(model.phi_keep) * s.phi)
     _, g_h, dg_h = cell_weights(model, phi_h)
     v_h = p_h / nodal_mass(model, g_h)
     u1 = s.u + dt * v_h
     W1, sig1 = strain_energy(model, u1)
     r_m = phi_rate(model, phi_h, v_h, 0.5 * (s.strain + W1), dg_h)
-    phi1 = torch.clamp(s.phi + dt * torch.clamp(r_m, max=0.0), min=0.0)
+    phi1 = torch.maximum(torch.clamp(s.phi + dt * torch.clamp(r_m, max=0.0), min=0.0), model.phi_keep * s.phi)
     _, g1, dg1 = cell_weights(model, phi1)
     f1 = stress_force(model, sig1, g1)
     p1 = p_h + b2dt * f1
