@@ -71,6 +71,8 @@ def main(argv: list[str] | None = None) -> int:
                                  f"output.path={work / f'dt{dt:g}' / 'run.nc'}"])
         sim = Simulation.from_config(cfg)
         ds = sim.run()
+        if str(ds.attrs.get("run_status", "")).startswith("interrupted"):  # SIGINT/SIGTERM: stop the study
+            raise SystemExit(f"stopped: dt = {dt:g} run {ds.attrs['run_status']}")
         runs[dt] = ds
         st = ", ".join(STATUS_NAMES[int(s)] for s in ds.final_status.values)
         print(f"dt = {dt:g} tau: {sim.step} steps, t = {sim.t:.1f} tau, {time.perf_counter() - t1:.0f} s: {st}",

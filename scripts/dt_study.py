@@ -53,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         sim = Simulation.from_config(cfg)
         ds = sim.run()
+        if str(ds.attrs.get("run_status", "")).startswith("interrupted"):  # SIGINT/SIGTERM: stop the study
+            raise SystemExit(f"stopped: dt = {dt:g} run {ds.attrs['run_status']}")
         runs[dt] = ds
         status = ",".join(str(int(x)) for x in ds.final_status.values)
         print(f"dt = {dt:g} tau: {sim.step} steps, {time.perf_counter() - t0:.1f} s, final status {status}, "
