@@ -37,9 +37,9 @@ def test_relax_converges_at_large_strain():
 
 
 def test_relax_batch_member_matches_solo():
-    """Per-member line searches: a member relaxed in a batch equals its solo relaxation."""
+    """Per-member line searches and stopping: a member relaxed in a batch equals its solo relaxation."""
     m, u0, phi, _ = _cracked(8.4, 16.8, [2.0, 1.2], 2.9)
     u, _ = relax(m, u0, phi, tol=1e-8)
     m1, u01, phi1, _ = _cracked(8.4, 16.8, [1.2], 2.9)
     u1, _ = relax(m1, u01, phi1, tol=1e-8)
-    assert torch.allclose(u[1:], u1, rtol=0, atol=1e-6)
+    assert torch.allclose(u[1:], u1, rtol=0, atol=1e-12)

@@ -40,8 +40,9 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
           check_every: int = 25, max_move: float = 0.1, max_halvings: int = 40) -> tuple[torch.Tensor, dict]:
     """Return u at static equilibrium and ``{"iterations", "residual", "backtracks"}``.
 
-    ``residual`` is the relative preconditioned residual sqrt(r.z / r0.z0);
-    ``backtracks`` counts the step halvings of the line-search safeguard.
+    ``residual`` is the relative preconditioned residual sqrt(r.z / r0.z0) (the largest over members);
+    ``backtracks`` counts the step halvings of the line-search safeguard. A member stops moving at the first
+    check where its own residual is below ``tol``, so a batch member ends exactly where its solo run would.
     """
     _, g_c, _ = cell_weights(model, phi)
     w_c = g_c + model.residual
@@ -64,6 +65,7 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
     rz0 = rz.clamp(min=1e-300)
     it = 0
     backtracks = 0
+    active = torch.ones_like(rz, dtype=torch.bool)
     while it < max_iter:
         it += 1
         d_max = _amax(d).clamp(min=1e-300)
@@ -73,7 +75,7 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
         rd = _dot(r, d)
         cap = max_move / d_max
         alpha = torch.where(dhd > 0, rd / dhd.clamp(min=1e-300), cap)
-        alpha = torch.where(rd > 0, torch.minimum(alpha, cap), torch.zeros_like(alpha))
+        alpha = torch.where((rd > 0) & active, torch.minimum(alpha, cap), torch.zeros_like(alpha))
         restart = torch.zeros_like(alpha, dtype=torch.bool)
         for _ in range(max_halvings):
             u_t = u + alpha * d
@@ -97,7 +99,7 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
         d = z_new + beta * d
         r, z, rz = r_new, z_new, rz_new
         if it % check_every == 0:
-            res = float((rz / rz0).sqrt().max())
-            if res < tol:
+            active = active & ((rz / rz0).sqrt() >= tol)
+            if not bool(active.any()):
                 break
     return u, {"iterations": it, "residual": float((rz / rz0).sqrt().max()), "backtracks": backtracks}
