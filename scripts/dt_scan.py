@@ -15,6 +15,7 @@ smallest dt's run, and writes the table as markdown.
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,16 +25,8 @@ import numpy as np
 import torchfrac
 from torchfrac.simulation import DIVERGED, STATUS_NAMES, Simulation
 
-
-def v_of_d(ds, b: int, d_grid: np.ndarray) -> np.ndarray:
-    """v (c_s) of member b on ``d_grid`` (xi); NaN outside the member's range."""
-    d, v = ds.d.values[b], ds.v.values[b]
-    ok = np.isfinite(d) & np.isfinite(v)
-    d, v = d[ok], v[ok]
-    keep = np.concatenate([[True], np.diff(d) > 1e-9]) if d.size else np.zeros(0, bool)
-    if keep.sum() < 2:
-        return np.full_like(d_grid, np.nan)
-    return np.interp(d_grid, d[keep], v[keep], left=np.nan, right=np.nan)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from dt_study import parse_dts, v_of_d  # the sibling script
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,11 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--d-min", type=float, default=3.0, help="compare v(d) from this d (xi): skips the release")
     ap.add_argument("--table", default=None, help="write the markdown table here")
     args = ap.parse_args(argv)
-    dts = sorted((float(x) for x in args.dts.split(",")), reverse=True)
-    for dt in dts:
-        k = args.interval / dt
-        if abs(k - round(k)) > 1e-9 * k:
-            ap.error(f"--interval {args.interval} is not a whole number of dt = {dt}")
+    dts = parse_dts(ap, args.dts, args.interval)
     common = ["noise=quenched", f"material.ell0_over_xi=[{args.ell0}]", f"load.G0_over_Gamma0=[{args.G}]",
               f"output.interval={args.interval}", "output.progress=false", "output.plot=false",
               "output.summary=false", "output.checkpoint_interval=null", *args.override]
@@ -84,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     for b, mb in enumerate(members):
         d_end = float(np.nanmax(ref.d.values[b]))
         d_grid = np.linspace(args.d_min, d_end - 0.5, 200) if d_end > args.d_min + 1 else np.zeros(0)
-        v_ref = v_of_d(ref, b, d_grid)
+        v_ref = v_of_d(ref, d_grid, b)
         cells = []
         for dt in dts:
             ds = runs[dt]
@@ -96,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             if dt == dts[-1] or not d_grid.size:
                 cells.append(f"{stat}, d = {d_run:.1f}, v_end = {float(ds.v.values[b][-1]):.3f}")
                 continue
-            rel = np.abs(v_of_d(ds, b, d_grid) - v_ref) / np.abs(v_ref)
+            rel = np.abs(v_of_d(ds, d_grid, b) - v_ref) / np.abs(v_ref)
             cells.append(f"{stat}, max dv/v {np.nanmax(rel):.2%}")
         lines.append(f"| {mb.ell0_over_xi:g} | {mb.G0_over_Gamma0:g} | {eps[b]:.3f} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)

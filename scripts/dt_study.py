@@ -20,14 +20,25 @@ import torchfrac
 from torchfrac.simulation import DIVERGED, Simulation
 
 
-def v_of_d(ds, d_grid: np.ndarray) -> np.ndarray:
-    """v (c_s) of member 0 on ``d_grid`` (xi); NaN outside the run's range."""
-    d = ds.d.values[0]
-    v = ds.v.values[0]
+def v_of_d(ds, d_grid: np.ndarray, b: int = 0) -> np.ndarray:
+    """v (c_s) of member b on ``d_grid`` (xi); NaN outside the member's range."""
+    d, v = ds.d.values[b], ds.v.values[b]
     ok = np.isfinite(d) & np.isfinite(v)
     d, v = d[ok], v[ok]
-    keep = np.concatenate([[True], np.diff(d) > 1e-9])
+    keep = np.concatenate([[True], np.diff(d) > 1e-9]) if d.size else np.zeros(0, bool)
+    if keep.sum() < 2:
+        return np.full_like(d_grid, np.nan)
     return np.interp(d_grid, d[keep], v[keep], left=np.nan, right=np.nan)
+
+
+def parse_dts(ap: argparse.ArgumentParser, dts: str, interval: float) -> list[float]:
+    """The dt list, largest first; an error unless ``interval`` is a whole number of every dt."""
+    out = sorted((float(x) for x in dts.split(",")), reverse=True)
+    for dt in out:
+        k = interval / dt
+        if abs(k - round(k)) > 1e-9 * k:
+            ap.error(f"--interval {interval} is not a whole number of dt = {dt}")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,11 +52,7 @@ def main(argv: list[str] | None = None) -> int:
                          "times (otherwise the grid-crossing ripple of v, period ~dx/v, is sampled at other phases)")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs" / "dt_study.png"))
     args = ap.parse_args(argv)
-    dts = sorted((float(x) for x in args.dts.split(",")), reverse=True)
-    for dt in dts:
-        k = args.interval / dt
-        if abs(k - round(k)) > 1e-9 * k:
-            ap.error(f"--interval {args.interval} is not a whole number of dt = {dt}")
+    dts = parse_dts(ap, args.dts, args.interval)
     runs = {}
     for dt in dts:
         cfg = torchfrac.compose([*args.override, f"time.dt={dt}", f"output.interval={args.interval}",
