@@ -38,9 +38,9 @@ from collections.abc import Callable
 
 import torch
 
-from torchfrac.model import Model, dg_fn, g_fn
+from torchfrac.model import Model, dg_fn, g_fn, quench_void
 from torchfrac.state import STATE_FIELDS, State
-from torchfrac.stepper import step_fn
+from torchfrac.stepper import limited_phi, step_fn
 
 MODES = ("auto", "true", "false")
 log = logging.getLogger("torchfrac")
@@ -120,12 +120,10 @@ class _Stages:
         self.const_mass = (g.dx**2) * model.area
         self.quench = model.quenches
         self.keep, self.keep_h = float(model.phi_keep), math.sqrt(float(model.phi_keep))
-        self.void_mass = (2.0 * g.dx**2 * model.residual) * model.area
 
     # node: phi predictor
     def n_half(self, phi, rate):
-        return torch.maximum(torch.clamp(phi + (0.5 * self.dt) * torch.clamp(rate, max=0.0), min=0.0),
-                             self.keep_h * phi)
+        return limited_phi(phi, rate, 0.5 * self.dt, self.keep_h)
 
     # node -> cell: g and g' of the predicted phi*
     def c_phi_half(self, ph, Pgw, Ph, Pv):
@@ -177,7 +175,7 @@ class _Stages:
     # cell -> node: phi step
     def n_phi(self, phi, Ph, Pv, q_m):
         r = (_lap(Ph, Pv, self.dx) - _avg_T(q_m)) * self.half_inv_area
-        return torch.maximum(torch.clamp(phi + self.dt * torch.clamp(r, max=0.0), min=0.0), self.keep * phi)
+        return limited_phi(phi, r, self.dt, self.keep)
 
     # node -> cell: g and g' of phi', weighted edge stress (g + eta) sig
     def c_phi(self, phi1, sig, Pgw, Pw, Ph, Pv):
@@ -204,10 +202,7 @@ class _Stages:
         M1 = self._mass(gw1)
         if not self.quench:
             return f1, p1, p1 / M1, None
-        void = M1 < self.void_mass
-        pv = torch.where(void, p1, 0.0)
-        removed = ((self.kin * (pv * pv).sum(dim=1, keepdim=True)) / M1).sum(dim=(1, 2, 3))
-        p1 = torch.where(void, 0.0, p1)
+        p1, removed = quench_void(self.model, p1, M1)
         return f1, p1, p1 / M1, removed
 
     # node -> cell: phi-rate drive at the new state

@@ -47,18 +47,22 @@ def init_fn(model: Model, u: torch.Tensor, p: torch.Tensor, phi: torch.Tensor, d
     return State(u=u, p=p, phi=phi, force=force, rate=rate, strain=Wc, dissipated=dissipated)
 
 
+def limited_phi(phi: torch.Tensor, rate: torch.Tensor, h: float, keep: float) -> torch.Tensor:
+    """``max(phi + h min(0, rate), keep phi)``: irreversible, >= 0, and at most a drop to ``keep`` phi."""
+    return torch.maximum(phi + h * torch.clamp(rate, max=0.0), keep * phi)
+
+
 def step_fn(model: Model, s: State, dt: float) -> State:
     """Advance every member by one step dt (tau). Pure; no host syncs."""
     b2dt = (0.5 * dt) * model.beta**2
     p_h = s.p + b2dt * s.force
-    phi_h = torch.maximum(torch.clamp(s.phi + (0.5 * dt) * torch.clamp(s.rate, max=0.0), min=0.0),
-                          math.sqrt(model.phi_keep) * s.phi)
+    phi_h = limited_phi(s.phi, s.rate, 0.5 * dt, math.sqrt(model.phi_keep))
     _, g_h, dg_h = cell_weights(model, phi_h)
     v_h = p_h / nodal_mass(model, g_h)
     u1 = s.u + dt * v_h
     W1, sig1 = strain_energy(model, u1)
     r_m = phi_rate(model, phi_h, v_h, 0.5 * (s.strain + W1), dg_h)
-    phi1 = torch.maximum(torch.clamp(s.phi + dt * torch.clamp(r_m, max=0.0), min=0.0), model.phi_keep * s.phi)
+    phi1 = limited_phi(s.phi, r_m, dt, model.phi_keep)
     _, g1, dg1 = cell_weights(model, phi1)
     f1 = stress_force(model, sig1, g1)
     p1 = p_h + b2dt * f1
