@@ -35,7 +35,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from torchfrac.fast import compile_available, compiled_step, staged_step
+from torchfrac.fast import compile_available, compiled_step, make_advance, staged_step
 from torchfrac.geometry import ec_over_mu, free_mask, seed_crack_phi
 from torchfrac.grid import Grid
 from torchfrac.model import make_model
@@ -81,15 +81,30 @@ def to(m, s: State, dtype, device, stencil="conv"):
     return m2, s2
 
 
+def loop(step):
+    """``advance(state, n) -> state`` of a one-step function."""
+    def advance(s: State, n: int) -> State:
+        for _ in range(n):
+            s = step(s)
+        return s
+
+    return advance
+
+
 def make_paths(names):
-    """name -> builder(model) -> step(state) -> state."""
+    """name -> builder(model) -> advance(state, n_steps) -> state.
+
+    ``compiled`` is ``make_advance(..., "true")``, what a run uses: on CPU large
+    batches run in member groups, on CUDA the steps replay a CUDA graph.
+    """
     all_paths = {
-        "eager": lambda m: (lambda s: step_fn(m, s, DT)),
+        "eager": lambda m: loop(lambda s: step_fn(m, s, DT)),
         "eager-shift": None,  # built in run_case (needs the shift-stencil model)
-        "staged-eager": lambda m: (lambda s: staged_step(m, s, DT)),
-        "compiled": lambda m: compiled_step(m, DT, split=True),
-        "compiled-onegraph": lambda m: compiled_step(m, DT, split=False),
-        "compiled-stepfn": lambda m: torch.compile(lambda s: step_fn(m, s, DT), fullgraph=True, dynamic=False),
+        "staged-eager": lambda m: loop(lambda s: staged_step(m, s, DT)),
+        "compiled": lambda m: make_advance(m, DT, "true"),
+        "compiled-nogroups": lambda m: loop(compiled_step(m, DT, split=True)),
+        "compiled-onegraph": lambda m: loop(compiled_step(m, DT, split=False)),
+        "compiled-stepfn": lambda m: loop(torch.compile(lambda s: step_fn(m, s, DT), fullgraph=True, dynamic=False)),
     }
     bad = [n for n in names if n not in all_paths]
     if bad:
@@ -128,14 +143,13 @@ def rel_err(a: State, ref: State) -> float:
     return e
 
 
-def time_steps(step, s: State, device, min_time: float, max_steps: int) -> tuple[float, int]:
+def time_steps(advance, s: State, device, min_time: float, max_steps: int) -> tuple[float, int]:
     """Seconds per step (best of a few repeats of a block of steps)."""
     n = 1
     while True:  # size the block
         sync(device)
         t = time.perf_counter()
-        for _ in range(n):
-            s = step(s)
+        s = advance(s, n)
         sync(device)
         dt = time.perf_counter() - t
         if dt >= min_time / 3 or n >= max_steps:
@@ -145,8 +159,7 @@ def time_steps(step, s: State, device, min_time: float, max_steps: int) -> tuple
     for _ in range(2):
         sync(device)
         t = time.perf_counter()
-        for _ in range(n):
-            s = step(s)
+        s = advance(s, n)
         sync(device)
         best = min(best, (time.perf_counter() - t) / n)
     return best, n
@@ -173,13 +186,12 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
             continue
         stencil = "shift" if name in ("eager-shift", "compiled-stepfn") else "conv"
         mc, sc = to(m64c, s64c, dtype, device, stencil=stencil)
-        step = (lambda s, m=mc: step_fn(m, s, DT)) if name == "eager-shift" else build(mc)
+        adv = loop(lambda s, m=mc: step_fn(m, s, DT)) if name == "eager-shift" else build(mc)
         t0 = time.perf_counter()
-        x = step(sc)
+        x = adv(sc, 1)
         sync(device)
         first = time.perf_counter() - t0
-        for _ in range(args.check_steps - 1):
-            x = step(x)
+        x = adv(x, args.check_steps - 1)
         err = rel_err(x, ref)
         ok = err <= TOL[dtype]
         row = {"size": f"{ny}x{nx}", "B": B, "dtype": str(dtype).replace("torch.", ""), "device": str(device),
@@ -191,9 +203,9 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
             continue
         if Bc != B:
             m, x = to(m64, s64, dtype, device, stencil=stencil)
-            step = (lambda s, m=m: step_fn(m, s, DT)) if name == "eager-shift" else build(m)
-            x = step(x)
-        t, n = time_steps(step, x, device, args.min_time, args.max_steps)
+            adv = loop(lambda s, m=m: step_fn(m, s, DT)) if name == "eager-shift" else build(m)
+            x = adv(x, 1)
+        t, n = time_steps(adv, x, device, args.min_time, args.max_steps)
         if name == "eager":
             eager_t = t
         row.update(t=t, cups=B * nodes / t, speedup=(eager_t / t) if eager_t else float("nan"), floor=floor_s / t)
@@ -256,7 +268,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dtypes", default="float32,float64")
     ap.add_argument("--device", default="auto", help="auto | cpu | cuda")
     ap.add_argument("--paths", default="eager,compiled", help="comma list: eager, eager-shift, staged-eager, "
-                    "compiled, compiled-onegraph, compiled-stepfn")
+                    "compiled, compiled-nogroups, compiled-onegraph, compiled-stepfn")
     ap.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
     ap.add_argument("--min-time", type=float, default=None, help="seconds per timed block")
     ap.add_argument("--max-steps", type=int, default=2000)

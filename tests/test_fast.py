@@ -1,6 +1,10 @@
 """The fast paths (torchfrac.fast): same trajectories as step_fn, the solver.compile switch, bench smoke test."""
 
 import importlib.util
+import itertools
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -8,6 +12,7 @@ import torch
 from helpers import strip
 
 import torchfrac
+from torchfrac import fast
 from torchfrac.fast import compile_available, make_advance, resolve_mode, staged_step
 from torchfrac.simulation import Simulation
 from torchfrac.stepper import step_fn
@@ -49,6 +54,30 @@ def test_compiled_trajectory_matches_eager_float64():
     out = adv(s, 300)
     assert (out.phi < 0.5).sum() > 0 and (ref.phi - s.phi).abs().max() > 1e-3  # something happened
     assert _rel(out, ref) < 1e-10
+
+
+@pytest.mark.parametrize("members, nodes, sizes", [
+    (16, 512 * 512, [4, 4, 4, 4]), (16, 128 * 128, [16]), (5, 2**20, [1] * 5), (3, 2**21, [1, 1, 1]),
+    (7, 300_000, [3, 2, 2]), (1, 4096 * 4096, [1])])
+def test_cpu_groups_cover_the_batch_in_near_equal_groups(members, nodes, sizes):
+    groups = fast.cpu_groups(members, nodes)
+    assert [g.stop - g.start for g in groups] == sizes
+    assert groups[0].start == 0 and groups[-1].stop == members
+    assert all(a.stop == b.start for a, b in itertools.pairwise(groups))
+
+
+@needs_compile
+def test_grouped_cpu_batch_is_the_whole_batch(monkeypatch):
+    """A batch run in member groups (large CPU batches) gives every member the trajectory of the whole batch."""
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], relax_u=False)
+    whole = make_advance(m, 0.005, "true")
+    monkeypatch.setattr(fast, "CPU_GROUP_NODES", m.grid.ny * m.grid.nx)  # one member per group
+    grouped = make_advance(m, 0.005, "true")
+    assert isinstance(grouped, fast._Grouped) and len(grouped.groups) == 3
+    a, b = whole(s, 60), grouped(s, 60)
+    assert (a.phi < 0.5).sum() > 0
+    assert _rel(b, a) < 1e-12
+    assert torch.allclose(b.dissipated, a.dissipated, rtol=1e-12, atol=0)
 
 
 @pytest.mark.slow
@@ -99,7 +128,6 @@ def test_auto_compiles_long_cpu_runs_only_where_a_compiler_exists():
 
 
 def test_auto_falls_back_to_eager_when_the_compile_fails(monkeypatch, caplog):
-    from torchfrac import fast
 
     m, s, _ = strip(H=4.2, W=8.4, relax_u=False)
 
@@ -117,3 +145,14 @@ def test_auto_falls_back_to_eager_when_the_compile_fails(monkeypatch, caplog):
     assert torch.equal(out.u, ref.u) and torch.equal(out.phi, ref.phi)
     with pytest.raises(RuntimeError, match="no compiler today"):
         fast.make_advance(m, 0.005, "true")(s, 1)
+
+
+def test_import_asks_torch_for_huge_pages_before_any_tensor_exists():
+    """``import torchfrac`` first sets THP_MEM_ALLOC_ENABLE=1 (docs/performance.md), and keeps a user's choice."""
+    code = "import torchfrac, os; print(os.environ['THP_MEM_ALLOC_ENABLE'])"
+    env = {k: v for k, v in os.environ.items() if k != "THP_MEM_ALLOC_ENABLE"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "1"
+    out = subprocess.run([sys.executable, "-c", code], env={**env, "THP_MEM_ALLOC_ENABLE": "0"},
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"

@@ -2,9 +2,21 @@
 
 The Chen-Bouchbinder-Karma model (Nature Physics 2017) in dimensionless form:
 lengths in xi, times in tau, energies in e_c xi^2.
+
+Importing torchfrac sets ``THP_MEM_ALLOC_ENABLE=1`` unless it is already set:
+PyTorch's CPU allocator then asks for transparent huge pages for buffers of
+2 MB and more. A large batch allocates every stage output afresh each step,
+and with 4 kB pages the page faults doubled the per-member cost of a 16-member
+512^2 batch (docs/performance.md). PyTorch reads the variable at its first CPU
+allocation, so it only takes effect when torchfrac is imported before any
+tensor is made; set it to 0 beforehand to opt out.
 """
 
-from torchfrac.config import compose
+import os
+
+os.environ.setdefault("THP_MEM_ALLOC_ENABLE", "1")
+
+from torchfrac.config import compose  # after the allocator setting, before torch allocates
 from torchfrac.simulation import Simulation, simulate
 
 __all__ = ["Simulation", "__version__", "compose", "simulate"]

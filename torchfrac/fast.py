@@ -4,8 +4,10 @@
 
 - ``mode="false"``: the eager :func:`torchfrac.stepper.step_fn` loop.
 - ``mode="true"``: the compiled staged step (below); Inductor C++ on CPU,
-  Triton on CUDA, where the ``n_steps`` loop is also captured in a CUDA
-  graph (replayed for every full chunk of steps).
+  where batches of more than ``CPU_GROUP_NODES`` member-nodes run in member
+  groups (:func:`cpu_groups`), and Triton on CUDA, where the ``n_steps``
+  loop is also captured in a CUDA graph (replayed for every full chunk of
+  steps).
 - ``mode="auto"``: compiled on CUDA, and on CPU for batches of at least
   ``AUTO_CPU_MIN_CELLS`` members x cells or runs of at least
   ``AUTO_CPU_MIN_WORK`` member-cell-steps (where the compile time, 20-30 s,
@@ -31,6 +33,7 @@ scripts/bench.py.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import math
@@ -95,7 +98,7 @@ def _lap(Ph: torch.Tensor, Pv: torch.Tensor, dx: float) -> torch.Tensor:
 
 
 # ----------------------------------------------------------------------------------------------
-# the eight stages of one step (node stages N*, cell stages C*)
+# the nine stages of one step (node stages N*, cell stages C*)
 
 class _Stages:
     """The stages of :func:`staged_step` for one model and dt (constants closed over)."""
@@ -144,7 +147,13 @@ class _Stages:
         return p_h, v_h, u + self.dt * v_h
 
     # node -> cell: strain energy and edge stress of u', phi-rate drive at the midpoint
-    def c_strain(self, u1, v_h, strain, dg_h, Pq):
+    def c_strain(self, u1, v_h, strain, dg_h, Pq, Ps):
+        """W(u') and the eight edge-stress components, each into its own zero-ringed buffer of ``Ps``.
+
+        Eight separate outputs, not one 8-channel ``torch.cat``: Inductor's C++
+        code for the cat stored the channels interleaved with scalar stores and
+        transposed them afterwards (1.6x slower stage).
+        """
         m = self.model
         inv = 1.0 / self.dx
         ux, uy = u1[:, 0:1], u1[:, 1:2]
@@ -154,46 +163,45 @@ class _Stages:
         yb, yt, yl, yr = (b - a) * inv, (d - c) * inv, (c - a) * inv, (d - b) * inv
         # triangles SW, SE, NW, NE: F11 = 1 + ux_x, F12 = ux_y, F21 = uy_x, F22 = 1 + uy_y
         tri = ((xb, xl, yb, yl), (xb, xr, yb, yr), (xt, xl, yt, yl), (xt, xr, yt, yr))
-        Ws, Ps = [], []
+        Ws, Ps_ = [], []
         for f11, f12, f21, f22 in tri:
             W, P = m.material(1.0 + f11, f12, f21, 1.0 + f22, j_min=m.j_min, j_guard=m.j_guard)
             Ws.append(W)
-            Ps.append(P)
+            Ps_.append(P)
         W1 = 0.25 * (Ws[0] + Ws[1] + Ws[2] + Ws[3])
-        sw, se, nw, ne = Ps
-        sig = torch.cat([
-            0.25 * (sw[0] + se[0]), 0.25 * (nw[0] + ne[0]), 0.25 * (sw[1] + nw[1]), 0.25 * (se[1] + ne[1]),
-            0.25 * (sw[2] + se[2]), 0.25 * (nw[2] + ne[2]), 0.25 * (sw[3] + nw[3]), 0.25 * (se[3] + ne[3]),
-        ], dim=1)
+        sw, se, nw, ne = Ps_
+        sig = (0.25 * (sw[0] + se[0]), 0.25 * (nw[0] + ne[0]), 0.25 * (sw[1] + nw[1]), 0.25 * (se[1] + ne[1]),
+               0.25 * (sw[2] + se[2]), 0.25 * (nw[2] + ne[2]), 0.25 * (sw[3] + nw[3]), 0.25 * (se[3] + ne[3]))
         q = (0.5 * (strain + W1)) * self.inv_ec - 1.0
         if self.degraded:
             v2 = (v_h * v_h).sum(dim=1, keepdim=True)
             a, b, c, d = _corners(v2)
             q = q - self.kin * (0.25 * (a + b + c + d))
-        return W1, sig, _into(Pq, dg_h * q)
+        return W1, tuple(_into(P, s) for P, s in zip(Ps, sig)), _into(Pq, dg_h * q)
 
     # cell -> node: phi step
     def n_phi(self, phi, Ph, Pv, q_m):
         r = (_lap(Ph, Pv, self.dx) - _avg_T(q_m)) * self.half_inv_area
         return limited_phi(phi, r, self.dt, self.keep)
 
-    # node -> cell: g and g' of phi', weighted edge stress (g + eta) sig
-    def c_phi(self, phi1, sig, Pgw, Pw, Ph, Pv):
+    # node -> cell: g and g' of phi'
+    def c_phi(self, phi1, Pgw, Ph, Pv):
         _edges_into(Ph, Pv, phi1, self.wy, self.wx)
         a, b, c, d = _corners(phi1)
         pc = 0.25 * (a + b + c + d)
-        gw = g_fn(pc) + self.eta
-        return _into(Pgw, gw), dg_fn(pc), _into(Pw, gw * sig)
+        return _into(Pgw, g_fn(pc) + self.eta), dg_fn(pc)
 
     # cell -> node: force, second half kick (and void quench), velocity
-    def n_kick(self, p_h, wsig, gw1):
+    def n_kick(self, p_h, Ps, gw1):
         # edge_div of (g + eta) sig: corner (a, b) of a cell gets the kernel taps k[a][b] of its
         # edges (bottom e0: -1 at (0,0), +1 at (0,1); top e1: -1 (1,0), +1 (1,1); left e2: -1 (0,0),
-        # +1 (1,0); right e3: -1 (0,1), +1 (1,1))
+        # +1 (1,0); right e3: -1 (0,1), +1 (1,1)); the g weight is applied here, per cell, not
+        # stored as an eight-component weighted stress
+        gw = {(a, b): _at(gw1, a, b) for a in (0, 1) for b in (0, 1)}
         comps = []
         for k in (0, 4):
             def e(j, a, b, k=k):
-                return _at(wsig[:, k + j:k + j + 1], a, b)
+                return gw[a, b] * _at(Ps[k + j], a, b)
 
             comps.append(((-e(0, 0, 0) - e(2, 0, 0)) + (e(0, 0, 1) - e(3, 0, 1)))
                          + ((e(2, 1, 0) - e(1, 1, 0)) + (e(1, 1, 1) + e(3, 1, 1))))
@@ -222,13 +230,17 @@ class _Stages:
         return r1, ddiss
 
     def buffers(self, s: State):
-        """Persistent padded cell buffers (zero ring) for a batch of this shape: g+eta, phi drive, weighted stress."""
+        """Persistent padded cell buffers (zero ring) for a batch of this shape.
+
+        ``(Pgw, Pq, Ps, Ph, Pv)``: g + eta, the phi drive, the eight edge-stress
+        components (a tuple), and the two weighted edge differences of phi.
+        """
         b, _, ny, nx = s.phi.shape
         key = (b, s.phi.dtype, s.phi.device)
         if getattr(self, "_buf_key", None) != key:
             z = s.phi.new_zeros
-            self._buf = (z(b, 1, ny + 1, nx + 1), z(b, 1, ny + 1, nx + 1), z(b, 8, ny + 1, nx + 1),
-                         z(b, 1, ny, nx + 1), z(b, 1, ny + 1, nx))
+            self._buf = (z(b, 1, ny + 1, nx + 1), z(b, 1, ny + 1, nx + 1),
+                         tuple(z(b, 1, ny + 1, nx + 1) for _ in range(8)), z(b, 1, ny, nx + 1), z(b, 1, ny + 1, nx))
             self._buf_key = key
         return self._buf
 
@@ -236,14 +248,14 @@ class _Stages:
 
 
 def _staged(S, s: State, buffers) -> State:
-    Pgw, Pq, Pw, Ph, Pv = buffers
+    Pgw, Pq, Ps, Ph, Pv = buffers
     ph = S.n_half(s.phi, s.rate)
     gw_h, dg_h = S.c_phi_half(ph, Pgw, Ph, Pv)
     p_h, v_h, u1 = S.n_drift(s.u, s.p, s.force, gw_h)
-    W1, sig, q_m = S.c_strain(u1, v_h, s.strain, dg_h, Pq)
+    W1, sig, q_m = S.c_strain(u1, v_h, s.strain, dg_h, Pq, Ps)
     phi1 = S.n_phi(s.phi, Ph, Pv, q_m)
-    gw1, dg1, wsig = S.c_phi(phi1, sig, Pgw, Pw, Ph, Pv)
-    f1, p1, v1, removed = S.n_kick(p_h, wsig, gw1)
+    gw1, dg1 = S.c_phi(phi1, Pgw, Ph, Pv)
+    f1, p1, v1, removed = S.n_kick(p_h, sig, gw1)
     q1 = S.c_drive(v1, W1, dg1, Pq)
     r1, ddiss = S.n_rate(phi1, q1, s.phi, Ph, Pv)
     diss = s.dissipated + ddiss if removed is None else s.dissipated + ddiss + removed
@@ -251,7 +263,7 @@ def _staged(S, s: State, buffers) -> State:
 
 
 def staged_step(model: Model, s: State, dt: float) -> State:
-    """``step_fn`` as eight single-stencil stages (eager; same scheme, round-off apart)."""
+    """``step_fn`` as nine single-stencil stages (eager; same scheme, round-off apart)."""
     S = _Stages(model, dt)
     return _staged(S, s, S.buffers(s))
 
@@ -355,17 +367,72 @@ def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool =
     eager.compiled = False
     if not resolve_mode(mode, model, n_steps):
         return eager
-    step = compiled_step(model, dt)
-    if model.device.type == "cuda" and cuda_graph:
-        run = _CudaGraphLoop(step, chunk)
+    if model.device.type == "cuda":
+        step = compiled_step(model, dt)
+        run = _CudaGraphLoop(step, chunk) if cuda_graph else _loop(step)
     else:
-        def run(s: State, n: int) -> State:
-            for _ in range(int(n)):
-                s = step(s)
-            return s
+        groups = cpu_groups(model.ec.shape[0], model.grid.ny * model.grid.nx)
+        run = _loop(compiled_step(model, dt)) if len(groups) == 1 else _Grouped(model, dt, groups)
 
     run.compiled = True
     return run if mode == "true" else _EagerOnFailure(run, eager)
+
+
+def _loop(step: Callable[[State], State]) -> Callable[[State, int], State]:
+    def run(s: State, n: int) -> State:
+        for _ in range(int(n)):
+            s = step(s)
+        return s
+
+    return run
+
+
+CPU_GROUP_NODES = 2**20
+
+
+def cpu_groups(members: int, nodes: int, max_nodes: int | None = None) -> list[slice]:
+    """Consecutive member groups of at most ``max_nodes`` member-nodes (at least one member each), sizes within 1.
+
+    On CPU a batch larger than this runs group by group (:class:`_Grouped`):
+    every stage output is a fresh allocation, and above a few MB per field the
+    system allocator maps and zeroes new pages for each of them every step, so
+    a 16-member 512^2 batch cost 1.2-1.9x per member what one member did
+    (docs/performance.md). Groups of up to 2^20 nodes (4 MB per float32 field)
+    kept the per-member cost at or below that of one member.
+    """
+    max_nodes = CPU_GROUP_NODES if max_nodes is None else max_nodes
+    n = max(1, -(-members * nodes // max_nodes))
+    n = min(n, members)
+    size, extra = divmod(members, n)
+    out, i = [], 0
+    for k in range(n):
+        j = i + size + (1 if k < extra else 0)
+        out.append(slice(i, j))
+        i = j
+    return out
+
+
+class _Grouped:
+    """The compiled CPU loop run member group by member group (:func:`cpu_groups`); same result as one batch.
+
+    Each group has its own sub-model (its members' ``ec``, ``beta``) and
+    compiled step (groups of one size share the compiled code); ``n_steps``
+    steps run group after group, and the groups are joined once per call.
+    """
+
+    def __init__(self, model: Model, dt: float, groups: list[slice]):
+        self.groups = groups
+        self.steps = [compiled_step(dataclasses.replace(model, ec=model.ec[g], beta=model.beta[g]), dt)
+                      for g in groups]
+
+    def __call__(self, s: State, n_steps: int) -> State:
+        parts = []
+        for g, step in zip(self.groups, self.steps):
+            x = State(**{k: getattr(s, k)[g] for k in STATE_FIELDS})
+            for _ in range(int(n_steps)):
+                x = step(x)
+            parts.append(x)
+        return State(**{k: torch.cat([getattr(x, k) for x in parts]) for k in STATE_FIELDS})
 
 
 class _EagerOnFailure:

@@ -162,11 +162,10 @@ def void_mask(model: Model, M: torch.Tensor) -> torch.Tensor:
 
 def quench_void(model: Model, p: torch.Tensor, M: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Zero the momentum of void nodes; return it and the kinetic energy removed ``[B]`` (e_c xi^2)."""
-    void = void_mask(model, M)
-    pv = torch.where(void, p, torch.zeros_like(p))
-    removed = ((pv * pv).sum(dim=1, keepdim=True) / M).sum(dim=(1, 2, 3)) / (
-        2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
-    return torch.where(void, torch.zeros_like(p), p), removed
+    keep = torch.where(void_mask(model, M), 0.0, 1.0)
+    ke = (p * p).sum(dim=1, keepdim=True) / M
+    removed = ((1.0 - keep) * ke).sum(dim=(1, 2, 3)) / (2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
+    return p * keep, removed
 
 
 def phi_rate(model: Model, phi: torch.Tensor, v: torch.Tensor, Wc: torch.Tensor, dg_c: torch.Tensor) -> torch.Tensor:
