@@ -266,6 +266,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default=None, help="comma list of N (N x N nodes) or NYxNX")
     ap.add_argument("--batches", default=None, help="comma list of batch sizes")
     ap.add_argument("--dtypes", default="float32,float64")
+    ap.add_argument("--max-nodes-float64", type=int, default=None,
+                    help="skip float64 grids of more nodes than this (the eager float64 reference is slow)")
     ap.add_argument("--device", default="auto", help="auto | cpu | cuda")
     ap.add_argument("--paths", default="eager,compiled", help="comma list: eager, eager-shift, staged-eager, "
                     "compiled, compiled-nogroups, compiled-onegraph, compiled-stepfn")
@@ -295,6 +297,9 @@ def main(argv=None) -> int:
     rows: list[dict] = []
     for dtype in dtypes:
         for ny, nx in sizes:
+            if dtype == torch.float64 and args.max_nodes_float64 and ny * nx > args.max_nodes_float64:
+                print(f"{ny}x{nx} {dtype}: skipped (--max-nodes-float64 {args.max_nodes_float64})", flush=True)
+                continue
             for B in batches:
                 print(f"{ny}x{nx} B={B} {dtype} {device}", flush=True)
                 run_case(ny, nx, B, dtype, device, paths, bw, args, rows)

@@ -205,7 +205,9 @@ class _Stages:
 
             comps.append(((-e(0, 0, 0) - e(2, 0, 0)) + (e(0, 0, 1) - e(3, 0, 1)))
                          + ((e(2, 1, 0) - e(1, 1, 0)) + (e(1, 1, 1) + e(3, 1, 1))))
-        f1 = (-self.dx * torch.cat(comps, dim=1)) * self.model.free
+        # stack of [B, ny, nx] rather than cat of [B, 1, ny, nx]: Inductor laid the cat out channel-interleaved
+        # (size-1 channel strides are ambiguous) and transposed it in an extra pass
+        f1 = (-self.dx * torch.stack([c[:, 0] for c in comps], dim=1)) * self.model.free
         p1 = p_h + self.b2dt * f1
         M1 = self._mass(gw1)
         if not self.quench:
