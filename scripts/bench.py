@@ -143,9 +143,9 @@ def rel_err(a: State, ref: State) -> float:
     return e
 
 
-def time_steps(advance, s: State, device, min_time: float, max_steps: int) -> tuple[float, int]:
-    """Seconds per step (best of a few repeats of a block of steps)."""
-    n = 1
+def time_steps(advance, s: State, device, min_time: float, max_steps: int, min_steps: int = 1) -> tuple[float, int]:
+    """Seconds per step (best of a few repeats of a block of at least ``min_steps`` steps)."""
+    n = max(1, min_steps)
     while True:  # size the block
         sync(device)
         t = time.perf_counter()
@@ -205,7 +205,7 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
             m, x = to(m64, s64, dtype, device, stencil=stencil)
             adv = loop(lambda s, m=m: step_fn(m, s, DT)) if name == "eager-shift" else build(m)
             x = adv(x, 1)
-        t, n = time_steps(adv, x, device, args.min_time, args.max_steps)
+        t, n = time_steps(adv, x, device, args.min_time, args.max_steps, args.min_steps)
         if name == "eager":
             eager_t = t
         row.update(t=t, cups=B * nodes / t, speedup=(eager_t / t) if eager_t else float("nan"), floor=floor_s / t)
@@ -274,6 +274,8 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
     ap.add_argument("--min-time", type=float, default=None, help="seconds per timed block")
     ap.add_argument("--max-steps", type=int, default=2000)
+    ap.add_argument("--min-steps", type=int, default=1,
+                    help="at least this many steps per timed block (a grouped CPU batch joins its groups once per block)")
     ap.add_argument("--check-steps", type=int, default=3)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs" / "performance.md"))
     ap.add_argument("--no-write", action="store_true", help="print only")
