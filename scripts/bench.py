@@ -35,7 +35,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from torchfrac.fast import compile_available, compiled_step, make_advance, staged_step
+from torchfrac.fast import compile_available, compiled_step, make_advance, staged_step, step_loop
 from torchfrac.geometry import ec_over_mu, free_mask, seed_crack_phi
 from torchfrac.grid import Grid
 from torchfrac.model import make_model
@@ -81,16 +81,6 @@ def to(m, s: State, dtype, device, stencil="conv"):
     return m2, s2
 
 
-def loop(step):
-    """``advance(state, n) -> state`` of a one-step function."""
-    def advance(s: State, n: int) -> State:
-        for _ in range(n):
-            s = step(s)
-        return s
-
-    return advance
-
-
 def make_paths(names):
     """name -> builder(model) -> advance(state, n_steps) -> state.
 
@@ -98,13 +88,13 @@ def make_paths(names):
     batches run in member groups, on CUDA the steps replay a CUDA graph.
     """
     all_paths = {
-        "eager": lambda m: loop(lambda s: step_fn(m, s, DT)),
+        "eager": lambda m: step_loop(lambda s: step_fn(m, s, DT)),
         "eager-shift": None,  # built in run_case (needs the shift-stencil model)
-        "staged-eager": lambda m: loop(lambda s: staged_step(m, s, DT)),
+        "staged-eager": lambda m: step_loop(lambda s: staged_step(m, s, DT)),
         "compiled": lambda m: make_advance(m, DT, "true"),
-        "compiled-nogroups": lambda m: loop(compiled_step(m, DT, split=True)),
-        "compiled-onegraph": lambda m: loop(compiled_step(m, DT, split=False)),
-        "compiled-stepfn": lambda m: loop(torch.compile(lambda s: step_fn(m, s, DT), fullgraph=True, dynamic=False)),
+        "compiled-nogroups": lambda m: step_loop(compiled_step(m, DT, split=True)),
+        "compiled-onegraph": lambda m: step_loop(compiled_step(m, DT, split=False)),
+        "compiled-stepfn": lambda m: step_loop(torch.compile(lambda s: step_fn(m, s, DT), fullgraph=True, dynamic=False)),
     }
     bad = [n for n in names if n not in all_paths]
     if bad:
@@ -186,7 +176,7 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
             continue
         stencil = "shift" if name in ("eager-shift", "compiled-stepfn") else "conv"
         mc, sc = to(m64c, s64c, dtype, device, stencil=stencil)
-        adv = loop(lambda s, m=mc: step_fn(m, s, DT)) if name == "eager-shift" else build(mc)
+        adv = step_loop(lambda s, m=mc: step_fn(m, s, DT)) if name == "eager-shift" else build(mc)
         t0 = time.perf_counter()
         x = adv(sc, 1)
         sync(device)
@@ -203,7 +193,7 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
             continue
         if Bc != B:
             m, x = to(m64, s64, dtype, device, stencil=stencil)
-            adv = loop(lambda s, m=m: step_fn(m, s, DT)) if name == "eager-shift" else build(m)
+            adv = step_loop(lambda s, m=m: step_fn(m, s, DT)) if name == "eager-shift" else build(m)
             x = adv(x, 1)
         t, n = time_steps(adv, x, device, args.min_time, args.max_steps, args.min_steps)
         if name == "eager":

@@ -1,6 +1,10 @@
-"""Small builders shared by the physics tests."""
+"""Small builders shared by the physics tests, and a loader for the scripts/ modules."""
 
 from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
 
 import torch
 
@@ -34,3 +38,16 @@ def strip(H=8.4, W=16.8, dx=0.21, G=2.6, ell0=0.29, beta=0.28, tip=0.5, dtype=to
                    free=free_mask(grid, dtype, "cpu"), dtype=dtype)
     s = init_fn(m, u.to(dtype), torch.zeros_like(u, dtype=dtype), phi.to(dtype))
     return m, s, grid
+
+
+SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
+
+
+def load_script(name: str):
+    """Import ``scripts/<name>.py`` as a module (scripts/ on sys.path for its sibling imports)."""
+    if str(SCRIPTS) not in sys.path:
+        sys.path.insert(0, str(SCRIPTS))
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

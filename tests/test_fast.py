@@ -1,15 +1,13 @@
 """The fast paths (torchfrac.fast): same trajectories as step_fn, the solver.compile switch, bench smoke test."""
 
-import importlib.util
 import itertools
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import torch
-from helpers import strip
+from helpers import load_script, strip
 
 import torchfrac
 from torchfrac import fast
@@ -111,10 +109,7 @@ def test_make_advance_rejects_unknown_mode():
 
 
 def test_bench_quick_correctness_check():
-    path = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
-    spec = importlib.util.spec_from_file_location("bench", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("bench")
     rc = bench.main(["--quick", "--sizes", "33", "--batches", "1,2", "--paths", "eager,staged-eager", "--no-write",
                      "--min-time", "0.01", "--threads", str(torch.get_num_threads())])
     assert rc == 0

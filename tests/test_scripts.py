@@ -1,22 +1,10 @@
 """Smoke tests of the study scripts (scripts/dt_scan.py) on a tiny strip."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
-SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
-
-
-def _load(name: str):
-    sys.path.insert(0, str(SCRIPTS))
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from helpers import load_script
 
 
 def test_dt_scan_runs_tabulates_plots_and_rereads_its_runs(tmp_path, capsys):
-    scan = _load("dt_scan")
+    scan = load_script("dt_scan")
     common = ["--dts", "0.01,0.005", "--ell0", "0.29", "--G", "2,4", "--interval", "0.5", "--d-min", "0.5",
               "--override", "geometry.H=4.41", "--override", "geometry.W=8.4", "--override", "geometry.end_margin=1",
               "--override", "time.t_end=3", "--work", str(tmp_path / "runs")]

@@ -361,26 +361,23 @@ def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool =
     uncaptured). The returned state owns its tensors. With ``auto``, a compile
     that fails on the first call falls back to eager with a warning.
     """
-    def eager(s: State, n: int) -> State:
-        for _ in range(int(n)):
-            s = step_fn(model, s, dt)
-        return s
-
+    eager = step_loop(lambda s: step_fn(model, s, dt))
     eager.compiled = False
     if not resolve_mode(mode, model, n_steps):
         return eager
     if model.device.type == "cuda":
         step = compiled_step(model, dt)
-        run = _CudaGraphLoop(step, chunk) if cuda_graph else _loop(step)
+        run = _CudaGraphLoop(step, chunk) if cuda_graph else step_loop(step)
     else:
         groups = cpu_groups(model.ec.shape[0], model.grid.ny * model.grid.nx)
-        run = _loop(compiled_step(model, dt)) if len(groups) == 1 else _Grouped(model, dt, groups)
+        run = step_loop(compiled_step(model, dt)) if len(groups) == 1 else _Grouped(model, dt, groups)
 
     run.compiled = True
     return run if mode == "true" else _EagerOnFailure(run, eager)
 
 
-def _loop(step: Callable[[State], State]) -> Callable[[State, int], State]:
+def step_loop(step: Callable[[State], State]) -> Callable[[State, int], State]:
+    """``advance(state, n_steps)`` that applies the one-step function ``step`` ``n_steps`` times."""
     def run(s: State, n: int) -> State:
         for _ in range(int(n)):
             s = step(s)
