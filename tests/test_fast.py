@@ -13,9 +13,9 @@ import torchfrac
 from torchfrac import fast
 from torchfrac.fast import compile_available, make_advance, resolve_mode, staged_step
 from torchfrac.simulation import Simulation
+from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import step_fn
 
-FIELDS = ("u", "p", "phi", "force", "rate", "strain", "dissipated")
 TINY = ["geometry.H=4.41", "geometry.W=8.4", "geometry.end_margin=1", "time.t_end=1", "output.progress=false",
         "init=released"]
 needs_compile = pytest.mark.skipif(not compile_available("cpu"), reason="no C++ compiler for torch.compile")
@@ -23,7 +23,7 @@ needs_compile = pytest.mark.skipif(not compile_available("cpu"), reason="no C++ 
 
 def _rel(a, b):
     return max(float((getattr(a, k) - getattr(b, k)).abs().max() / getattr(b, k).abs().max().clamp_min(1e-300))
-               for k in FIELDS)
+               for k in STATE_FIELDS)
 
 
 def _eager(m, s, dt, n):

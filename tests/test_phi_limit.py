@@ -7,6 +7,7 @@ import torch
 from helpers import strip
 
 from torchfrac.fast import staged_step
+from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import step_fn
 
 DT = 0.01
@@ -42,7 +43,7 @@ def test_limit_changes_nothing_where_it_does_not_bind():
     off = dataclasses.replace(m, phi_keep=0.0)
     a, b = step_fn(m, s, 0.005), step_fn(off, s, 0.005)
     assert (b.phi >= 0.5 * s.phi).all()
-    for k in ("u", "p", "phi", "force", "rate", "strain", "dissipated"):
+    for k in STATE_FIELDS:
         assert torch.equal(getattr(a, k), getattr(b, k)), k
 
 
@@ -53,6 +54,6 @@ def test_staged_step_limits_like_step_fn(keep):
     a, b = s, s
     for _ in range(5):
         a, b = step_fn(m, a, DT), staged_step(m, b, DT)
-    for k in ("u", "p", "phi", "force", "rate", "strain", "dissipated"):
+    for k in STATE_FIELDS:
         x, y = getattr(b, k), getattr(a, k)
         assert float((x - y).abs().max()) <= 1e-12 * float(y.abs().max().clamp_min(1e-300)), k

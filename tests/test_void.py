@@ -8,6 +8,7 @@ from helpers import strip
 
 from torchfrac.fast import compile_available, make_advance, staged_step
 from torchfrac.model import cell_weights, kinetic_energy, nodal_mass, void_mask
+from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import init_fn, step_fn
 
 needs_compile = pytest.mark.skipif(not compile_available("cpu"), reason="no C++ compiler for torch.compile")
@@ -59,7 +60,7 @@ def test_staged_step_quenches_like_step_fn(quench):
     a, b = s, s
     for _ in range(5):
         a, b = step_fn(m, a, 0.005), staged_step(m, b, 0.005)
-    for k in ("u", "p", "phi", "force", "rate", "strain", "dissipated"):
+    for k in STATE_FIELDS:
         x, y = getattr(b, k), getattr(a, k)
         assert float((x - y).abs().max()) <= 1e-12 * float(y.abs().max().clamp_min(1e-300)), k
 

@@ -396,8 +396,9 @@ def cpu_groups(members: int, nodes: int, max_nodes: int | None = None) -> list[s
     every stage output is a fresh allocation, and above a few MB per field the
     system allocator maps and zeroes new pages for each of them every step, so
     a 16-member 512^2 batch cost 1.2-1.9x per member what one member did
-    (docs/performance.md). Groups of up to 2^20 nodes (4 MB per float32 field)
-    kept the per-member cost at or below that of one member.
+    (docs/performance.md). With groups of up to 2^20 nodes (4 MB per float32
+    field) it costs what one member does at 512^2, and 1.10x at 1024^2 (within
+    the run-to-run spread of one member there).
     """
     max_nodes = CPU_GROUP_NODES if max_nodes is None else max_nodes
     n = max(1, -(-members * nodes // max_nodes))
@@ -421,16 +422,12 @@ class _Grouped:
 
     def __init__(self, model: Model, dt: float, groups: list[slice]):
         self.groups = groups
-        self.steps = [compiled_step(dataclasses.replace(model, ec=model.ec[g], beta=model.beta[g]), dt)
-                      for g in groups]
+        self.advances = [step_loop(compiled_step(dataclasses.replace(model, ec=model.ec[g], beta=model.beta[g]), dt))
+                         for g in groups]
 
     def __call__(self, s: State, n_steps: int) -> State:
-        parts = []
-        for g, step in zip(self.groups, self.steps):
-            x = State(**{k: getattr(s, k)[g] for k in STATE_FIELDS})
-            for _ in range(int(n_steps)):
-                x = step(x)
-            parts.append(x)
+        parts = [adv(State(**{k: getattr(s, k)[g] for k in STATE_FIELDS}), n_steps)
+                 for g, adv in zip(self.groups, self.advances)]
         return State(**{k: torch.cat([getattr(x, k) for x in parts]) for k in STATE_FIELDS})
 
 
