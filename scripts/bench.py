@@ -35,6 +35,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from torchfrac.cpu_kernel import FusedAdvance
 from torchfrac.fast import compile_available, compiled_step, make_advance, staged_step, step_loop
 from torchfrac.geometry import ec_over_mu, free_mask, seed_crack_phi
 from torchfrac.grid import Grid
@@ -92,6 +93,7 @@ def make_paths(names):
         "eager-shift": None,  # built in run_case (needs the shift-stencil model)
         "staged-eager": lambda m: step_loop(lambda s: staged_step(m, s, DT)),
         "compiled": lambda m: make_advance(m, DT, "true"),
+        "fused": lambda m: FusedAdvance(m, DT),
         "compiled-nogroups": lambda m: step_loop(compiled_step(m, DT, split=True)),
         "compiled-onegraph": lambda m: step_loop(compiled_step(m, DT, split=False)),
         "compiled-stepfn": lambda m: step_loop(torch.compile(lambda s: step_fn(m, s, DT), fullgraph=True, dynamic=False)),

@@ -10,7 +10,7 @@ import torch
 from helpers import load_script, strip
 
 import torchfrac
-from torchfrac import fast
+from torchfrac import cpu_kernel, fast
 from torchfrac.fast import compile_available, make_advance, resolve_mode, staged_step
 from torchfrac.simulation import Simulation
 from torchfrac.state import STATE_FIELDS
@@ -46,8 +46,8 @@ def test_staged_step_is_step_fn(elasticity, mass):
 @needs_compile
 def test_compiled_trajectory_matches_eager_float64():
     m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2], relax_u=False)
-    adv = make_advance(m, 0.005, "true")
-    assert adv.compiled
+    adv = make_advance(m, 0.005, "true", cpu_kernel="inductor")
+    assert adv.path == "inductor"
     ref = _eager(m, s, 0.005, 300)
     out = adv(s, 300)
     assert (out.phi < 0.5).sum() > 0 and (ref.phi - s.phi).abs().max() > 1e-3  # something happened
@@ -68,9 +68,9 @@ def test_cpu_groups_cover_the_batch_in_near_equal_groups(members, nodes, sizes):
 def test_grouped_cpu_batch_is_the_whole_batch(monkeypatch):
     """A batch run in member groups (large CPU batches) gives every member the trajectory of the whole batch."""
     m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], relax_u=False)
-    whole = make_advance(m, 0.005, "true")
+    whole = make_advance(m, 0.005, "true", cpu_kernel="inductor")
     monkeypatch.setattr(fast, "CPU_GROUP_NODES", m.grid.ny * m.grid.nx)  # one member per group
-    grouped = make_advance(m, 0.005, "true")
+    grouped = make_advance(m, 0.005, "true", cpu_kernel="inductor")
     assert isinstance(grouped, fast._Grouped) and len(grouped.groups) == 3
     a, b = whole(s, 60), grouped(s, 60)
     assert (a.phi < 0.5).sum() > 0
@@ -83,17 +83,26 @@ def test_grouped_cpu_batch_is_the_whole_batch(monkeypatch):
 def test_compiled_trajectory_matches_eager_float32():
     m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2], dtype=torch.float32)
     ref = _eager(m, s, 0.005, 300)
-    out = make_advance(m, 0.005, "true")(s, 300)
+    out = make_advance(m, 0.005, "true", cpu_kernel="inductor")(s, 300)
     assert _rel(out, ref) < 1e-3
 
 
-def test_switch_false_is_eager_and_auto_small_cpu_is_eager():
+def test_switch_false_is_eager_and_auto_small_cpu_is_fused_or_eager():
     sim = Simulation.from_config(torchfrac.compose([*TINY, "solver.compile=false"]))
     assert sim.cfg.solver.compile == "false"
     sim.advance(2)
-    assert sim._advance[1].compiled is False
-    assert resolve_mode("auto", sim.model) is False  # tiny CPU batch: eager
+    assert sim._advance[1].compiled is False and sim._advance[1].path == "eager"
+    assert resolve_mode("auto", sim.model, cpu_kernel="inductor") is False  # tiny CPU batch: not worth a compile
+    assert resolve_mode("auto", sim.model) is cpu_kernel.available()  # the fused kernel costs no compile per run
     assert make_advance(sim.model, sim.dt, "false").compiled is False
+    sim = Simulation.from_config(torchfrac.compose([*TINY, "solver.cpu_kernel=inductor"]))
+    sim.advance(2)
+    assert sim._advance[1].path == "eager"
+
+
+def test_cpu_kernel_switch_invalid_names_key_and_allowed():
+    with pytest.raises(ValueError, match=r"solver\.cpu_kernel=.*fused.*inductor"):
+        Simulation.from_config(torchfrac.compose([*TINY, "solver.cpu_kernel=cuda"]))
 
 
 @pytest.mark.parametrize("value", ["maybe", "yes", "1"])
@@ -118,8 +127,8 @@ def test_bench_quick_correctness_check():
 def test_auto_compiles_long_cpu_runs_only_where_a_compiler_exists():
     m, _, _ = strip(H=4.2, W=8.4, relax_u=False)
     cells = m.grid.n_cells
-    assert resolve_mode("auto", m, n_steps=100) is False
-    assert resolve_mode("auto", m, n_steps=int(2e8 / cells)) is compile_available("cpu")
+    assert resolve_mode("auto", m, n_steps=100, cpu_kernel="inductor") is False
+    assert resolve_mode("auto", m, n_steps=int(2e8 / cells), cpu_kernel="inductor") is compile_available("cpu")
 
 
 def test_auto_falls_back_to_eager_when_the_compile_fails(monkeypatch, caplog):
@@ -132,14 +141,14 @@ def test_auto_falls_back_to_eager_when_the_compile_fails(monkeypatch, caplog):
         return step
 
     monkeypatch.setattr(fast, "compiled_step", broken)
-    monkeypatch.setattr(fast, "resolve_mode", lambda mode, model, n_steps=None: True)
-    adv = fast.make_advance(m, 0.005, "auto")
+    monkeypatch.setattr(fast, "resolve_mode", lambda mode, model, n_steps=None, cpu_kernel="fused": True)
+    adv = fast.make_advance(m, 0.005, "auto", cpu_kernel="inductor")
     out = adv(s, 3)
-    ref = make_advance(m, 0.005, "false")(s, 3)
+    ref = _eager(m, s, 0.005, 3)
     assert adv.compiled is False and "running eager" in caplog.text
     assert torch.equal(out.u, ref.u) and torch.equal(out.phi, ref.phi)
     with pytest.raises(RuntimeError, match="no compiler today"):
-        fast.make_advance(m, 0.005, "true")(s, 1)
+        fast.make_advance(m, 0.005, "true", cpu_kernel="inductor")(s, 1)
 
 
 def test_import_asks_torch_for_huge_pages_before_any_tensor_exists():

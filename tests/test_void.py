@@ -68,8 +68,8 @@ def test_staged_step_quenches_like_step_fn(quench):
 @needs_compile
 def test_compiled_step_quenches_like_step_fn():
     m, s = _with_void()
-    adv = make_advance(m, 0.005, "true")
-    assert adv.compiled
+    adv = make_advance(m, 0.005, "true", cpu_kernel="inductor")
+    assert adv.path == "inductor"
     a = s
     for _ in range(20):
         a = step_fn(m, a, 0.005)

@@ -115,8 +115,9 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
-# Keys that may differ between a checkpoint's config and the config that resumes it.
-RESUMABLE_PREFIXES = ("output.", "time.", "resume")
+# Keys that may differ between a checkpoint's config and the config that resumes it. solver.* only picks
+# how the same step is evaluated (eager, fused kernel, torch.compile: results agree to round-off).
+RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "resume")
 
 
 def config_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:

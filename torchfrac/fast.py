@@ -1,18 +1,26 @@
-"""Fast paths of the step: torch.compile of a staged form of ``step_fn``.
+"""Fast paths of the step: the fused CPU kernel, and torch.compile of a staged form of ``step_fn``.
 
-``make_advance(model, dt, mode)`` returns ``advance(state, n_steps) -> State``:
+``make_advance(model, dt, mode, cpu_kernel=...)`` returns ``advance(state, n_steps) -> State``:
 
 - ``mode="false"``: the eager :func:`torchfrac.stepper.step_fn` loop.
-- ``mode="true"``: the compiled staged step (below); Inductor C++ on CPU,
-  where batches of more than ``CPU_GROUP_NODES`` member-nodes run in member
-  groups (:func:`cpu_groups`), and Triton on CUDA, where the ``n_steps``
-  loop is also captured in a CUDA graph (replayed for every full chunk of
-  steps).
-- ``mode="auto"``: compiled on CUDA, and on CPU for batches of at least
+- ``mode="true"``: the fast path. On CPU the fused C++ kernel
+  (:mod:`torchfrac.cpu_kernel`, ``cpu_kernel="fused"``, the default) where it
+  can be built and supports the model; otherwise, or with
+  ``cpu_kernel="inductor"``, the compiled staged step (below): Inductor C++
+  on CPU, where batches of more than ``CPU_GROUP_NODES`` member-nodes run in
+  member groups (:func:`cpu_groups`), and Triton on CUDA, where the
+  ``n_steps`` loop is also captured in a CUDA graph (replayed for every full
+  chunk of steps).
+- ``mode="auto"``: the fused kernel on CPU wherever it is usable (it builds
+  once per machine in 10-20 s and is then loaded in milliseconds); else
+  compiled on CUDA, and on CPU for batches of at least
   ``AUTO_CPU_MIN_CELLS`` members x cells or runs of at least
-  ``AUTO_CPU_MIN_WORK`` member-cell-steps (where the compile time, 20-30 s,
-  is repaid); eager otherwise, and eager (with a warning) if compiling fails
-  (docs/performance.md).
+  ``AUTO_CPU_MIN_WORK`` member-cell-steps (where Inductor's compile time,
+  20-30 s, is repaid); eager otherwise, and eager (with a warning) if the
+  fast path fails on its first call (docs/performance.md).
+
+Every advance has ``compiled`` (fast path or not) and ``path`` (``eager``,
+``fused``, ``inductor`` or ``triton``).
 
 Why a staged step: compiling ``step_fn`` as written lets Inductor fuse the
 whole step (eight chained 2x2 stencils, node -> cell -> node -> ...) into
@@ -41,11 +49,13 @@ from collections.abc import Callable
 
 import torch
 
+from torchfrac import cpu_kernel as _ck
 from torchfrac.model import Model, dg_fn, g_fn, quench_void
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import limited_phi, step_fn
 
 MODES = ("auto", "true", "false")
+CPU_KERNELS = ("fused", "inductor")
 log = logging.getLogger("torchfrac")
 
 
@@ -324,21 +334,30 @@ AUTO_CPU_MIN_CELLS = 256 * 256
 AUTO_CPU_MIN_WORK = 1.0e8
 
 
-def resolve_mode(mode: str, model: Model, n_steps: int | None = None) -> bool:
-    """``True`` if ``mode`` (auto | true | false) selects the compiled path for ``model``.
+def fused_usable(model: Model, cpu_kernel: str = "fused") -> bool:
+    """Whether ``model`` runs on the fused CPU kernel: selected, supported, and buildable here."""
+    if cpu_kernel not in CPU_KERNELS:
+        raise ValueError(f"solver.cpu_kernel={cpu_kernel!r} is unknown; allowed: {', '.join(CPU_KERNELS)}")
+    return cpu_kernel == "fused" and _ck.unsupported(model) is None and _ck.available()
 
-    ``auto``: compiled on CUDA; on CPU compiled for batches of at least
+
+def resolve_mode(mode: str, model: Model, n_steps: int | None = None, cpu_kernel: str = "fused") -> bool:
+    """``True`` if ``mode`` (auto | true | false) selects a fast path for ``model``.
+
+    ``auto``: the fused CPU kernel wherever :func:`fused_usable`; else compiled
+    on CUDA, and on CPU (Inductor) for batches of at least
     ``AUTO_CPU_MIN_CELLS`` members x cells, where the compiled step was several
     times faster than eager (docs/performance.md), or when the run's
     ``n_steps`` make at least ``AUTO_CPU_MIN_WORK`` member-cell-steps (the
-    default run: 3e8; eager about 110 s, compiled 35 s plus a 20-30 s cold
-    compile on 2 cores); below that eager (no compile time).
+    default run: 3e8); below that eager (no compile time).
     """
     if mode not in MODES:
         raise ValueError(f"solver.compile={mode!r} is unknown; allowed: {', '.join(MODES)}")
     dev = model.device
     if mode == "false":
         return False
+    if fused_usable(model, cpu_kernel):
+        return True
     if mode == "true":
         if not compile_available(dev):
             raise ValueError(f"solver.compile=true but torch.compile has no backend for device {dev.type!r} here "
@@ -352,25 +371,32 @@ def resolve_mode(mode: str, model: Model, n_steps: int | None = None) -> bool:
 
 
 def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool = True,
-                 chunk: int = 16, n_steps: int | None = None) -> Callable[[State, int], State]:
-    """``advance(state, n_steps) -> State`` for ``model`` and ``dt``, eager or compiled (see module doc).
+                 chunk: int = 16, n_steps: int | None = None,
+                 cpu_kernel: str = "fused") -> Callable[[State, int], State]:
+    """``advance(state, n_steps) -> State`` for ``model`` and ``dt``, eager or a fast path (see module doc).
 
-    ``n_steps`` (optional) is the run's total step count, used by ``auto``. On
-    CUDA with ``cuda_graph`` the compiled path captures ``chunk`` steps in one
-    CUDA graph (static input/output buffers, replayed; the remainder runs
-    uncaptured). The returned state owns its tensors. With ``auto``, a compile
-    that fails on the first call falls back to eager with a warning.
+    ``n_steps`` (optional) is the run's total step count, used by ``auto``;
+    ``cpu_kernel`` (fused | inductor) picks the CPU fast path. On CUDA with
+    ``cuda_graph`` the compiled path captures ``chunk`` steps in one CUDA graph
+    (static input/output buffers, replayed; the remainder runs uncaptured).
+    The returned state owns its tensors. With ``auto``, a fast path that fails
+    on its first call falls back to eager with a warning.
     """
     eager = step_loop(lambda s: step_fn(model, s, dt))
-    eager.compiled = False
-    if not resolve_mode(mode, model, n_steps):
+    eager.compiled, eager.path = False, "eager"
+    if not resolve_mode(mode, model, n_steps, cpu_kernel):
         return eager
-    if model.device.type == "cuda":
+    if fused_usable(model, cpu_kernel):
+        run = _ck.FusedAdvance(model, dt)
+        run.path = "fused"
+    elif model.device.type == "cuda":
         step = compiled_step(model, dt)
         run = _CudaGraphLoop(step, chunk) if cuda_graph else step_loop(step)
+        run.path = "triton"
     else:
         groups = cpu_groups(model.ec.shape[0], model.grid.ny * model.grid.nx)
         run = step_loop(compiled_step(model, dt)) if len(groups) == 1 else _Grouped(model, dt, groups)
+        run.path = "inductor"
 
     run.compiled = True
     return run if mode == "true" else _EagerOnFailure(run, eager)
@@ -436,7 +462,7 @@ class _EagerOnFailure:
 
     def __init__(self, run: Callable[[State, int], State], eager: Callable[[State, int], State]):
         self.run, self.eager, self.tried = run, eager, False
-        self.compiled = True
+        self.compiled, self.path = True, run.path
 
     def __call__(self, s: State, n: int) -> State:
         if self.tried:
@@ -446,7 +472,7 @@ class _EagerOnFailure:
         except Exception as e:  # noqa: BLE001 - any compile failure: the step is pure, rerun s eagerly
             log.warning("solver.compile=auto: compiling the step failed (%s: %s); running eager",
                         type(e).__name__, str(e).splitlines()[0] if str(e) else "")
-            self.run, self.compiled = self.eager, False
+            self.run, self.compiled, self.path = self.eager, False, "eager"
             out = self.run(s, n)
         self.tried = True
         return out

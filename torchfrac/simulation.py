@@ -176,9 +176,11 @@ class Simulation:
         """Advance every member by ``n_steps`` steps of ``time.dt``."""
         if getattr(self, "_advance", (None,))[0] is not self.model:  # solver.compile path, built on first use
             n_run = math.ceil(self.cfg.time.t_end / self.dt)
-            self._advance = (self.model, make_advance(self.model, self.dt, self.cfg.solver.compile, n_steps=n_run))
-            log.info("step: %s (solver.compile=%s)", "compiled" if self._advance[1].compiled else "eager",
-                     self.cfg.solver.compile)
+            solver = self.cfg.solver
+            self._advance = (self.model, make_advance(self.model, self.dt, solver.compile, n_steps=n_run,
+                                                      cpu_kernel=solver.cpu_kernel))
+            log.info("step: %s (solver.compile=%s, solver.cpu_kernel=%s)", self._advance[1].path, solver.compile,
+                     solver.cpu_kernel)
         self.state = self._advance[1](self.state, int(n_steps))
         self.step += int(n_steps)
         self.t = self._t_base + (self.step - self._step_base) * self.dt
@@ -311,7 +313,7 @@ class Simulation:
             detail = "; ".join(f"{k}: checkpoint {flat_old.get(k, '<absent>')!r}, now {flat_new.get(k, '<absent>')!r}"
                                for k in diff)
             raise ConfigError(f"resume={self.cfg.resume!r}: the checkpoint was written with a different config "
-                              f"({detail}); only output.* and time.* keys may change on resume")
+                              f"({detail}); only output.*, time.* and solver.* keys may change on resume")
         st = ck["state"]
         self.state = State(**{k: st[k].to(device=self.device, dtype=self.dtype) for k in STATE_FIELDS})
         self.step = int(ck["step"])

@@ -1,3 +1,8 @@
-# torch.compile of the step (torchfrac/fast.py): auto (compiled on CUDA and on large CPU batches,
-# eager otherwise), true (compiled; an error where torch.compile has no backend), false (eager step_fn)
+# How the step runs (torchfrac/fast.py, docs/performance.md).
+# compile: auto (the fast path wherever it is available: the fused C++ kernel on CPU, built once per
+#   machine; torch.compile on CUDA, and on large CPU runs the fused kernel does not support),
+#   true (the fast path; an error where there is none), false (eager step_fn)
 compile: auto
+# cpu_kernel: the CPU fast path: fused (one C++ pass per step, torchfrac/cpu_kernel.py) or inductor
+#   (torch.compile of the nine-stage step)
+cpu_kernel: fused

@@ -1,0 +1,159 @@
+"""The fused CPU kernel (torchfrac.cpu_kernel): same trajectories as step_fn, band and member threading, errors."""
+
+import dataclasses
+
+import pytest
+import torch
+from helpers import strip
+
+from torchfrac import cpu_kernel, fast
+from torchfrac.fast import make_advance
+from torchfrac.model import cell_weights, nodal_mass, void_mask
+from torchfrac.state import STATE_FIELDS
+from torchfrac.stepper import init_fn, step_fn
+
+pytestmark = pytest.mark.skipif(not cpu_kernel.available(), reason="the fused CPU kernel cannot be built here")
+DT = 0.005
+
+
+def _rel(a, b):
+    return max(float((getattr(a, k) - getattr(b, k)).abs().max() / getattr(b, k).abs().max().clamp_min(1e-300))
+               for k in STATE_FIELDS)
+
+
+def _eager(m, s, n):
+    for _ in range(n):
+        s = step_fn(m, s, DT)
+    return s
+
+
+@pytest.fixture
+def threads():
+    """Set torch's thread count (the kernel's) for one test, and restore it."""
+    old = torch.get_num_threads()
+    yield torch.set_num_threads
+    torch.set_num_threads(old)
+
+
+@pytest.mark.parametrize("elasticity, mass", [("neo_hookean", "degraded"), ("neo_hookean", "constant"),
+                                              ("linear", "degraded")])
+def test_fused_trajectory_matches_eager_float64(elasticity, mass):
+    """300 steps of a growing crack (several members, row bands on two threads) agree with step_fn to round-off."""
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], elasticity=elasticity, mass=mass, relax_u=False)
+    ref = _eager(m, s, 300)
+    out = cpu_kernel.FusedAdvance(m, DT)(s, 300)
+    assert (out.phi < 0.5).sum() > (s.phi < 0.5).sum() and (ref.phi - s.phi).abs().max() > 1e-3  # the crack moved
+    assert _rel(out, ref) < 1e-11
+    torch.testing.assert_close(out.dissipated, ref.dissipated, rtol=1e-11, atol=0)
+
+
+@pytest.mark.parametrize("quench", [True, False])
+def test_fused_void_quench_matches_eager(quench):
+    """A broken block with moving void nodes: the momentum quench and its dissipation as in step_fn."""
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2], relax_u=False)
+    m = dataclasses.replace(m, void_quench=quench)
+    phi = s.phi.clone()
+    phi[..., 8:13, 5:15] = 0.0
+    p = 1e-4 * torch.randn(s.p.shape, generator=torch.Generator().manual_seed(3), dtype=s.p.dtype) * m.free
+    s = init_fn(m, s.u, p, phi)
+    assert void_mask(m, nodal_mass(m, cell_weights(m, s.phi)[1])).any()
+    ref = _eager(m, s, 20)
+    out = cpu_kernel.FusedAdvance(m, DT)(s, 20)
+    assert _rel(out, ref) < 1e-11
+    torch.testing.assert_close(out.dissipated, ref.dissipated, rtol=1e-11, atol=0)
+
+
+@pytest.mark.parametrize("members", [1, 2, 3])
+def test_threads_split_rows_or_members_without_changing_the_fields(members, threads):
+    """One thread, two threads in row bands (B = 1, 3) or whole members (B = 2): the same fields bit for bit."""
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9][:members], relax_u=False)
+    adv = cpu_kernel.FusedAdvance(m, DT)
+    threads(1)
+    one = adv(s, 40)
+    threads(2)
+    two = adv(s, 40)
+    for k in ("u", "p", "phi", "force", "rate", "strain"):
+        assert torch.equal(getattr(one, k), getattr(two, k)), k
+    torch.testing.assert_close(two.dissipated, one.dissipated, rtol=1e-13, atol=0)  # partial sums in bands
+
+
+@pytest.mark.parametrize("ny_nx", [(2, 2), (3, 7), (9, 5), (17, 33)])
+def test_small_and_odd_grids(ny_nx, threads):
+    """Grids down to 2 x 2 nodes, and row bands of a few rows (halo wider than the band), match step_fn."""
+    from torchfrac.grid import Grid
+    from torchfrac.model import make_model
+
+    ny, nx = ny_nx
+    g = Grid(nx=nx, ny=ny, dx=0.21)
+    m = make_model(g, [0.17], [0.28])
+    gen = torch.Generator().manual_seed(1)
+    u = 0.02 * torch.randn(1, 2, ny, nx, generator=gen, dtype=torch.float64)
+    p = 1e-3 * torch.randn(1, 2, ny, nx, generator=gen, dtype=torch.float64)
+    phi = 0.6 + 0.4 * torch.rand(1, 1, ny, nx, generator=gen, dtype=torch.float64)
+    s = init_fn(m, u, p, phi)
+    threads(2)
+    assert _rel(cpu_kernel.FusedAdvance(m, DT)(s, 5), _eager(m, s, 5)) < 1e-12
+
+
+def test_steps_chain_and_the_input_is_untouched():
+    """n steps in one call = n calls of one step (output buffers alternate); n = 0 returns the state."""
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6], relax_u=False)
+    before = {k: getattr(s, k).clone() for k in STATE_FIELDS}
+    adv = cpu_kernel.FusedAdvance(m, DT)
+    x = s
+    for _ in range(7):
+        x = adv(x, 1)
+    for n_call in (adv(s, 7), adv(adv(s, 4), 3)):
+        for k in STATE_FIELDS:
+            assert torch.equal(getattr(n_call, k), getattr(x, k)), k
+    assert adv(s, 0) is s
+    assert all(torch.equal(getattr(s, k), before[k]) for k in STATE_FIELDS)
+
+
+def test_fused_float32_follows_eager_float32():
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2], relax_u=False, dtype=torch.float32)
+    assert _rel(cpu_kernel.FusedAdvance(m, DT)(s, 50), _eager(m, s, 50)) < 1e-4
+
+
+def test_wrong_state_and_unsupported_models_are_refused():
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6], relax_u=False)
+    adv = cpu_kernel.FusedAdvance(m, DT)
+    with pytest.raises(ValueError, match=r"State\.u: .* the model needs"):
+        adv(s.replace(u=s.u.float()), 1)
+    with pytest.raises(ValueError, match=r"State\.phi"):
+        adv(s.replace(phi=s.phi[..., :-1]), 1)
+    with pytest.raises(ValueError, match="n_steps"):
+        adv(s, -1)
+    per_member = dataclasses.replace(m, free=m.free.expand(2, -1, -1, -1))
+    assert "per-member" in cpu_kernel.unsupported(per_member)
+    with pytest.raises(ValueError, match="does not support"):
+        cpu_kernel.FusedAdvance(per_member, DT)
+
+
+def test_make_advance_picks_the_fused_kernel_and_inductor_on_request():
+    m, _, _ = strip(H=4.2, W=8.4, G=[2.6], relax_u=False)
+    for mode in ("auto", "true"):
+        assert make_advance(m, DT, mode).path == "fused"
+    assert make_advance(m, DT, "false").path == "eager"
+    assert make_advance(m, DT, "auto", cpu_kernel="inductor").path == "eager"  # tiny run: not worth a compile
+    with pytest.raises(ValueError, match=r"solver\.cpu_kernel=.*allowed: fused, inductor"):
+        make_advance(m, DT, "auto", cpu_kernel="triton")
+
+
+def test_a_failed_build_reports_the_compiler_error(tmp_path, monkeypatch):
+    """No usable compiler output: a RuntimeError with the compiler's message; nothing half-written is cached."""
+    cxx = tmp_path / "broken-cxx"
+    cxx.write_text("#!/bin/sh\necho 'broken-cxx: cannot compile today' >&2\nexit 1\n")
+    cxx.chmod(0o755)
+    monkeypatch.setenv("TORCHFRAC_CACHE_DIR", str(tmp_path / "cache"))
+    with pytest.raises(RuntimeError, match="cannot compile today"):
+        cpu_kernel._build(str(cxx))
+    assert list((tmp_path / "cache").iterdir()) == []
+
+
+def test_unavailable_kernel_falls_back_to_torch_compile_or_eager(monkeypatch):
+    m, _, _ = strip(H=4.2, W=8.4, G=[2.6], relax_u=False)
+    monkeypatch.setattr(cpu_kernel, "available", lambda: False)
+    assert make_advance(m, DT, "auto").path == "eager"
+    if fast.compile_available("cpu"):
+        assert make_advance(m, DT, "true").path == "inductor"

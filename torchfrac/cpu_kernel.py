@@ -1,0 +1,224 @@
+"""The fused CPU step: ``torchfrac/csrc/fused_step.cpp``, built once per machine and called through ctypes.
+
+One call advances a whole batch ``n_steps`` steps. The kernel runs the nine
+stages of :func:`torchfrac.fast.staged_step` in one sweep over each member's
+rows (every intermediate row stays in a four-row ring in cache), so a step
+reads the State once and writes the next one once (docs/performance.md).
+Same scheme and, term by term, the same formulas as ``staged_step``; results
+agree with ``step_fn`` to round-off (tests/test_cpu_kernel.py).
+
+The shared library is compiled with the C++ compiler torch.compile uses
+(``$CXX``, else Inductor's choice, else ``g++``) with ``-O3 -march=native
+-fopenmp`` into ``$TORCHFRAC_CACHE_DIR`` (default ``~/.cache/torchfrac``),
+keyed by the source, the flags, the compiler and the CPU, so a machine with
+another CPU builds its own copy. Building takes 10-20 s once; later processes
+load the cached file. No torch headers, no Python extension module: the
+kernel takes raw pointers, and this module checks every shape, dtype and
+layout before it passes them.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import logging
+import math
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from torchfrac.model import Model
+from torchfrac.state import STATE_FIELDS, State
+
+log = logging.getLogger("torchfrac")
+
+SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
+FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-mprefer-vector-width=256", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
+ABI = 1
+MATERIALS = ("neo_hookean", "linear")
+
+
+def cache_dir() -> Path:
+    """Where built kernels live: ``$TORCHFRAC_CACHE_DIR``, else ``$XDG_CACHE_HOME/torchfrac``, else ``~/.cache/torchfrac``."""
+    env = os.environ.get("TORCHFRAC_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "torchfrac"
+
+
+def compiler() -> str | None:
+    """The C++ compiler to build with (``$CXX``, else the one torch.compile uses, else ``g++``), or None."""
+    names = [os.environ.get("CXX")]
+    try:
+        from torch._inductor import cpp_builder
+
+        names.append(cpp_builder.get_cpp_compiler())
+    except Exception as e:  # noqa: BLE001 - Inductor internals moved: fall back to g++
+        log.debug("no compiler from torch._inductor.cpp_builder (%s)", e)
+    names.append("g++")
+    for name in names:
+        if name and shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+def _cpu_id() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            lines = [ln for ln in f if ln.startswith(("model name", "flags"))]
+        return "".join(sorted(set(lines)))
+    except OSError:
+        return platform.processor() + platform.machine()
+
+
+def _build(cxx: str) -> Path:
+    version = subprocess.run([cxx, "--version"], check=False, capture_output=True, text=True).stdout
+    key = hashlib.sha256("\0".join([SOURCE.read_text(), " ".join(FLAGS), version, _cpu_id()]).encode()).hexdigest()
+    out = cache_dir() / f"fused_step_{key[:16]}.so"
+    if out.exists():
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    log.info("building the fused CPU step kernel (once per machine, 10-20 s): %s", out)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=out.parent)
+    os.close(fd)
+    try:
+        res = subprocess.run([cxx, *FLAGS, "-o", tmp, str(SOURCE)], check=False, capture_output=True, text=True)
+        if res.returncode != 0:
+            raise RuntimeError(f"building {SOURCE.name} with {cxx} failed:\n{res.stderr[-2000:]}")
+        os.replace(tmp, out)  # atomic: concurrent builders (sweep jobs) each publish a complete file
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    log.info("fused CPU step kernel built in %.1f s", time.perf_counter() - t0)
+    return out
+
+
+@functools.cache
+def library() -> ctypes.CDLL:
+    """The loaded kernel library (built on first use); RuntimeError if it cannot be built or loaded."""
+    cxx = compiler()
+    if cxx is None:
+        raise RuntimeError("no C++ compiler found ($CXX, g++) to build the fused CPU step")
+    lib = ctypes.CDLL(str(_build(cxx)))
+    if lib.torchfrac_fused_abi() != ABI:
+        raise RuntimeError("the cached fused CPU step has another ABI; remove it from " + str(cache_dir()))
+    for name in ("torchfrac_fused_f32", "torchfrac_fused_f64"):
+        fn = getattr(lib, name)
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_double),
+                       ctypes.POINTER(ctypes.c_void_p)]
+    return lib
+
+
+@functools.cache
+def available() -> bool:
+    """Whether the fused CPU step can be built and loaded here (logs why not, once)."""
+    try:
+        library()
+    except Exception as e:  # noqa: BLE001 - any failure means "not available"; the caller falls back
+        log.warning("fused CPU step unavailable: %s", str(e).splitlines()[0] if str(e) else type(e).__name__)
+        return False
+    return True
+
+
+def unsupported(model: Model) -> str | None:
+    """Why ``model`` cannot run on the fused CPU step (None if it can)."""
+    if model.device.type != "cpu":
+        return f"device {model.device.type} (the fused step is CPU-only)"
+    if model.dtype not in (torch.float32, torch.float64):
+        return f"dtype {model.dtype}"
+    if model.elasticity not in MATERIALS:
+        return f"material.elasticity={model.elasticity!r}"
+    g = model.grid
+    if g.ny < 2 or g.nx < 2:
+        return "a grid of fewer than 2 x 2 nodes"
+    if tuple(model.free.shape) != (1, 2, g.ny, g.nx) or tuple(model.area.shape) != (1, 1, g.ny, g.nx):
+        return "per-member free masks or areas"
+    return None
+
+
+def _flat(x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+    return x.detach().to(device="cpu", dtype=dtype).contiguous()
+
+
+class FusedAdvance:
+    """``advance(state, n_steps) -> State`` on the fused CPU kernel, for one model and dt.
+
+    Pure: the input State is not changed; the result owns new tensors. Uses
+    ``torch.get_num_threads()`` threads: a batch whose size is a multiple of
+    that runs whole members per thread, otherwise each member is split in row
+    bands (with recomputed halo rows).
+    """
+
+    compiled = True
+    path = "fused"
+
+    def __init__(self, model: Model, dt: float):
+        why = unsupported(model)
+        if why is not None:
+            raise ValueError(f"the fused CPU step does not support {why}")
+        self.lib = library()
+        self.model, self.dt = model, float(dt)
+        g, dt_ = model.grid, model.dtype
+        self.fn = self.lib.torchfrac_fused_f32 if dt_ == torch.float32 else self.lib.torchfrac_fused_f64
+        dx, eta = float(g.dx), float(model.residual)
+        keep = float(model.phi_keep)
+        jmin, jg = float(model.j_min), float(model.j_guard)
+        d = self.dt
+        self.dv = (ctypes.c_double * 17)(
+            d, dx, 1.0 / dx, eta, keep, math.sqrt(keep), 0.5 * d, dx**2, 1.0 / dx**2, 2.0 * dx**2 * eta,
+            2.0 * dx**2 / d, -dx, jmin, jg, -16.0 / (jg + jmin) ** 3, 2.0 / jmin**2, 2.0 / jmin**3)
+        wy = torch.full((g.ny,), 2.0, dtype=dt_)
+        wy[0] = wy[-1] = 1.0
+        wx = torch.full((g.nx,), 2.0, dtype=dt_)
+        wx[0] = wx[-1] = 1.0
+        ec, beta = model.ec, model.beta
+        area = _flat(model.area, dt_)
+        # the same tensors, computed the same way, as torchfrac.fast._Stages and model.quench_void
+        self.consts = [_flat((0.5 * d) * beta**2, dt_), _flat(1.0 / (2.0 * ec * beta**2), dt_), _flat(1.0 / ec, dt_),
+                       _flat(2.0 * ec.view(-1) * beta.view(-1) ** 2, dt_), _flat(model.free, dt_), area,
+                       _flat(0.5 / model.area, dt_), _flat((g.dx**2) * model.area, dt_), wy, wx]
+        self.iv_tail = (int(model.mass == "degraded"), int(model.quenches), int(model.elasticity == "neo_hookean"))
+
+    def _check(self, s: State) -> list[torch.Tensor]:
+        m, g = self.model, self.model.grid
+        b = m.ec.shape[0]
+        shapes = {"u": (b, 2, g.ny, g.nx), "p": (b, 2, g.ny, g.nx), "phi": (b, 1, g.ny, g.nx),
+                  "force": (b, 2, g.ny, g.nx), "rate": (b, 1, g.ny, g.nx), "strain": (b, 1, g.ny - 1, g.nx - 1),
+                  "dissipated": (b,)}
+        out = []
+        for k in STATE_FIELDS:
+            x = getattr(s, k)
+            if tuple(x.shape) != shapes[k] or x.dtype != m.dtype or x.device.type != "cpu":
+                raise ValueError(f"State.{k}: {tuple(x.shape)} {x.dtype} on {x.device}; the model needs "
+                                 f"{shapes[k]} {m.dtype} on cpu")
+            out.append(x.contiguous())
+        return out
+
+    def __call__(self, s: State, n_steps: int) -> State:
+        n = int(n_steps)
+        if n < 0:
+            raise ValueError(f"n_steps={n} < 0")
+        if n == 0:
+            return s
+        src = self._check(s)
+        A = [torch.empty_like(x) for x in src]
+        Bo = [torch.empty_like(x) for x in src] if n > 1 else A
+        iv = (ctypes.c_int64 * 8)(src[0].shape[0], self.model.grid.ny, self.model.grid.nx, n,
+                                  torch.get_num_threads(), *self.iv_tail)
+        tensors = [*self.consts, *src, *A, *Bo]
+        ptr = (ctypes.c_void_p * len(tensors))(*[t.data_ptr() for t in tensors])
+        rc = self.fn(iv, self.dv, ptr)
+        if rc != 0:
+            raise RuntimeError(f"fused CPU step refused its arguments (code {rc})")
+        out = A if n % 2 == 1 else Bo
+        return State(**dict(zip(STATE_FIELDS, out)))

@@ -1,0 +1,519 @@
+// Fused CPU step of torchfrac: the nine stages of torchfrac.fast.staged_step in one pass over the grid.
+//
+// The step is a chain of eight 2x2 stencil levels (node -> cell -> node ...). Instead of writing every
+// level's fields to memory, each thread sweeps its band of node rows once per step ("wavefront"): at
+// sweep index r it runs stage s on row r - LAG[s], so every row a stage reads was produced a moment
+// earlier and still sits in a ring of four rows in cache. Per step the kernel reads the State and the
+// model constants once and writes the next State once. Bands of different threads overlap by the
+// stencil depth (halo rows are recomputed, not exchanged); a batch whose size is a multiple of the
+// thread count runs whole members per thread instead. Formulas and summation order follow
+// torchfrac/fast.py term by term (see the stage methods there), so results agree to round-off.
+//
+// Plain C ABI (loaded with ctypes by torchfrac/cpu_kernel.py); no torch headers.
+#include <omp.h>
+
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+
+namespace {
+
+#define SIMD _Pragma("omp simd")
+
+constexpr int K = 4;  // rows per ring (every field is read at most 3 sweep indices after it is written)
+
+template <typename T>
+struct Args {
+  int64_t B, ny, nx, n_steps, threads;
+  T dt, dx, inv_dx, eta, keep, keep_h, half_dt, dx2, lap_s, void_c, diss_c, neg_dx;
+  T jmin, jg, slope0, c_j2, c_j3, inv_jmin, inv_2jmin;
+  // per member [B]
+  const T *b2dt, *kin, *inv_ec, *rem_c;
+  // constants [ny, nx] (free: two channels), wy [ny], wx [nx]
+  const T *free, *area, *hia, *cmass, *wy, *wx;
+  // state in, and the two output sets: u p phi force rate strain dissipated
+  const T *in[7];
+  T *A[7], *Bo[7];
+};
+
+template <typename T>
+struct Ring {
+  T* base = nullptr;
+  int64_t stride = 0;
+  T* row(int64_t j) const { return base + (j & (K - 1)) * stride; }
+};
+
+template <typename T>
+struct Work {
+  std::vector<T> mem;
+  T* zero;  // a row of zeros (cell row -1 / ny-1, edge row -1 / ny-1)
+  Ring<T> ph, Phh, gwh, dgh, Pvh, ph_p[2], vh[2], u1[2], W1, sig[8], qm, phi1, Ph1, gw1, dg1, Pv1, v1[2], q1, f1[2], p1[2];
+  explicit Work(int64_t nx) {
+    const int64_t w = nx + 8;  // every row padded (cell rows: index 0 and nx stay zero)
+    Ring<T>* all[] = {&ph, &Phh, &gwh, &dgh, &Pvh, &ph_p[0], &ph_p[1], &vh[0], &vh[1], &u1[0], &u1[1], &W1,
+                      &sig[0], &sig[1], &sig[2], &sig[3], &sig[4], &sig[5], &sig[6], &sig[7], &qm, &phi1, &Ph1,
+                      &gw1, &dg1, &Pv1, &v1[0], &v1[1], &q1, &f1[0], &f1[1], &p1[0], &p1[1]};
+    const int64_t n = sizeof(all) / sizeof(all[0]);
+    mem.assign((n * K + 1) * w, T(0));
+    for (int64_t k = 0; k < n; ++k) {
+      all[k]->base = mem.data() + k * K * w;
+      all[k]->stride = w;
+    }
+    zero = mem.data() + n * K * w;
+  }
+};
+
+template <typename T>
+inline T g_of(T p) {
+  T p2 = p * p;
+  return (p2 * p) * (T(4) - T(3) * p);
+}
+template <typename T>
+inline T dg_of(T p) {
+  return ((T(12) * p) * p) * (T(1) - p);
+}
+template <typename T>
+inline T min0(T x) {  // torch.clamp(x, max=0) (NaN stays NaN)
+  return x > T(0) ? T(0) : x;
+}
+template <typename T>
+inline T maxi(T a, T b) {  // torch.maximum(a, b)
+  return a < b ? b : a;
+}
+
+// W and P = dW/dF of one triangle (mu units); NEO: regularised neo-Hookean (torchfrac/materials.py), else linear
+template <typename T>
+struct Law {  // constants of inv_j2 (torchfrac/materials.py), copied by value so loops see no aliasing
+  T jmin, jg, slope0, c_j2, c_j3, inv_jmin, inv_2jmin;
+};
+
+template <typename T, bool NEO>
+inline void material(const Law<T> a, T F11, T F12, T F21, T F22, T& W, T& P11, T& P12, T& P21, T& P22) {
+  if constexpr (NEO) {
+    T d = F11 * F22 - F12 * F21;
+    // inv_j2: 1/max(d, jmin) and 1/(clamp(d, jg, jmin) + jmin); only one of the two depends on d
+    bool hi = d >= a.jmin;
+    T dl = d < a.jg ? a.jg : d;
+    T e = hi ? d : dl + a.jmin;
+    T ie = T(1) / e;
+    T inv1 = hi ? ie : a.inv_jmin;
+    T inv2 = hi ? a.inv_2jmin : ie;
+    T dm = d - a.jg;
+    T h = ((inv1 * inv1 + (T(8) * inv2) * inv2) - a.c_j2) + a.slope0 * (dm > T(0) ? T(0) : dm);
+    T dh = ((((T(-2) * inv1) * inv1) * inv1) - (((T(16) * inv2) * inv2) * inv2)) + a.c_j3;
+    W = T(0.5) * (((((F11 * F11 + F12 * F12) + F21 * F21) + F22 * F22) + h) - T(3));
+    T c = T(0.5) * dh;
+    P11 = F11 + c * F22;
+    P12 = F12 - c * F21;
+    P21 = F21 - c * F12;
+    P22 = F22 + c * F11;
+  } else {
+    T e11 = F11 - T(1), e22 = F22 - T(1), e12 = T(0.5) * (F12 + F21), tr = e11 + e22;
+    W = ((e11 * e11 + e22 * e22) + (T(2) * e12) * e12) + tr * tr;
+    T s = T(2) * e12;
+    P11 = T(2) * e11 + T(2) * tr;
+    P12 = s;
+    P21 = s;
+    P22 = T(2) * e22 + T(2) * tr;
+  }
+}
+
+// 0.25 ((C(j,i) + C(j,i-1)) + (C(j-1,i) + C(j-1,i-1))): _avg_T of padded cell rows hi (cell row j), lo (j-1)
+template <typename T>
+inline T avgT(const T* __restrict hi, const T* __restrict lo, int64_t i) {
+  return T(0.25) * ((hi[i + 1] + hi[i]) + (lo[i + 1] + lo[i]));
+}
+
+// One member, node rows [r0, r1) of the final stage (own rows), one step: src -> dst.
+template <typename T, bool DEG, bool QUENCH, bool NEO>
+void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const T* const* src, T* const* dst,
+          double& sum_d, double& sum_r) {
+  const int64_t ny = a.ny, nx = a.nx, nn = ny * nx, nc = (ny - 1) * (nx - 1);
+  const T* u = src[0] + b * 2 * nn;
+  const T* p = src[1] + b * 2 * nn;
+  const T* phi = src[2] + b * nn;
+  const T* force = src[3] + b * 2 * nn;
+  const T* rate = src[4] + b * nn;
+  const T* strain = src[5] + b * nc;
+  T* uo = dst[0] + b * 2 * nn;
+  T* po = dst[1] + b * 2 * nn;
+  T* phio = dst[2] + b * nn;
+  T* fo = dst[3] + b * 2 * nn;
+  T* ro = dst[4] + b * nn;
+  T* Wo = dst[5] + b * nc;
+  const T b2dt = a.b2dt[b], kin = a.kin[b], inv_ec = a.inv_ec[b];
+  const T dt = a.dt, eta = a.eta, keep = a.keep, keep_h = a.keep_h, half_dt = a.half_dt, dx2 = a.dx2;
+  const T lap_s = a.lap_s, void_c = a.void_c, neg_dx = a.neg_dx, inv = a.inv_dx;
+  const Law<T> law{a.jmin, a.jg, a.slope0, a.c_j2, a.c_j3, a.inv_jmin, a.inv_2jmin};
+  const T* __restrict wxv = a.wx;
+  const T* zero = w.zero;
+  // rows each stage computes (lo inclusive, hi exclusive), from the stencil cone of the own rows
+  static constexpr int LAG[9] = {0, 1, 1, 2, 2, 3, 3, 4, 4};
+  static constexpr int HLO[9] = {4, 4, 3, 3, 2, 2, 1, 1, 0};
+  static constexpr int HHI[9] = {4, 3, 3, 2, 2, 1, 1, 0, 0};
+  int64_t lo[9], hi[9];
+  for (int s = 0; s < 9; ++s) {
+    const int64_t top = (s % 2 == 0) ? ny : ny - 1;  // node stages even, cell stages odd
+    lo[s] = r0 - HLO[s] < 0 ? 0 : r0 - HLO[s];
+    hi[s] = r1 + HHI[s] > top ? top : r1 + HHI[s];
+  }
+  auto cell = [&](const Ring<T>& R, int64_t j) -> const T* { return (j < 0 || j >= ny - 1) ? zero : R.row(j); };
+  double sd = 0.0, sr = 0.0;
+  for (int64_t r = r0 - 4; r < r1 + 4; ++r) {
+    int64_t j;
+    // S0 n_half: phi* = max(phi + dt/2 min(rate, 0), sqrt(theta) phi); horizontal edge differences of phi*
+    j = r - LAG[0];
+    if (j >= lo[0] && j < hi[0]) {
+      const T* __restrict f = phi + j * nx;
+      const T* __restrict rt = rate + j * nx;
+      T* __restrict o = w.ph.row(j);
+      T* __restrict e = w.Phh.row(j);
+      SIMD for (int64_t i = 0; i < nx; ++i) o[i] = maxi(f[i] + half_dt * min0(rt[i]), keep_h * f[i]);
+      const T wy = a.wy[j];
+      SIMD for (int64_t i = 1; i < nx; ++i) e[i] = wy * (o[i] - o[i - 1]);
+    }
+    // S1 c_phi_half: g + eta, g' of the cell mean of phi*; vertical edge differences
+    j = r - LAG[1];
+    if (j >= lo[1] && j < hi[1]) {
+      const T* __restrict A0 = w.ph.row(j);
+      const T* __restrict A1 = w.ph.row(j + 1);
+      T* __restrict gw = w.gwh.row(j) + 1;
+      T* __restrict dg = w.dgh.row(j) + 1;
+      T* __restrict pv = w.Pvh.row(j);
+      SIMD for (int64_t i = 0; i < nx - 1; ++i) {
+        T pc = T(0.25) * (((A0[i] + A0[i + 1]) + A1[i]) + A1[i + 1]);
+        gw[i] = g_of(pc) + eta;
+        dg[i] = dg_of(pc);
+      }
+      SIMD for (int64_t i = 0; i < nx; ++i) pv[i] = wxv[i] * (A1[i] - A0[i]);
+    }
+    // S2 n_drift: p* = p + dt/2 beta^2 F, v* = p*/M(phi*), u' = u + dt v*
+    j = r - LAG[2];
+    if (j >= lo[2] && j < hi[2]) {
+      const T* __restrict gh = cell(w.gwh, j);
+      const T* __restrict gl = cell(w.gwh, j - 1);
+      const T* __restrict cm = a.cmass + j * nx;
+      const bool own = j >= r0 && j < r1;
+      for (int c = 0; c < 2; ++c) {
+        const T* __restrict pc = p + c * nn + j * nx;
+        const T* __restrict fc = force + c * nn + j * nx;
+        const T* __restrict uc = u + c * nn + j * nx;
+        T* __restrict php = w.ph_p[c].row(j);
+        T* __restrict vv = w.vh[c].row(j);
+        T* __restrict uu = w.u1[c].row(j);
+        SIMD for (int64_t i = 0; i < nx; ++i) {
+          T M = DEG ? dx2 * avgT(gh, gl, i) : cm[i];
+          T ph = pc[i] + b2dt * fc[i];
+          T v = ph / M;
+          php[i] = ph;
+          vv[i] = v;
+          uu[i] = uc[i] + dt * v;
+        }
+        if (own) std::memcpy(uo + c * nn + j * nx, uu, nx * sizeof(T));
+      }
+    }
+    // S3 c_strain: W(u') and the eight edge stresses (four triangles), phi drive at the midpoint
+    j = r - LAG[3];
+    if (j >= lo[3] && j < hi[3]) {
+      const T* __restrict x0 = w.u1[0].row(j);
+      const T* __restrict x1 = w.u1[0].row(j + 1);
+      const T* __restrict y0 = w.u1[1].row(j);
+      const T* __restrict y1 = w.u1[1].row(j + 1);
+      const T* __restrict vx0 = w.vh[0].row(j);
+      const T* __restrict vx1 = w.vh[0].row(j + 1);
+      const T* __restrict vy0 = w.vh[1].row(j);
+      const T* __restrict vy1 = w.vh[1].row(j + 1);
+      const T* __restrict st = strain + j * (nx - 1);
+      const T* __restrict dg = w.dgh.row(j) + 1;
+      T* __restrict Wr = w.W1.row(j) + 1;
+      T* __restrict q = w.qm.row(j) + 1;
+      T* __restrict s0 = w.sig[0].row(j) + 1;
+      T* __restrict s1 = w.sig[1].row(j) + 1;
+      T* __restrict s2 = w.sig[2].row(j) + 1;
+      T* __restrict s3 = w.sig[3].row(j) + 1;
+      T* __restrict s4 = w.sig[4].row(j) + 1;
+      T* __restrict s5 = w.sig[5].row(j) + 1;
+      T* __restrict s6 = w.sig[6].row(j) + 1;
+      T* __restrict s7 = w.sig[7].row(j) + 1;
+      SIMD for (int64_t i = 0; i < nx - 1; ++i) {
+        T xb = (x0[i + 1] - x0[i]) * inv, xt = (x1[i + 1] - x1[i]) * inv;
+        T xl = (x1[i] - x0[i]) * inv, xr = (x1[i + 1] - x0[i + 1]) * inv;
+        T yb = (y0[i + 1] - y0[i]) * inv, yt = (y1[i + 1] - y1[i]) * inv;
+        T yl = (y1[i] - y0[i]) * inv, yr = (y1[i + 1] - y0[i + 1]) * inv;
+        T Wa, Wb, Wc, Wd, a11, a12, a21, a22, b11, b12, b21, b22, c11, c12, c21, c22, d11, d12, d21, d22;
+        material<T, NEO>(law, T(1) + xb, xl, yb, T(1) + yl, Wa, a11, a12, a21, a22);  // SW
+        material<T, NEO>(law, T(1) + xb, xr, yb, T(1) + yr, Wb, b11, b12, b21, b22);  // SE
+        material<T, NEO>(law, T(1) + xt, xl, yt, T(1) + yl, Wc, c11, c12, c21, c22);  // NW
+        material<T, NEO>(law, T(1) + xt, xr, yt, T(1) + yr, Wd, d11, d12, d21, d22);  // NE
+        T W = T(0.25) * (((Wa + Wb) + Wc) + Wd);
+        Wr[i] = W;
+        s0[i] = T(0.25) * (a11 + b11);
+        s1[i] = T(0.25) * (c11 + d11);
+        s2[i] = T(0.25) * (a12 + c12);
+        s3[i] = T(0.25) * (b12 + d12);
+        s4[i] = T(0.25) * (a21 + b21);
+        s5[i] = T(0.25) * (c21 + d21);
+        s6[i] = T(0.25) * (a22 + c22);
+        s7[i] = T(0.25) * (b22 + d22);
+        T qq = (T(0.5) * (st[i] + W)) * inv_ec - T(1);
+        if constexpr (DEG) {
+          T va = vx0[i] * vx0[i] + vy0[i] * vy0[i], vb = vx0[i + 1] * vx0[i + 1] + vy0[i + 1] * vy0[i + 1];
+          T vc = vx1[i] * vx1[i] + vy1[i] * vy1[i], vd = vx1[i + 1] * vx1[i + 1] + vy1[i + 1] * vy1[i + 1];
+          qq = qq - kin * (T(0.25) * (((va + vb) + vc) + vd));
+        }
+        q[i] = dg[i] * qq;
+      }
+      if (j >= r0 && j < r1) std::memcpy(Wo + j * (nx - 1), Wr, (nx - 1) * sizeof(T));
+    }
+    // S4 n_phi: phi' = max(phi + dt min(R*, 0), theta phi); horizontal edge differences of phi'
+    j = r - LAG[4];
+    if (j >= lo[4] && j < hi[4]) {
+      const T* __restrict f = phi + j * nx;
+      const T* __restrict eh = w.Phh.row(j);
+      const T* __restrict ev = cell(w.Pvh, j);
+      const T* __restrict evl = cell(w.Pvh, j - 1);
+      const T* __restrict qh = cell(w.qm, j);
+      const T* __restrict ql = cell(w.qm, j - 1);
+      const T* __restrict hia = a.hia + j * nx;
+      T* __restrict o = w.phi1.row(j);
+      T* __restrict e = w.Ph1.row(j);
+      SIMD for (int64_t i = 0; i < nx; ++i) {
+        T lap = ((eh[i + 1] - eh[i]) + (ev[i] - evl[i])) * lap_s;  // eh[0], eh[nx] stay zero
+        T rr = (lap - avgT(qh, ql, i)) * hia[i];
+        o[i] = maxi(f[i] + dt * min0(rr), keep * f[i]);
+      }
+      const T wy = a.wy[j];
+      SIMD for (int64_t i = 1; i < nx; ++i) e[i] = wy * (o[i] - o[i - 1]);
+      if (j >= r0 && j < r1) std::memcpy(phio + j * nx, o, nx * sizeof(T));
+    }
+    // S5 c_phi: g + eta, g' of the cell mean of phi'; vertical edge differences
+    j = r - LAG[5];
+    if (j >= lo[5] && j < hi[5]) {
+      const T* __restrict A0 = w.phi1.row(j);
+      const T* __restrict A1 = w.phi1.row(j + 1);
+      T* __restrict gw = w.gw1.row(j) + 1;
+      T* __restrict dg = w.dg1.row(j) + 1;
+      T* __restrict pv = w.Pv1.row(j);
+      SIMD for (int64_t i = 0; i < nx - 1; ++i) {
+        T pc = T(0.25) * (((A0[i] + A0[i + 1]) + A1[i]) + A1[i + 1]);
+        gw[i] = g_of(pc) + eta;
+        dg[i] = dg_of(pc);
+      }
+      SIMD for (int64_t i = 0; i < nx; ++i) pv[i] = wxv[i] * (A1[i] - A0[i]);
+    }
+    // S6 n_kick: force of (g + eta) sigma, p' = p* + dt/2 beta^2 F', void quench, v' = p'/M(phi')
+    j = r - LAG[6];
+    if (j >= lo[6] && j < hi[6]) {
+      const T* __restrict gh = cell(w.gw1, j);
+      const T* __restrict gl = cell(w.gw1, j - 1);
+      const T* sh[8];
+      const T* sl[8];
+      for (int k = 0; k < 8; ++k) {
+        sh[k] = cell(w.sig[k], j);
+        sl[k] = cell(w.sig[k], j - 1);
+      }
+      const T* __restrict fx = a.free + j * nx;
+      const T* __restrict fy = a.free + nn + j * nx;
+      const T* __restrict ar = a.area + j * nx;
+      const T* __restrict cm = a.cmass + j * nx;
+      const T* __restrict phx = w.ph_p[0].row(j);
+      const T* __restrict phy = w.ph_p[1].row(j);
+      T* __restrict vx = w.v1[0].row(j);
+      T* __restrict vy = w.v1[1].row(j);
+      const bool own = j >= r0 && j < r1;
+      T* __restrict fox = w.f1[0].row(j);
+      T* __restrict foy = w.f1[1].row(j);
+      T* __restrict pox = w.p1[0].row(j);
+      T* __restrict poy = w.p1[1].row(j);
+      double rem = 0.0;
+      const T *__restrict h0 = sh[0], *__restrict h1 = sh[1], *__restrict h2 = sh[2], *__restrict h3 = sh[3];
+      const T *__restrict h4 = sh[4], *__restrict h5 = sh[5], *__restrict h6 = sh[6], *__restrict h7 = sh[7];
+      const T *__restrict l0 = sl[0], *__restrict l1 = sl[1], *__restrict l2 = sl[2], *__restrict l3 = sl[3];
+      const T *__restrict l4 = sl[4], *__restrict l5 = sl[5], *__restrict l6 = sl[6], *__restrict l7 = sl[7];
+      _Pragma("omp simd reduction(+ : rem)") for (int64_t i = 0; i < nx; ++i) {
+        // corner (a, b) of the node's cells: (0,0) cell (j, i), (0,1) (j, i-1), (1,0) (j-1, i), (1,1) (j-1, i-1)
+        const T g00 = gh[i + 1], g01 = gh[i], g10 = gl[i + 1], g11 = gl[i];
+        T cx = ((-(g00 * h0[i + 1]) - g00 * h2[i + 1]) + (g01 * h0[i] - g01 * h3[i])) +
+               ((g10 * l2[i + 1] - g10 * l1[i + 1]) + (g11 * l1[i] + g11 * l3[i]));
+        T cy = ((-(g00 * h4[i + 1]) - g00 * h6[i + 1]) + (g01 * h4[i] - g01 * h7[i])) +
+               ((g10 * l6[i + 1] - g10 * l5[i + 1]) + (g11 * l5[i] + g11 * l7[i]));
+        T f1x = (neg_dx * cx) * fx[i];
+        T f1y = (neg_dx * cy) * fy[i];
+        T p1x = phx[i] + b2dt * f1x;
+        T p1y = phy[i] + b2dt * f1y;
+        T M = DEG ? dx2 * (T(0.25) * ((g00 + g01) + (g10 + g11))) : cm[i];
+        if constexpr (QUENCH) {
+          T kp = M < void_c * ar[i] ? T(0) : T(1);
+          T ke = (p1x * p1x + p1y * p1y) / M;
+          rem += static_cast<double>((T(1) - kp) * ke);
+          p1x = p1x * kp;
+          p1y = p1y * kp;
+        }
+        vx[i] = p1x / M;
+        vy[i] = p1y / M;
+        fox[i] = f1x;
+        foy[i] = f1y;
+        pox[i] = p1x;
+        poy[i] = p1y;
+      }
+      if (own) {
+        sr += rem;
+        for (int c = 0; c < 2; ++c) {
+          std::memcpy(fo + c * nn + j * nx, w.f1[c].row(j), nx * sizeof(T));
+          std::memcpy(po + c * nn + j * nx, w.p1[c].row(j), nx * sizeof(T));
+        }
+      }
+    }
+    // S7 c_drive: phi drive g' (W'/(e_c/mu) - 1 - |v'|^2 / (2 (e_c/mu) beta^2)) at the new state
+    j = r - LAG[7];
+    if (j >= lo[7] && j < hi[7]) {
+      const T* __restrict vx0 = w.v1[0].row(j);
+      const T* __restrict vx1 = w.v1[0].row(j + 1);
+      const T* __restrict vy0 = w.v1[1].row(j);
+      const T* __restrict vy1 = w.v1[1].row(j + 1);
+      const T* __restrict Wr = w.W1.row(j) + 1;
+      const T* __restrict dg = w.dg1.row(j) + 1;
+      T* __restrict q = w.q1.row(j) + 1;
+      SIMD for (int64_t i = 0; i < nx - 1; ++i) {
+        T qq = Wr[i] * inv_ec - T(1);
+        if constexpr (DEG) {
+          T va = vx0[i] * vx0[i] + vy0[i] * vy0[i], vb = vx0[i + 1] * vx0[i + 1] + vy0[i + 1] * vy0[i + 1];
+          T vc = vx1[i] * vx1[i] + vy1[i] * vy1[i], vd = vx1[i + 1] * vx1[i + 1] + vy1[i + 1] * vy1[i + 1];
+          qq = qq - kin * (T(0.25) * (((va + vb) + vc) + vd));
+        }
+        q[i] = dg[i] * qq;
+      }
+    }
+    // S8 n_rate: phi-rate at the new state; dissipation of the step
+    j = r - LAG[8];
+    if (j >= lo[8] && j < hi[8]) {
+      const T* __restrict f = phi + j * nx;
+      const T* __restrict f1 = w.phi1.row(j);
+      const T* __restrict eh = w.Ph1.row(j);
+      const T* __restrict ev = cell(w.Pv1, j);
+      const T* __restrict evl = cell(w.Pv1, j - 1);
+      const T* __restrict qh = cell(w.q1, j);
+      const T* __restrict ql = cell(w.q1, j - 1);
+      const T* __restrict hia = a.hia + j * nx;
+      const T* __restrict ar = a.area + j * nx;
+      T* __restrict o = ro + j * nx;
+      double d = 0.0;
+      _Pragma("omp simd reduction(+ : d)") for (int64_t i = 0; i < nx; ++i) {
+        T lap = ((eh[i + 1] - eh[i]) + (ev[i] - evl[i])) * lap_s;  // eh[0], eh[nx] stay zero
+        o[i] = (lap - avgT(qh, ql, i)) * hia[i];
+        T dp = f1[i] - f[i];
+        d += static_cast<double>((ar[i] * dp) * dp);
+      }
+      sd += d;
+    }
+  }
+  sum_d += sd;
+  sum_r += sr;
+}
+
+template <typename T, bool DEG, bool QUENCH>
+inline void finish(const Args<T>& a, int64_t b, const T* const* src, T* const* dst, double sd, double sr) {
+  T d = src[6][b] + a.diss_c * static_cast<T>(sd);
+  if constexpr (QUENCH) d = d + static_cast<T>(sr) / a.rem_c[b];
+  dst[6][b] = d;
+}
+
+template <typename T, bool DEG, bool QUENCH, bool NEO>
+void run(const Args<T>& a) {
+  const int64_t B = a.B, ny = a.ny, n = a.n_steps;
+  int64_t nt = a.threads < 1 ? 1 : a.threads;
+  const bool members = B % nt == 0;  // whole members per thread; else every member split in row bands
+  if (!members && nt > ny / 8) nt = ny / 8 < 1 ? 1 : ny / 8;
+  auto io = [&](int64_t s, const T* const*& src, T* const*& dst) {
+    dst = (s % 2 == 0) ? a.A : a.Bo;
+    src = s == 0 ? a.in : ((s % 2 == 1) ? a.A : a.Bo);
+  };
+  std::vector<double> part(2 * 2 * nt, 0.0);
+#pragma omp parallel num_threads(nt)
+  {
+    Work<T> w(a.nx);
+    const int64_t t = omp_get_thread_num();
+    if (members) {
+      const int64_t per = B / nt;
+      for (int64_t b = t * per; b < (t + 1) * per; ++b) {
+        for (int64_t s = 0; s < n; ++s) {
+          const T* const* src;
+          T* const* dst;
+          io(s, src, dst);
+          double sd = 0.0, sr = 0.0;
+          band<T, DEG, QUENCH, NEO>(a, w, b, 0, ny, src, dst, sd, sr);
+          finish<T, DEG, QUENCH>(a, b, src, dst, sd, sr);
+        }
+      }
+    } else {
+      const int64_t r0 = ny * t / nt, r1 = ny * (t + 1) / nt;
+      for (int64_t b = 0; b < B; ++b) {
+        for (int64_t s = 0; s < n; ++s) {
+          const T* const* src;
+          T* const* dst;
+          io(s, src, dst);
+          double* pp = part.data() + (s % 2) * 2 * nt;
+          pp[2 * t] = 0.0;
+          pp[2 * t + 1] = 0.0;
+          band<T, DEG, QUENCH, NEO>(a, w, b, r0, r1, src, dst, pp[2 * t], pp[2 * t + 1]);
+#pragma omp barrier
+          if (t == 0) {
+            double sd = 0.0, sr = 0.0;
+            for (int64_t k = 0; k < nt; ++k) {
+              sd += pp[2 * k];
+              sr += pp[2 * k + 1];
+            }
+            finish<T, DEG, QUENCH>(a, b, src, dst, sd, sr);
+          }
+        }
+      }
+    }
+  }
+}
+
+template <typename T>
+int dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
+  Args<T> a;
+  a.B = iv[0];
+  a.ny = iv[1];
+  a.nx = iv[2];
+  a.n_steps = iv[3];
+  a.threads = iv[4];
+  const bool deg = iv[5] != 0, quench = iv[6] != 0, neo = iv[7] != 0;
+  if (a.ny < 2 || a.nx < 2 || a.B < 1 || a.n_steps < 0) return 1;
+  T* f[] = {&a.dt,     &a.dx,   &a.inv_dx, &a.eta,    &a.keep, &a.keep_h, &a.half_dt, &a.dx2,
+            &a.lap_s,  &a.void_c, &a.diss_c, &a.neg_dx, &a.jmin, &a.jg, &a.slope0, &a.c_j2, &a.c_j3};
+  for (int k = 0; k < 17; ++k) *f[k] = static_cast<T>(dv[k]);
+  a.inv_jmin = T(1) / a.jmin;
+  a.inv_2jmin = T(1) / (a.jmin + a.jmin);
+  int k = 0;
+  a.b2dt = static_cast<const T*>(ptr[k++]);
+  a.kin = static_cast<const T*>(ptr[k++]);
+  a.inv_ec = static_cast<const T*>(ptr[k++]);
+  a.rem_c = static_cast<const T*>(ptr[k++]);
+  a.free = static_cast<const T*>(ptr[k++]);
+  a.area = static_cast<const T*>(ptr[k++]);
+  a.hia = static_cast<const T*>(ptr[k++]);
+  a.cmass = static_cast<const T*>(ptr[k++]);
+  a.wy = static_cast<const T*>(ptr[k++]);
+  a.wx = static_cast<const T*>(ptr[k++]);
+  for (int m = 0; m < 7; ++m) a.in[m] = static_cast<const T*>(ptr[k++]);
+  for (int m = 0; m < 7; ++m) a.A[m] = static_cast<T*>(ptr[k++]);
+  for (int m = 0; m < 7; ++m) a.Bo[m] = static_cast<T*>(ptr[k++]);
+  if (deg && quench && neo) run<T, true, true, true>(a);
+  else if (deg && quench) run<T, true, true, false>(a);
+  else if (deg && neo) run<T, true, false, true>(a);
+  else if (deg) run<T, true, false, false>(a);
+  else if (neo) run<T, false, false, true>(a);
+  else run<T, false, false, false>(a);
+  return 0;
+}
+
+}  // namespace
+
+extern "C" {
+int torchfrac_fused_abi() { return 1; }
+int torchfrac_fused_f32(const int64_t* iv, const double* dv, void* const* ptr) { return dispatch<float>(iv, dv, ptr); }
+int torchfrac_fused_f64(const int64_t* iv, const double* dv, void* const* ptr) { return dispatch<double>(iv, dv, ptr); }
+}
