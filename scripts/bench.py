@@ -10,6 +10,10 @@ strain and momentum, phi in [0.5, 1] with a seed crack down to 0): relative
 error max|a - b| / max|b| over u, p, phi, force, rate, strain after a few
 steps; a path that disagrees is not timed.
 
+Paths: ``eager`` (step_fn), ``compiled`` (what a run uses: the fused C++
+kernel on CPU, Triton + CUDA graph on CUDA), ``inductor`` (CPU: the nine
+torch.compile'd stages), and the variants of make_paths.
+
 Bandwidth floor: one step must read the State and write the new one. State
 holds u[2], p[2], phi[1], force[2], rate[1] per node and strain[1] per cell
 (~ per node): 9 words in and 9 out, 18 words per node (72 B in float32). The
@@ -35,8 +39,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from torchfrac.cpu_kernel import FusedAdvance
-from torchfrac.fast import compile_available, compiled_step, make_advance, staged_step, step_loop
+from torchfrac.fast import compile_available, compiled_step, fused_usable, make_advance, staged_step, step_loop
 from torchfrac.geometry import ec_over_mu, free_mask, seed_crack_phi
 from torchfrac.grid import Grid
 from torchfrac.model import make_model
@@ -85,18 +88,22 @@ def to(m, s: State, dtype, device, stencil="conv"):
 def make_paths(names):
     """name -> builder(model) -> advance(state, n_steps) -> state.
 
-    ``compiled`` is ``make_advance(..., "true")``, what a run uses: on CPU large
-    batches run in member groups, on CUDA the steps replay a CUDA graph.
+    ``compiled`` is ``make_advance(..., "true")``, what a run uses: the fused
+    C++ kernel on CPU, Triton stages replayed in a CUDA graph on CUDA.
+    ``inductor`` is the CPU alternative ``solver.cpu_kernel=inductor`` (the
+    nine torch.compile'd stages; large batches in member groups); on CUDA it
+    is the same as ``compiled`` and is skipped.
     """
     all_paths = {
         "eager": lambda m: step_loop(lambda s: step_fn(m, s, DT)),
         "eager-shift": None,  # built in run_case (needs the shift-stencil model)
         "staged-eager": lambda m: step_loop(lambda s: staged_step(m, s, DT)),
         "compiled": lambda m: make_advance(m, DT, "true"),
-        "fused": lambda m: FusedAdvance(m, DT),
-        "compiled-nogroups": lambda m: step_loop(compiled_step(m, DT, split=True)),
-        "compiled-onegraph": lambda m: step_loop(compiled_step(m, DT, split=False)),
-        "compiled-stepfn": lambda m: step_loop(torch.compile(lambda s: step_fn(m, s, DT), fullgraph=True, dynamic=False)),
+        "inductor": lambda m: make_advance(m, DT, "true", cpu_kernel="inductor"),
+        "inductor-nogroups": lambda m: step_loop(compiled_step(m, DT, split=True)),
+        "inductor-onegraph": lambda m: step_loop(compiled_step(m, DT, split=False)),
+        "inductor-stepfn": lambda m: step_loop(torch.compile(lambda s: step_fn(m, s, DT), fullgraph=True,
+                                                             dynamic=False)),
     }
     bad = [n for n in names if n not in all_paths]
     if bad:
@@ -173,10 +180,13 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
     floor_s = FLOOR_WORDS * torch.finfo(dtype).bits // 8 * B * nodes / bw
     eager_t = None
     for name, build in paths.items():
-        if name.startswith("compiled") and not compile_available(device):
-            print(f"  {name}: no torch.compile backend on {device}; skipped", flush=True)
+        if name == "inductor" and device.type == "cuda":
+            continue  # the same path as "compiled" on CUDA
+        usable = (fused_usable(m64c) if device.type == "cpu" else False) or compile_available(device)
+        if (name.startswith("inductor") and not compile_available(device)) or (name == "compiled" and not usable):
+            print(f"  {name}: no fast path for {device} here; skipped", flush=True)
             continue
-        stencil = "shift" if name in ("eager-shift", "compiled-stepfn") else "conv"
+        stencil = "shift" if name in ("eager-shift", "inductor-stepfn") else "conv"
         mc, sc = to(m64c, s64c, dtype, device, stencil=stencil)
         adv = step_loop(lambda s, m=mc: step_fn(m, s, DT)) if name == "eager-shift" else build(mc)
         t0 = time.perf_counter()
@@ -261,8 +271,8 @@ def main(argv=None) -> int:
     ap.add_argument("--max-nodes-float64", type=int, default=None,
                     help="skip float64 grids of more nodes than this (the eager float64 reference is slow)")
     ap.add_argument("--device", default="auto", help="auto | cpu | cuda")
-    ap.add_argument("--paths", default="eager,compiled", help="comma list: eager, eager-shift, staged-eager, "
-                    "compiled, compiled-nogroups, compiled-onegraph, compiled-stepfn")
+    ap.add_argument("--paths", default="eager,compiled,inductor", help="comma list: eager, eager-shift, "
+                    "staged-eager, compiled, inductor, inductor-nogroups, inductor-onegraph, inductor-stepfn")
     ap.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
     ap.add_argument("--min-time", type=float, default=None, help="seconds per timed block")
     ap.add_argument("--max-steps", type=int, default=2000)

@@ -10,7 +10,7 @@ PY=${PYTHON:-.venv/bin/python}
 export PYTHONPATH=.
 if ! "$PY" -c 'import sys, torch; sys.exit(0 if torch.cuda.is_available() else 1)'; then
   echo "gpu_check: no CUDA device here; running the CPU smoke check instead"
-  exec "$PY" scripts/bench.py --quick --sizes 33 --batches 1 --paths eager,staged-eager --no-write --min-time 0.01
+  exec "$PY" scripts/bench.py --quick --sizes 33 --batches 1 --paths eager,staged-eager,compiled --no-write --min-time 0.01
 fi
 "$PY" - <<'PYEOF'
 # CUDA vs CPU float64, including the CUDA-graph loop of make_advance, over 200 steps

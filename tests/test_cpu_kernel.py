@@ -108,6 +108,11 @@ def test_steps_chain_and_the_input_is_untouched():
             assert torch.equal(getattr(n_call, k), getattr(x, k)), k
     assert adv(s, 0) is s
     assert all(torch.equal(getattr(s, k), before[k]) for k in STATE_FIELDS)
+    kept = adv(s, 2)  # results of earlier calls never share memory with the scratch set of later ones
+    copy = {k: getattr(kept, k).clone() for k in STATE_FIELDS}
+    for n in (1, 2, 3, 2):
+        adv(kept, n)
+    assert all(torch.equal(getattr(kept, k), copy[k]) for k in STATE_FIELDS)
 
 
 def test_fused_float32_follows_eager_float32():

@@ -119,7 +119,7 @@ def test_make_advance_rejects_unknown_mode():
 
 def test_bench_quick_correctness_check():
     bench = load_script("bench")
-    rc = bench.main(["--quick", "--sizes", "33", "--batches", "1,2", "--paths", "eager,staged-eager", "--no-write",
+    rc = bench.main(["--quick", "--sizes", "33", "--batches", "1,2", "--paths", "eager,staged-eager,compiled", "--no-write",
                      "--min-time", "0.01", "--threads", str(torch.get_num_threads())])
     assert rc == 0
 

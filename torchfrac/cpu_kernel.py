@@ -40,7 +40,7 @@ from torchfrac.state import STATE_FIELDS, State
 log = logging.getLogger("torchfrac")
 
 SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
-FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-mprefer-vector-width=256", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
+FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
 ABI = 1
 MATERIALS = ("neo_hookean", "linear")
 
@@ -153,7 +153,9 @@ def _flat(x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
 class FusedAdvance:
     """``advance(state, n_steps) -> State`` on the fused CPU kernel, for one model and dt.
 
-    Pure: the input State is not changed; the result owns new tensors. Uses
+    Pure: the input State is not changed; the result owns new tensors (one
+    scratch set of State buffers is kept between calls, so one object must
+    not be called from two threads at once). Uses
     ``torch.get_num_threads()`` threads: a batch whose size is a multiple of
     that runs whole members per thread, otherwise each member is split in row
     bands (with recomputed halo rows).
@@ -188,6 +190,7 @@ class FusedAdvance:
                        _flat(2.0 * ec.view(-1) * beta.view(-1) ** 2, dt_), _flat(model.free, dt_), area,
                        _flat(0.5 / model.area, dt_), _flat((g.dx**2) * model.area, dt_), wy, wx]
         self.iv_tail = (int(model.mass == "degraded"), int(model.quenches), int(model.elasticity == "neo_hookean"))
+        self._spare: list[torch.Tensor] | None = None
 
     def _check(self, s: State) -> list[torch.Tensor]:
         m, g = self.model, self.model.grid
@@ -211,8 +214,15 @@ class FusedAdvance:
         if n == 0:
             return s
         src = self._check(s)
-        A = [torch.empty_like(x) for x in src]
-        Bo = [torch.empty_like(x) for x in src] if n > 1 else A
+        # the steps alternate between two output sets; the result ends in A for odd n, in Bo for even n.
+        # The other set is scratch: kept for the next call (fresh pages cost a page fault and zeroing each)
+        spare, self._spare = self._spare, None
+        if spare is None or any(x.shape != y.shape for x, y in zip(spare, src)):
+            spare = [torch.empty_like(x) for x in src] if n > 1 else None
+        fresh = [torch.empty_like(x) for x in src]
+        A, Bo = (fresh, spare) if n % 2 == 1 else (spare, fresh)
+        if n == 1:
+            Bo = A
         iv = (ctypes.c_int64 * 8)(src[0].shape[0], self.model.grid.ny, self.model.grid.nx, n,
                                   torch.get_num_threads(), *self.iv_tail)
         tensors = [*self.consts, *src, *A, *Bo]
@@ -220,5 +230,6 @@ class FusedAdvance:
         rc = self.fn(iv, self.dv, ptr)
         if rc != 0:
             raise RuntimeError(f"fused CPU step refused its arguments (code {rc})")
-        out = A if n % 2 == 1 else Bo
-        return State(**dict(zip(STATE_FIELDS, out)))
+        if spare is not None:
+            self._spare = spare
+        return State(**dict(zip(STATE_FIELDS, fresh)))

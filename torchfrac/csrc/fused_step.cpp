@@ -195,22 +195,32 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict gl = cell(w.gwh, j - 1);
       const T* __restrict cm = a.cmass + j * nx;
       const bool own = j >= r0 && j < r1;
-      for (int c = 0; c < 2; ++c) {
-        const T* __restrict pc = p + c * nn + j * nx;
-        const T* __restrict fc = force + c * nn + j * nx;
-        const T* __restrict uc = u + c * nn + j * nx;
-        T* __restrict php = w.ph_p[c].row(j);
-        T* __restrict vv = w.vh[c].row(j);
-        T* __restrict uu = w.u1[c].row(j);
-        SIMD for (int64_t i = 0; i < nx; ++i) {
-          T M = DEG ? dx2 * avgT(gh, gl, i) : cm[i];
-          T ph = pc[i] + b2dt * fc[i];
-          T v = ph / M;
-          php[i] = ph;
-          vv[i] = v;
-          uu[i] = uc[i] + dt * v;
-        }
-        if (own) std::memcpy(uo + c * nn + j * nx, uu, nx * sizeof(T));
+      const T* __restrict px = p + j * nx;
+      const T* __restrict py = p + nn + j * nx;
+      const T* __restrict fx = force + j * nx;
+      const T* __restrict fy = force + nn + j * nx;
+      const T* __restrict ux = u + j * nx;
+      const T* __restrict uy = u + nn + j * nx;
+      T* __restrict phx = w.ph_p[0].row(j);
+      T* __restrict phy = w.ph_p[1].row(j);
+      T* __restrict vx = w.vh[0].row(j);
+      T* __restrict vy = w.vh[1].row(j);
+      T* __restrict u1x = w.u1[0].row(j);
+      T* __restrict u1y = w.u1[1].row(j);
+      SIMD for (int64_t i = 0; i < nx; ++i) {
+        const T M = DEG ? dx2 * avgT(gh, gl, i) : cm[i];
+        const T hx = px[i] + b2dt * fx[i], hy = py[i] + b2dt * fy[i];
+        const T ax = hx / M, ay = hy / M;
+        phx[i] = hx;
+        phy[i] = hy;
+        vx[i] = ax;
+        vy[i] = ay;
+        u1x[i] = ux[i] + dt * ax;
+        u1y[i] = uy[i] + dt * ay;
+      }
+      if (own) {
+        std::memcpy(uo + j * nx, u1x, nx * sizeof(T));
+        std::memcpy(uo + nn + j * nx, u1y, nx * sizeof(T));
       }
     }
     // S3 c_strain: W(u') and the eight edge stresses (four triangles), phi drive at the midpoint
@@ -326,7 +336,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       T* __restrict foy = w.f1[1].row(j);
       T* __restrict pox = w.p1[0].row(j);
       T* __restrict poy = w.p1[1].row(j);
-      double rem = 0.0;
+      T rem = T(0);  // per row in T (as torch sums), rows summed in double
       const T *__restrict h0 = sh[0], *__restrict h1 = sh[1], *__restrict h2 = sh[2], *__restrict h3 = sh[3];
       const T *__restrict h4 = sh[4], *__restrict h5 = sh[5], *__restrict h6 = sh[6], *__restrict h7 = sh[7];
       const T *__restrict l0 = sl[0], *__restrict l1 = sl[1], *__restrict l2 = sl[2], *__restrict l3 = sl[3];
@@ -346,7 +356,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         if constexpr (QUENCH) {
           T kp = M < void_c * ar[i] ? T(0) : T(1);
           T ke = (p1x * p1x + p1y * p1y) / M;
-          rem += static_cast<double>((T(1) - kp) * ke);
+          rem += (T(1) - kp) * ke;
           p1x = p1x * kp;
           p1y = p1y * kp;
         }
@@ -358,7 +368,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         poy[i] = p1y;
       }
       if (own) {
-        sr += rem;
+        sr += static_cast<double>(rem);
         for (int c = 0; c < 2; ++c) {
           std::memcpy(fo + c * nn + j * nx, w.f1[c].row(j), nx * sizeof(T));
           std::memcpy(po + c * nn + j * nx, w.p1[c].row(j), nx * sizeof(T));
@@ -398,14 +408,14 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict hia = a.hia + j * nx;
       const T* __restrict ar = a.area + j * nx;
       T* __restrict o = ro + j * nx;
-      double d = 0.0;
+      T d = T(0);
       _Pragma("omp simd reduction(+ : d)") for (int64_t i = 0; i < nx; ++i) {
         T lap = ((eh[i + 1] - eh[i]) + (ev[i] - evl[i])) * lap_s;  // eh[0], eh[nx] stay zero
         o[i] = (lap - avgT(qh, ql, i)) * hia[i];
         T dp = f1[i] - f[i];
-        d += static_cast<double>((ar[i] * dp) * dp);
+        d += (ar[i] * dp) * dp;
       }
-      sd += d;
+      sd += static_cast<double>(d);
     }
   }
   sum_d += sd;
