@@ -207,6 +207,7 @@ def test_sigint_in_process_stops_with_checkpoint_and_complete_file(tmp_path):
 
     cfg = _cfg(tmp_path / "run.nc", time__t_end=500.0, load__G0_over_Gamma0=0.8)  # arrests: runs until stopped
     sim = Simulation.from_config(cfg)
+    before = signal.getsignal(signal.SIGINT)  # Python's default_int_handler, or SIG_IGN under nohup / a background job
     timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:
@@ -214,7 +215,7 @@ def test_sigint_in_process_stops_with_checkpoint_and_complete_file(tmp_path):
     finally:
         timer.cancel()
     assert sim.run_status == "interrupted by SIGINT" and 0 < sim.t < 500.0
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, "the handler is restored"
+    assert signal.getsignal(signal.SIGINT) is before, "the handler is restored"
     with xr.open_dataset(tmp_path / "run.nc") as ds:
         assert ds.attrs["run_status"] == "interrupted by SIGINT"
         assert float(ds.time.values[-1]) == pytest.approx(sim.t)
