@@ -1,6 +1,10 @@
 """The fused CPU kernel (torchfrac.cpu_kernel): same trajectories as step_fn, band and member threading, errors."""
 
 import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -75,6 +79,38 @@ def test_threads_split_rows_or_members_without_changing_the_fields(members, thre
     for k in ("u", "p", "phi", "force", "rate", "strain"):
         assert torch.equal(getattr(one, k), getattr(two, k)), k
     torch.testing.assert_close(two.dissipated, one.dissipated, rtol=1e-13, atol=0)  # partial sums in bands
+
+
+def test_band_sums_stay_per_member_with_odd_step_counts(threads):
+    """Row bands, three members, calls of odd n (the partial-sum buffers alternate across member boundaries)."""
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], relax_u=False)
+    adv = cpu_kernel.FusedAdvance(m, DT)
+    threads(2)
+    x, ref = s, s
+    for n in (1, 3, 1, 5, 1, 1, 7):
+        x, ref = adv(x, n), _eager(m, ref, n)
+    assert _rel(x, ref) < 1e-12
+    torch.testing.assert_close(x.dissipated, ref.dissipated, rtol=1e-12, atol=0)
+
+
+def test_a_smaller_thread_team_than_asked_for_still_covers_the_grid(tmp_path):
+    """OMP_THREAD_LIMIT=1 gives the kernel one thread when it asks for two: the work is split by the real team."""
+    code = f"""
+import sys, torch
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from helpers import strip
+from torchfrac import cpu_kernel
+from torchfrac.stepper import step_fn
+torch.set_num_threads(2)
+m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], relax_u=False)
+out, ref = cpu_kernel.FusedAdvance(m, 0.005)(s, 20), s
+for _ in range(20):
+    ref = step_fn(m, ref, 0.005)
+print(max(float((getattr(out, k) - getattr(ref, k)).abs().max()) for k in ("u", "p", "phi", "rate")))
+"""
+    env = {**os.environ, "OMP_THREAD_LIMIT": "1"}
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert float(res.stdout.strip().splitlines()[-1]) < 1e-12
 
 
 @pytest.mark.parametrize("ny_nx", [(2, 2), (3, 7), (9, 5), (17, 33)])

@@ -432,19 +432,18 @@ inline void finish(const Args<T>& a, int64_t b, const T* const* src, T* const* d
 template <typename T, bool DEG, bool QUENCH, bool NEO>
 void run(const Args<T>& a) {
   const int64_t B = a.B, ny = a.ny, n = a.n_steps;
-  int64_t nt = a.threads < 1 ? 1 : a.threads;
-  const bool members = B % nt == 0;  // whole members per thread; else every member split in row bands
-  if (!members && nt > ny / 8) nt = ny / 8 < 1 ? 1 : ny / 8;
+  const int64_t want = a.threads < 1 ? 1 : a.threads;
   auto io = [&](int64_t s, const T* const*& src, T* const*& dst) {
     dst = (s % 2 == 0) ? a.A : a.Bo;
     src = s == 0 ? a.in : ((s % 2 == 1) ? a.A : a.Bo);
   };
-  std::vector<double> part(2 * 2 * nt, 0.0);
-#pragma omp parallel num_threads(nt)
+  std::vector<double> part(2 * 2 * want, 0.0);
+#pragma omp parallel num_threads(want)
   {
+    // the work is split by the team the runtime actually gave (it may give fewer threads than asked)
+    const int64_t nt = omp_get_num_threads(), t = omp_get_thread_num();
     Work<T> w(a.nx);
-    const int64_t t = omp_get_thread_num();
-    if (members) {
+    if (B % nt == 0) {  // whole members per thread, no synchronisation
       const int64_t per = B / nt;
       for (int64_t b = t * per; b < (t + 1) * per; ++b) {
         for (int64_t s = 0; s < n; ++s) {
@@ -456,21 +455,24 @@ void run(const Args<T>& a) {
           finish<T, DEG, QUENCH>(a, b, src, dst, sd, sr);
         }
       }
-    } else {
-      const int64_t r0 = ny * t / nt, r1 = ny * (t + 1) / nt;
+    } else {  // every member in row bands of at least 8 rows, one barrier per step
+      const int64_t nb = nt < ny / 8 ? nt : (ny / 8 < 1 ? 1 : ny / 8);
+      const int64_t r0 = t < nb ? ny * t / nb : 0, r1 = t < nb ? ny * (t + 1) / nb : 0;
       for (int64_t b = 0; b < B; ++b) {
         for (int64_t s = 0; s < n; ++s) {
           const T* const* src;
           T* const* dst;
           io(s, src, dst);
-          double* pp = part.data() + (s % 2) * 2 * nt;
+          // partial sums alternate between two halves by global step (member after member), so thread 0
+          // reads one half after the barrier while the others already fill the other for the next step
+          double* pp = part.data() + ((b * n + s) % 2) * 2 * nt;
           pp[2 * t] = 0.0;
           pp[2 * t + 1] = 0.0;
-          band<T, DEG, QUENCH, NEO>(a, w, b, r0, r1, src, dst, pp[2 * t], pp[2 * t + 1]);
+          if (r1 > r0) band<T, DEG, QUENCH, NEO>(a, w, b, r0, r1, src, dst, pp[2 * t], pp[2 * t + 1]);
 #pragma omp barrier
           if (t == 0) {
             double sd = 0.0, sr = 0.0;
-            for (int64_t k = 0; k < nt; ++k) {
+            for (int64_t k = 0; k < nb; ++k) {
               sd += pp[2 * k];
               sr += pp[2 * k + 1];
             }
