@@ -1,4 +1,4 @@
-"""Where the compiled step's time goes: milliseconds per stage of the staged step (torchfrac.fast).
+"""Where the Inductor staged step's time goes (solver.cpu_kernel=inductor, and CUDA): ms per stage of torchfrac.fast.
 
     PYTHONPATH=. python scripts/stage_times.py [--size 512] [--batch 1] [--dtype float32] [--device cpu]
 
