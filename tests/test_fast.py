@@ -105,6 +105,23 @@ def test_cpu_kernel_switch_invalid_names_key_and_allowed():
         Simulation.from_config(torchfrac.compose([*TINY, "solver.cpu_kernel=cuda"]))
 
 
+def test_run_clock_starts_after_the_step_path_is_built(monkeypatch):
+    """Building the step (the fused kernel's one-time build) is not counted in the run's stepping wall time."""
+    import time
+
+    from torchfrac import simulation
+
+    def slow_build(*args, **kw):
+        time.sleep(1.0)
+        return make_advance(*args, **kw)
+
+    monkeypatch.setattr(simulation, "make_advance", slow_build)
+    sim = Simulation.from_config(torchfrac.compose(TINY))
+    t0 = time.perf_counter()
+    sim.run()
+    assert time.perf_counter() - t0 >= 1.0 and sim.wall_time < time.perf_counter() - t0 - 0.9
+
+
 @pytest.mark.parametrize("value", ["maybe", "yes", "1"])
 def test_switch_invalid_names_key_and_allowed(value):
     with pytest.raises(ValueError, match=r"solver\.compile=.*allowed: auto, true, false"):

@@ -172,16 +172,25 @@ class Simulation:
         return init_fn(self.model, u, torch.zeros_like(u), phi)
 
     # stepping -----------------------------------------------------------------------
-    def advance(self, n_steps: int) -> State:
-        """Advance every member by ``n_steps`` steps of ``time.dt``."""
-        if getattr(self, "_advance", (None,))[0] is not self.model:  # solver.compile path, built on first use
+    def _stepper(self):
+        """The ``advance(state, n)`` of the solver.* path for the current model, built on first use.
+
+        Building it may build the fused CPU kernel (once per machine); :meth:`run`
+        calls this before it starts its clock, so that time is not counted as
+        stepping. (torch.compile's compile happens in the first call instead.)
+        """
+        if getattr(self, "_advance", (None,))[0] is not self.model:
             n_run = math.ceil(self.cfg.time.t_end / self.dt)
             solver = self.cfg.solver
             self._advance = (self.model, make_advance(self.model, self.dt, solver.compile, n_steps=n_run,
                                                       cpu_kernel=solver.cpu_kernel))
             log.info("step: %s (solver.compile=%s, solver.cpu_kernel=%s)", self._advance[1].path, solver.compile,
                      solver.cpu_kernel)
-        self.state = self._advance[1](self.state, int(n_steps))
+        return self._advance[1]
+
+    def advance(self, n_steps: int) -> State:
+        """Advance every member by ``n_steps`` steps of ``time.dt``."""
+        self.state = self._stepper()(self.state, int(n_steps))
         self.step += int(n_steps)
         self.t = self._t_base + (self.step - self._step_base) * self.dt
         return self.state
@@ -376,6 +385,7 @@ class Simulation:
         ck_every = cfg.output.checkpoint_interval
         next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
         show = cfg.output.progress if progress is None else progress
+        self._stepper()  # before the clock: may build the fused CPU kernel (once per machine)
         bar = _Progress(cfg.time.t_end, enabled=show, members=len(self.members), t0=self.t)
         wall0 = _time.perf_counter()
         self.run_status = "running"
