@@ -125,6 +125,25 @@ inline T avgT(const T* __restrict hi, const T* __restrict lo, int64_t i) {
   return T(0.25) * ((hi[i + 1] + hi[i]) + (lo[i + 1] + lo[i]));
 }
 
+// Cell row between node rows A0, A1 of a phase field: g + eta and g' of the cell mean (into padded cell rows
+// gw, dg at index i for cell i), and the weighted vertical edge differences wx (A1 - A0) (c_phi_half, c_phi)
+template <typename T>
+inline void phase_cells(const T* __restrict A0, const T* __restrict A1, T* __restrict gw, T* __restrict dg,
+                        T* __restrict pv, const T* __restrict wx, T eta, int64_t nx) {
+  SIMD for (int64_t i = 0; i < nx - 1; ++i) {
+    T pc = T(0.25) * (((A0[i] + A0[i + 1]) + A1[i]) + A1[i + 1]);
+    gw[i] = g_of(pc) + eta;
+    dg[i] = dg_of(pc);
+  }
+  SIMD for (int64_t i = 0; i < nx; ++i) pv[i] = wx[i] * (A1[i] - A0[i]);
+}
+
+// Weighted horizontal edge differences of a node row into e[1..nx-1] (e[0], e[nx] stay zero)
+template <typename T>
+inline void row_edges(const T* __restrict o, T* __restrict e, T wy, int64_t nx) {
+  SIMD for (int64_t i = 1; i < nx; ++i) e[i] = wy * (o[i] - o[i - 1]);
+}
+
 // One member, node rows [r0, r1) of the final stage (own rows), one step: src -> dst.
 template <typename T, bool DEG, bool QUENCH, bool NEO>
 void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const T* const* src, T* const* dst,
@@ -170,24 +189,12 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       T* __restrict o = w.ph.row(j);
       T* __restrict e = w.Phh.row(j);
       SIMD for (int64_t i = 0; i < nx; ++i) o[i] = maxi(f[i] + half_dt * min0(rt[i]), keep_h * f[i]);
-      const T wy = a.wy[j];
-      SIMD for (int64_t i = 1; i < nx; ++i) e[i] = wy * (o[i] - o[i - 1]);
+      row_edges(o, e, a.wy[j], nx);
     }
     // S1 c_phi_half: g + eta, g' of the cell mean of phi*; vertical edge differences
     j = r - LAG[1];
-    if (j >= lo[1] && j < hi[1]) {
-      const T* __restrict A0 = w.ph.row(j);
-      const T* __restrict A1 = w.ph.row(j + 1);
-      T* __restrict gw = w.gwh.row(j) + 1;
-      T* __restrict dg = w.dgh.row(j) + 1;
-      T* __restrict pv = w.Pvh.row(j);
-      SIMD for (int64_t i = 0; i < nx - 1; ++i) {
-        T pc = T(0.25) * (((A0[i] + A0[i + 1]) + A1[i]) + A1[i + 1]);
-        gw[i] = g_of(pc) + eta;
-        dg[i] = dg_of(pc);
-      }
-      SIMD for (int64_t i = 0; i < nx; ++i) pv[i] = wxv[i] * (A1[i] - A0[i]);
-    }
+    if (j >= lo[1] && j < hi[1]) phase_cells(w.ph.row(j), w.ph.row(j + 1), w.gwh.row(j) + 1, w.dgh.row(j) + 1,
+                                             w.Pvh.row(j), wxv, eta, nx);
     // S2 n_drift: p* = p + dt/2 beta^2 F, v* = p*/M(phi*), u' = u + dt v*
     j = r - LAG[2];
     if (j >= lo[2] && j < hi[2]) {
@@ -293,25 +300,13 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         T rr = (lap - avgT(qh, ql, i)) * hia[i];
         o[i] = maxi(f[i] + dt * min0(rr), keep * f[i]);
       }
-      const T wy = a.wy[j];
-      SIMD for (int64_t i = 1; i < nx; ++i) e[i] = wy * (o[i] - o[i - 1]);
+      row_edges(o, e, a.wy[j], nx);
       if (j >= r0 && j < r1) std::memcpy(phio + j * nx, o, nx * sizeof(T));
     }
     // S5 c_phi: g + eta, g' of the cell mean of phi'; vertical edge differences
     j = r - LAG[5];
-    if (j >= lo[5] && j < hi[5]) {
-      const T* __restrict A0 = w.phi1.row(j);
-      const T* __restrict A1 = w.phi1.row(j + 1);
-      T* __restrict gw = w.gw1.row(j) + 1;
-      T* __restrict dg = w.dg1.row(j) + 1;
-      T* __restrict pv = w.Pv1.row(j);
-      SIMD for (int64_t i = 0; i < nx - 1; ++i) {
-        T pc = T(0.25) * (((A0[i] + A0[i + 1]) + A1[i]) + A1[i + 1]);
-        gw[i] = g_of(pc) + eta;
-        dg[i] = dg_of(pc);
-      }
-      SIMD for (int64_t i = 0; i < nx; ++i) pv[i] = wxv[i] * (A1[i] - A0[i]);
-    }
+    if (j >= lo[5] && j < hi[5]) phase_cells(w.phi1.row(j), w.phi1.row(j + 1), w.gw1.row(j) + 1, w.dg1.row(j) + 1,
+                                             w.Pv1.row(j), wxv, eta, nx);
     // S6 n_kick: force of (g + eta) sigma, p' = p* + dt/2 beta^2 F', void quench, v' = p'/M(phi')
     j = r - LAG[6];
     if (j >= lo[6] && j < hi[6]) {
