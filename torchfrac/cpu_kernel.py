@@ -41,7 +41,7 @@ log = logging.getLogger("torchfrac")
 
 SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
 FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
-ABI = 1
+ABI = 2
 MATERIALS = ("neo_hookean", "linear")
 
 
@@ -176,8 +176,8 @@ class FusedAdvance:
         keep = float(model.phi_keep)
         jmin, jg = float(model.j_min), float(model.j_guard)
         d = self.dt
-        self.dv = (ctypes.c_double * 17)(
-            d, dx, 1.0 / dx, eta, keep, math.sqrt(keep), 0.5 * d, dx**2, 1.0 / dx**2, 2.0 * dx**2 * eta,
+        self.dv = (ctypes.c_double * 16)(
+            d, 1.0 / dx, eta, keep, math.sqrt(keep), 0.5 * d, dx**2, 1.0 / dx**2, 2.0 * dx**2 * eta,
             2.0 * dx**2 / d, -dx, jmin, jg, -16.0 / (jg + jmin) ** 3, 2.0 / jmin**2, 2.0 / jmin**3)
         wy = torch.full((g.ny,), 2.0, dtype=dt_)
         wy[0] = wy[-1] = 1.0

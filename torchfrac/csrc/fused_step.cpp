@@ -26,7 +26,7 @@ constexpr int K = 4;  // rows per ring (every field is read at most 3 sweep indi
 template <typename T>
 struct Args {
   int64_t B, ny, nx, n_steps, threads;
-  T dt, dx, inv_dx, eta, keep, keep_h, half_dt, dx2, lap_s, void_c, diss_c, neg_dx;
+  T dt, inv_dx, eta, keep, keep_h, half_dt, dx2, lap_s, void_c, diss_c, neg_dx;
   T jmin, jg, slope0, c_j2, c_j3, inv_jmin, inv_2jmin;
   // per member [B]
   const T *b2dt, *kin, *inv_ec, *rem_c;
@@ -136,6 +136,15 @@ inline void phase_cells(const T* __restrict A0, const T* __restrict A1, T* __res
     dg[i] = dg_of(pc);
   }
   SIMD for (int64_t i = 0; i < nx; ++i) pv[i] = wx[i] * (A1[i] - A0[i]);
+}
+
+// Cell mean of |v|^2 over the four corners of cell i between node rows 0 and 1 (the kinetic term, f = g)
+template <typename T>
+inline T v2_mean(const T* __restrict vx0, const T* __restrict vx1, const T* __restrict vy0,
+                 const T* __restrict vy1, int64_t i) {
+  T va = vx0[i] * vx0[i] + vy0[i] * vy0[i], vb = vx0[i + 1] * vx0[i + 1] + vy0[i + 1] * vy0[i + 1];
+  T vc = vx1[i] * vx1[i] + vy1[i] * vy1[i], vd = vx1[i + 1] * vx1[i + 1] + vy1[i + 1] * vy1[i + 1];
+  return T(0.25) * (((va + vb) + vc) + vd);
 }
 
 // Weighted horizontal edge differences of a node row into e[1..nx-1] (e[0], e[nx] stay zero)
@@ -275,9 +284,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         s7[i] = T(0.25) * (b22 + d22);
         T qq = (T(0.5) * (st[i] + W)) * inv_ec - T(1);
         if constexpr (DEG) {
-          T va = vx0[i] * vx0[i] + vy0[i] * vy0[i], vb = vx0[i + 1] * vx0[i + 1] + vy0[i + 1] * vy0[i + 1];
-          T vc = vx1[i] * vx1[i] + vy1[i] * vy1[i], vd = vx1[i + 1] * vx1[i + 1] + vy1[i + 1] * vy1[i + 1];
-          qq = qq - kin * (T(0.25) * (((va + vb) + vc) + vd));
+          qq = qq - kin * v2_mean(vx0, vx1, vy0, vy1, i);
         }
         q[i] = dg[i] * qq;
       }
@@ -383,9 +390,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       SIMD for (int64_t i = 0; i < nx - 1; ++i) {
         T qq = Wr[i] * inv_ec - T(1);
         if constexpr (DEG) {
-          T va = vx0[i] * vx0[i] + vy0[i] * vy0[i], vb = vx0[i + 1] * vx0[i + 1] + vy0[i + 1] * vy0[i + 1];
-          T vc = vx1[i] * vx1[i] + vy1[i] * vy1[i], vd = vx1[i + 1] * vx1[i + 1] + vy1[i + 1] * vy1[i + 1];
-          qq = qq - kin * (T(0.25) * (((va + vb) + vc) + vd));
+          qq = qq - kin * v2_mean(vx0, vx1, vy0, vy1, i);
         }
         q[i] = dg[i] * qq;
       }
@@ -489,9 +494,9 @@ int dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   a.threads = iv[4];
   const bool deg = iv[5] != 0, quench = iv[6] != 0, neo = iv[7] != 0;
   if (a.ny < 2 || a.nx < 2 || a.B < 1 || a.n_steps < 0) return 1;
-  T* f[] = {&a.dt,     &a.dx,   &a.inv_dx, &a.eta,    &a.keep, &a.keep_h, &a.half_dt, &a.dx2,
+  T* f[] = {&a.dt,     &a.inv_dx, &a.eta,    &a.keep, &a.keep_h, &a.half_dt, &a.dx2,
             &a.lap_s,  &a.void_c, &a.diss_c, &a.neg_dx, &a.jmin, &a.jg, &a.slope0, &a.c_j2, &a.c_j3};
-  for (int k = 0; k < 17; ++k) *f[k] = static_cast<T>(dv[k]);
+  for (int k = 0; k < 16; ++k) *f[k] = static_cast<T>(dv[k]);
   a.inv_jmin = T(1) / a.jmin;
   a.inv_2jmin = T(1) / (a.jmin + a.jmin);
   int k = 0;
@@ -520,7 +525,7 @@ int dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
 }  // namespace
 
 extern "C" {
-int torchfrac_fused_abi() { return 1; }
+int torchfrac_fused_abi() { return 2; }
 int torchfrac_fused_f32(const int64_t* iv, const double* dv, void* const* ptr) { return dispatch<float>(iv, dv, ptr); }
 int torchfrac_fused_f64(const int64_t* iv, const double* dv, void* const* ptr) { return dispatch<double>(iv, dv, ptr); }
 }
