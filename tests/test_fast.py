@@ -1,6 +1,7 @@
 """The fast paths (torchfrac.fast): same trajectories as step_fn, the solver.compile switch, bench smoke test."""
 
 import itertools
+import logging
 import os
 import subprocess
 import sys
@@ -103,6 +104,30 @@ def test_switch_false_is_eager_and_auto_small_cpu_is_fused_or_eager():
 def test_cpu_kernel_switch_invalid_names_key_and_allowed():
     with pytest.raises(ValueError, match=r"solver\.cpu_kernel=.*fused.*inductor"):
         Simulation.from_config(torchfrac.compose([*TINY, "solver.cpu_kernel=cuda"]))
+
+
+def test_cuda_kernel_switch_invalid_names_key_and_allowed():
+    with pytest.raises(ValueError, match=r"solver\.cuda_kernel=.*staged.*fused"):
+        Simulation.from_config(torchfrac.compose([*TINY, "solver.cuda_kernel=cuda"]))
+    m = Simulation.from_config(torchfrac.compose(TINY)).model
+    with pytest.raises(ValueError, match=r"solver\.cuda_kernel='x'"):
+        make_advance(m, 0.005, "false", cuda_kernel="x")
+
+
+def test_cuda_kernel_leaves_the_cpu_path_alone():
+    sim = Simulation.from_config(torchfrac.compose([*TINY, "solver.cuda_kernel=fused"]))
+    sim.advance(2)
+    assert sim._advance[1].path == ("fused" if cpu_kernel.available() else "eager")
+
+
+def test_fused_cuda_kernel_falls_back_to_the_staged_step_where_unsupported(caplog):
+    """A model the fused Triton kernel cannot run (here: a CPU model) gets the staged step, with a warning."""
+    pytest.importorskip("triton")
+    m = Simulation.from_config(torchfrac.compose(TINY)).model
+    with caplog.at_level(logging.WARNING, logger="torchfrac"):
+        _, path = fast._cuda_step(m, 0.005, "fused")
+    assert path == "triton" and "cuda_kernel=fused does not support" in caplog.text
+    assert fast._cuda_step(m, 0.005, "staged")[1] == "triton"
 
 
 def test_run_clock_starts_after_the_step_path_is_built(monkeypatch):

@@ -85,11 +85,14 @@ class InitConfig:
 
 @dataclass
 class SolverConfig:
-    """How the step runs (torchfrac.fast.make_advance): ``compile`` auto | true | false, and the CPU fast
-    path ``cpu_kernel`` fused (the C++ kernel of torchfrac.cpu_kernel) | inductor (torch.compile)."""
+    """How the step runs (torchfrac.fast.make_advance): ``compile`` auto | true | false, the CPU fast
+    path ``cpu_kernel`` fused (the C++ kernel of torchfrac.cpu_kernel) | inductor (torch.compile), and
+    the CUDA fast path ``cuda_kernel`` staged (nine compiled Triton stages) | fused (one Triton kernel
+    per step, torchfrac.triton_kernel)."""
 
     compile: str = "auto"
     cpu_kernel: str = "fused"
+    cuda_kernel: str = "staged"
 
 
 @dataclass
@@ -215,6 +218,7 @@ def _validate_scalars(cfg: DictConfig) -> None:
         cfg.solver.compile = cfg.solver.compile.lower()
     _choice("solver.compile", cfg.solver.compile, ("auto", "true", "false"))
     _choice("solver.cpu_kernel", cfg.solver.cpu_kernel, ("fused", "inductor"))
+    _choice("solver.cuda_kernel", cfg.solver.cuda_kernel, ("staged", "fused"))
     _number("material.J_min", m.J_min, 0.0, 1.0, hi_open=True)
     _number("material.J_guard", m.J_guard, 0.0, m.J_min, lo_open=False)
     _number("material.residual", m.residual, 0.0, 0.1, lo_open=False, hi_open=True)

@@ -20,7 +20,9 @@
   fast path fails on its first call (docs/performance.md).
 
 Every advance has ``compiled`` (fast path or not) and ``path`` (``eager``,
-``fused``, ``inductor`` or ``triton``).
+``fused``, ``inductor``, ``triton`` or ``triton-fused``). On CUDA,
+``cuda_kernel="fused"`` replaces the nine compiled stages by the fused
+Triton kernel (:mod:`torchfrac.triton_kernel`), in the same CUDA graph loop.
 
 Why a staged step: compiling ``step_fn`` as written lets Inductor fuse the
 whole step (eight chained 2x2 stencils, node -> cell -> node -> ...) into
@@ -56,6 +58,7 @@ from torchfrac.stepper import limited_phi, step_fn
 
 MODES = ("auto", "true", "false")
 CPU_KERNELS = ("fused", "inductor")
+CUDA_KERNELS = ("staged", "fused")
 log = logging.getLogger("torchfrac")
 
 
@@ -370,18 +373,38 @@ def resolve_mode(mode: str, model: Model, n_steps: int | None = None, cpu_kernel
                                                                  cells * n_steps >= AUTO_CPU_MIN_WORK)
 
 
+def _cuda_step(model: Model, dt: float, cuda_kernel: str) -> tuple[Callable[[State], State], str]:
+    """The one-step function of the CUDA fast path and its name (``triton`` or ``triton-fused``)."""
+    if cuda_kernel == "fused":
+        try:
+            from torchfrac import triton_kernel
+        except ImportError as e:
+            log.warning("solver.cuda_kernel=fused: Triton cannot be imported (%s); using the staged step", e)
+        else:
+            why = triton_kernel.unsupported(model)
+            if why is None:
+                return triton_kernel.FusedTritonStep(model, dt), "triton-fused"
+            log.warning("solver.cuda_kernel=fused does not support %s; using the staged step", why)
+    return compiled_step(model, dt), "triton"
+
+
 def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool = True,
                  chunk: int = 16, n_steps: int | None = None,
-                 cpu_kernel: str = "fused") -> Callable[[State, int], State]:
+                 cpu_kernel: str = "fused", cuda_kernel: str = "staged") -> Callable[[State, int], State]:
     """``advance(state, n_steps) -> State`` for ``model`` and ``dt``, eager or a fast path (see module doc).
 
     ``n_steps`` (optional) is the run's total step count, used by ``auto``;
-    ``cpu_kernel`` (fused | inductor) picks the CPU fast path. On CUDA with
-    ``cuda_graph`` the compiled path captures ``chunk`` steps in one CUDA graph
-    (static input/output buffers, replayed; the remainder runs uncaptured).
-    The returned state owns its tensors. With ``auto``, a fast path that fails
-    on its first call falls back to eager with a warning.
+    ``cpu_kernel`` (fused | inductor) picks the CPU fast path, ``cuda_kernel``
+    (staged | fused) the CUDA one: the nine compiled stages, or the fused
+    Triton kernel of :mod:`torchfrac.triton_kernel` (one kernel per step; not
+    yet the default, as it has not been timed on a GPU). On CUDA with
+    ``cuda_graph`` either captures ``chunk`` steps in one CUDA graph (static
+    input/output buffers, replayed; the remainder runs uncaptured). The
+    returned state owns its tensors. With ``auto``, a fast path that fails on
+    its first call falls back to eager with a warning.
     """
+    if cuda_kernel not in CUDA_KERNELS:
+        raise ValueError(f"solver.cuda_kernel={cuda_kernel!r} is unknown; allowed: {', '.join(CUDA_KERNELS)}")
     eager = step_loop(lambda s: step_fn(model, s, dt))
     eager.compiled, eager.path = False, "eager"
     if not resolve_mode(mode, model, n_steps, cpu_kernel):
@@ -390,9 +413,9 @@ def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool =
         run = _ck.FusedAdvance(model, dt)
         run.path = "fused"
     elif model.device.type == "cuda":
-        step = compiled_step(model, dt)
+        step, path = _cuda_step(model, dt, cuda_kernel)
         run = _CudaGraphLoop(step, chunk) if cuda_graph else step_loop(step)
-        run.path = "triton"
+        run.path = path
     else:
         groups = cpu_groups(model.ec.shape[0], model.grid.ny * model.grid.nx)
         run = step_loop(compiled_step(model, dt)) if len(groups) == 1 else _Grouped(model, dt, groups)

@@ -183,9 +183,10 @@ class Simulation:
             n_run = math.ceil(self.cfg.time.t_end / self.dt)
             solver = self.cfg.solver
             self._advance = (self.model, make_advance(self.model, self.dt, solver.compile, n_steps=n_run,
-                                                      cpu_kernel=solver.cpu_kernel))
-            log.info("step: %s (solver.compile=%s, solver.cpu_kernel=%s)", self._advance[1].path, solver.compile,
-                     solver.cpu_kernel)
+                                                      cpu_kernel=solver.cpu_kernel,
+                                                      cuda_kernel=solver.cuda_kernel))
+            log.info("step: %s (solver.compile=%s, solver.cpu_kernel=%s, solver.cuda_kernel=%s)",
+                     self._advance[1].path, solver.compile, solver.cpu_kernel, solver.cuda_kernel)
         return self._advance[1]
 
     def advance(self, n_steps: int) -> State:

@@ -6,3 +6,6 @@ compile: auto
 # cpu_kernel: the CPU fast path: fused (one C++ pass per step, torchfrac/cpu_kernel.py) or inductor
 #   (torch.compile of the nine-stage step)
 cpu_kernel: fused
+# cuda_kernel: the CUDA fast path: staged (nine torch.compile'd Triton stages) or fused (one Triton kernel
+#   per step, torchfrac/triton_kernel.py; checked in Triton's interpreter, not yet timed on a GPU)
+cuda_kernel: staged

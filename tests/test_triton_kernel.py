@@ -1,0 +1,92 @@
+"""The fused Triton step (torchfrac.triton_kernel), checked without a GPU.
+
+- In Triton's interpreter (``TRITON_INTERPRET=1``, CPU tensors; the cases
+  are in triton_interp_cases.py, run once in a subprocess) one or two steps
+  of the kernel give step_fn's State to round-off: several members, bands
+  and strips (halo rows and columns), more items than programs (stale
+  rings), every boundary, the void quench, both laws and both masses.
+- Built ahead of time for an H100 (sm_90, no GPU needed): it lowers, with
+  the barriers between its stages.
+
+The interpreter runs each block operation in Python (about 0.5 s per chunk
+of rows), so the grids are small and the runs one or two steps.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from helpers import strip
+
+pytest.importorskip("triton")
+HERE = Path(__file__).resolve().parent
+
+
+@pytest.fixture(scope="module")
+def interp():
+    """Results of triton_interp_cases.py run under the interpreter."""
+    env = {**os.environ, "TRITON_INTERPRET": "1",
+           "PYTHONPATH": os.pathsep.join([str(HERE), str(HERE.parent), os.environ.get("PYTHONPATH", "")])}
+    res = subprocess.run([sys.executable, str(HERE / "triton_interp_cases.py")], env=env, capture_output=True,
+                         text=True, timeout=600, check=False)
+    assert res.returncode == 0, res.stderr[-4000:]
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def test_bands_strips_and_persistent_loop_match_step_fn(interp):
+    """Two members in 2 bands x 2 strips (8 items on 3 programs), void quench on: one step as step_fn."""
+    r = interp["items"]
+    assert r["layout"] == [2, 2, 8, 3]
+    assert max(r["err"].values()) < 1e-12, r["err"]
+    assert min(r["ddiss"]) > 0  # the step dissipated energy, so the summed dissipation was checked
+    assert r["fresh"] and r["input_kept"]
+
+
+@pytest.mark.parametrize("case", ["neo_hookean-constant-False", "linear-degraded-True",
+                                  "neo_hookean-degraded-False"])
+def test_laws_and_masses_match_step_fn(interp, case):
+    """Each kernel variant (law, mass, quench), one item in chunks of 4 rows: one step as step_fn."""
+    r = interp[case]
+    assert r["items"] == 1
+    assert max(r["err"].values()) < 1e-12, r["err"]
+
+
+def test_float32_matches_float64_reference(interp):
+    """Two float32 steps against the float64 reference: as close as float32 step_fn is (force, a small
+    difference of large stresses, loses most digits in both)."""
+    err, eager = interp["float32"]["err"], interp["float32"]["eager_err"]
+    for k in err:
+        assert err[k] <= 4 * eager[k] + 1e-7, (k, err[k], eager[k])
+    assert max(err.values()) < 1e-4, err
+
+
+def test_refuses_a_state_that_does_not_fit(interp):
+    assert "State.phi" in interp["bad_state"]
+
+
+def test_refuses_what_it_cannot_run(monkeypatch):
+    monkeypatch.delenv("TRITON_INTERPRET", raising=False)
+    from torchfrac import triton_kernel as tk
+
+    m, _, _ = strip(H=2.52, W=4.2, G=[3.0], relax_u=False)
+    with pytest.raises(ValueError, match="power of 2"):
+        tk.FusedTritonStep(m, 0.005, BW=24)
+    with pytest.raises(ValueError, match="RING"):
+        tk.FusedTritonStep(m, 0.005, CH=8, RING=10)
+    assert "node areas" in tk.unsupported(m.__class__(**{**m.__dict__, "area": m.area * 1.5}))
+    assert "CUDA" in tk.unsupported(m)
+    with pytest.raises(ValueError, match="CUDA"):
+        tk.FusedTritonStep(m, 0.005)
+
+
+def test_lowers_for_h100_with_a_barrier_per_stage():
+    """Built for sm_90 (no GPU needed): the kernel lowers, and at least 8 barriers separate its 9 stages."""
+    from torchfrac import triton_kernel as tk
+
+    k = tk.compile_for(90, torch.float32)
+    assert k.asm["ptx"].count("bar.sync") >= 8
+    assert len(k.asm["cubin"]) > 0
