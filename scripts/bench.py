@@ -12,7 +12,10 @@ steps; a path that disagrees is not timed.
 
 Paths: ``eager`` (step_fn), ``compiled`` (what a run uses: the fused C++
 kernel on CPU, Triton + CUDA graph on CUDA), ``inductor`` (CPU: the nine
-torch.compile'd stages), and the variants of make_paths.
+torch.compile'd stages), ``triton-fused`` (CUDA: the fused Triton kernel,
+``solver.cuda_kernel=fused``; ``triton-fused@CHxBWwW`` in another
+configuration of rows per chunk, strip width and warps), and the variants
+of make_paths.
 
 Bandwidth floor: one step must read the State and write the new one. State
 holds u[2], p[2], phi[1], force[2], rate[1] per node and strain[1] per cell
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import os
 import platform
 import re
@@ -105,10 +109,22 @@ def make_paths(names):
         "inductor-stepfn": lambda m: step_loop(torch.compile(lambda s: step_fn(m, s, DT), fullgraph=True,
                                                              dynamic=False)),
     }
+    all_paths["triton-fused"] = lambda m: make_advance(m, DT, "true", cuda_kernel="fused")
+    for n in names:  # triton-fused@CHxBWwW: the fused Triton kernel in another configuration (CUDA graph loop)
+        cfg = re.fullmatch(r"triton-fused@(\d+)x(\d+)w(\d+)", n)
+        if cfg:
+            all_paths[n] = functools.partial(_fused_variant, *map(int, cfg.groups()))
     bad = [n for n in names if n not in all_paths]
     if bad:
-        raise SystemExit(f"unknown path(s) {bad}; known: {list(all_paths)}")
+        raise SystemExit(f"unknown path(s) {bad}; known: {list(all_paths)} and triton-fused@CHxBWwW")
     return {n: all_paths[n] for n in names}
+
+
+def _fused_variant(CH: int, BW: int, warps: int, m):
+    from torchfrac.fast import _CudaGraphLoop
+    from torchfrac.triton_kernel import FusedTritonStep
+
+    return _CudaGraphLoop(FusedTritonStep(m, DT, CH=CH, BW=BW, num_warps=warps), 16)
 
 
 def sync(device):
@@ -182,6 +198,9 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
     for name, build in paths.items():
         if name == "inductor" and device.type == "cuda":
             continue  # the same path as "compiled" on CUDA
+        if name.startswith("triton-fused") and device.type != "cuda":
+            print(f"  {name}: CUDA only; skipped", flush=True)
+            continue
         usable = (fused_usable(m64c) if device.type == "cpu" else False) or compile_available(device)
         if (name.startswith("inductor") and not compile_available(device)) or (name == "compiled" and not usable):
             print(f"  {name}: no fast path for {device} here; skipped", flush=True)
@@ -272,7 +291,8 @@ def main(argv=None) -> int:
                     help="skip float64 grids of more nodes than this (the eager float64 reference is slow)")
     ap.add_argument("--device", default="auto", help="auto | cpu | cuda")
     ap.add_argument("--paths", default="eager,compiled,inductor", help="comma list: eager, eager-shift, "
-                    "staged-eager, compiled, inductor, inductor-nogroups, inductor-onegraph, inductor-stepfn")
+                    "staged-eager, compiled, inductor, inductor-nogroups, inductor-onegraph, inductor-stepfn, "
+                    "triton-fused, triton-fused@CHxBWwW (CUDA)")
     ap.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
     ap.add_argument("--min-time", type=float, default=None, help="seconds per timed block")
     ap.add_argument("--max-steps", type=int, default=2000)

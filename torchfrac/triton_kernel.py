@@ -192,7 +192,8 @@ def _lap(sp, S: tl.constexpr, j, cc, i, ny, nx, wx, lap_s, RING: tl.constexpr, B
     return ((eh1 - eh0) + (ev1 - ev0)) * lap_s
 
 
-@triton.jit
+# one build per (dtype, flags, CH, BW, RING, warps), not one per grid size / divisibility of the integers
+@triton.jit(do_not_specialize=["n_members", "ny", "nx", "n_items", "n_bands", "n_strips", "band_rows"])
 def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
                       uo_ptr, po_ptr, phio_ptr, fo_ptr, ro_ptr, wo_ptr,
                       free_ptr, cst_ptr, mem_ptr, scratch_ptr, part_ptr,
