@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # GPU check (< 5 min on one GPU): correctness of every path on CUDA against eager float64 on the CPU
-# (bench.py checks before it times), a few configurations of the fused Triton kernel, then the
-# benchmark table (eager, compiled = the staged Triton step, triton-fused). Exit status 1 if any
-# check failed; the table is still written. Without CUDA it says so, runs the
-# same check on the CPU at a tiny size and exits 0.
+# (bench.py checks before it times), the benchmark table (eager, compiled = the staged Triton step,
+# triton-fused), then other configurations of the fused Triton kernel. Exit status 1 if any check
+# failed; the table is still written. Needs torch (and Triton) only, no Hydra/xarray/netCDF4.
+# Without CUDA it says so, runs the same check on the CPU at a tiny size and exits 0.
 #   scripts/gpu_check.sh            (from the repository root; uses .venv/bin/python if present)
+#   device tool: run(command="bash scripts/gpu_check.sh", timeout_s=540): log + table come back in $OUT
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-.venv/bin/python}
 [ -x "$PY" ] || PY=python
-export PYTHONPATH=.
+export PYTHONPATH=. PYTHONUNBUFFERED=1
+[ -n "${OUT:-}" ] && exec > >(tee -a "$OUT/gpu_check.log") 2>&1
 if ! "$PY" -c 'import sys, torch; sys.exit(0 if torch.cuda.is_available() else 1)'; then
   echo "gpu_check: no CUDA device here; running the CPU smoke check instead"
   exec "$PY" scripts/bench.py --quick --sizes 33 --batches 1 --paths eager,staged-eager,compiled --no-write --min-time 0.01
@@ -40,14 +42,15 @@ for dtype, tol in ((torch.float64, 1e-8), (torch.float32, 1e-3)):
             bad.append((dtype, mode, kernel))
 assert not bad, bad
 PYEOF
-# the fused Triton kernel in a few configurations (rows per chunk x strip width, warps), 2048^2 float32
-# (a failure here, say a kernel that faults on this GPU, does not stop the table below)
-"$PY" scripts/bench.py --device cuda --sizes 2048 --batches 1 --dtypes float32 --min-time 0.3 --no-write \
-  --paths compiled,triton-fused,triton-fused@4x32w4,triton-fused@8x32w4,triton-fused@8x64w4,triton-fused@4x128w8 \
-  || status=1
-# float32 (the production dtype); each (size, batch) is one compile of the nine stages
-TABLE=(--device cuda --sizes 512,2048,1430x4286 --batches 1,16 --dtypes float32 --min-time 0.5)
+# float32 (the production dtype), largest grids first; each (size, batch) is one compile of the nine stages.
+# With $OUT set (the device tool), the log and a copy of docs/performance.md with the new table go there.
+DOC=docs/performance.md
+if [ -n "${OUT:-}" ]; then cp docs/performance.md "$OUT/performance.md"; DOC="$OUT/performance.md"; fi
+TABLE=(--device cuda --sizes 2048,1430x4286,512 --batches 1,16 --dtypes float32 --min-time 0.5 --out "$DOC")
 "$PY" scripts/bench.py "${TABLE[@]}" --paths eager,compiled,triton-fused --note "scripts/gpu_check.sh on CUDA." "$@" \
   || { status=1; "$PY" scripts/bench.py "${TABLE[@]}" --paths eager,compiled --note "scripts/gpu_check.sh on CUDA \
 (the triton-fused path failed)." "$@"; }
+# the fused Triton kernel in other configurations (rows per chunk x strip width, warps), 2048^2 float32
+"$PY" scripts/bench.py --device cuda --sizes 2048 --batches 1 --dtypes float32 --min-time 0.3 --no-write \
+  --paths triton-fused,triton-fused@4x32w4,triton-fused@8x32w4,triton-fused@8x64w4,triton-fused@4x128w8 || status=1
 exit $status

@@ -5,6 +5,7 @@ import logging
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -202,3 +203,18 @@ def test_import_asks_torch_for_huge_pages_before_any_tensor_exists():
     out = subprocess.run([sys.executable, "-c", code], env={**env, "THP_MEM_ALLOC_ENABLE": "0"},
                          capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+def test_solver_core_and_bench_import_with_torch_alone():
+    """torchfrac.fast and scripts/bench.py (what gpu_check.sh runs) import no Hydra, OmegaConf, xarray, netCDF4:
+    a GPU machine's image may hold torch and Triton only."""
+    bench = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
+    code = ("import importlib.util, sys\n"
+            f"spec = importlib.util.spec_from_file_location('bench', {str(bench)!r})\n"
+            "spec.loader.exec_module(importlib.util.module_from_spec(spec))\n"
+            "import torchfrac.fast, torchfrac.stepper\n"
+            "try:\n    import torchfrac.triton_kernel\nexcept ImportError:\n    pass\n"
+            "print(sorted(m for m in ('hydra', 'omegaconf', 'xarray', 'netCDF4') if m in sys.modules))\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip().splitlines()[-1] == "[]"
