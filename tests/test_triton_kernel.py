@@ -4,7 +4,8 @@
   are in triton_interp_cases.py, run once in a subprocess) one or two steps
   of the kernel give step_fn's State to round-off: several members, bands
   and strips (halo rows and columns), more items than programs (stale
-  rings), every boundary, the void quench, both laws and both masses.
+  rings), every boundary, the void quench, both laws and both masses; and
+  no scratch address is written and read between the same two barriers.
 - Built ahead of time for an H100 (sm_90, no GPU needed): it lowers, with
   the barriers between its stages.
 
@@ -35,6 +36,14 @@ def interp():
                          text=True, timeout=600, check=False)
     assert res.returncode == 0, res.stderr[-4000:]
     return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def test_barriers_separate_every_scratch_write_from_its_reads(interp):
+    """Between two barriers (threads run concurrently there on a GPU) no scratch address is both written and
+    read, or written twice: the barrier placement has no race, checked on every access of a multi-item step."""
+    r = interp["barriers"]
+    assert r["epochs"] > 100 and r["reads"] > 2 * r["writes"] > 0, r
+    assert r["races"] == 0, r
 
 
 def test_bands_strips_and_persistent_loop_match_step_fn(interp):

@@ -42,8 +42,74 @@ def void_case(G=(2.6, 3.2), H=2.52, W=3.15, dtype=torch.float64):
     return m, s
 
 
+class BarrierLog:
+    """Scratch reads and writes of an interpreted kernel, cut into epochs at each ``tl.debug_barrier``.
+
+    On a GPU the threads of a program run concurrently between two barriers,
+    so a scratch address that is written and also read (or written twice) in
+    one epoch is a race, whatever order the interpreter ran them in. Programs
+    run one after another here and own disjoint scratch, so their epochs
+    never share addresses.
+    """
+
+    def __init__(self, lo: int, hi: int, itemsize: int):
+        self.lo, self.hi, self.itemsize = lo, hi, itemsize
+        self.epochs: list[tuple[list, list]] = [([], [])]
+
+    def __enter__(self):
+        from triton.runtime import interpreter as ip
+
+        B = ip.InterpreterBuilder
+        self._saved = (B.create_masked_load, B.create_masked_store, B.create_barrier)
+        load, store, _ = self._saved
+        log = self
+
+        def masked_load(b, ptrs, mask, *a):
+            log._add(0, ptrs.data, mask.data)
+            return load(b, ptrs, mask, *a)
+
+        def masked_store(b, ptrs, value, mask, *a):
+            log._add(1, ptrs.data, mask.data)
+            return store(b, ptrs, value, mask, *a)
+
+        def barrier(b):
+            log.epochs.append(([], []))
+
+        B.create_masked_load, B.create_masked_store, B.create_barrier = masked_load, masked_store, barrier
+        return self
+
+    def __exit__(self, *exc):
+        from triton.runtime import interpreter as ip
+
+        B = ip.InterpreterBuilder
+        B.create_masked_load, B.create_masked_store, B.create_barrier = self._saved
+
+    def _add(self, kind: int, ptrs: np.ndarray, mask: np.ndarray) -> None:
+        p = np.broadcast_to(ptrs, np.broadcast_shapes(ptrs.shape, mask.shape))[np.broadcast_to(mask, ptrs.shape)]
+        p = p[(p >= self.lo) & (p < self.hi)]
+        if p.size:
+            self.epochs[-1][kind].append(p)
+
+    def report(self) -> dict:
+        races = reads = writes = 0
+        for r, w in self.epochs:
+            r = np.concatenate(r) if r else np.zeros(0, np.uint64)
+            w = np.concatenate(w) if w else np.zeros(0, np.uint64)
+            reads, writes = reads + r.size, writes + w.size
+            uw = np.unique(w)
+            races += int(uw.size != w.size) + int(np.intersect1d(uw, r).size)
+        return {"epochs": len(self.epochs), "reads": reads, "writes": writes, "races": races}
+
+
 def cases(tk) -> dict:
     out = {}
+    # the barriers: no scratch address written and read (or written twice) between two of them
+    m, s = void_case()
+    step = tk.FusedTritonStep(m, DT, CH=4, BW=16, band_rows=7, programs=2)
+    lo = step.scratch.data_ptr()
+    with BarrierLog(lo, lo + step.scratch.numel() * step.scratch.element_size(), step.scratch.element_size()) as log:
+        step(s)
+    out["barriers"] = log.report()
     # two members, 2 bands x 2 strips = 8 items on 3 programs, void quench on: one step
     m, s = void_case()
     step = tk.FusedTritonStep(m, DT, CH=8, BW=16, band_rows=7, programs=3)

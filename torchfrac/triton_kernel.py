@@ -16,6 +16,9 @@ fused CPU kernel (``torchfrac/csrc/fused_step.cpp``) does on a core:
   L1/L2), with a barrier between stages. Shifted reads (the 2x2 stencils)
   are loads from the ring; the 4 halo columns on each side of the strip and
   the 4 halo rows above and below the band are recomputed, not exchanged.
+- No software pipelining (``num_stages=1``): a pipeliner that moved the
+  next chunk's loads ahead of a barrier would race with the stage that
+  writes them (Triton 3.9 pipelines nothing here; the setting keeps it so).
 - The grid is persistent: at most ``programs`` programs loop over the
   (member, band, strip) items, so the scratch stays small enough for L2.
 - Per step the kernel reads the State (and the free mask) once and writes
@@ -31,7 +34,8 @@ indices (they are those of :func:`torchfrac.model.make_model`, checked by
 
 Testing without a GPU: with ``TRITON_INTERPRET=1`` (set before Triton is
 imported) the kernel runs on CPU tensors in Triton's interpreter
-(tests/test_triton_kernel.py compares it with ``step_fn``), and
+(tests/test_triton_kernel.py compares it with ``step_fn`` and checks that
+no scratch address is written and read between the same two barriers), and
 :func:`compile_for` builds it for a CUDA architecture ahead of time, which
 checks that it lowers and reports registers and spills
 (scripts/triton_aot.py). Its speed can only be measured on a GPU
@@ -530,7 +534,8 @@ class FusedTritonStep:
         fused_step_kernel[(self.programs,)](
             *src[:6], *out, self.free, self.cst, self.mem, self.scratch, self.part,
             B, g.ny, g.nx, self.n_items, self.n_bands, self.n_strips, self.band_rows,
-            CH=self.CH, BW=self.BW, RING=self.RING, num_warps=self.num_warps, enable_fp_fusion=True, **self.flags)
+            CH=self.CH, BW=self.BW, RING=self.RING, num_warps=self.num_warps, num_stages=1, enable_fp_fusion=True,
+            **self.flags)
         part = self.part.view(2, B, -1).sum(-1)
         diss = src[6] + self.diss_c * part[0].to(m.dtype)
         if self.flags["QUENCH"]:
@@ -558,4 +563,5 @@ def compile_for(arch: int = 90, dtype: torch.dtype = torch.float32, deg: bool = 
     for k in const:
         sig[k] = "constexpr"
     src = ASTSource(fn=fused_step_kernel, signature=sig, constexprs=const)
-    return triton.compile(src, target=GPUTarget("cuda", arch, 32), options={"num_warps": num_warps, "enable_fp_fusion": True})
+    opts = {"num_warps": num_warps, "num_stages": 1, "enable_fp_fusion": True}
+    return triton.compile(src, target=GPUTarget("cuda", arch, 32), options=opts)
