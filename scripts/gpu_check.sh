@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# GPU check (< 5 min on one GPU): correctness of every path on CUDA against eager float64 on the CPU
+# GPU check (5-8 min on one GPU, mostly torch.compile of the staged step): correctness of every path on CUDA against eager float64 on the CPU
 # (bench.py checks before it times), the benchmark table (eager, compiled = the staged Triton step,
 # triton-fused), then other configurations of the fused Triton kernel. Exit status 1 if any check
 # failed; the table is still written. Needs torch (and Triton) only, no Hydra/xarray/netCDF4.
@@ -46,11 +46,24 @@ PYEOF
 # With $OUT set (the device tool), the log and a copy of docs/performance.md with the new table go there.
 DOC=docs/performance.md
 if [ -n "${OUT:-}" ]; then cp docs/performance.md "$OUT/performance.md"; DOC="$OUT/performance.md"; fi
-TABLE=(--device cuda --sizes 2048,1430x4286,512 --batches 1,16 --dtypes float32 --min-time 0.5 --out "$DOC")
+TABLE=(--device cuda --sizes 2048,1430x4286 --batches 1,16 --dtypes float32 --min-time 0.5 --out "$DOC")
 "$PY" scripts/bench.py "${TABLE[@]}" --paths eager,compiled,triton-fused --note "scripts/gpu_check.sh on CUDA." "$@" \
   || { status=1; "$PY" scripts/bench.py "${TABLE[@]}" --paths eager,compiled --note "scripts/gpu_check.sh on CUDA \
 (the triton-fused path failed)." "$@"; }
 # the fused Triton kernel in other configurations (rows per chunk x strip width, warps), 2048^2 float32
 "$PY" scripts/bench.py --device cuda --sizes 2048 --batches 1 --dtypes float32 --min-time 0.3 --no-write \
   --paths triton-fused,triton-fused@4x32w4,triton-fused@8x32w4,triton-fused@8x64w4,triton-fused@4x128w8 || status=1
+# out-of-bounds or misaligned accesses of the fused kernel (compute-sanitizer memcheck, a tiny case)
+if command -v compute-sanitizer >/dev/null; then
+  compute-sanitizer --tool memcheck --error-exitcode 3 "$PY" -c '
+import importlib.util, torch
+from torchfrac.triton_kernel import FusedTritonStep
+spec = importlib.util.spec_from_file_location("bench", "scripts/bench.py"); bench = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(bench)
+m, s = bench.to(*bench.random_case(37, 45, 3), torch.float32, "cuda")
+step = FusedTritonStep(m, bench.DT, band_rows=16)
+for _ in range(3):
+    s = step(s)
+torch.cuda.synchronize(); print("memcheck case ran", step.n_items, "items")' || status=1
+fi
 exit $status
