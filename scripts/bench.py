@@ -268,6 +268,38 @@ def table(rows, desc: str, bw: float, note: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def target_lines(rows) -> list[str]:
+    """Issue 3's targets, for the cases of this run that they name (float32; the best fast path of each case)."""
+    fast = [r for r in rows if r["dtype"] == "float32" and r["path"] not in ("eager", "eager-shift", "staged-eager")
+            and r["t"] == r["t"]]
+
+    def best(size, B, dev):
+        cand = [r for r in fast if r["size"] == size and r["B"] == B and r["device"].startswith(dev)]
+        return min(cand, key=lambda r: r["t"]) if cand else None
+
+    out = []
+    r = best("512x512", 1, "cpu")
+    if r:
+        out.append(f"CPU 512^2: {r['path']} {r['speedup']:.1f}x eager (target 5x), {100 * r['floor']:.1f} % of the "
+                   f"floor (target 25 %): {'met' if r['speedup'] >= 5 and r['floor'] >= 0.25 else 'NOT met'}")
+    r = best("2048x2048", 1, "cuda")
+    if r:
+        out.append(f"CUDA 2048^2: {r['path']} {100 * r['floor']:.1f} % of the HBM floor (target 50 %): "
+                   f"{'met' if r['floor'] >= 0.5 else 'NOT met'}")
+    r = best("1430x4286", 1, "cuda")
+    if r:
+        out.append(f"CUDA Fig. 2 grid 1430x4286: {r['path']} {r['cups']:.3g} cell-updates/s (target 2e10): "
+                   f"{'met' if r['cups'] >= 2e10 else 'NOT met'}")
+    for size in sorted({r["size"] for r in fast}):
+        for dev in ("cpu", "cuda"):
+            one, sixteen = best(size, 1, dev), best(size, 16, dev)
+            if one and sixteen:
+                ratio = (sixteen["t"] / 16) / one["t"]
+                out.append(f"{dev} {size}: per-member cost B=16 / B=1 = {ratio:.3f} (target <= 1): "
+                           f"{'met' if ratio <= 1.0 else 'NOT met'}")
+    return out
+
+
 def write_doc(path: Path, text: str) -> None:
     block = f"{BEGIN}\n{text}{END}"
     if path.exists():
@@ -329,6 +361,8 @@ def main(argv=None) -> int:
                 run_case(ny, nx, B, dtype, device, paths, bw, args, rows)
     text = table(rows, desc, bw, args.note)
     print(text)
+    for line in target_lines(rows):
+        print("target: " + line)
     if not args.no_write:
         write_doc(Path(args.out), text)
         print(f"wrote {args.out}")

@@ -17,3 +17,23 @@ def test_dt_scan_runs_tabulates_plots_and_rereads_its_runs(tmp_path, capsys):
     assert scan.main([*common, "--reuse", "--table", str(tmp_path / "t2.md")]) == 0
     reread = (tmp_path / "t2.md").read_text()
     assert reread.split("\n\n", 1)[1] == table.split("\n\n", 1)[1]  # same table from the saved runs
+
+
+def test_bench_target_lines_judge_the_issue_targets_from_the_table_rows():
+    """bench.py's verdicts (printed after the table, read by a GPU session): best fast path per case."""
+    bench = load_script("bench")
+
+    def row(size, B, dev, path, t, floor, cups=1.0, speedup=1.0):
+        return {"size": size, "B": B, "dtype": "float32", "device": dev, "path": path, "t": t, "floor": floor,
+                "cups": cups, "speedup": speedup}
+
+    rows = [row("2048x2048", 1, "cuda:0", "eager", 10.0, 0.05), row("2048x2048", 1, "cuda:0", "compiled", 1.0, 0.24),
+            row("2048x2048", 1, "cuda:0", "triton-fused", 0.5, 0.55),
+            row("1430x4286", 1, "cuda:0", "triton-fused", 0.4, 0.5, cups=1.5e10),
+            row("2048x2048", 16, "cuda:0", "triton-fused", 7.9, 0.55),
+            row("512x512", 1, "cpu", "compiled", 3.6, 0.269, speedup=22.6)]
+    lines = bench.target_lines(rows)
+    assert any(line.startswith("CUDA 2048^2: triton-fused 55.0 %") and line.endswith(": met") for line in lines)
+    assert any("1430x4286: triton-fused 1.5e+10" in line and "NOT met" in line for line in lines)
+    assert any(line.startswith("cuda 2048x2048: per-member cost B=16 / B=1 = 0.988") for line in lines)
+    assert any(line.startswith("CPU 512^2: compiled 22.6x") and line.endswith("met") for line in lines)
