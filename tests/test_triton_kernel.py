@@ -99,3 +99,16 @@ def test_lowers_for_h100_with_a_barrier_per_stage():
     k = tk.compile_for(90, torch.float32)
     assert k.asm["ptx"].count("bar.sync") >= 8
     assert len(k.asm["cubin"]) > 0
+
+
+@pytest.mark.parametrize("ny, columns", [(2048, 37), (2048, 16 * 37), (1430, 77), (1430, 16 * 77), (4096, 74)])
+def test_band_rows_fill_the_programs_with_little_halo(ny, columns):
+    """The default bands of an H100's 528 programs: within 15 % of the ideal time (no halo, no idle program;
+    the Fig. 2 grid at B = 1, 77 strips, is the worst at 13 %). Bands for 4 x 528 items cost 8-53 % here."""
+    from torchfrac.triton_kernel import choose_band_rows
+
+    rows = choose_band_rows(ny, columns, 528)
+    n_bands = -(-ny // rows)
+    waves = -(-(columns * n_bands) // 528)
+    assert rows >= 8
+    assert waves * (rows + 8) <= 1.15 * ny * columns / 528

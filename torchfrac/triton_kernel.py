@@ -455,6 +455,26 @@ def unsupported(model: Model) -> str | None:
     return None
 
 
+def choose_band_rows(ny: int, columns: int, programs: int) -> int:
+    """Rows per band that minimise the modelled time of a step: waves x (band rows + 8 halo rows).
+
+    ``columns`` = members x strips; a band splits each into ``ceil(ny / rows)``
+    items, which ``programs`` resident programs run in
+    ``ceil(items / programs)`` waves of equal time, each item costing its
+    rows plus the 8 recomputed halo rows. Few tall bands waste the last,
+    partly empty wave; many short ones waste halo rows. At least 8 rows per
+    band; ties go to taller bands.
+    """
+    best = None
+    for n_bands in range(1, max(1, ny // 8) + 1):
+        rows = -(-ny // n_bands)
+        waves = -(-(columns * -(-ny // rows)) // programs)
+        cost = waves * (rows + 8)
+        if best is None or cost < best[0]:
+            best = (cost, rows)
+    return best[1]
+
+
 def _programs(device: torch.device, per_sm: int) -> int:
     if device.type == "cuda":
         return torch.cuda.get_device_properties(device).multi_processor_count * per_sm
@@ -466,7 +486,7 @@ class FusedTritonStep:
 
     ``CH`` rows per chunk, ``BW`` columns per strip (``BW - 8`` owned),
     ``RING`` rows per ring (default ``CH + 3``), ``band_rows`` rows per band
-    (default: enough bands for about ``4 x programs`` items), ``programs``
+    (default: :func:`choose_band_rows`), ``programs``
     persistent programs (default ``programs_per_sm`` per SM). The scratch and
     partial-sum buffers are kept between calls (one object must not run two
     steps at once). Pure otherwise: the input State is not changed.
@@ -489,8 +509,7 @@ class FusedTritonStep:
         self.n_strips = -(-g.nx // (BW - 8))
         programs = _programs(dev, programs_per_sm) if programs is None else int(programs)
         if band_rows is None:
-            n_bands = max(1, min(-(-4 * programs // (B * self.n_strips)), -(-g.ny // 32)))
-            band_rows = -(-g.ny // n_bands)
+            band_rows = choose_band_rows(g.ny, B * self.n_strips, programs)
         self.band_rows = max(1, int(band_rows))
         self.n_bands = -(-g.ny // self.band_rows)
         self.n_items = B * self.n_bands * self.n_strips
