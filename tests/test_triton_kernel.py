@@ -87,6 +87,7 @@ def test_refuses_what_it_cannot_run(monkeypatch):
     with pytest.raises(ValueError, match="RING"):
         tk.FusedTritonStep(m, 0.005, CH=8, RING=10)
     assert "node areas" in tk.unsupported(m.__class__(**{**m.__dict__, "area": m.area * 1.5}))
+    assert "free mask" in tk.unsupported(m.__class__(**{**m.__dict__, "free": m.free * 0.5}))
     assert "CUDA" in tk.unsupported(m)
     with pytest.raises(ValueError, match="CUDA"):
         tk.FusedTritonStep(m, 0.005)

@@ -21,7 +21,8 @@ fused CPU kernel (``torchfrac/csrc/fused_step.cpp``) does on a core:
   writes them (Triton 3.9 pipelines nothing here; the setting keeps it so).
 - The grid is persistent: at most ``programs`` programs loop over the
   (member, band, strip) items, so the scratch stays small enough for L2.
-- Per step the kernel reads the State (and the free mask) once and writes
+- Per step the kernel reads the State (and the free mask, one byte per
+  component) once and writes
   the next State once; the dissipation and the void-quench energy are
   summed per item in float64 and reduced per member after the kernel (a
   deterministic sum, no atomics).
@@ -55,7 +56,7 @@ from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
 MATERIALS = ("neo_hookean", "linear")
-# 4 rows x 64 columns, 4 warps: 115 registers, no spills, 4 programs per SM on sm_90 (scripts/triton_aot.py)
+# 4 rows x 64 columns, 4 warps: 118 registers, no spills, 4 programs per SM on sm_90 (scripts/triton_aot.py)
 DEFAULTS = {"CH": 4, "BW": 64, "num_warps": 4, "programs_per_sm": 4}
 
 # scratch slots (each a ring of RING x BW values) of the intermediate fields
@@ -390,8 +391,8 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
                   + ((g10 * _get(sp, SIG + 6, j, cc, -1, 0, RING, BW) - g10 * _get(sp, SIG + 5, j, cc, -1, 0, RING, BW))
                      + (g11 * _get(sp, SIG + 5, j, cc, -1, -1, RING, BW)
                         + g11 * _get(sp, SIG + 7, j, cc, -1, -1, RING, BW))))
-            f1x = (neg_dx * cx) * tl.load(free_ptr + off, mask=m, other=0.0)
-            f1y = (neg_dx * cy) * tl.load(free_ptr + nn + off, mask=m, other=0.0)
+            f1x = tl.where(tl.load(free_ptr + off, mask=m, other=0) != 0, neg_dx * cx, 0.0)
+            f1y = tl.where(tl.load(free_ptr + nn + off, mask=m, other=0) != 0, neg_dx * cy, 0.0)
             p1x = _get(sp, PHX, j, cc, 0, 0, RING, BW) + b2dt * f1x
             p1y = _get(sp, PHY, j, cc, 0, 0, RING, BW) + b2dt * f1y
             if DEG:
@@ -444,6 +445,8 @@ def unsupported(model: Model) -> str | None:
         return "a grid of fewer than 2 x 2 nodes"
     if tuple(model.free.shape) != (1, 2, g.ny, g.nx) or tuple(model.area.shape) != (1, 1, g.ny, g.nx):
         return "per-member free masks or areas"
+    if not bool(((model.free == 0) | (model.free == 1)).all()):
+        return "a free mask with values other than 0 and 1"
     ay = torch.ones(g.ny, dtype=model.dtype)
     ay[0] = ay[-1] = 0.5
     ax = torch.ones(g.nx, dtype=model.dtype)
@@ -529,7 +532,7 @@ class FusedTritonStep:
         self.mem = torch.stack([(0.5 * d) * beta**2, 1.0 / (2.0 * ec * beta**2), 1.0 / ec]).to(T).contiguous()
         self.rem_c = (2.0 * ec * beta**2).to(T)
         self.diss_c = 2.0 * dx**2 / d
-        self.free = model.free.detach().to(T).contiguous()
+        self.free = (model.free.detach() != 0).to(torch.uint8).contiguous()  # 2 bytes per node instead of 2 words
         self.flags = {"DEG": model.mass == "degraded", "QUENCH": bool(model.quenches),
                       "NEO": model.elasticity == "neo_hookean"}
         self.scratch = torch.empty(self.programs * NSLOT * self.RING * BW, dtype=T, device=dev)
@@ -572,15 +575,11 @@ def compile_for(arch: int = 90, dtype: torch.dtype = torch.float32, deg: bool = 
     from triton.compiler import ASTSource
 
     t = {torch.float32: "*fp32", torch.float64: "*fp64"}[dtype]
-    ptrs = ["u_ptr", "p_ptr", "phi_ptr", "f_ptr", "r_ptr", "w_ptr", "uo_ptr", "po_ptr", "phio_ptr", "fo_ptr",
-            "ro_ptr", "wo_ptr", "free_ptr", "cst_ptr", "mem_ptr", "scratch_ptr"]
-    sig = {k: t for k in ptrs}
-    sig["part_ptr"] = "*fp64"
-    for k in ("n_members", "ny", "nx", "n_items", "n_bands", "n_strips", "band_rows"):
-        sig[k] = "i32"
     const = {"DEG": deg, "QUENCH": quench, "NEO": neo, "CH": CH, "BW": BW, "RING": CH + 3 if RING is None else RING}
-    for k in const:
-        sig[k] = "constexpr"
+    special = {"free_ptr": "*u8", "part_ptr": "*fp64"}
+    sig = {}
+    for k in fused_step_kernel.arg_names:  # in the kernel's argument order
+        sig[k] = "constexpr" if k in const else special.get(k, t if k.endswith("_ptr") else "i32")
     src = ASTSource(fn=fused_step_kernel, signature=sig, constexprs=const)
     opts = {"num_warps": num_warps, "num_stages": 1, "enable_fp_fusion": True}
     return triton.compile(src, target=GPUTarget("cuda", arch, 32), options=opts)
