@@ -13,6 +13,7 @@ The interpreter runs each block operation in Python (about 0.5 s per chunk
 of rows), so the grids are small and the runs one or two steps.
 """
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -93,13 +94,29 @@ def test_refuses_what_it_cannot_run(monkeypatch):
         tk.FusedTritonStep(m, 0.005)
 
 
-def test_lowers_for_h100_with_a_barrier_per_stage():
-    """Built for sm_90 (no GPU needed): the kernel lowers, and at least 8 barriers separate its 9 stages."""
-    from torchfrac import triton_kernel as tk
+def _barriers(module_path: Path, name: str) -> int:
+    """bar.sync count of the sm_90 build of the kernel in ``module_path``."""
+    spec = importlib.util.spec_from_file_location(name, module_path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    try:
+        spec.loader.exec_module(mod)
+        return mod.compile_for(90, torch.float32).asm["ptx"].count("bar.sync")
+    finally:
+        del sys.modules[name]
 
-    k = tk.compile_for(90, torch.float32)
-    assert k.asm["ptx"].count("bar.sync") >= 8
-    assert len(k.asm["cubin"]) > 0
+
+def test_lowers_for_h100_with_a_barrier_per_stage(tmp_path):
+    """Built for sm_90 (no GPU needed): the kernel lowers, and its 8 barriers between the 9 stages survive
+    compilation (the count drops by 8 when they are removed from the source; the rest are the block sums')."""
+    import torchfrac.triton_kernel as tk
+
+    src = Path(tk.__file__).read_text()
+    assert src.count("tl.debug_barrier()") == 8
+    bare = tmp_path / "triton_kernel_no_barriers.py"
+    bare.write_text(src.replace("tl.debug_barrier()", "pass"))
+    with_barriers = _barriers(Path(tk.__file__), "torchfrac_tk_with_barriers")
+    assert with_barriers - _barriers(bare, "torchfrac_tk_no_barriers") == 8
 
 
 @pytest.mark.parametrize("ny, columns", [(2048, 37), (2048, 16 * 37), (1430, 77), (1430, 16 * 77), (4096, 74)])

@@ -45,6 +45,7 @@ checks that it lowers and reports registers and spills
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 
@@ -56,8 +57,10 @@ from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
 MATERIALS = ("neo_hookean", "linear")
-# 4 rows x 64 columns, 4 warps: 118 registers, no spills, 4 programs per SM on sm_90 (scripts/triton_aot.py)
-DEFAULTS = {"CH": 4, "BW": 64, "num_warps": 4, "programs_per_sm": 4}
+# 4 rows x 64 columns, 4 warps: on sm_90 118 registers in float32 (4 programs fit per SM), 238 in float64 (2),
+# no spills (scripts/triton_aot.py)
+DEFAULTS = {"CH": 4, "BW": 64, "num_warps": 4}
+PROGRAMS_PER_SM = {torch.float32: 4, torch.float64: 2}
 
 # scratch slots (each a ring of RING x BW values) of the intermediate fields
 PH = tl.constexpr(0)  # phi* (node)
@@ -126,6 +129,7 @@ def _get(sp, slot: tl.constexpr, j, cc, dr: tl.constexpr, dc: tl.constexpr, RING
     if dc == 0:
         x = tl.load(ptr)
     else:
+        # the row term is always true: it gives the column mask the chunk's [CH, BW] shape
         x = tl.load(ptr, mask=(cc + dc >= 0) & (cc + dc < BW) & (j >= -4 * RING), other=0.0)
     return x
 
@@ -246,6 +250,7 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
         own_c = (cc >= 4) & (cc < BW - 4) & (i < nx)
         wx = tl.where((i == 0) | (i == nx - 1), 1.0, 2.0)
         ax_ = tl.where((i == 0) | (i == nx - 1), 0.5, 1.0)
+        hx_ = tl.where((i == 0) | (i == nx - 1), 2.0, 1.0)  # 0.5 / area = hy_ hx_, exact, without a division
         bb = b.to(tl.int64)
         u_b = u_ptr + bb * (2 * nn)
         p_b = p_ptr + bb * (2 * nn)
@@ -357,8 +362,8 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
             m = (j >= 0) & (j < ny) & col_in
             own = (j >= r0) & (j < r1) & own_c
             off = j * nx + i
-            area = tl.where((j == 0) | (j == ny - 1), 0.5, 1.0) * ax_
-            rr = (_lap(sp, PH, j, cc, i, ny, nx, wx, lap_s, RING, BW) - _avg_T(sp, QM, j, cc, RING, BW)) * (0.5 / area)
+            hia = tl.where((j == 0) | (j == ny - 1), 1.0, 0.5) * hx_
+            rr = (_lap(sp, PH, j, cc, i, ny, nx, wx, lap_s, RING, BW) - _avg_T(sp, QM, j, cc, RING, BW)) * hia
             phi0 = tl.load(phi_b + off, mask=m, other=0.0)
             phi1 = _maxi(phi0 + dt * _min0(rr), keep * phi0)
             _put(sp, PHI1, j, cc, phi1, RING, BW)
@@ -426,7 +431,8 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
             own = (j >= r0) & (j < r1) & own_c
             off = j * nx + i
             area = tl.where((j == 0) | (j == ny - 1), 0.5, 1.0) * ax_
-            rate = (_lap(sp, PHI1, j, cc, i, ny, nx, wx, lap_s, RING, BW) - _avg_T(sp, Q1, j, cc, RING, BW)) * (0.5 / area)
+            hia = tl.where((j == 0) | (j == ny - 1), 1.0, 0.5) * hx_
+            rate = (_lap(sp, PHI1, j, cc, i, ny, nx, wx, lap_s, RING, BW) - _avg_T(sp, Q1, j, cc, RING, BW)) * hia
             tl.store(ro_b + off, rate, mask=own)
             dp = _get(sp, PHI1, j, cc, 0, 0, RING, BW) - tl.load(phi_b + off, mask=m, other=0.0)
             acc_d += tl.where(own, ((area * dp) * dp).to(tl.float64), 0.0)
@@ -490,14 +496,18 @@ class FusedTritonStep:
     ``CH`` rows per chunk, ``BW`` columns per strip (``BW - 8`` owned),
     ``RING`` rows per ring (default ``CH + 3``), ``band_rows`` rows per band
     (default: :func:`choose_band_rows`), ``programs``
-    persistent programs (default ``programs_per_sm`` per SM). The scratch and
+    persistent programs (default ``programs_per_sm`` per SM: as many as the
+    registers let be resident, :data:`PROGRAMS_PER_SM`), ``fp_fusion``
+    (contract ``a*b + c`` into FMA; off to tell round-off of contraction
+    apart from a defect). The scratch and
     partial-sum buffers are kept between calls (one object must not run two
     steps at once). Pure otherwise: the input State is not changed.
     """
 
     def __init__(self, model: Model, dt: float, CH: int = DEFAULTS["CH"], BW: int = DEFAULTS["BW"],
                  RING: int | None = None, band_rows: int | None = None, programs: int | None = None,
-                 num_warps: int = DEFAULTS["num_warps"], programs_per_sm: int = DEFAULTS["programs_per_sm"]):
+                 num_warps: int = DEFAULTS["num_warps"], programs_per_sm: int | None = None,
+                 fp_fusion: bool = True):
         if BW < 16 or BW & (BW - 1) or CH < 1 or CH & (CH - 1):
             raise ValueError(f"BW={BW} must be a power of 2 >= 16 and CH={CH} a power of 2")
         self.RING = CH + 3 if RING is None else int(RING)
@@ -510,7 +520,10 @@ class FusedTritonStep:
         g, T, dev = model.grid, model.dtype, model.device
         B = model.ec.shape[0]
         self.n_strips = -(-g.nx // (BW - 8))
+        if programs_per_sm is None:
+            programs_per_sm = PROGRAMS_PER_SM[T]
         programs = _programs(dev, programs_per_sm) if programs is None else int(programs)
+        self.fp_fusion = bool(fp_fusion)
         if band_rows is None:
             band_rows = choose_band_rows(g.ny, B * self.n_strips, programs)
         self.band_rows = max(1, int(band_rows))
@@ -553,11 +566,12 @@ class FusedTritonStep:
                                  f"{shapes[k]} {m.dtype} on {m.device}")
             src.append(x.contiguous())
         out = [torch.empty_like(x) for x in src[:6]]
-        fused_step_kernel[(self.programs,)](
-            *src[:6], *out, self.free, self.cst, self.mem, self.scratch, self.part,
-            B, g.ny, g.nx, self.n_items, self.n_bands, self.n_strips, self.band_rows,
-            CH=self.CH, BW=self.BW, RING=self.RING, num_warps=self.num_warps, num_stages=1, enable_fp_fusion=True,
-            **self.flags)
+        with torch.cuda.device(m.device) if m.device.type == "cuda" else contextlib.nullcontext():
+            fused_step_kernel[(self.programs,)](
+                *src[:6], *out, self.free, self.cst, self.mem, self.scratch, self.part,
+                B, g.ny, g.nx, self.n_items, self.n_bands, self.n_strips, self.band_rows,
+                CH=self.CH, BW=self.BW, RING=self.RING, num_warps=self.num_warps, num_stages=1,
+                enable_fp_fusion=self.fp_fusion, **self.flags)
         part = self.part.view(2, B, -1).sum(-1)
         diss = src[6] + self.diss_c * part[0].to(m.dtype)
         if self.flags["QUENCH"]:
