@@ -57,7 +57,7 @@ from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
 MATERIALS = ("neo_hookean", "linear")
-# 4 rows x 64 columns, 4 warps: on sm_90 118 registers in float32 (4 programs fit per SM), 238 in float64 (2),
+# 4 rows x 64 columns, 4 warps: on sm_90 118 registers in float32 (4 programs fit per SM), 236 in float64 (2),
 # no spills (scripts/triton_aot.py)
 DEFAULTS = {"CH": 4, "BW": 64, "num_warps": 4}
 PROGRAMS_PER_SM = {torch.float32: 4, torch.float64: 2}
