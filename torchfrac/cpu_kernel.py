@@ -34,7 +34,7 @@ from pathlib import Path
 
 import torch
 
-from torchfrac.model import Model
+from torchfrac.model import Model, fused_unsupported, state_fields
 from torchfrac.state import STATE_FIELDS, State
 
 log = logging.getLogger("torchfrac")
@@ -42,7 +42,6 @@ log = logging.getLogger("torchfrac")
 SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
 FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
 ABI = 2
-MATERIALS = ("neo_hookean", "linear")
 
 
 def cache_dir() -> Path:
@@ -134,16 +133,7 @@ def unsupported(model: Model) -> str | None:
     """Why ``model`` cannot run on the fused CPU step (None if it can)."""
     if model.device.type != "cpu":
         return f"device {model.device.type} (the fused step is CPU-only)"
-    if model.dtype not in (torch.float32, torch.float64):
-        return f"dtype {model.dtype}"
-    if model.elasticity not in MATERIALS:
-        return f"material.elasticity={model.elasticity!r}"
-    g = model.grid
-    if g.ny < 2 or g.nx < 2:
-        return "a grid of fewer than 2 x 2 nodes"
-    if tuple(model.free.shape) != (1, 2, g.ny, g.nx) or tuple(model.area.shape) != (1, 1, g.ny, g.nx):
-        return "per-member free masks or areas"
-    return None
+    return fused_unsupported(model)
 
 
 def _flat(x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
@@ -192,28 +182,13 @@ class FusedAdvance:
         self.iv_tail = (int(model.mass == "degraded"), int(model.quenches), int(model.elasticity == "neo_hookean"))
         self._spare: list[torch.Tensor] | None = None
 
-    def _check(self, s: State) -> list[torch.Tensor]:
-        m, g = self.model, self.model.grid
-        b = m.ec.shape[0]
-        shapes = {"u": (b, 2, g.ny, g.nx), "p": (b, 2, g.ny, g.nx), "phi": (b, 1, g.ny, g.nx),
-                  "force": (b, 2, g.ny, g.nx), "rate": (b, 1, g.ny, g.nx), "strain": (b, 1, g.ny - 1, g.nx - 1),
-                  "dissipated": (b,)}
-        out = []
-        for k in STATE_FIELDS:
-            x = getattr(s, k)
-            if tuple(x.shape) != shapes[k] or x.dtype != m.dtype or x.device.type != "cpu":
-                raise ValueError(f"State.{k}: {tuple(x.shape)} {x.dtype} on {x.device}; the model needs "
-                                 f"{shapes[k]} {m.dtype} on cpu")
-            out.append(x.contiguous())
-        return out
-
     def __call__(self, s: State, n_steps: int) -> State:
         n = int(n_steps)
         if n < 0:
             raise ValueError(f"n_steps={n} < 0")
         if n == 0:
             return s
-        src = self._check(s)
+        src = state_fields(self.model, s)
         # the steps alternate between two output sets; the result ends in A for odd n, in Bo for even n.
         # The other set is scratch: kept for the next call (fresh pages cost a page fault and zeroing each)
         spare, self._spare = self._spare, None

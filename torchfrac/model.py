@@ -29,6 +29,7 @@ import torch
 
 from torchfrac.grid import Grid, Stencils, cell_avg, cell_avg_T, edge_diff, edge_div
 from torchfrac.materials import get_material
+from torchfrac.state import STATE_FIELDS, State
 
 MASS_OPTIONS = ("degraded", "constant")
 
@@ -251,3 +252,44 @@ def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: s
     return Model(grid=grid, st=st, ec=ec_t, beta=beta_t, free=free.to(dtype=dtype, device=device), area=area,
                  elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard, residual=residual,
                  void_quench=void_quench, phi_keep=float(phi_keep))
+
+
+FUSED_MATERIALS = ("neo_hookean", "linear")
+
+
+def fused_unsupported(model: Model) -> str | None:
+    """Why the fused step kernels (C++ and Triton) cannot run ``model``, device aside (None if they can).
+
+    They hard-code the two material laws, float32/float64, and one free mask
+    and area field shared by the batch, on a grid of at least 2 x 2 nodes.
+    """
+    if model.dtype not in (torch.float32, torch.float64):
+        return f"dtype {model.dtype}"
+    if model.elasticity not in FUSED_MATERIALS:
+        return f"material.elasticity={model.elasticity!r}"
+    g = model.grid
+    if g.ny < 2 or g.nx < 2:
+        return "a grid of fewer than 2 x 2 nodes"
+    if tuple(model.free.shape) != (1, 2, g.ny, g.nx) or tuple(model.area.shape) != (1, 1, g.ny, g.nx):
+        return "per-member free masks or areas"
+    return None
+
+
+def state_fields(model: Model, s: State) -> list[torch.Tensor]:
+    """The fields of State ``s`` in declaration order, contiguous, after checking them against ``model``.
+
+    For kernels that take raw pointers: every shape, the dtype and the device
+    must be the model's; a ValueError names the first field that is not.
+    """
+    g, b = model.grid, model.ec.shape[0]
+    node2, node1 = (b, 2, g.ny, g.nx), (b, 1, g.ny, g.nx)
+    shapes = {"u": node2, "p": node2, "phi": node1, "force": node2, "rate": node1,
+              "strain": (b, 1, g.ny - 1, g.nx - 1), "dissipated": (b,)}
+    out = []
+    for k in STATE_FIELDS:
+        x = getattr(s, k)
+        if tuple(x.shape) != shapes[k] or x.dtype != model.dtype or x.device != model.device:
+            raise ValueError(f"State.{k}: {tuple(x.shape)} {x.dtype} on {x.device}; the model needs "
+                             f"{shapes[k]} {model.dtype} on {model.device}")
+        out.append(x.contiguous())
+    return out

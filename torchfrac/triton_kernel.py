@@ -53,11 +53,10 @@ import torch
 import triton
 import triton.language as tl
 
-from torchfrac.model import Model
+from torchfrac.model import Model, fused_unsupported, state_fields
 from torchfrac.state import STATE_FIELDS, State
 
-MATERIALS = ("neo_hookean", "linear")
-# 4 rows x 64 columns, 4 warps: on sm_90 118 registers in float32 (4 programs fit per SM), 236 in float64 (2),
+# 4 rows x 64 columns, 4 warps: on sm_90 116 registers in float32 (4 programs fit per SM), 236 in float64 (2),
 # no spills (scripts/triton_aot.py)
 DEFAULTS = {"CH": 4, "BW": 64, "num_warps": 4}
 PROGRAMS_PER_SM = {torch.float32: 4, torch.float64: 2}
@@ -162,16 +161,17 @@ def _law(F11, F12, F21, F22, jmin, jg, slope0, c_j2, c_j3, inv_jmin, inv_2jmin, 
 
 
 @triton.jit
+def _corners(sp, S: tl.constexpr, j, cc, RING: tl.constexpr, BW: tl.constexpr):
+    """A node field at the four corners (SW, SE, NW, NE) of the cells with lower-left nodes (j, cc)."""
+    return (_get(sp, S, j, cc, 0, 0, RING, BW), _get(sp, S, j, cc, 0, 1, RING, BW),
+            _get(sp, S, j, cc, 1, 0, RING, BW), _get(sp, S, j, cc, 1, 1, RING, BW))
+
+
+@triton.jit
 def _v2_mean(sp, SX: tl.constexpr, SY: tl.constexpr, j, cc, RING: tl.constexpr, BW: tl.constexpr):
     """Cell mean of |v|^2 over the four corners (the kinetic term of the phi drive, f = g)."""
-    ax = _get(sp, SX, j, cc, 0, 0, RING, BW)
-    ay = _get(sp, SY, j, cc, 0, 0, RING, BW)
-    bx = _get(sp, SX, j, cc, 0, 1, RING, BW)
-    by = _get(sp, SY, j, cc, 0, 1, RING, BW)
-    cx = _get(sp, SX, j, cc, 1, 0, RING, BW)
-    cy = _get(sp, SY, j, cc, 1, 0, RING, BW)
-    dx = _get(sp, SX, j, cc, 1, 1, RING, BW)
-    dy = _get(sp, SY, j, cc, 1, 1, RING, BW)
+    ax, bx, cx, dx = _corners(sp, SX, j, cc, RING, BW)
+    ay, by, cy, dy = _corners(sp, SY, j, cc, RING, BW)
     return 0.25 * ((((ax * ax + ay * ay) + (bx * bx + by * by)) + (cx * cx + cy * cy)) + (dx * dx + dy * dy))
 
 
@@ -185,8 +185,32 @@ def _avg_T(sp, S: tl.constexpr, j, cc, RING: tl.constexpr, BW: tl.constexpr):
 @triton.jit
 def _cell_mean(sp, S: tl.constexpr, j, cc, RING: tl.constexpr, BW: tl.constexpr):
     """Mean of a node field over the four corners of each cell."""
-    return 0.25 * (((_get(sp, S, j, cc, 0, 0, RING, BW) + _get(sp, S, j, cc, 0, 1, RING, BW))
-                    + _get(sp, S, j, cc, 1, 0, RING, BW)) + _get(sp, S, j, cc, 1, 1, RING, BW))
+    a, b, c, d = _corners(sp, S, j, cc, RING, BW)
+    return 0.25 * (((a + b) + c) + d)
+
+
+@triton.jit
+def _member(u, p, phi, f, r, w, bb, nn, nc):
+    """Pointers to member ``bb`` (int64) of the six State fields (u, p, force: 2 channels; strain: cells)."""
+    return u + bb * (2 * nn), p + bb * (2 * nn), phi + bb * nn, f + bb * (2 * nn), r + bb * nn, w + bb * nc
+
+
+@triton.jit
+def _node_rows(j, i, ny, nx, col_in, own_c, r0, r1, ax_, hx_):
+    """Of a chunk of node rows ``j``: in-grid mask, owned mask, offsets, area V and 1/(2 V)."""
+    edge = (j == 0) | (j == ny - 1)
+    return ((j >= 0) & (j < ny) & col_in, (j >= r0) & (j < r1) & own_c, j * nx + i,
+            tl.where(edge, 0.5, 1.0) * ax_, tl.where(edge, 1.0, 0.5) * hx_)
+
+
+@triton.jit
+def _phase_cells(sp, SRC: tl.constexpr, GW: tl.constexpr, DG: tl.constexpr, j, cc, cell_c, ny, eta,
+                 RING: tl.constexpr, BW: tl.constexpr):
+    """Cell stage of a phase field: g + eta (zero outside the grid) and g' of its cell mean."""
+    cv = (j >= 0) & (j < ny - 1) & cell_c
+    pc = _cell_mean(sp, SRC, j, cc, RING, BW)
+    _put(sp, GW, j, cc, tl.where(cv, _g(pc) + eta, 0.0), RING, BW)
+    _put(sp, DG, j, cc, _dg(pc), RING, BW)
 
 
 @triton.jit
@@ -252,18 +276,9 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
         ax_ = tl.where((i == 0) | (i == nx - 1), 0.5, 1.0)
         hx_ = tl.where((i == 0) | (i == nx - 1), 2.0, 1.0)  # 0.5 / area = hy_ hx_, exact, without a division
         bb = b.to(tl.int64)
-        u_b = u_ptr + bb * (2 * nn)
-        p_b = p_ptr + bb * (2 * nn)
-        phi_b = phi_ptr + bb * nn
-        f_b = f_ptr + bb * (2 * nn)
-        r_b = r_ptr + bb * nn
-        w_b = w_ptr + bb * ((ny - 1) * ncx)
-        uo_b = uo_ptr + bb * (2 * nn)
-        po_b = po_ptr + bb * (2 * nn)
-        phio_b = phio_ptr + bb * nn
-        fo_b = fo_ptr + bb * (2 * nn)
-        ro_b = ro_ptr + bb * nn
-        wo_b = wo_ptr + bb * ((ny - 1) * ncx)
+        u_b, p_b, phi_b, f_b, r_b, w_b = _member(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr, bb, nn, (ny - 1) * ncx)
+        uo_b, po_b, phio_b, fo_b, ro_b, wo_b = _member(uo_ptr, po_ptr, phio_ptr, fo_ptr, ro_ptr, wo_ptr, bb, nn,
+                                                       (ny - 1) * ncx)
         b2dt = tl.load(mem_ptr + b)
         kin = tl.load(mem_ptr + n_members + b)
         inv_ec = tl.load(mem_ptr + 2 * n_members + b)
@@ -281,18 +296,11 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
             _put(sp, PH, j, cc, _maxi(phi0 + half_dt * _min0(rt), keep_h * phi0), RING, BW)
             tl.debug_barrier()
             # S1 c_phi_half (lag 1): g + eta and g' of the cell mean of phi* (g + eta zero outside the grid)
-            j = base - 1
-            cv = (j >= 0) & (j < ny - 1) & cell_c
-            pc = _cell_mean(sp, PH, j, cc, RING, BW)
-            _put(sp, GWH, j, cc, tl.where(cv, _g(pc) + eta, 0.0), RING, BW)
-            _put(sp, DGH, j, cc, _dg(pc), RING, BW)
+            _phase_cells(sp, PH, GWH, DGH, base - 1, cc, cell_c, ny, eta, RING, BW)
             tl.debug_barrier()
             # S2 n_drift (lag 1): p* = p + dt/2 beta^2 F, v* = p*/M(phi*), u' = u + dt v*
             j = base - 1
-            m = (j >= 0) & (j < ny) & col_in
-            own = (j >= r0) & (j < r1) & own_c
-            off = j * nx + i
-            area = tl.where((j == 0) | (j == ny - 1), 0.5, 1.0) * ax_
+            m, own, off, area, hia = _node_rows(j, i, ny, nx, col_in, own_c, r0, r1, ax_, hx_)
             if DEG:
                 M = dx2 * _avg_T(sp, GWH, j, cc, RING, BW)
             else:
@@ -315,14 +323,8 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
             # S3 c_strain (lag 2): W(u') and the eight edge stresses of the four triangles, drive at the midpoint
             j = base - 2
             cv = (j >= 0) & (j < ny - 1) & cell_c
-            x0 = _get(sp, U1X, j, cc, 0, 0, RING, BW)
-            x0p = _get(sp, U1X, j, cc, 0, 1, RING, BW)
-            x1 = _get(sp, U1X, j, cc, 1, 0, RING, BW)
-            x1p = _get(sp, U1X, j, cc, 1, 1, RING, BW)
-            y0 = _get(sp, U1Y, j, cc, 0, 0, RING, BW)
-            y0p = _get(sp, U1Y, j, cc, 0, 1, RING, BW)
-            y1 = _get(sp, U1Y, j, cc, 1, 0, RING, BW)
-            y1p = _get(sp, U1Y, j, cc, 1, 1, RING, BW)
+            x0, x0p, x1, x1p = _corners(sp, U1X, j, cc, RING, BW)
+            y0, y0p, y1, y1p = _corners(sp, U1Y, j, cc, RING, BW)
             xb = (x0p - x0) * inv
             xt = (x1p - x1) * inv
             xl = (x1 - x0) * inv
@@ -359,10 +361,7 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
             tl.debug_barrier()
             # S4 n_phi (lag 2): phi' = max(phi + dt min(R*, 0), theta phi)
             j = base - 2
-            m = (j >= 0) & (j < ny) & col_in
-            own = (j >= r0) & (j < r1) & own_c
-            off = j * nx + i
-            hia = tl.where((j == 0) | (j == ny - 1), 1.0, 0.5) * hx_
+            m, own, off, area, hia = _node_rows(j, i, ny, nx, col_in, own_c, r0, r1, ax_, hx_)
             rr = (_lap(sp, PH, j, cc, i, ny, nx, wx, lap_s, RING, BW) - _avg_T(sp, QM, j, cc, RING, BW)) * hia
             phi0 = tl.load(phi_b + off, mask=m, other=0.0)
             phi1 = _maxi(phi0 + dt * _min0(rr), keep * phi0)
@@ -370,18 +369,11 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
             tl.store(phio_b + off, phi1, mask=own)
             tl.debug_barrier()
             # S5 c_phi (lag 3): g + eta and g' of the cell mean of phi'
-            j = base - 3
-            cv = (j >= 0) & (j < ny - 1) & cell_c
-            pc = _cell_mean(sp, PHI1, j, cc, RING, BW)
-            _put(sp, GW1, j, cc, tl.where(cv, _g(pc) + eta, 0.0), RING, BW)
-            _put(sp, DG1, j, cc, _dg(pc), RING, BW)
+            _phase_cells(sp, PHI1, GW1, DG1, base - 3, cc, cell_c, ny, eta, RING, BW)
             tl.debug_barrier()
             # S6 n_kick (lag 3): F' of (g + eta) sigma, p' = p* + dt/2 beta^2 F', void quench, v' = p'/M(phi')
             j = base - 3
-            m = (j >= 0) & (j < ny) & col_in
-            own = (j >= r0) & (j < r1) & own_c
-            off = j * nx + i
-            area = tl.where((j == 0) | (j == ny - 1), 0.5, 1.0) * ax_
+            m, own, off, area, hia = _node_rows(j, i, ny, nx, col_in, own_c, r0, r1, ax_, hx_)
             g00 = _get(sp, GW1, j, cc, 0, 0, RING, BW)
             g01 = _get(sp, GW1, j, cc, 0, -1, RING, BW)
             g10 = _get(sp, GW1, j, cc, -1, 0, RING, BW)
@@ -427,11 +419,7 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
             tl.debug_barrier()
             # S8 n_rate (lag 4): phi-rate at the new state; dissipation sum_V dphi^2 of the step
             j = base - 4
-            m = (j >= 0) & (j < ny) & col_in
-            own = (j >= r0) & (j < r1) & own_c
-            off = j * nx + i
-            area = tl.where((j == 0) | (j == ny - 1), 0.5, 1.0) * ax_
-            hia = tl.where((j == 0) | (j == ny - 1), 1.0, 0.5) * hx_
+            m, own, off, area, hia = _node_rows(j, i, ny, nx, col_in, own_c, r0, r1, ax_, hx_)
             rate = (_lap(sp, PHI1, j, cc, i, ny, nx, wx, lap_s, RING, BW) - _avg_T(sp, Q1, j, cc, RING, BW)) * hia
             tl.store(ro_b + off, rate, mask=own)
             dp = _get(sp, PHI1, j, cc, 0, 0, RING, BW) - tl.load(phi_b + off, mask=m, other=0.0)
@@ -442,15 +430,10 @@ def fused_step_kernel(u_ptr, p_ptr, phi_ptr, f_ptr, r_ptr, w_ptr,
 
 def unsupported(model: Model) -> str | None:
     """Why ``model`` cannot run on the fused Triton step (None if it can)."""
-    if model.dtype not in (torch.float32, torch.float64):
-        return f"dtype {model.dtype}"
-    if model.elasticity not in MATERIALS:
-        return f"material.elasticity={model.elasticity!r}"
+    why = fused_unsupported(model)
+    if why is not None:
+        return why
     g = model.grid
-    if g.ny < 2 or g.nx < 2:
-        return "a grid of fewer than 2 x 2 nodes"
-    if tuple(model.free.shape) != (1, 2, g.ny, g.nx) or tuple(model.area.shape) != (1, 1, g.ny, g.nx):
-        return "per-member free masks or areas"
     if not bool(((model.free == 0) | (model.free == 1)).all()):
         return "a free mask with values other than 0 and 1"
     ay = torch.ones(g.ny, dtype=model.dtype)
@@ -555,16 +538,7 @@ class FusedTritonStep:
         """Run the kernel on ``s`` (checked) and return the next State."""
         m, g = self.model, self.model.grid
         B = m.ec.shape[0]
-        shapes = {"u": (B, 2, g.ny, g.nx), "p": (B, 2, g.ny, g.nx), "phi": (B, 1, g.ny, g.nx),
-                  "force": (B, 2, g.ny, g.nx), "rate": (B, 1, g.ny, g.nx), "strain": (B, 1, g.ny - 1, g.nx - 1),
-                  "dissipated": (B,)}
-        src = []
-        for k in STATE_FIELDS:
-            x = getattr(s, k)
-            if tuple(x.shape) != shapes[k] or x.dtype != m.dtype or x.device != m.device:
-                raise ValueError(f"State.{k}: {tuple(x.shape)} {x.dtype} on {x.device}; the model needs "
-                                 f"{shapes[k]} {m.dtype} on {m.device}")
-            src.append(x.contiguous())
+        src = state_fields(m, s)
         out = [torch.empty_like(x) for x in src[:6]]
         with torch.cuda.device(m.device) if m.device.type == "cuda" else contextlib.nullcontext():
             fused_step_kernel[(self.programs,)](
