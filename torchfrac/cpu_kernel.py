@@ -23,7 +23,6 @@ import ctypes
 import functools
 import hashlib
 import logging
-import math
 import os
 import platform
 import shutil
@@ -34,7 +33,7 @@ from pathlib import Path
 
 import torch
 
-from torchfrac.model import Model, fused_unsupported, state_fields
+from torchfrac.model import Model, fused_constants, fused_unsupported, state_fields
 from torchfrac.state import STATE_FIELDS, State
 
 log = logging.getLogger("torchfrac")
@@ -42,6 +41,9 @@ log = logging.getLogger("torchfrac")
 SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
 FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
 ABI = 2
+# the scalar constants of the C ABI (dv[16]), in order (torchfrac.model.fused_constants)
+DV_ORDER = ("dt", "inv_dx", "eta", "keep", "keep_h", "half_dt", "dx2", "lap_s", "void_c", "diss_c", "neg_dx",
+            "jmin", "jg", "slope0", "c_j2", "c_j3")
 
 
 def cache_dir() -> Path:
@@ -162,22 +164,14 @@ class FusedAdvance:
         self.model, self.dt = model, float(dt)
         g, dt_ = model.grid, model.dtype
         self.fn = self.lib.torchfrac_fused_f32 if dt_ == torch.float32 else self.lib.torchfrac_fused_f64
-        dx, eta = float(g.dx), float(model.residual)
-        keep = float(model.phi_keep)
-        jmin, jg = float(model.j_min), float(model.j_guard)
-        d = self.dt
-        self.dv = (ctypes.c_double * 16)(
-            d, 1.0 / dx, eta, keep, math.sqrt(keep), 0.5 * d, dx**2, 1.0 / dx**2, 2.0 * dx**2 * eta,
-            2.0 * dx**2 / d, -dx, jmin, jg, -16.0 / (jg + jmin) ** 3, 2.0 / jmin**2, 2.0 / jmin**3)
+        sc, mem = fused_constants(model, self.dt)
+        self.dv = (ctypes.c_double * len(DV_ORDER))(*[sc[k] for k in DV_ORDER])
         wy = torch.full((g.ny,), 2.0, dtype=dt_)
         wy[0] = wy[-1] = 1.0
         wx = torch.full((g.nx,), 2.0, dtype=dt_)
         wx[0] = wx[-1] = 1.0
-        ec, beta = model.ec, model.beta
         area = _flat(model.area, dt_)
-        # the same tensors, computed the same way, as torchfrac.fast._Stages and model.quench_void
-        self.consts = [_flat((0.5 * d) * beta**2, dt_), _flat(1.0 / (2.0 * ec * beta**2), dt_), _flat(1.0 / ec, dt_),
-                       _flat(2.0 * ec.view(-1) * beta.view(-1) ** 2, dt_), _flat(model.free, dt_), area,
+        self.consts = [*(_flat(mem[k], dt_) for k in ("b2dt", "kin", "inv_ec", "rem_c")), _flat(model.free, dt_), area,
                        _flat(0.5 / model.area, dt_), _flat((g.dx**2) * model.area, dt_), wy, wx]
         self.iv_tail = (int(model.mass == "degraded"), int(model.quenches), int(model.elasticity == "neo_hookean"))
         self._spare: list[torch.Tensor] | None = None

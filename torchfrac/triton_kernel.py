@@ -46,14 +46,13 @@ checks that it lowers and reports registers and spills
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 
 import torch
 import triton
 import triton.language as tl
 
-from torchfrac.model import Model, fused_unsupported, state_fields
+from torchfrac.model import Model, fused_constants, fused_unsupported, state_fields
 from torchfrac.state import STATE_FIELDS, State
 
 # 4 rows x 64 columns, 4 warps: on sm_90 116 registers in float32 (4 programs fit per SM), 236 in float64 (2),
@@ -80,8 +79,8 @@ DG1 = tl.constexpr(21)  # g'(phi') (cell)
 V1X = tl.constexpr(22)  # v' (node, 2)
 V1Y = tl.constexpr(23)
 Q1 = tl.constexpr(24)  # phi drive at the new state (cell)
-NSLOT = 25
 NSLOT_C = tl.constexpr(25)
+NSLOT = NSLOT_C.value
 
 # scalar constants (in the model's dtype), in this order
 CONSTANTS = ("dt", "inv_dx", "eta", "keep", "keep_h", "half_dt", "dx2", "lap_s", "void_c", "neg_dx",
@@ -513,21 +512,15 @@ class FusedTritonStep:
         self.n_bands = -(-g.ny // self.band_rows)
         self.n_items = B * self.n_bands * self.n_strips
         self.programs = max(1, min(programs, self.n_items))
-        d, dx, jmin, jg = self.dt, float(g.dx), float(model.j_min), float(model.j_guard)
-        keep = float(model.phi_keep)
-        vals = {"dt": d, "inv_dx": 1.0 / dx, "eta": float(model.residual), "keep": keep, "keep_h": math.sqrt(keep),
-                "half_dt": 0.5 * d, "dx2": dx**2, "lap_s": 1.0 / dx**2, "void_c": 2.0 * dx**2 * float(model.residual),
-                "neg_dx": -dx, "jmin": jmin, "jg": jg, "slope0": -16.0 / (jg + jmin) ** 3, "c_j2": 2.0 / jmin**2,
-                "c_j3": 2.0 / jmin**3}
-        cst = torch.tensor([vals.get(k, 0.0) for k in CONSTANTS], dtype=T)
-        cst[CONSTANTS.index("inv_jmin")] = 1.0 / cst[CONSTANTS.index("jmin")]
-        cst[CONSTANTS.index("inv_2jmin")] = 1.0 / (cst[CONSTANTS.index("jmin")] + cst[CONSTANTS.index("jmin")])
+        sc, mem = fused_constants(model, self.dt)
+        cst = torch.tensor([sc.get(k, 0.0) for k in CONSTANTS], dtype=T)
+        jmin = cst[CONSTANTS.index("jmin")]
+        cst[CONSTANTS.index("inv_jmin")] = 1.0 / jmin  # in the kernel's dtype, as fused_step.cpp computes them
+        cst[CONSTANTS.index("inv_2jmin")] = 1.0 / (jmin + jmin)
         self.cst = cst.to(dev)
-        ec, beta = model.ec.view(-1), model.beta.view(-1)
-        # the same tensors, computed the same way, as torchfrac.fast._Stages and model.quench_void
-        self.mem = torch.stack([(0.5 * d) * beta**2, 1.0 / (2.0 * ec * beta**2), 1.0 / ec]).to(T).contiguous()
-        self.rem_c = (2.0 * ec * beta**2).to(T)
-        self.diss_c = 2.0 * dx**2 / d
+        self.mem = torch.stack([mem["b2dt"], mem["kin"], mem["inv_ec"]]).to(T).contiguous()
+        self.rem_c = mem["rem_c"].to(T)
+        self.diss_c = sc["diss_c"]
         self.free = (model.free.detach() != 0).to(torch.uint8).contiguous()  # 2 bytes per node instead of 2 words
         self.flags = {"DEG": model.mass == "degraded", "QUENCH": bool(model.quenches),
                       "NEO": model.elasticity == "neo_hookean"}
