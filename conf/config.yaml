@@ -10,6 +10,7 @@ defaults:
   - init: relaxed
   - output: default
   - solver: default
+  - diagnostics: default
   - optional experiment: null
   - _self_
 

@@ -43,9 +43,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from torchfrac.fast import compile_available, compiled_step, fused_usable, make_advance, staged_step, step_loop
 from torchfrac.geometry import ec_over_mu, free_mask, seed_crack_phi
 from torchfrac.grid import Grid
+from torchfrac.kernels.fast import compile_available, compiled_step, fused_usable, make_advance, staged_step, step_loop
 from torchfrac.model import make_model
 from torchfrac.state import State
 from torchfrac.stepper import init_fn, step_fn
@@ -121,8 +121,8 @@ def make_paths(names):
 
 
 def _fused_variant(CH: int, BW: int, warps: int, m):
-    from torchfrac.fast import _CudaGraphLoop
-    from torchfrac.triton_kernel import FusedTritonStep
+    from torchfrac.kernels.fast import _CudaGraphLoop
+    from torchfrac.kernels.triton_kernel import FusedTritonStep
 
     return _CudaGraphLoop(FusedTritonStep(m, DT, CH=CH, BW=BW, num_warps=warps), 16)
 

@@ -20,7 +20,7 @@ status=0
 "$PY" - <<'PYEOF' || status=1
 # CUDA vs CPU float64, including the CUDA-graph loop of make_advance, over 200 steps
 import torch
-from torchfrac.fast import make_advance
+from torchfrac.kernels.fast import make_advance
 from torchfrac.stepper import step_fn
 import importlib.util
 spec = importlib.util.spec_from_file_location("bench", "scripts/bench.py"); bench = importlib.util.module_from_spec(spec)
@@ -57,7 +57,7 @@ TABLE=(--device cuda --sizes 2048,1430x4286 --batches 1,16 --dtypes float32 --mi
 if command -v compute-sanitizer >/dev/null; then
   compute-sanitizer --tool memcheck --error-exitcode 3 "$PY" -c '
 import importlib.util, torch
-from torchfrac.triton_kernel import FusedTritonStep
+from torchfrac.kernels.triton_kernel import FusedTritonStep
 spec = importlib.util.spec_from_file_location("bench", "scripts/bench.py"); bench = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(bench)
 m, s = bench.to(*bench.random_case(37, 45, 3), torch.float32, "cuda")

@@ -1,4 +1,4 @@
-"""Where the Inductor staged step's time goes (solver.cpu_kernel=inductor, and CUDA): ms per stage of torchfrac.fast.
+"""Where the Inductor staged step's time goes (solver.cpu_kernel=inductor, and CUDA): ms per stage of torchfrac.kernels.fast.
 
     PYTHONPATH=. python scripts/stage_times.py [--size 512] [--batch 1] [--dtype float32] [--device cpu]
 
@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench import DT, parse_size, random_case, sync, to  # the sibling script
 
-from torchfrac import fast
+from torchfrac.kernels import fast
 
 WHAT = {
     "n_half": "phi predictor (rate-limited half step)",

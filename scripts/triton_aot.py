@@ -25,7 +25,7 @@ import time
 import torch
 import triton
 
-from torchfrac import triton_kernel as tk
+from torchfrac.kernels import triton_kernel as tk
 
 
 def resources(cubin: bytes) -> dict[str, int]:

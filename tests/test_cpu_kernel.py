@@ -1,4 +1,4 @@
-"""The fused CPU kernel (torchfrac.cpu_kernel): same trajectories as step_fn, band and member threading, errors."""
+"""The fused CPU kernel (torchfrac.kernels.cpu_kernel): same trajectories as step_fn, band and member threading, errors."""
 
 import dataclasses
 import os
@@ -10,8 +10,8 @@ import pytest
 import torch
 from helpers import strip
 
-from torchfrac import cpu_kernel, fast
-from torchfrac.fast import make_advance
+from torchfrac.kernels import cpu_kernel, fast
+from torchfrac.kernels.fast import make_advance
 from torchfrac.model import cell_weights, nodal_mass, void_mask
 from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import init_fn, step_fn
@@ -99,7 +99,7 @@ def test_a_smaller_thread_team_than_asked_for_still_covers_the_grid(tmp_path):
 import sys, torch
 sys.path.insert(0, {str(Path(__file__).parent)!r})
 from helpers import strip
-from torchfrac import cpu_kernel
+from torchfrac.kernels import cpu_kernel
 from torchfrac.stepper import step_fn
 torch.set_num_threads(2)
 m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], relax_u=False)

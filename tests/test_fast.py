@@ -1,4 +1,4 @@
-"""The fast paths (torchfrac.fast): same trajectories as step_fn, the solver.compile switch, bench smoke test."""
+"""The fast paths (torchfrac.kernels.fast): same trajectories as step_fn, the solver.compile switch, bench smoke test."""
 
 import itertools
 import logging
@@ -12,8 +12,8 @@ import torch
 from helpers import load_script, strip
 
 import torchfrac
-from torchfrac import cpu_kernel, fast
-from torchfrac.fast import compile_available, make_advance, resolve_mode, staged_step
+from torchfrac.kernels import cpu_kernel, fast
+from torchfrac.kernels.fast import compile_available, make_advance, resolve_mode, staged_step
 from torchfrac.simulation import Simulation
 from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import step_fn
@@ -206,14 +206,14 @@ def test_import_asks_torch_for_huge_pages_before_any_tensor_exists():
 
 
 def test_solver_core_and_bench_import_with_torch_alone():
-    """torchfrac.fast and scripts/bench.py (what gpu_check.sh runs) import no Hydra, OmegaConf, xarray, netCDF4:
+    """torchfrac.kernels.fast and scripts/bench.py (what gpu_check.sh runs) import no Hydra, OmegaConf, xarray, netCDF4:
     a GPU machine's image may hold torch and Triton only."""
     bench = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
     code = ("import importlib.util, sys\n"
             f"spec = importlib.util.spec_from_file_location('bench', {str(bench)!r})\n"
             "spec.loader.exec_module(importlib.util.module_from_spec(spec))\n"
-            "import torchfrac.fast, torchfrac.stepper\n"
-            "try:\n    import torchfrac.triton_kernel\nexcept ImportError:\n    pass\n"
+            "import torchfrac.kernels.fast, torchfrac.stepper\n"
+            "try:\n    import torchfrac.kernels.triton_kernel\nexcept ImportError:\n    pass\n"
             "print(sorted(m for m in ('hydra', 'omegaconf', 'xarray', 'netCDF4') if m in sys.modules))\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stderr[-2000:]

@@ -6,7 +6,7 @@ import pytest
 import torch
 from helpers import strip
 
-from torchfrac.fast import staged_step
+from torchfrac.kernels.fast import staged_step
 from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import step_fn
 

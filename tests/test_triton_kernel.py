@@ -1,4 +1,4 @@
-"""The fused Triton step (torchfrac.triton_kernel), checked without a GPU.
+"""The fused Triton step (torchfrac.kernels.triton_kernel), checked without a GPU.
 
 - In Triton's interpreter (``TRITON_INTERPRET=1``, CPU tensors; the cases
   are in triton_interp_cases.py, run once in a subprocess) one or two steps
@@ -80,7 +80,7 @@ def test_refuses_a_state_that_does_not_fit(interp):
 
 def test_refuses_what_it_cannot_run(monkeypatch):
     monkeypatch.delenv("TRITON_INTERPRET", raising=False)
-    from torchfrac import triton_kernel as tk
+    from torchfrac.kernels import triton_kernel as tk
 
     m, _, _ = strip(H=2.52, W=4.2, G=[3.0], relax_u=False)
     with pytest.raises(ValueError, match="power of 2"):
@@ -109,7 +109,7 @@ def _barriers(module_path: Path, name: str) -> int:
 def test_lowers_for_h100_with_a_barrier_per_stage(tmp_path):
     """Built for sm_90 (no GPU needed): the kernel lowers, and its 8 barriers between the 9 stages survive
     compilation (the count drops by 8 when they are removed from the source; the rest are the block sums')."""
-    import torchfrac.triton_kernel as tk
+    import torchfrac.kernels.triton_kernel as tk
 
     src = Path(tk.__file__).read_text()
     assert src.count("tl.debug_barrier()") == 8
@@ -123,7 +123,7 @@ def test_lowers_for_h100_with_a_barrier_per_stage(tmp_path):
 def test_band_rows_fill_the_programs_with_little_halo(ny, columns):
     """The default bands of an H100's 528 programs: within 15 % of the ideal time (no halo, no idle program;
     the Fig. 2 grid at B = 1, 77 strips, is the worst at 13 %). Bands for 4 x 528 items cost 8-53 % here."""
-    from torchfrac.triton_kernel import choose_band_rows
+    from torchfrac.kernels.triton_kernel import choose_band_rows
 
     rows = choose_band_rows(ny, columns, 528)
     n_bands = -(-ny // rows)

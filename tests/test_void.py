@@ -6,7 +6,7 @@ import pytest
 import torch
 from helpers import strip
 
-from torchfrac.fast import compile_available, make_advance, staged_step
+from torchfrac.kernels.fast import compile_available, make_advance, staged_step
 from torchfrac.model import cell_weights, kinetic_energy, nodal_mass, void_mask
 from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import init_fn, step_fn

@@ -146,7 +146,7 @@ def cases(tk) -> dict:
 def main() -> None:
     if os.environ.get("TRITON_INTERPRET") != "1":
         raise SystemExit("run with TRITON_INTERPRET=1")
-    from torchfrac import triton_kernel
+    from torchfrac.kernels import triton_kernel
 
     warnings.simplefilter("ignore", RuntimeWarning)  # halo nodes outside the grid divide by a zero mass
     with np.errstate(all="ignore"):

@@ -12,7 +12,7 @@ allocation, so it only takes effect when torchfrac is imported before any
 tensor is made; set it to 0 beforehand to opt out.
 
 ``Simulation``, ``simulate`` and ``compose`` are imported on first use, so
-the solver core (``torchfrac.fast``, ``torchfrac.stepper``, ...) imports with
+the solver core (``torchfrac.kernels.fast``, ``torchfrac.stepper``, ...) imports with
 torch and numpy alone: no Hydra, xarray or netCDF4 (a GPU machine's image
 may lack them; scripts/bench.py and scripts/gpu_check.sh need only torch).
 """

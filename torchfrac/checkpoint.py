@@ -9,7 +9,8 @@ objects), so loading it runs no code:
 - ``step`` (int), ``t`` (float, tau);
 - ``state``: the :class:`~torchfrac.state.State` fields (tensors, on CPU);
 - ``host``: the simulation's host-side bookkeeping (tensors: member
-  status, divergence times, path length, tip tracking);
+  status, divergence times, path length, tip tracking, the treadmill's
+  window offsets in columns and the energy its shifts brought in);
 - ``series``: the time series recorded so far (``time`` [T] and each
   variable [T, B], float64), so a resumed run rewrites them exactly;
 - ``rng``: ``torch`` CPU generator state (uint8 tensor) and, when CUDA
@@ -32,7 +33,7 @@ from typing import Any
 import torch
 
 FORMAT = "torchfrac-checkpoint"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: treadmill window offsets and energy, J-integral series (torchfrac 0.2)
 FILENAME = "checkpoint.pt"
 
 

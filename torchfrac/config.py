@@ -17,7 +17,7 @@ from typing import Any
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from torchfrac.geometry import grid_from_lengths
+from torchfrac.geometry import KINDS, grid_from_lengths
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
@@ -49,10 +49,26 @@ class LoadConfig:
 
 @dataclass
 class GeometryConfig:
+    """The strip H x W (xi) and its crack: ``kind`` strip (edge crack to ``crack_tip`` W), treadmill (the
+    same, the window following the tip, kept at ``tip_window`` W) or centered (a seed of ``seed_length``
+    xi in the middle, two tips)."""
+
+    kind: str = "strip"
     H: float = 20.37
     W: float = 39.9
     crack_tip: float = 0.3
     end_margin: float = 6.0
+    tip_window: float = 0.5
+    seed_length: float = 10.0
+
+
+@dataclass
+class DiagnosticsConfig:
+    """The J-integral contour: a rectangle of half length ``J_half_length`` (ahead of and behind the tip)
+    and half height ``J_half_height`` (xi) around the tip, moving with it; null: H/5."""
+
+    J_half_length: float | None = None
+    J_half_height: float | None = None
 
 
 @dataclass
@@ -85,10 +101,10 @@ class InitConfig:
 
 @dataclass
 class SolverConfig:
-    """How the step runs (torchfrac.fast.make_advance): ``compile`` auto | true | false, the CPU fast
-    path ``cpu_kernel`` fused (the C++ kernel of torchfrac.cpu_kernel) | inductor (torch.compile), and
+    """How the step runs (torchfrac.kernels.fast.make_advance): ``compile`` auto | true | false, the CPU fast
+    path ``cpu_kernel`` fused (the C++ kernel of torchfrac.kernels.cpu_kernel) | inductor (torch.compile), and
     the CUDA fast path ``cuda_kernel`` staged (nine compiled Triton stages) | fused (one Triton kernel
-    per step, torchfrac.triton_kernel)."""
+    per step, torchfrac.kernels.triton_kernel)."""
 
     compile: str = "auto"
     cpu_kernel: str = "fused"
@@ -120,6 +136,7 @@ class Config:
     init: InitConfig = field(default_factory=InitConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     solver: SolverConfig = field(default_factory=SolverConfig)
+    diagnostics: DiagnosticsConfig = field(default_factory=DiagnosticsConfig)
     device: str = "auto"
     dtype: str = "float32"
     resume: str | None = None
@@ -233,13 +250,31 @@ def _validate_scalars(cfg: DictConfig) -> None:
     if ny < MIN_CELLS_ACROSS:
         raise ConfigError(f"geometry.H={g.H} gives {ny} cells of grid.dx={dx} across the strip; at least "
                           f"{MIN_CELLS_ACROSS} are needed (geometry.H >= {MIN_CELLS_ACROSS * dx:.6g})")
+    _choice("geometry.kind", g.kind, KINDS)
     _number("geometry.crack_tip", g.crack_tip, 0.0, 1.0, hi_open=True)
     _number("geometry.end_margin", g.end_margin, 0.0, lo_open=False)
-    if g.crack_tip * g.W >= g.W - g.end_margin:
+    _number("geometry.tip_window", g.tip_window, 0.0, 1.0, hi_open=True)
+    if g.kind == "centered":
+        _number("geometry.seed_length", g.seed_length, 0.0, g.W, hi_open=True)
+        right = 0.5 * (g.W + g.seed_length)
+        if right >= g.W - g.end_margin:
+            raise ConfigError(
+                f"geometry.seed_length={g.seed_length} leaves no room: the centred seed's tips at "
+                f"x = {g.W - right:.4g} and {right:.4g} xi are within geometry.end_margin={g.end_margin} of the "
+                f"ends of the strip (W = {g.W} xi); lower geometry.seed_length or geometry.end_margin")
+    elif g.crack_tip * g.W >= g.W - g.end_margin:
         raise ConfigError(
             f"geometry.end_margin={g.end_margin} leaves no room: the seed tip at x = {g.crack_tip * g.W:.4g} xi is "
             f"already within end_margin of the right edge x = {g.W} xi; lower geometry.end_margin or geometry.crack_tip"
         )
+    if g.kind == "treadmill" and g.tip_window * g.W >= g.W - g.end_margin:
+        raise ConfigError(
+            f"geometry.tip_window={g.tip_window} keeps the tip at x = {g.tip_window * g.W:.4g} xi, within "
+            f"geometry.end_margin={g.end_margin} of the right edge x = {g.W} xi; lower one of them")
+    for key in ("J_half_length", "J_half_height"):
+        val = cfg.diagnostics[key]
+        if val is not None:
+            _number(f"diagnostics.{key}", val, 0.0, 0.5 * max(g.W, g.H))
     _number("time.dt", t.dt, 0.0, 10.0)
     _number("time.phi_keep", t.phi_keep, 0.0, 1.0, lo_open=False, hi_open=True)
     _number("time.t_end", t.t_end, 0.0, 1.0e9)

@@ -1,7 +1,9 @@
-"""Simulation: builds model and state from a config, runs the loop, records diagnostics.
+"""Simulation: builds the model and initial state from a config, runs the loop, calls the diagnostics.
 
-The step loop runs on tensors only; the host reads the state (tip, energies,
-finiteness) once per output interval.
+The step loop runs on tensors only; once per output interval the host reads the state (tips,
+energies, J-integral parts, finiteness) through :func:`~torchfrac.diagnostics.probe.probe`, hands
+the values to the :class:`~torchfrac.recording.Recorder`, and, in a treadmill, shifts each member's
+window. Recording (series, status, snapshots, streams) lives in :mod:`torchfrac.recording`.
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ import math
 import os
 import sys
 import time as _time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -19,28 +20,43 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from torchfrac import diagnostics
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchfrac.config import ConfigError, Member, Resolved, resolve, to_config
-from torchfrac.fast import make_advance
-from torchfrac.geometry import background_strain, ec_over_mu, free_mask, grid_from_lengths, seed_crack_phi, stretched_u
+from torchfrac.diagnostics import energies, finite_members
+from torchfrac.diagnostics.probe import probe
+from torchfrac.diagnostics.tip import tip_position
+from torchfrac.geometry import (
+    background_strain,
+    ec_over_mu,
+    free_mask,
+    grid_from_lengths,
+    make_geometry,
+    shift_fields,
+    stretched_u,
+)
+from torchfrac.geometry.noise import apply_noise
 from torchfrac.grid import cell_avg_T
 from torchfrac.interrupt import StopOnSignals
+from torchfrac.kernels.fast import make_advance
 from torchfrac.model import Model, make_model, strain_energy
+from torchfrac.progress import Progress
+from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, Recorder
 from torchfrac.relax import relax
 from torchfrac.stability import check_dt, dt_limits
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import init_fn
 
+__all__ = ["DIVERGED", "REACHED_END", "RUNNING", "STATE_FIELDS", "STATUS_NAMES", "Simulation", "save", "simulate"]
+
 log = logging.getLogger("torchfrac")
 
-RUNNING, ARRESTED, REACHED_END, DIVERGED = 0, 1, 2, 3
-STATUS_NAMES = ("running", "arrested", "reached_end", "diverged")
 # Peak working sets per member and node, in fields of the run's dtype (stepping, eager) and in float64 fields
 # (the static relaxation), measured with ru_maxrss on a 165k-node, 2-member strip (docs/numerics.md).
 STEP_FIELDS = 130
 RELAX_FIELDS = 190
+# Default size of the J-integral contour (half length and half height) as a fraction of H.
+J_SIZE_OVER_H = 0.2
 
 
 def pick_device(name: str) -> torch.device:
@@ -52,27 +68,14 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
-@dataclass
-class _Series:
-    """Host-side time series collected at output intervals."""
-
-    time: list[float] = field(default_factory=list)
-    rows: dict[str, list[np.ndarray]] = field(default_factory=dict)
-    status: list[np.ndarray] = field(default_factory=list)
-
-    def add(self, t: float, values: dict[str, np.ndarray], status: np.ndarray) -> None:
-        self.time.append(t)
-        for k, v in values.items():
-            self.rows.setdefault(k, []).append(v)
-        self.status.append(status.copy())
-
-
 class Simulation:
     """A batch of strips advanced together.
 
     ``sim.state`` (a :class:`State`), ``sim.model``, ``sim.t`` (tau) and
     ``sim.step`` give step-level access; ``sim.advance(n)`` steps, ``sim.run()``
-    runs to a stop condition and returns the dataset.
+    runs to a stop condition and returns the dataset. ``sim.geometry`` is the
+    strip, treadmill or centred-crack geometry; in a treadmill ``sim.window_offset``
+    (xi, per member) maps window x to material x.
     """
 
     def __init__(self, resolved: Resolved):
@@ -83,6 +86,7 @@ class Simulation:
         self.device = pick_device(cfg.device)
         self.dtype = torch.float32 if cfg.dtype == "float32" else torch.float64
         g, m = cfg.geometry, cfg.material
+        self.geometry = make_geometry(g)
         self.grid = grid_from_lengths(g.H, g.W, cfg.grid.dx)
         if (self.grid.ny - 1) % 2 == 0:
             log.warning("geometry.H=%g is an even number of cells (%d): the crack line is a node row; an odd number "
@@ -100,6 +104,9 @@ class Simulation:
         elif any(self.dt > v for v in self.limits.values()):
             log.warning("time.dt=%g tau is above a stability limit (%s) and time.check_dt=false: members may diverge",
                         self.dt, ", ".join(f"{k} {v:.4g}" for k, v in self.limits.items()))
+        dg = cfg.diagnostics
+        self.J_half_length = float(dg.J_half_length) if dg.J_half_length is not None else J_SIZE_OVER_H * self.grid.H
+        self.J_half_height = float(dg.J_half_height) if dg.J_half_height is not None else J_SIZE_OVER_H * self.grid.H
         _check_output_path(cfg.output.path)
         self.sizes = estimate_sizes(self)
         limit = cfg.output.max_bytes
@@ -110,22 +117,16 @@ class Simulation:
                 f"output.max_bytes (null: no limit) are the ways out")
         log.info("estimated sizes: %s", _describe_sizes(self.sizes))
         self.model = self._model(self.dtype)
-        self.tip_x0 = g.crack_tip * self.grid.W
+        self.tip_x0 = self.geometry.seed_tip(self.grid)
         self.t = 0.0
         self.step = 0
         # t = t_base + (step - step_base) dt; (0, 0) unless resumed with a different time.dt
         self._t_base, self._step_base = 0.0, 0
         B = len(self.members)
-        self.status = np.full(B, RUNNING, dtype=np.int8)
-        self.diverged_time = np.full(B, np.nan)
-        self.series = _Series()
-        self.snapshots: list[tuple[float, dict[str, np.ndarray]]] = []
-        self._d = np.zeros(B)
-        self._last_tip: tuple[np.ndarray, np.ndarray] | None = None
-        self._last_move_t = np.zeros(B)
-        self._last_move_x: np.ndarray | None = None
+        self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time)
+        self.window_columns = np.zeros(B, dtype=np.int64)
+        self.treadmill_energy = np.zeros(B)
         self.run_status = "not started"
-        self._streams = None
         self.checkpoints: list[dict[str, float]] = []
         self.resumed_from: str | None = None
         self.relax_info = {"iterations": 0, "residual": float("nan")}
@@ -139,6 +140,22 @@ class Simulation:
         """Validate ``cfg`` (DictConfig or dict) and build the simulation."""
         return cls(resolve(cfg))
 
+    # the recorder's views ----------------------------------------------------------
+    @property
+    def status(self) -> np.ndarray:
+        """Status code per member (int8; :data:`~torchfrac.recording.STATUS_NAMES`)."""
+        return self.recorder.status
+
+    @property
+    def diverged_time(self) -> np.ndarray:
+        """Time (tau) each member diverged, NaN if it has not."""
+        return self.recorder.diverged_time
+
+    @property
+    def window_offset(self) -> np.ndarray:
+        """Treadmill window offset per member (xi): x_material = x_window + window_offset."""
+        return self.window_columns * self.grid.dx
+
     # construction -----------------------------------------------------------------
     def _model(self, dtype: torch.dtype) -> Model:
         m = self.cfg.material
@@ -148,17 +165,15 @@ class Simulation:
                           stencil=self.cfg.grid.stencil,
                           device=self.device)
 
-    def _initial_state(self) -> State:
-        B = len(self.members)
-        phi0 = torch.from_numpy(seed_crack_phi(self.grid, self.tip_x0)).to(torch.float64)
-        phi = phi0.expand(B, 1, -1, -1).clone()
+    def _initial_phi(self) -> torch.Tensor:
+        """Seed crack of the geometry with each member's quenched noise, ``[B, 1, ny, nx]`` float64."""
+        phi0 = self.geometry.seed_phi(self.grid)
         amp = float(self.cfg.noise.amplitude)
-        if amp > 0:
-            for b, mb in enumerate(self.members):
-                gen = torch.Generator().manual_seed(int(mb.seed))
-                r = torch.rand(self.grid.ny, self.grid.nx, generator=gen, dtype=torch.float64)
-                phi[b, 0] = phi[b, 0] * (1.0 - amp * r)
-        phi = phi.to(self.device)
+        rows = [apply_noise(phi0, amp, int(mb.seed)) for mb in self.members]
+        return torch.from_numpy(np.stack(rows)[:, None]).to(torch.float64)
+
+    def _initial_state(self) -> State:
+        phi = self._initial_phi().to(self.device)
         u = stretched_u(self.grid, torch.tensor(self.eps, dtype=torch.float64, device=self.device))
         if self.cfg.init.relax:
             m64 = self._model(torch.float64)
@@ -198,39 +213,70 @@ class Simulation:
 
     def energies(self) -> dict[str, np.ndarray]:
         """Per-member energies (e_c xi^2) of the current state."""
-        return {k: v.detach().double().cpu().numpy() for k, v in diagnostics.energies(self.model, self.state).items()}
+        return {k: v.detach().double().cpu().numpy() for k, v in energies(self.model, self.state).items()}
 
     def tip(self) -> tuple[np.ndarray, np.ndarray]:
-        """Current sub-grid crack tip (tip_x, tip_y) in xi, per member."""
-        _, y = self.grid.coords()
-        tx, ty = diagnostics.tip_position(self.state.phi, self.grid.dx, float(y[0]))
-        return tx.double().cpu().numpy(), ty.double().cpu().numpy()
+        """Current sub-grid crack tip (tip_x, tip_y) in xi, per member (material frame)."""
+        tx, ty = tip_position(self.state.phi, self.grid.dx, -0.5 * self.grid.H)
+        return tx.double().cpu().numpy() + self.window_offset, ty.double().cpu().numpy()
 
     # diagnostics --------------------------------------------------------------------
     def _sample(self) -> None:
-        finite = diagnostics.finite_members(self.state).cpu().numpy()
-        newly = (~finite) & (self.status != DIVERGED)
+        rec = self.recorder
+        finite = finite_members(self.state).cpu().numpy()
+        newly = (~finite) & (rec.status != DIVERGED)
         if newly.any():
-            self.status[newly] = DIVERGED
-            self.diverged_time[newly] = self.t
+            rec.mark_diverged(self.t, newly)
             for b in np.flatnonzero(newly):
                 log.warning("member %d diverged at t = %.4g tau (non-finite fields): frozen, its last good sample "
                             "is kept", b, self.t)
             self._freeze(newly)
-        tx, ty = self.tip()
-        en = self.energies()
-        if self._last_tip is not None:
-            px, py = self._last_tip
-            step = np.hypot(tx - px, ty - py)
-            self._d = self._d + np.where(np.isfinite(step), step, 0.0)
-        dead = self.status == DIVERGED
-        vals = {"tip_x": tx, "tip_y": ty, "d": self._d.copy(), **en}
-        vals = {k: np.where(dead, np.nan, v) for k, v in vals.items()}
-        self._update_status(tx)
-        self._last_tip = (tx, ty)
-        self.series.add(self.t, vals, self.status)
-        if self._streams is not None:
-            self._streams.sample(self.t, vals, self.status)
+        m = {k: v.detach().double().cpu().numpy()
+             for k, v in probe(self.model, self.state, self.geometry.two_tips, self.J_half_length,
+                               self.J_half_height).items()}
+        off = self.window_offset
+        win_x = m["tip_x"]
+        values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy()}
+        at_end = win_x >= self.grid.W - self.geometry.end_margin
+        track = [values["tip_x"]]
+        if self.geometry.two_tips:
+            at_end |= m["left_tip_x"] <= self.geometry.end_margin
+            track.append(m["left_tip_x"])
+        rec.record(self.t, values, at_end, np.stack(track, axis=1))
+        if self.geometry.moving_window:
+            self._shift(win_x)
+
+    def _shift(self, win_x: np.ndarray) -> None:
+        """Treadmill: shift every member whose tip passed the window point (torchfrac.geometry.treadmill)."""
+        k = self.geometry.shift_columns(self.grid, win_x)
+        k[self.recorder.status == DIVERGED] = 0
+        if not k.any():
+            return
+        s, model, dev = self.state, self.model, self.device
+        before = energies(model, s)
+        e_before = (before["kinetic_energy"] + before["potential_energy"]).double().cpu().numpy()
+        nx, ny = self.grid.nx, self.grid.ny
+        phi_in = np.ones((len(k), ny, nx))
+        amp = float(self.cfg.noise.amplitude)
+        for b in np.flatnonzero(k):
+            kb = int(k[b])
+            phi_in[b, :, nx - kb:] = apply_noise(np.ones((ny, kb)), amp, int(self.members[b].seed),
+                                                 first_column=int(self.window_columns[b]) + nx)
+        entering = {"u": stretched_u(self.grid, torch.tensor(self.eps, dtype=self.dtype, device=dev)),
+                    "p": torch.zeros_like(s.p),
+                    "phi": torch.from_numpy(phi_in[:, None]).to(device=dev, dtype=self.dtype)}
+        kt = torch.from_numpy(k).to(dev)
+        new = shift_fields({"u": s.u, "p": s.p, "phi": s.phi}, kt, entering)
+        u = new["u"].clone()
+        u[:, 0, :, 0] = 0.0  # the new left column is a roller again
+        fresh = init_fn(model, u, new["p"] * model.free, new["phi"], s.dissipated)
+        moved = torch.from_numpy(k > 0).to(dev)
+        self.state = State(**{f: torch.where(moved.view(-1, *[1] * (getattr(s, f).dim() - 1)), getattr(fresh, f),
+                                             getattr(s, f)) for f in STATE_FIELDS})
+        after = energies(model, self.state)
+        e_after = (after["kinetic_energy"] + after["potential_energy"]).double().cpu().numpy()
+        self.treadmill_energy = self.treadmill_energy + np.where(k > 0, e_after - e_before, 0.0)
+        self.window_columns = self.window_columns + k
 
     def _freeze(self, members: np.ndarray) -> None:
         """Put diverged members at rest (u = 0, p = 0, phi = 1: an exact fixed point of the step)."""
@@ -243,25 +289,11 @@ class Simulation:
                            force=torch.where(k4, s.force, zero), rate=torch.where(k4, s.rate, zero),
                            strain=torch.where(k4, s.strain, zero), dissipated=torch.where(keep, s.dissipated, zero))
 
-    def _update_status(self, tx: np.ndarray) -> None:
-        live = self.status != DIVERGED
-        if self._last_move_x is None:
-            self._last_move_x = tx.copy()
-        moved = np.abs(tx - self._last_move_x) > 2 * self.grid.dx
-        self._last_move_x = np.where(moved, tx, self._last_move_x)
-        self._last_move_t = np.where(moved, self.t, self._last_move_t)
-        end = tx >= self.grid.W - self.cfg.geometry.end_margin
-        self.status[live & end] = REACHED_END
-        still = live & ~end & (self.status != REACHED_END)
-        arrested = (self.t - self._last_move_t) >= self.cfg.time.arrest_time
-        self.status[still & arrested] = ARRESTED
-        self.status[still & ~arrested] = RUNNING
-
     def _snapshot(self, stream: bool = True) -> None:
         s = self.state
         Wc, _ = strain_energy(self.model, s.u, need_stress=False)
         Wn = cell_avg_T(Wc, self.model.st) / self.model.area
-        dead = self.status == DIVERGED
+        dead = self.recorder.status == DIVERGED
 
         def host(x):
             a = x.detach().float().cpu().numpy()
@@ -269,30 +301,20 @@ class Simulation:
             return a
 
         fields = {"phi": host(s.phi[:, 0]), "strain_energy": host(Wn[:, 0]), "ux": host(s.u[:, 0]),
-                  "uy": host(s.u[:, 1])}
-        self.snapshots.append((self.t, fields))
-        if stream and self._streams is not None:
-            self._streams.snapshot(self.t, fields)
+                  "uy": host(s.u[:, 1]), "window_offset": self.window_offset.copy()}
+        self.recorder.snapshot(self.t, fields, stream=stream)
 
     def done(self) -> bool:
         """True when every member has reached the end or diverged (arrested members may restart)."""
-        return bool(np.all((self.status == REACHED_END) | (self.status == DIVERGED)))
+        st = self.recorder.status
+        return bool(np.all((st == REACHED_END) | (st == DIVERGED)))
 
     # checkpoints ----------------------------------------------------------------------
     def checkpoint_payload(self) -> dict[str, Any]:
         """Everything a resumed run needs to continue bitwise (tensors, str, int, float only)."""
-        def f64(a) -> torch.Tensor:
-            return torch.as_tensor(np.asarray(a, dtype=np.float64))
-
-        last_tip = self._last_tip if self._last_tip is not None else (np.full(len(self.members), np.nan),) * 2
-        host = {"status": torch.as_tensor(self.status.astype(np.int64)), "diverged_time": f64(self.diverged_time),
-                "d": f64(self._d), "last_tip_x": f64(last_tip[0]), "last_tip_y": f64(last_tip[1]),
-                "has_last_tip": self._last_tip is not None, "last_move_t": f64(self._last_move_t),
-                "last_move_x": f64(self._last_move_x if self._last_move_x is not None else np.full(len(self.members), np.nan)),
-                "has_last_move_x": self._last_move_x is not None}
-        series = {"time": f64(self.series.time), "status": torch.as_tensor(np.array(self.series.status, dtype=np.int64))}
-        for k, rows in self.series.rows.items():
-            series[k] = f64(rows)
+        host, series = self.recorder.payload()
+        host["window_columns"] = torch.as_tensor(self.window_columns.astype(np.int64))
+        host["treadmill_energy"] = torch.as_tensor(self.treadmill_energy.astype(np.float64))
         return {"config_yaml": OmegaConf.to_yaml(self.cfg, resolve=True), "step": int(self.step), "t": float(self.t),
                 "state": {k: getattr(self.state, k).detach().cpu() for k in STATE_FIELDS}, "host": host,
                 "series": series, "rng": rng_state(),
@@ -331,19 +353,13 @@ class Simulation:
         if self.step * self.dt != self.t:  # time.dt changed on resume: count time from the checkpoint
             self._t_base, self._step_base = self.t, self.step
         h = ck["host"]
-        self.status = h["status"].numpy().astype(np.int8)
-        self.diverged_time = h["diverged_time"].numpy().copy()
-        self._d = h["d"].numpy().copy()
-        self._last_tip = (h["last_tip_x"].numpy().copy(), h["last_tip_y"].numpy().copy()) if h["has_last_tip"] else None
-        self._last_move_t = h["last_move_t"].numpy().copy()
-        self._last_move_x = h["last_move_x"].numpy().copy() if h["has_last_move_x"] else None
-        ser = ck["series"]
-        self.series = _Series(time=[float(x) for x in ser["time"]], status=[r for r in ser["status"].numpy().astype(np.int8)])
-        self.series.rows = {k: [r for r in v.numpy()] for k, v in ser.items() if k not in ("time", "status")}
+        self.recorder.restore(h, ck["series"])
+        self.window_columns = h["window_columns"].numpy().astype(np.int64).copy()
+        self.treadmill_energy = h["treadmill_energy"].numpy().copy()
         set_rng_state(ck["rng"])
         self.relax_info = {"iterations": int(ck.get("relax_iterations", 0)), "residual": float("nan")}
         self.resumed_from = ck["path"]
-        self.snapshots = self._old_snapshots(old, ck["path"])
+        self.recorder.snapshots = self._old_snapshots(old, ck["path"])
         log.info("resumed from %s at t = %.6g tau (step %d)", ck["path"], self.t, self.step)
 
     def _old_snapshots(self, old_cfg: dict[str, Any], ck_path: str) -> list[tuple[float, dict[str, np.ndarray]]]:
@@ -380,6 +396,7 @@ class Simulation:
         SIGINT/SIGTERM (``run_status`` says which).
         """
         cfg = self.cfg
+        rec = self.recorder
         steps_per_out = max(1, round(cfg.output.interval / self.dt))
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
         snap_times = sorted(float(t) for t in cfg.output.snapshot_times if float(t) > self.t + 1e-9)
@@ -387,13 +404,13 @@ class Simulation:
         next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
         show = cfg.output.progress if progress is None else progress
         self._stepper()  # before the clock: may build the fused CPU kernel (once per machine)
-        bar = _Progress(cfg.time.t_end, enabled=show, members=len(self.members), t0=self.t)
+        bar = Progress(cfg.time.t_end, enabled=show, members=len(self.members), t0=self.t)
         wall0 = _time.perf_counter()
         self.run_status = "running"
         self._open_streams()
         try:
             with StopOnSignals() as stop:
-                if not self.series.time:
+                if not rec.series.time:
                     self._sample()
                 while self.step < n_total and not self.done() and stop.received is None:
                     n = min(steps_per_out, n_total - self.step)
@@ -405,10 +422,10 @@ class Simulation:
                     if self.checkpoint_file is not None and self.t >= next_ck - 1e-9:
                         self.save_checkpoint()
                         next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every
-                    bar.update(self.t, self.series.rows["tip_x"][-1], self._speeds())
+                    bar.update(self.t, rec.series.rows["tip_x"][-1], rec.speeds(self.beta))
             bar.close()
             self.run_status = f"interrupted by {stop.name}" if stop.received is not None else "completed"
-            if stop.received is None and (not self.snapshots or self.snapshots[-1][0] != self.t):
+            if stop.received is None and (not rec.snapshots or rec.snapshots[-1][0] != self.t):
                 self._snapshot(stream=False)
             if self.checkpoint_file is not None:
                 self.save_checkpoint()
@@ -424,41 +441,31 @@ class Simulation:
         self.wall_time = _time.perf_counter() - wall0
         return self._finish()
 
+    def _sampled_names(self) -> tuple[str, ...]:
+        names = ["tip_x", "tip_y", "d", "kinetic_energy", "elastic_energy", "surface_energy", "potential_energy",
+                 "dissipated_energy", "total_energy", "window_offset", "treadmill_energy", "J_Ax", "J_Ay", "J_B",
+                 "J_Cx", "J_Cy"]
+        if self.geometry.two_tips:
+            names += ["left_tip_x", "left_tip_y"]
+        return tuple(names)
+
     def _open_streams(self) -> None:
-        self._streams = None
+        self.recorder.close_streams(remove=False)
         if not self.cfg.output.path:
             return
-        from torchfrac.output.netcdf import SERIES_ATTRS
-        from torchfrac.output.stream import RunStreams
-
         x, y = self.grid.coords()
-        self._streams = RunStreams(self.cfg.output.path, self._member_coords(), x.numpy(), y.numpy(),
-                                   OmegaConf.to_yaml(self.cfg, resolve=True), SERIES_ATTRS)
-        for t, st, i in zip(self.series.time, self.series.status, range(len(self.series.time))):
-            self._streams.sample(t, {k: v[i] for k, v in self.series.rows.items()}, st)
-        for t, fields in self.snapshots:
-            self._streams.snapshot(t, fields)
+        self.recorder.open_streams(self.cfg.output.path, self._member_coords(), x.numpy(), y.numpy(),
+                                   OmegaConf.to_yaml(self.cfg, resolve=True), self._sampled_names())
 
     def _finish(self):
         """Build the Dataset; with an output path write the complete file (and PNG), then drop the streams."""
         ds = self.dataset()
         if self.cfg.output.path:
             save(ds, self.cfg.output.path, self.cfg.output.plot)
-            if self._streams is not None:
-                self._streams.remove()
-        elif self._streams is not None:
-            self._streams.close()
-        self._streams = None
+            self.recorder.close_streams(remove=True)
+        else:
+            self.recorder.close_streams(remove=False)
         return ds
-
-    def _speeds(self) -> np.ndarray:
-        t = self.series.time
-        if len(t) < 2:
-            return np.zeros(len(self.members))
-        x = self.series.rows["tip_x"]
-        y = self.series.rows["tip_y"]
-        dt = t[-1] - t[-2]
-        return np.hypot(x[-1] - x[-2], y[-1] - y[-2]) / dt / self.beta
 
     def _member_coords(self) -> dict[str, np.ndarray]:
         return {
@@ -474,25 +481,17 @@ class Simulation:
         """The run so far as an xarray Dataset (see README for the schema)."""
         from torchfrac.output import RunRecord, build_dataset
 
-        t = np.asarray(self.series.time)
-        series = {k: np.stack(v, axis=1) for k, v in self.series.rows.items()}
-        cs = self.beta[:, None]
-        if len(t) >= 2:
-            vx = np.gradient(series["tip_x"], t, axis=1) / cs
-            vy = np.gradient(series["tip_y"], t, axis=1) / cs
-        else:
-            vx = np.zeros_like(series["tip_x"])
-            vy = np.zeros_like(series["tip_y"])
-        series.update(vx=vx, vy=vy, v=np.hypot(vx, vy))
-        members = self._member_coords()
+        t, series, status = self.recorder.arrays(self.beta)
         snaps = None
-        if self.snapshots:
+        shots = self.recorder.snapshots
+        if shots:
             x, y = self.grid.coords()
-            snaps = {"time": np.array([s[0] for s in self.snapshots]), "x": x.numpy(), "y": y.numpy()}
-            for k in ("phi", "strain_energy", "ux", "uy"):
-                snaps[k] = np.stack([s[1][k] for s in self.snapshots])
+            snaps = {"time": np.array([s[0] for s in shots]), "x": x.numpy(), "y": y.numpy()}
+            for k in ("phi", "strain_energy", "ux", "uy", "window_offset"):
+                snaps[k] = np.stack([s[1][k] for s in shots])
         cfg = self.cfg
         attrs = {
+            "geometry": self.geometry.kind,
             "dx": self.grid.dx, "H": self.grid.H, "W": self.grid.W, "nx": self.grid.nx, "ny": self.grid.ny,
             "dt": self.dt, "elasticity": cfg.material.elasticity, "mass": cfg.material.mass,
             "J_min": cfg.material.J_min, "J_guard": cfg.material.J_guard, "residual": cfg.material.residual,
@@ -500,50 +499,20 @@ class Simulation:
             "device": str(self.device), "scheme": "velocity Verlet (momentum form) + explicit midpoint phi",
             "dt_limit_elastic": self.limits["elastic"], "dt_limit_compressed": self.limits["compressed"],
             "dt_limit_phi": self.limits["phi"],
+            "J_half_length": self.J_half_length, "J_half_height": self.J_half_height,
             "relax_iterations": int(self.relax_info["iterations"]),
             "command": " ".join(sys.argv),
             "run_status": self.run_status,
             "steps": int(self.step),
         }
+        if self.geometry.moving_window:
+            attrs["tip_window"] = self.geometry.tip_window
         if self.resumed_from:
             attrs["resumed_from"] = self.resumed_from
-        rec = RunRecord(time=t, members=members, series=series, status=np.stack(self.series.status, axis=1),
-                        diverged_time=self.diverged_time, snapshots=snaps,
+        rec = RunRecord(time=t, members=self._member_coords(), series=series, status=status,
+                        diverged_time=self.recorder.diverged_time, snapshots=snaps,
                         config_yaml=OmegaConf.to_yaml(self.cfg, resolve=True), attrs=attrs)
         return build_dataset(rec)
-
-
-class _Progress:
-    """tqdm bar on a terminal, log lines otherwise."""
-
-    def __init__(self, t_end: float, enabled: bool, members: int, t0: float = 0.0):
-        self.enabled = enabled
-        self.t_end = t_end
-        self.tty = sys.stderr.isatty()
-        self.bar = None
-        self.last_log = 0.0
-        if enabled and self.tty:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=t_end, initial=t0, unit="tau", desc="torchfrac", leave=True,
-                            bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.1f}/{total:.1f} tau [{elapsed}<{remaining}] {postfix}")
-
-    def update(self, t: float, tips: np.ndarray, speeds: np.ndarray) -> None:
-        if not self.enabled:
-            return
-        info = " ".join(f"[{i}] x={x:.1f} v={v:.2f}" for i, (x, v) in enumerate(zip(tips[:4], speeds[:4])))
-        if len(tips) > 4:
-            info += f" ... ({len(tips)} members)"
-        if self.bar is not None:
-            self.bar.n = min(t, self.t_end)
-            self.bar.set_postfix_str(info + " (x in xi, v in c_s)", refresh=True)
-        elif _time.monotonic() - self.last_log > 10.0:
-            self.last_log = _time.monotonic()
-            log.info("t = %.1f / %.1f tau: %s (x in xi, v in c_s)", t, self.t_end, info)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def save(ds, path: str | Path, plot: bool = True) -> Path:

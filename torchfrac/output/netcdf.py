@@ -54,7 +54,25 @@ SERIES_ATTRS: dict[str, tuple[str, str]] = {
     "potential_energy": ("e_c xi^2", "potential energy (elastic + surface)"),
     "dissipated_energy": ("e_c xi^2", "cumulative dissipated energy int 2D dt"),
     "total_energy": ("e_c xi^2", "kinetic + potential + dissipated energy"),
+    "window_offset": ("xi", "treadmill window offset: x_material = x_window + window_offset (0 in a fixed strip)"),
+    "treadmill_energy": ("e_c xi^2", ("cumulative energy brought in by treadmill shifts (entering stretched "
+                                      "material minus the dropped wake); total_energy - treadmill_energy is conserved")),
+    "G": ("Gamma_0", "energy release rate G = J/|V|, J-integral on a rectangle around the tip moving with it"),
+    "G_steady": ("Gamma_0", ("energy release rate from the steady-state J-integral "
+                             "oint [(U+T) e.n - s_ij n_j (e.grad) u_i] dC, e = V/|V| (Rice's J at rest)")),
+    "J_Ax": ("e_c xi", "J-integral part oint (U + T) n_x dC on the tip contour"),
+    "J_Ay": ("e_c xi", "J-integral part oint (U + T) n_y dC on the tip contour"),
+    "J_B": ("e_c xi^2 tau-1", "J-integral part oint s_ij (du_i/dt) n_j dC on the tip contour"),
+    "J_Cx": ("e_c xi", "J-integral part -oint s_ij n_j (du_i/dx) dC on the tip contour"),
+    "J_Cy": ("e_c xi", "J-integral part -oint s_ij n_j (du_i/dy) dC on the tip contour"),
+    "left_tip_x": ("xi", "left crack tip x position of a centred crack (phi = 1/2 contour)"),
+    "left_tip_y": ("xi", "left crack tip y position of a centred crack (phi = 1/2 contour)"),
+    "left_v": ("c_s", "left crack tip speed of a centred crack"),
+    "crack_length": ("xi", "crack length a of a centred crack, tip to tip"),
 }
+
+OPTIONAL_SERIES: tuple[str, ...] = ("left_tip_x", "left_tip_y", "left_v", "crack_length")
+"""Series only some geometries have (the centred crack's second tip)."""
 
 SNAPSHOT_ATTRS: dict[str, tuple[str, str]] = {
     "phi": ("1", "phase field phi (1 intact, 0 broken)"),
@@ -99,9 +117,9 @@ def _status_attrs(long_name: str) -> dict[str, object]:
 
 
 def _check_keys(
-    what: str, got: dict[str, np.ndarray], expected: dict[str, object]
+    what: str, got: dict[str, np.ndarray], expected: dict[str, object], optional: tuple[str, ...] = ()
 ) -> None:
-    missing = sorted(set(expected) - set(got))
+    missing = sorted(set(expected) - set(got) - set(optional))
     extra = sorted(set(got) - set(expected))
     if missing or extra:
         raise ValueError(f"{what}: missing keys {missing}, unexpected keys {extra}")
@@ -149,7 +167,7 @@ def build_dataset(record: RunRecord) -> xr.Dataset:
     n_member, n_time = status.shape
     _check_shape("time", time, (n_time,))
     _check_keys("members", record.members, MEMBER_ATTRS)
-    _check_keys("series", record.series, SERIES_ATTRS)
+    _check_keys("series", record.series, SERIES_ATTRS, OPTIONAL_SERIES)
 
     coords: dict[str, xr.Variable] = {
         "member": xr.Variable(
@@ -165,6 +183,8 @@ def build_dataset(record: RunRecord) -> xr.Dataset:
 
     data_vars: dict[str, xr.Variable] = {}
     for name, (units, long_name) in SERIES_ATTRS.items():
+        if name not in record.series:
+            continue
         values = np.asarray(record.series[name], dtype=np.float64)
         _check_shape(f"series[{name!r}]", values, (n_member, n_time))
         data_vars[name] = xr.Variable(
@@ -188,7 +208,8 @@ def build_dataset(record: RunRecord) -> xr.Dataset:
 
     if record.snapshots is not None:
         snaps = record.snapshots
-        _check_keys("snapshots", snaps, {"time": 0, "x": 0, "y": 0, **SNAPSHOT_ATTRS})
+        _check_keys("snapshots", snaps, {"time": 0, "x": 0, "y": 0, "window_offset": 0, **SNAPSHOT_ATTRS},
+                    ("window_offset",))
         s_time = np.asarray(snaps["time"], dtype=np.float64)
         x = np.asarray(snaps["x"], dtype=np.float64)
         y = np.asarray(snaps["y"], dtype=np.float64)
@@ -196,11 +217,19 @@ def build_dataset(record: RunRecord) -> xr.Dataset:
             "snapshot_time", s_time, _var_attrs("tau", "simulated time of snapshot")
         )
         coords["x"] = xr.Variable(
-            "x", x, _var_attrs("xi", "node x coordinate (material frame)")
+            "x", x, _var_attrs("xi", "node x coordinate (window frame; the material frame in a fixed strip)")
         )
         coords["y"] = xr.Variable(
             "y", y, _var_attrs("xi", "node y coordinate (material frame)")
         )
+        offset = np.asarray(snaps.get("window_offset", np.zeros((s_time.size, n_member))), dtype=np.float64)
+        _check_shape("snapshots['window_offset']", offset, (s_time.size, n_member))
+        coords["snapshot_window_offset"] = xr.Variable(
+            ("snapshot_time", "member"), offset,
+            _var_attrs("xi", "treadmill window offset of the snapshot (0 in a fixed strip)"))
+        coords["x_material"] = xr.Variable(
+            ("snapshot_time", "member", "x"), x[None, None, :] + offset[:, :, None],
+            _var_attrs("xi", "node x coordinate in the material frame, x + snapshot_window_offset"))
         shape = (s_time.size, n_member, y.size, x.size)
         for name, (units, long_name) in SNAPSHOT_ATTRS.items():
             values = np.asarray(snaps[name], dtype=np.float32)

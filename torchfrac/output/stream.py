@@ -14,7 +14,10 @@ Layout of the two streams of a run ``run.nc``:
 - ``run.partial.nc``: dims (time, member); every time series sampled at the
   output interval, the member coordinates and ``status`` (int8 flags).
 - ``run.snapshots.partial.nc``: dims (snapshot_time, member, y, x); the
-  float32 snapshot fields.
+  float32 snapshot fields and each member's treadmill window offset.
+
+Series derived from the sampled ones (speeds, G) are computed when the final
+file is written; the streams hold what they are computed from.
 """
 
 from __future__ import annotations
@@ -32,8 +35,8 @@ from torchfrac.output.netcdf import (
     global_attrs,
 )
 
-STREAM_SERIES = ("tip_x", "tip_y", "d", "kinetic_energy", "elastic_energy", "surface_energy", "potential_energy",
-                 "dissipated_energy", "total_energy")
+DERIVED_SERIES = ("vx", "vy", "v", "G", "G_steady", "left_v", "crack_length")
+"""Series computed from the sampled ones when the final file is written (not streamed)."""
 
 
 def partial_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
@@ -93,12 +96,12 @@ class RecordStream:
 
 
 def series_stream(path: Path, members: dict[str, np.ndarray], config_yaml: str,
-                  series_attrs: dict[str, tuple[str, str]]) -> RecordStream:
-    """The stream of time series (``*.partial.nc``) of a batch."""
+                  series_attrs: dict[str, tuple[str, str]], names: tuple[str, ...]) -> RecordStream:
+    """The stream of the sampled time series ``names`` (``*.partial.nc``) of a batch."""
     n = len(next(iter(members.values())))
     fixed = {name: (("member",), np.asarray(members[name], dtype=np.int64 if name == "seed" else np.float64), *ua)
              for name, ua in MEMBER_ATTRS.items()}
-    records = {name: (("member",), "f8", *series_attrs[name]) for name in STREAM_SERIES}
+    records = {name: (("member",), "f8", *series_attrs[name]) for name in names}
     records["status"] = (("member",), "i1", "1", "member run status")
     attrs = global_attrs(config_yaml, {"run_status": "in progress: partial stream (the complete file is written at "
                                                      "the end of the run)"})
@@ -110,6 +113,7 @@ def snapshot_stream(path: Path, n_member: int, x: np.ndarray, y: np.ndarray, con
     fixed = {"x": (("x",), np.asarray(x, np.float64), "xi", "node x coordinate (material frame)"),
              "y": (("y",), np.asarray(y, np.float64), "xi", "node y coordinate (material frame)")}
     records = {name: (("member", "y", "x"), "f4", *ua) for name, ua in SNAPSHOT_ATTRS.items()}
+    records["window_offset"] = (("member",), "f8", "xi", "treadmill window offset of the snapshot")
     attrs = global_attrs(config_yaml, {"run_status": "in progress: partial stream of snapshots"})
     return RecordStream(path, "snapshot_time", ("tau", "simulated time of snapshot"),
                         {"member": n_member, "y": len(y), "x": len(x)}, fixed, records, attrs)
@@ -129,6 +133,12 @@ def read_snapshots(path: str | os.PathLike[str], upto: float) -> list[tuple[floa
                     var = nc.variables[name]
                     var.set_auto_mask(False)
                     fields[name] = np.asarray(var[i], dtype=np.float32)
+                for name in ("window_offset", "snapshot_window_offset"):  # stream, final file
+                    var = nc.variables.get(name)
+                    if var is not None and var.dimensions[0] == "snapshot_time":
+                        fields["window_offset"] = np.asarray(var[i], dtype=np.float64)
+                if "window_offset" not in fields:
+                    fields["window_offset"] = np.zeros(fields["phi"].shape[0])
                 out.append((float(t), fields))
     return out
 
@@ -137,14 +147,15 @@ class RunStreams:
     """The two streams of a run (series and snapshots), opened together and removed once the final file exists."""
 
     def __init__(self, final_path: str | os.PathLike[str], members: dict[str, np.ndarray], x: np.ndarray,
-                 y: np.ndarray, config_yaml: str, series_attrs: dict[str, tuple[str, str]]):
+                 y: np.ndarray, config_yaml: str, series_attrs: dict[str, tuple[str, str]], names: tuple[str, ...]):
         self.series_path, self.snap_path = partial_paths(final_path)
         n = len(next(iter(members.values())))
-        self.series = series_stream(self.series_path, members, config_yaml, series_attrs)
+        self.names = tuple(names)
+        self.series = series_stream(self.series_path, members, config_yaml, series_attrs, self.names)
         self.snaps = snapshot_stream(self.snap_path, n, x, y, config_yaml)
 
     def sample(self, t: float, values: dict[str, np.ndarray], status: np.ndarray) -> None:
-        self.series.append(t, {**{k: values[k] for k in STREAM_SERIES}, "status": status.astype(np.int8)})
+        self.series.append(t, {**{k: values[k] for k in self.names}, "status": status.astype(np.int8)})
 
     def snapshot(self, t: float, fields: dict[str, np.ndarray]) -> None:
         self.snaps.append(t, fields)

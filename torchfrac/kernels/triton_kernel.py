@@ -1,10 +1,10 @@
-"""The fused CUDA step: one Triton kernel per step runs the nine stages of :func:`torchfrac.fast.staged_step`.
+"""The fused CUDA step: one Triton kernel per step runs the nine stages of :func:`torchfrac.kernels.fast.staged_step`.
 
 The staged Triton path (``solver.cuda_kernel=staged``) writes every stage's
 fields to memory: 75 words per node per step against the 18 of the State
 read once and written once, which caps it near a quarter of the HBM
 bandwidth floor (docs/performance.md). This kernel does on a GPU what the
-fused CPU kernel (``torchfrac/csrc/fused_step.cpp``) does on a core:
+fused CPU kernel (``torchfrac/kernels/csrc/fused_step.cpp``) does on a core:
 
 - A program owns a column strip of ``BW - 8`` nodes of a band of rows of
   one member and sweeps the band upwards in chunks of ``CH`` rows. At chunk
@@ -27,7 +27,7 @@ fused CPU kernel (``torchfrac/csrc/fused_step.cpp``) does on a core:
   summed per item in float64 and reduced per member after the kernel (a
   deterministic sum, no atomics).
 
-Formulas and summation order follow ``torchfrac/fast.py`` term by term, as
+Formulas and summation order follow ``torchfrac/kernels/fast.py`` term by term, as
 the C++ kernel does, so results agree with ``step_fn`` to round-off. Node
 area fractions, edge weights and the constant mass come from the node
 indices (they are those of :func:`torchfrac.model.make_model`, checked by

@@ -1,4 +1,4 @@
-"""Diagnostics that read a State and never change it.
+"""Crack-tip tracking on the phi field (reads phi, never changes it).
 
 Crack tip: the most advanced point (largest x) of the phi = 1/2 contour.
 In each node row the rightmost crossing of phi = 1/2 is found by linear
@@ -13,9 +13,6 @@ nearly equal rows. A mirror-symmetric field gives y_tip = 0 exactly.
 from __future__ import annotations
 
 import torch
-
-from torchfrac.model import Model, elastic_energy, kinetic_energy, surface_energy
-from torchfrac.state import State
 
 
 def row_crossings(phi: torch.Tensor, dx: float, level: float = 0.5) -> torch.Tensor:
@@ -70,26 +67,3 @@ def tip_position(phi: torch.Tensor, dx: float, y0: float, flat: float = 0.02,
     none = ~torch.isfinite(b)
     nan = torch.full_like(b, float("nan"))
     return torch.where(none, nan, x_tip), torch.where(none, nan, y_tip)
-
-
-def energies(model: Model, s: State) -> dict[str, torch.Tensor]:
-    """Per-member energies ``[B]`` in e_c xi^2: kinetic, elastic, surface, potential, dissipated, total."""
-    T = kinetic_energy(model, s.p, s.phi)
-    Ue = elastic_energy(model, s.u, s.phi)
-    Us = surface_energy(model, s.phi)
-    return {
-        "kinetic_energy": T,
-        "elastic_energy": Ue,
-        "surface_energy": Us,
-        "potential_energy": Ue + Us,
-        "dissipated_energy": s.dissipated,
-        "total_energy": T + Ue + Us + s.dissipated,
-    }
-
-
-def finite_members(s: State) -> torch.Tensor:
-    """``[B]`` bool: True where every field of the member is finite."""
-    ok = torch.isfinite(s.u).flatten(1).all(dim=1)
-    ok &= torch.isfinite(s.p).flatten(1).all(dim=1)
-    ok &= torch.isfinite(s.phi).flatten(1).all(dim=1)
-    return ok

@@ -1,4 +1,4 @@
-// Fused CPU step of torchfrac: the nine stages of torchfrac.fast.staged_step in one pass over the grid.
+// Fused CPU step of torchfrac: the nine stages of torchfrac.kernels.fast.staged_step in one pass over the grid.
 //
 // The step is a chain of eight 2x2 stencil levels (node -> cell -> node ...). Instead of writing every
 // level's fields to memory, each thread sweeps its band of node rows once per step ("wavefront"): at
@@ -7,9 +7,9 @@
 // model constants once and writes the next State once. Bands of different threads overlap by the
 // stencil depth (halo rows are recomputed, not exchanged); a batch whose size is a multiple of the
 // thread count runs whole members per thread instead. Formulas and summation order follow
-// torchfrac/fast.py term by term (see the stage methods there), so results agree to round-off.
+// torchfrac/kernels/fast.py term by term (see the stage methods there), so results agree to round-off.
 //
-// Plain C ABI (loaded with ctypes by torchfrac/cpu_kernel.py); no torch headers.
+// Plain C ABI (loaded with ctypes by torchfrac/kernels/cpu_kernel.py); no torch headers.
 #include <omp.h>
 
 #include <cstdint>

@@ -4,7 +4,7 @@
 
 - ``mode="false"``: the eager :func:`torchfrac.stepper.step_fn` loop.
 - ``mode="true"``: the fast path. On CPU the fused C++ kernel
-  (:mod:`torchfrac.cpu_kernel`, ``cpu_kernel="fused"``, the default) where it
+  (:mod:`torchfrac.kernels.cpu_kernel`, ``cpu_kernel="fused"``, the default) where it
   can be built and supports the model; otherwise, or with
   ``cpu_kernel="inductor"``, the compiled staged step (below): Inductor C++
   on CPU, where batches of more than ``CPU_GROUP_NODES`` member-nodes run in
@@ -22,7 +22,7 @@
 Every advance has ``compiled`` (fast path or not) and ``path`` (``eager``,
 ``fused``, ``inductor``, ``triton`` or ``triton-fused``). On CUDA,
 ``cuda_kernel="fused"`` replaces the nine compiled stages by the fused
-Triton kernel (:mod:`torchfrac.triton_kernel`), in the same CUDA graph loop.
+Triton kernel (:mod:`torchfrac.kernels.triton_kernel`), in the same CUDA graph loop.
 
 Why a staged step: compiling ``step_fn`` as written lets Inductor fuse the
 whole step (eight chained 2x2 stencils, node -> cell -> node -> ...) into
@@ -51,7 +51,7 @@ from collections.abc import Callable
 
 import torch
 
-from torchfrac import cpu_kernel as _ck
+from torchfrac.kernels import cpu_kernel as _ck
 from torchfrac.model import Model, dg_fn, g_fn, quench_void
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import limited_phi, step_fn
@@ -377,7 +377,7 @@ def _cuda_step(model: Model, dt: float, cuda_kernel: str) -> tuple[Callable[[Sta
     """The one-step function of the CUDA fast path and its name (``triton`` or ``triton-fused``)."""
     if cuda_kernel == "fused":
         try:
-            from torchfrac import triton_kernel
+            from torchfrac.kernels import triton_kernel
         except ImportError as e:
             log.warning("solver.cuda_kernel=fused: Triton cannot be imported (%s); using the staged step", e)
         else:
@@ -396,7 +396,7 @@ def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool =
     ``n_steps`` (optional) is the run's total step count, used by ``auto``;
     ``cpu_kernel`` (fused | inductor) picks the CPU fast path, ``cuda_kernel``
     (staged | fused) the CUDA one: the nine compiled stages, or the fused
-    Triton kernel of :mod:`torchfrac.triton_kernel` (one kernel per step; not
+    Triton kernel of :mod:`torchfrac.kernels.triton_kernel` (one kernel per step; not
     yet the default, as it has not been timed on a GPU). On CUDA with
     ``cuda_graph`` either captures ``chunk`` steps in one CUDA graph (static
     input/output buffers, replayed; the remainder runs uncaptured). The

@@ -1,0 +1,187 @@
+"""The host-side record of a run: sampled time series, member status, snapshots, streams.
+
+A :class:`Recorder` receives, once per output interval, the per-member values a
+:func:`~torchfrac.diagnostics.probe.probe` measured (numpy, material frame), keeps the path
+length and the status of every member, streams each record to disk, holds the snapshots, and
+turns it all into the arrays of the NetCDF file (speeds and G are derived there). It knows
+nothing of tensors, so the run loop (:mod:`torchfrac.simulation`) stays about stepping.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from torchfrac.diagnostics.jintegral import energy_release_rate
+from torchfrac.geometry.loading import GAMMA0_OVER_ECXI
+
+RUNNING, ARRESTED, REACHED_END, DIVERGED = 0, 1, 2, 3
+STATUS_NAMES = ("running", "arrested", "reached_end", "diverged")
+
+
+@dataclass
+class Series:
+    """Time series collected at output intervals: ``time`` [T], ``rows[name]`` T arrays [B], ``status``."""
+
+    time: list[float] = field(default_factory=list)
+    rows: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    status: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, t: float, values: dict[str, np.ndarray], status: np.ndarray) -> None:
+        self.time.append(t)
+        for k, v in values.items():
+            self.rows.setdefault(k, []).append(v)
+        self.status.append(status.copy())
+
+
+def _f64(a) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(a, dtype=np.float64))
+
+
+class Recorder:
+    """Series, status bookkeeping, snapshots and streams of a batch of ``n`` members.
+
+    Status per member: ``diverged`` (sticky, set by :meth:`mark_diverged`), ``reached_end`` (sticky,
+    when the caller says a tip is at the end), ``arrested`` (no tracked position moved more than
+    ``2 dx`` in the last ``arrest_time`` tau), else ``running``.
+    """
+
+    def __init__(self, n: int, dx: float, arrest_time: float):
+        self.n = n
+        self.dx = dx
+        self.arrest_time = arrest_time
+        self.series = Series()
+        self.snapshots: list[tuple[float, dict[str, np.ndarray]]] = []
+        self.status = np.full(n, RUNNING, dtype=np.int8)
+        self.diverged_time = np.full(n, np.nan)
+        self.d = np.zeros(n)
+        self.last_tip: tuple[np.ndarray, np.ndarray] | None = None
+        self.last_move_t = np.zeros(n)
+        self.last_move_x: np.ndarray | None = None
+        self.streams = None
+
+    # sampling -----------------------------------------------------------------------
+    def mark_diverged(self, t: float, newly: np.ndarray) -> None:
+        self.status[newly] = DIVERGED
+        self.diverged_time[newly] = t
+
+    def record(self, t: float, values: dict[str, np.ndarray], at_end: np.ndarray, track: np.ndarray
+               ) -> dict[str, np.ndarray]:
+        """Add one sample: ``values`` per member (material frame; must hold tip_x, tip_y), ``at_end`` [B] bool,
+        ``track`` [B, k] positions whose motion tells running from arrested. Returns the recorded row."""
+        tx, ty = values["tip_x"], values["tip_y"]
+        if self.last_tip is not None:
+            px, py = self.last_tip
+            step = np.hypot(tx - px, ty - py)
+            self.d = self.d + np.where(np.isfinite(step), step, 0.0)
+        dead = self.status == DIVERGED
+        vals = {"tip_x": tx, "tip_y": ty, "d": self.d.copy(), **{k: v for k, v in values.items()
+                                                                  if k not in ("tip_x", "tip_y")}}
+        vals = {k: np.where(dead, np.nan, np.asarray(v, dtype=np.float64)) for k, v in vals.items()}
+        self._update_status(t, at_end, track)
+        self.last_tip = (tx, ty)
+        self.series.add(t, vals, self.status)
+        if self.streams is not None:
+            self.streams.sample(t, vals, self.status)
+        return vals
+
+    def _update_status(self, t: float, at_end: np.ndarray, track: np.ndarray) -> None:
+        live = self.status != DIVERGED
+        track = np.asarray(track, dtype=np.float64).reshape(self.n, -1)
+        if self.last_move_x is None or self.last_move_x.shape != track.shape:
+            self.last_move_x = track.copy()
+        moved = (np.abs(track - self.last_move_x) > 2 * self.dx).any(axis=1)
+        self.last_move_x = np.where(moved[:, None], track, self.last_move_x)
+        self.last_move_t = np.where(moved, t, self.last_move_t)
+        self.status[live & at_end] = REACHED_END
+        still = live & ~at_end & (self.status != REACHED_END)
+        arrested = (t - self.last_move_t) >= self.arrest_time
+        self.status[still & arrested] = ARRESTED
+        self.status[still & ~arrested] = RUNNING
+
+    def snapshot(self, t: float, fields: dict[str, np.ndarray], stream: bool = True) -> None:
+        """Keep a snapshot (``phi``, ``strain_energy``, ``ux``, ``uy`` [B, ny, nx], ``window_offset`` [B])."""
+        self.snapshots.append((t, fields))
+        if stream and self.streams is not None:
+            self.streams.snapshot(t, fields)
+
+    def speeds(self, beta: np.ndarray) -> np.ndarray:
+        """Tip speed over the last interval (c_s), for progress lines."""
+        t = self.series.time
+        if len(t) < 2:
+            return np.zeros(self.n)
+        x, y = self.series.rows["tip_x"], self.series.rows["tip_y"]
+        return np.hypot(x[-1] - x[-2], y[-1] - y[-2]) / (t[-1] - t[-2]) / beta
+
+    # streams ------------------------------------------------------------------------
+    def open_streams(self, path: str, members: dict[str, np.ndarray], x: np.ndarray, y: np.ndarray,
+                     config_yaml: str, names: tuple[str, ...]) -> None:
+        """Stream every record (and snapshot) to ``*.partial.nc`` files beside ``path``, starting with those
+        recorded so far."""
+        from torchfrac.output.netcdf import SERIES_ATTRS
+        from torchfrac.output.stream import RunStreams
+
+        self.streams = RunStreams(path, members, x, y, config_yaml, SERIES_ATTRS, names)
+        for i, (t, st) in enumerate(zip(self.series.time, self.series.status)):
+            self.streams.sample(t, {k: v[i] for k, v in self.series.rows.items()}, st)
+        for t, fields in self.snapshots:
+            self.streams.snapshot(t, fields)
+
+    def close_streams(self, remove: bool) -> None:
+        if self.streams is not None:
+            if remove:
+                self.streams.remove()
+            else:
+                self.streams.close()
+        self.streams = None
+
+    # checkpoints --------------------------------------------------------------------
+    def payload(self) -> tuple[dict, dict]:
+        """(host bookkeeping, series) as tensors/str/int for a checkpoint."""
+        n = self.n
+        last_tip = self.last_tip if self.last_tip is not None else (np.full(n, np.nan),) * 2
+        lmx = self.last_move_x if self.last_move_x is not None else np.full((n, 1), np.nan)
+        host = {"status": torch.as_tensor(self.status.astype(np.int64)), "diverged_time": _f64(self.diverged_time),
+                "d": _f64(self.d), "last_tip_x": _f64(last_tip[0]), "last_tip_y": _f64(last_tip[1]),
+                "has_last_tip": self.last_tip is not None, "last_move_t": _f64(self.last_move_t),
+                "last_move_x": _f64(lmx), "has_last_move_x": self.last_move_x is not None}
+        series = {"time": _f64(self.series.time),
+                  "status": torch.as_tensor(np.array(self.series.status, dtype=np.int64).reshape(-1, n))}
+        for k, rows in self.series.rows.items():
+            series[k] = _f64(rows)
+        return host, series
+
+    def restore(self, host: dict, series: dict) -> None:
+        """Inverse of :meth:`payload`."""
+        self.status = host["status"].numpy().astype(np.int8)
+        self.diverged_time = host["diverged_time"].numpy().copy()
+        self.d = host["d"].numpy().copy()
+        self.last_tip = (host["last_tip_x"].numpy().copy(), host["last_tip_y"].numpy().copy()) \
+            if host["has_last_tip"] else None
+        self.last_move_t = host["last_move_t"].numpy().copy()
+        self.last_move_x = host["last_move_x"].numpy().copy() if host["has_last_move_x"] else None
+        self.series = Series(time=[float(x) for x in series["time"]],
+                             status=[r for r in series["status"].numpy().astype(np.int8)])
+        self.series.rows = {k: [r for r in v.numpy()] for k, v in series.items() if k not in ("time", "status")}
+
+    # arrays for the dataset ---------------------------------------------------------
+    def arrays(self, beta: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+        """``(time [T], series {name: [B, T]}, status [B, T])`` with the derived series: speeds (c_s, central
+        differences in time, one-sided at the ends) and G, G_steady (Gamma_0) from the contour parts."""
+        t = np.asarray(self.series.time)
+        s = {k: np.stack(v, axis=1) for k, v in self.series.rows.items()}
+        cs = np.asarray(beta, dtype=np.float64)[:, None]
+
+        def rate(x):
+            return np.gradient(x, t, axis=1) if len(t) >= 2 else np.zeros_like(x)
+
+        vx, vy = rate(s["tip_x"]), rate(s["tip_y"])  # xi/tau
+        s.update(vx=vx / cs, vy=vy / cs, v=np.hypot(vx, vy) / cs)
+        G, Gs = energy_release_rate(s, vx, vy, v_min=1e-3 * float(np.min(cs)))
+        s.update(G=G / GAMMA0_OVER_ECXI, G_steady=Gs / GAMMA0_OVER_ECXI)
+        if "left_tip_x" in s:
+            s["left_v"] = np.hypot(rate(s["left_tip_x"]), rate(s["left_tip_y"])) / cs
+            s["crack_length"] = s["tip_x"] - s["left_tip_x"]
+        return t, s, np.stack(self.series.status, axis=1)
