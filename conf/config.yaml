@@ -7,7 +7,7 @@ defaults:
   - grid: paper
   - time: default
   - noise: none
-  - init: relaxed
+  - init: preload
   - output: default
   - solver: default
   - diagnostics: default

@@ -1,11 +1,25 @@
-"""Static relaxation (torchfrac.relax): converges, lowers the energy, keeps every cell uninverted."""
+"""Static relaxation (torchfrac.relax): converges, lowers the energy, keeps every cell uninverted; multigrid;
+the joint (u, phi) relaxation of the preload start."""
 
 import torch
 
+from torchfrac.diagnostics import tip_position
 from torchfrac.geometry import background_strain, ec_over_mu, free_mask, grid_from_lengths, seed_crack_phi, stretched_u
 from torchfrac.grid import edge_diff
-from torchfrac.model import _triangle_F, cell_weights, elastic_energy, elastic_force, make_model
-from torchfrac.relax import relax
+from torchfrac.kernels.fast import make_advance
+from torchfrac.model import _triangle_F, cell_weights, elastic_energy, elastic_force, kinetic_energy, make_model
+from torchfrac.relax import (
+    MIN_LEVELS,
+    _prolong,
+    _restrict,
+    cascade_shapes,
+    coarse_level,
+    fine_level,
+    relax,
+    relax_joint,
+    strip_free,
+)
+from torchfrac.stepper import init_fn
 
 
 def _cracked(H, W, G, ell0):
@@ -43,3 +57,72 @@ def test_relax_batch_member_matches_solo():
     m1, u01, phi1, _ = _cracked(8.4, 16.8, [1.2], 2.9)
     u1, _ = relax(m1, u01, phi1, tol=1e-8)
     assert torch.allclose(u[1:], u1, rtol=0, atol=1e-12)
+
+
+def _strip(H, W, G, ell0=0.29, tip=0.3):
+    grid = grid_from_lengths(H, W, 0.21)
+    m = make_model(grid, [ec_over_mu(ell0)] * len(G), [0.28] * len(G), free=free_mask(grid, torch.float64, "cpu"))
+    phi = torch.from_numpy(seed_crack_phi(grid, tip * grid.W)).expand(len(G), 1, -1, -1).clone()
+    eps = [background_strain(g, ell0, grid.H) for g in G]
+    return m, stretched_u(grid, torch.tensor(eps, dtype=torch.float64)), phi
+
+
+def test_cascade_halves_the_cells_and_keeps_an_odd_number_across():
+    """An odd number of cells across keeps the crack line between node rows, i.e. inside one coarse cell row."""
+    shapes = cascade_shapes(191, 98, 16)  # the default strip: 190 x 97 cells
+    assert shapes == [(191, 98), (96, 50), (49, 26)]
+    assert all((ny - 1) % 2 == 1 for _, ny in shapes)
+    assert cascade_shapes(954, 192, 16)[1:] == [(478, 96), (240, 48), (121, 24)]
+    assert len(cascade_shapes(81, 41, 16)) < MIN_LEVELS  # a 40-cell strip relaxes on one grid
+
+
+def test_restriction_is_the_exact_transpose_of_the_prolongation():
+    m, u, phi = _strip(13.65, 27.3, [2.6])
+    fine = fine_level(m, phi)
+    coarse = coarse_level(m, phi, 66, 34, lambda nx, ny: strip_free(nx, ny, u))
+    gen = torch.Generator().manual_seed(1)
+    x = torch.randn(1, 2, 34, 66, generator=gen, dtype=torch.float64) * coarse.free
+    f = torch.randn(1, 2, fine.ny, fine.nx, generator=gen, dtype=torch.float64) * fine.free
+    lhs = float((_prolong(x, fine) * f).sum())
+    rhs = float((x * _restrict(f, coarse, fine)).sum())
+    assert abs(lhs - rhs) < 1e-12 * abs(lhs)
+
+
+def test_multigrid_reaches_the_single_grid_equilibrium_in_few_cycles():
+    """Same minimiser (to the tolerance) as the single-grid PCG; the V-cycle count does not grow with the grid."""
+    m, u0, phi = _strip(13.65, 27.3, [2.6])  # 65 cells across: three grids
+    ref, info_ref = relax(m, u0, phi, tol=1e-9, multigrid=False, max_iter=20000)
+    u, info = relax(m, u0, phi, tol=1e-9)
+    assert info["cycles"] > 0 and info["residual"] < 1e-9
+    assert float((u - ref).abs().max()) < 1e-6 * float(ref.abs().max())
+    assert float((elastic_energy(m, u, phi) - elastic_energy(m, ref, phi)).abs()) < 1e-9 * float(elastic_energy(m, ref, phi))
+    m2, u02, phi2 = _strip(27.09, 54.18, [2.6])  # twice the size (129 cells across): four grids
+    _, info2 = relax(m2, u02, phi2, tol=1e-6)
+    _, info1 = relax(m, u0, phi, tol=1e-6)
+    assert info2["cycles"] <= info1["cycles"] + 1, (info1, info2)
+    assert info_ref["iterations"] > 10 * info["iterations"] / 2  # and a single grid needs far more work
+
+
+def test_multigrid_batch_member_matches_solo_and_a_symmetric_state_stays_symmetric():
+    m, u0, phi = _strip(13.65, 27.3, [2.0, 2.6])
+    u, _ = relax(m, u0, phi, tol=1e-6)
+    m1, u01, phi1 = _strip(13.65, 27.3, [2.6])
+    u1, _ = relax(m1, u01, phi1, tol=1e-6)
+    assert torch.allclose(u[1:], u1, rtol=0, atol=1e-12)
+    assert torch.equal(u[:, 0], u[:, 0].flip(-2)) and torch.equal(u[:, 1], -u[:, 1].flip(-2))
+
+
+def test_preload_is_a_static_equilibrium_of_u_and_phi():
+    """Below the threshold the joint relaxation ends where the dynamics does not move: the tip stays within 1e-3 xi
+    over 40 tau and the kinetic energy stays at round-off."""
+    m, u0, phi0 = _strip(10.29, 20.37, [0.8])
+    u, phi, info = relax_joint(m, u0, phi0, tol=1e-7)
+    assert info["converged"] and info["outer"] > 0
+    assert bool((phi <= phi0).all()) and bool((phi >= 0).all())
+    assert torch.equal(phi, phi.flip(-2))
+    s = init_fn(m, u, torch.zeros_like(u), phi)
+    x0 = float(tip_position(s.phi, m.grid.dx, -m.grid.H / 2)[0][0])
+    s = make_advance(m, 0.005, "auto")(s, 8000)
+    x1 = float(tip_position(s.phi, m.grid.dx, -m.grid.H / 2)[0][0])
+    assert abs(x1 - x0) < 1e-3, (x0, x1)
+    assert float(kinetic_energy(m, s.p, s.phi)[0]) < 1e-8

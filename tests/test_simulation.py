@@ -55,8 +55,10 @@ def test_noise_is_seeded_and_breaks_the_mirror_symmetry():
     assert torch.equal(phi[0], phi[1]) and not torch.equal(phi[0], phi[2])
     assert (phi[0] - phi[0].flip(-2)).abs().max() > 1e-5
     clean = Simulation.from_config(SMALL).state.phi[0]
-    assert torch.equal(clean, clean.flip(-2))
-    assert float((clean - phi[0]).abs().max()) <= 1e-3
+    assert torch.equal(clean, clean.flip(-2))  # the preload's relaxation keeps the mirror symmetry exactly
+    released = {"init": {"start": "released"}}
+    seeded = Simulation.from_config({**base, **released}).state.phi[0]
+    assert float((Simulation.from_config({**SMALL, **released}).state.phi[0] - seeded).abs().max()) <= 1e-3
 
 
 def test_snapshots_at_requested_times_and_at_the_end():

@@ -34,9 +34,15 @@ def _run(cfg: DictConfig, out_dir: Path, status: dict) -> int:
              len(sim.members), sim.dt, sim.limits["elastic"], sim.limits["compressed"], sim.limits["phi"], sim.device,
              cfg.dtype)
     log.info("eps_yy per member: %s (%%)", ", ".join(f"{100 * e:.3f}" for e in sim.eps))
-    if cfg.init.relax and not cfg.resume:
-        log.info("relaxed to static equilibrium in %d iterations (residual %.2g)",
-                 sim.relax_info["iterations"], sim.relax_info["residual"])
+    if cfg.init.start != "released" and not cfg.resume:
+        info = sim.relax_info
+        if cfg.init.start == "preload":
+            log.info("preload: seed crack at rest with u and phi at G0/Gamma0 = %s (%d relaxations, %d V-cycles, "
+                     "residual %.2g), then stretched to the load", ", ".join(f"{g:.3g}" for g in info["preload"]),
+                     info["outer"], info["cycles"], info["residual"])
+        else:
+            log.info("relaxed to static equilibrium in %d iterations (residual %.2g)", info["iterations"],
+                     info["residual"])
     try:
         ds = sim.run()
     finally:

@@ -26,6 +26,7 @@ BATCH_KEYS = ("load.G0_over_Gamma0", "material.ell0_over_xi", "material.beta", "
 # Upper bounds of the float batch keys (far beyond the paper's range; they only keep the root finders sane).
 BATCH_MAX = {"load.G0_over_Gamma0": 100.0, "material.ell0_over_xi": 100.0, "material.beta": 100.0}
 MIN_CELLS_ACROSS = 20
+START_MODES = ("preload", "relaxed", "released")
 
 
 @dataclass
@@ -94,9 +95,21 @@ class NoiseConfig:
 
 @dataclass
 class InitConfig:
-    relax: bool = True
-    relax_tol: float = 1.0e-4
+    """How the run starts (docs/numerics.md, "Initial state"): ``start`` preload (the seed crack relaxed
+    with u and phi at G0/Gamma0 = min(load, ``preload``), then the strip stretched uniformly to the load),
+    relaxed (u relaxed at the load with the seed phi held) or released (the uniformly stretched strip);
+    with preload the stretch rises smoothly over ``ramp_time`` tau (0: at once).
+    ``relax_tol``: relative residual of every u relaxation; ``relax_max_iter``: its cap on fine-grid
+    iterations; ``multigrid``: multigrid V-cycles (false: single-grid PCG); ``phi_tol``: the preload's
+    phi relaxation ends when a tau of it changes no phi by more than this."""
+
+    start: str = "preload"
+    preload: float = 0.9
+    ramp_time: float = 5.0
+    relax_tol: float = 1.0e-6
     relax_max_iter: int = 3000
+    multigrid: bool = True
+    phi_tol: float = 1.0e-5
 
 
 @dataclass
@@ -282,8 +295,12 @@ def _validate_scalars(cfg: DictConfig) -> None:
     if t.t_end / t.dt > 1e12:
         raise _fail("time.t_end", t.t_end, f"at most 1e12 steps of time.dt={t.dt}")
     _number("noise.amplitude", cfg.noise.amplitude, 0.0, 0.5, lo_open=False)
+    _choice("init.start", cfg.init.start, START_MODES)
+    _number("init.preload", cfg.init.preload, 0.0, 1.0, lo_open=False, hi_open=True)
+    _number("init.ramp_time", cfg.init.ramp_time, 0.0, 1e9, lo_open=False)
     _number("init.relax_tol", cfg.init.relax_tol, 0.0, 1.0)
     _number("init.relax_max_iter", cfg.init.relax_max_iter, 0.0, 1e7, lo_open=False)
+    _number("init.phi_tol", cfg.init.phi_tol, 0.0, 1.0)
     _number("output.interval", o.interval, 0.0)
     if o.interval < t.dt:
         raise ConfigError(f"output.interval={o.interval} is below time.dt={t.dt}: must be at least one step")

@@ -42,7 +42,7 @@ from torchfrac.kernels.fast import make_advance
 from torchfrac.model import Model, make_model, strain_energy
 from torchfrac.progress import Progress
 from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, Recorder
-from torchfrac.relax import relax
+from torchfrac.relax import relax, relax_joint
 from torchfrac.stability import check_dt, dt_limits
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import init_fn
@@ -55,6 +55,8 @@ log = logging.getLogger("torchfrac")
 # (the static relaxation), measured with ru_maxrss on a 165k-node, 2-member strip (docs/numerics.md).
 STEP_FIELDS = 130
 RELAX_FIELDS = 190
+# During the load ramp the strain is raised every RAMP_BLOCK tau of steps (between step blocks).
+RAMP_BLOCK = 0.1
 # Default size of the J-integral contour (half length and half height) as a fraction of H.
 J_SIZE_OVER_H = 0.2
 
@@ -126,6 +128,10 @@ class Simulation:
         self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time)
         self.window_columns = np.zeros(B, dtype=np.int64)
         self.treadmill_energy = np.zeros(B)
+        # the load ramp (init.ramp_time): the background strain applied now, where it starts, its work
+        self.eps_start = self.eps.copy()
+        self.eps_applied = self.eps.copy()
+        self.ramp_work = np.zeros(B)
         self.run_status = "not started"
         self.checkpoints: list[dict[str, float]] = []
         self.resumed_from: str | None = None
@@ -173,18 +179,77 @@ class Simulation:
         return torch.from_numpy(np.stack(rows)[:, None]).to(torch.float64)
 
     def _initial_state(self) -> State:
+        """The state at t = 0 (``init.start``; docs/numerics.md, "Initial state")."""
+        ini, m = self.cfg.init, self.cfg.material
         phi = self._initial_phi().to(self.device)
-        u = stretched_u(self.grid, torch.tensor(self.eps, dtype=torch.float64, device=self.device))
-        if self.cfg.init.relax:
-            m64 = self._model(torch.float64)
-            u, self.relax_info = relax(m64, u, phi, tol=self.cfg.init.relax_tol, max_iter=self.cfg.init.relax_max_iter)
-            if not self.relax_info["residual"] <= self.cfg.init.relax_tol:
-                log.warning("init.relax stopped after %d iterations at relative residual %.3g > init.relax_tol=%g: "
-                            "the run starts from a state that is not in equilibrium (raise init.relax_max_iter)",
-                            self.relax_info["iterations"], self.relax_info["residual"], self.cfg.init.relax_tol)
+        eps_t = torch.tensor(self.eps, dtype=torch.float64, device=self.device)
+        kw = {"tol": ini.relax_tol, "max_iter": ini.relax_max_iter, "multigrid": ini.multigrid}
+        m64 = self._model(torch.float64) if ini.start != "released" else None
+        if ini.start == "released":
+            u = stretched_u(self.grid, eps_t)
+        elif ini.start == "relaxed":
+            u, self.relax_info = relax(m64, stretched_u(self.grid, eps_t), phi, **kw)
+        else:
+            G_s = np.minimum([mb.G0_over_Gamma0 for mb in self.members], ini.preload)
+            eps_s = np.array([background_strain(gs, mb.ell0_over_xi, self.grid.H, m.elasticity, m.J_min)
+                              for gs, mb in zip(G_s, self.members)])
+            eps_s = torch.tensor(eps_s, dtype=torch.float64, device=self.device)
+            u, phi, info = relax_joint(m64, stretched_u(self.grid, eps_s), phi, phi_tol=ini.phi_tol, **kw)
+            self.relax_info = {**info, "preload": G_s}
+            if not info["converged"]:
+                log.warning("init.start=preload: the seed crack did not come to rest at G0/Gamma0 = %s within %d "
+                            "relaxations (largest phi change %.3g > init.phi_tol=%g): the preload is above the "
+                            "threshold of the discrete model; lower init.preload", G_s, info["outer"],
+                            info["phi_change"], ini.phi_tol)
+            self.eps_start = eps_s.cpu().numpy().copy()
+            self.eps_applied = self.eps_start.copy()
+            if ini.ramp_time <= 0:
+                u = self._stretch(u, self.eps - self.eps_applied)
+                self.eps_applied = self.eps.copy()
+        if ini.start != "released" and not self.relax_info["residual"] <= ini.relax_tol:
+            log.warning("init: the relaxation stopped after %d iterations at relative residual %.3g > "
+                        "init.relax_tol=%g: the run starts from a state that is not in equilibrium (raise "
+                        "init.relax_max_iter)", self.relax_info["iterations"], self.relax_info["residual"],
+                        ini.relax_tol)
         u = u.to(self.dtype)
         phi = phi.to(self.dtype)
         return init_fn(self.model, u, torch.zeros_like(u), phi)
+
+    # the load ramp ------------------------------------------------------------------
+    def _stretch(self, u: torch.Tensor, d_eps: np.ndarray) -> torch.Tensor:
+        """u with every node's u_y raised by ``d_eps y`` (a uniform stretch increment per member)."""
+        _, y = self.grid.coords(dtype=u.dtype, device=u.device)
+        d = torch.as_tensor(np.asarray(d_eps, dtype=np.float64), dtype=u.dtype, device=u.device)
+        out = u.clone()
+        out[:, 1] += d.view(-1, 1, 1) * y.view(1, -1, 1)
+        return out
+
+    def ramp_strain(self, t: float) -> np.ndarray:
+        """Background strain applied at time t (tau): from the preload's to the load's over ``init.ramp_time``,
+        ``eps_start + (eps - eps_start) s(t / ramp_time)`` with ``s(x) = 3 x^2 - 2 x^3`` (zero rate at both ends)."""
+        T = float(self.cfg.init.ramp_time)
+        x = 1.0 if T <= 0 else min(max(t / T, 0.0), 1.0)
+        return self.eps_start + (self.eps - self.eps_start) * (x * x * (3.0 - 2.0 * x))
+
+    def _apply_ramp(self) -> None:
+        """Stretch every member uniformly to the strain of the ramp at the current time; count its work."""
+        target = self.ramp_strain(self.t)
+        d_eps = np.where(self.recorder.status == DIVERGED, 0.0, target - self.eps_applied)
+        if not np.any(d_eps != 0.0):
+            return
+        s, model = self.state, self.model
+        before = energies(model, s)["potential_energy"].double().cpu().numpy()
+        fresh = init_fn(model, self._stretch(s.u, d_eps), s.p, s.phi, s.dissipated)
+        moved = torch.from_numpy(d_eps != 0.0).to(self.device)
+        self.state = State(**{f: torch.where(moved.view(-1, *[1] * (getattr(s, f).dim() - 1)), getattr(fresh, f),
+                                             getattr(s, f)) for f in STATE_FIELDS})
+        after = energies(model, self.state)["potential_energy"].double().cpu().numpy()
+        self.ramp_work = self.ramp_work + np.where(d_eps != 0.0, after - before, 0.0)
+        self.eps_applied = np.where(d_eps != 0.0, target, self.eps_applied)
+
+    def ramping(self) -> bool:
+        """Whether the load ramp still has strain to apply."""
+        return bool(np.any(self.eps_applied != self.eps) and np.any(self.recorder.status != DIVERGED))
 
     # stepping -----------------------------------------------------------------------
     def _stepper(self):
@@ -236,7 +301,8 @@ class Simulation:
                                self.J_half_height).items()}
         off = self.window_offset
         win_x = m["tip_x"]
-        values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy()}
+        values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
+                  "ramp_work": self.ramp_work.copy(), "applied_eps_yy": self.eps_applied.copy()}
         at_end = win_x >= self.grid.W - self.geometry.end_margin
         track = [values["tip_x"]]
         if self.geometry.two_tips:
@@ -262,7 +328,7 @@ class Simulation:
             kb = int(k[b])
             phi_in[b, :, nx - kb:] = apply_noise(np.ones((ny, kb)), amp, int(self.members[b].seed),
                                                  first_column=int(self.window_columns[b]) + nx)
-        entering = {"u": stretched_u(self.grid, torch.tensor(self.eps, dtype=self.dtype, device=dev)),
+        entering = {"u": stretched_u(self.grid, torch.tensor(self.eps_applied, dtype=self.dtype, device=dev)),
                     "p": torch.zeros_like(s.p),
                     "phi": torch.from_numpy(phi_in[:, None]).to(device=dev, dtype=self.dtype)}
         kt = torch.from_numpy(k).to(dev)
@@ -315,6 +381,9 @@ class Simulation:
         host, series = self.recorder.payload()
         host["window_columns"] = torch.as_tensor(self.window_columns.astype(np.int64))
         host["treadmill_energy"] = torch.as_tensor(self.treadmill_energy.astype(np.float64))
+        host["eps_start"] = torch.as_tensor(self.eps_start.astype(np.float64))
+        host["eps_applied"] = torch.as_tensor(self.eps_applied.astype(np.float64))
+        host["ramp_work"] = torch.as_tensor(self.ramp_work.astype(np.float64))
         return {"config_yaml": OmegaConf.to_yaml(self.cfg, resolve=True), "step": int(self.step), "t": float(self.t),
                 "state": {k: getattr(self.state, k).detach().cpu() for k in STATE_FIELDS}, "host": host,
                 "series": series, "rng": rng_state(),
@@ -356,6 +425,9 @@ class Simulation:
         self.recorder.restore(h, ck["series"])
         self.window_columns = h["window_columns"].numpy().astype(np.int64).copy()
         self.treadmill_energy = h["treadmill_energy"].numpy().copy()
+        self.eps_start = h["eps_start"].numpy().copy()
+        self.eps_applied = h["eps_applied"].numpy().copy()
+        self.ramp_work = h["ramp_work"].numpy().copy()
         set_rng_state(ck["rng"])
         self.relax_info = {"iterations": int(ck.get("relax_iterations", 0)), "residual": float("nan")}
         self.resumed_from = ck["path"]
@@ -398,6 +470,7 @@ class Simulation:
         cfg = self.cfg
         rec = self.recorder
         steps_per_out = max(1, round(cfg.output.interval / self.dt))
+        ramp_block = max(1, round(RAMP_BLOCK / self.dt))
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
         snap_times = sorted(float(t) for t in cfg.output.snapshot_times if float(t) > self.t + 1e-9)
         ck_every = cfg.output.checkpoint_interval
@@ -414,7 +487,15 @@ class Simulation:
                     self._sample()
                 while self.step < n_total and not self.done() and stop.received is None:
                     n = min(steps_per_out, n_total - self.step)
-                    self.advance(n)
+                    if self.ramping():  # the ramp stretches between short blocks inside the output interval
+                        done = 0
+                        while done < n:
+                            k = min(ramp_block, n - done)
+                            self.advance(k)
+                            done += k
+                            self._apply_ramp()
+                    else:
+                        self.advance(n)
                     self._sample()
                     while snap_times and self.t >= snap_times[0] - 1e-9:
                         snap_times.pop(0)
@@ -443,7 +524,8 @@ class Simulation:
 
     def _sampled_names(self) -> tuple[str, ...]:
         names = ["tip_x", "tip_y", "d", "kinetic_energy", "elastic_energy", "surface_energy", "potential_energy",
-                 "dissipated_energy", "total_energy", "window_offset", "treadmill_energy", "J_Ax", "J_Ay", "J_B",
+                 "dissipated_energy", "total_energy", "window_offset", "treadmill_energy", "ramp_work",
+                 "applied_eps_yy", "J_Ax", "J_Ay", "J_B",
                  "J_Cx", "J_Cy"]
         if self.geometry.two_tips:
             names += ["left_tip_x", "left_tip_y"]
@@ -500,6 +582,7 @@ class Simulation:
             "dt_limit_elastic": self.limits["elastic"], "dt_limit_compressed": self.limits["compressed"],
             "dt_limit_phi": self.limits["phi"],
             "J_half_length": self.J_half_length, "J_half_height": self.J_half_height,
+            "init_start": cfg.init.start, "init_preload": cfg.init.preload, "init_ramp_time": cfg.init.ramp_time,
             "relax_iterations": int(self.relax_info["iterations"]),
             "command": " ".join(sys.argv),
             "run_status": self.run_status,
@@ -564,7 +647,7 @@ def estimate_sizes(sim: Simulation) -> dict[str, float]:
     streams = series + n_req * snap_one
     writes_checkpoints = cfg.output.checkpoint_interval is not None or cfg.output.path is not None
     output = final_file + streams + (2 * checkpoint if writes_checkpoints else 0)
-    work = max(STEP_FIELDS * item, RELAX_FIELDS * 8 if cfg.init.relax and not cfg.resume else 0)
+    work = max(STEP_FIELDS * item, RELAX_FIELDS * 8 if cfg.init.start != "released" and not cfg.resume else 0)
     memory = B * nodes * work + (n_req + 1) * snap_one
     return {"output_bytes": float(output), "file_bytes": float(final_file), "checkpoint_bytes": float(checkpoint),
             "snapshot_bytes": float(snap_one), "memory_bytes": float(memory)}

@@ -1,4 +1,6 @@
-# Relax u to static equilibrium with phi held fixed before the dynamics
-relax: true
-relax_tol: 1.0e-4
-relax_max_iter: 3000
+# u relaxed to static equilibrium at the load with the seed phi held (the tip's phi then collapses within
+# the first 0.3 tau: a supersonic first sample; docs/numerics.md)
+defaults:
+  - preload
+  - _self_
+start: relaxed

@@ -1,4 +1,5 @@
-# Release the seed crack from the uniformly stretched strip (no relaxation)
-relax: false
-relax_tol: 1.0e-4
-relax_max_iter: 3000
+# The uniformly stretched strip with the seed crack (no relaxation): strong waves from the crack faces
+defaults:
+  - preload
+  - _self_
+start: released

@@ -57,6 +57,9 @@ SERIES_ATTRS: dict[str, tuple[str, str]] = {
     "window_offset": ("xi", "treadmill window offset: x_material = x_window + window_offset (0 in a fixed strip)"),
     "treadmill_energy": ("e_c xi^2", ("cumulative energy brought in by treadmill shifts (entering stretched "
                                       "material minus the dropped wake); total_energy - treadmill_energy is conserved")),
+    "ramp_work": ("e_c xi^2", ("cumulative work of the load ramp (init.ramp_time: energy added by the uniform "
+                               "stretch increments); total_energy - ramp_work - treadmill_energy is conserved")),
+    "applied_eps_yy": ("1", "background strain eps_yy applied at the time (the load ramp raises it to eps_yy)"),
     "G": ("Gamma_0", "energy release rate G = J/|V|, J-integral on a rectangle around the tip moving with it"),
     "G_steady": ("Gamma_0", ("energy release rate from the steady-state J-integral "
                              "oint [(U+T) e.n - s_ij n_j (e.grad) u_i] dC, e = V/|V| (Rice's J at rest)")),
