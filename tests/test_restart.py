@@ -61,6 +61,30 @@ def test_checkpoint_resume_is_bitwise_and_rewrites_the_same_series(tmp_path):
     assert not list((tmp_path / "second").glob("*.partial.nc")), "streams are removed once run.nc is complete"
 
 
+def test_treadmill_resume_is_bitwise_with_the_window_offsets(tmp_path):
+    """A treadmill (members shifting by different amounts) stopped at t = 4 and resumed equals the run to t = 8:
+    state, window offsets, treadmill and ramp energies, snapshots in the material frame."""
+    def cfg(path, **over):
+        c = _cfg(path, **over)
+        c.geometry.kind = "treadmill"
+        c.geometry.crack_tip = 0.5
+        c.geometry.W = 16.8
+        c.load.G0_over_Gamma0 = [2.0, 2.6]
+        c.output.snapshot_times = [3.0, 6.0]
+        return c
+
+    full = Simulation.from_config(cfg(tmp_path / "full/run.nc", time__t_end=8.0))
+    full.run()
+    Simulation.from_config(cfg(tmp_path / "first/run.nc", time__t_end=4.0)).run()
+    second = Simulation.from_config(cfg(tmp_path / "second/run.nc", time__t_end=8.0, resume=str(tmp_path / "first")))
+    second.run()
+    for name in STATE_FIELDS:
+        assert torch.equal(getattr(full.state, name), getattr(second.state, name)), name
+    assert (full.window_columns > 0).all() and full.window_columns[0] != full.window_columns[1]
+    assert np.array_equal(full.window_columns, second.window_columns)
+    _same_data(xr.open_dataset(tmp_path / "full/run.nc"), xr.open_dataset(tmp_path / "second/run.nc"))
+
+
 def test_resume_refuses_a_different_config_and_names_the_keys(tmp_path):
     Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0)).run()
     bad = _cfg(tmp_path / "b/run.nc", resume=str(tmp_path / "a"))

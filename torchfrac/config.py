@@ -51,8 +51,9 @@ class LoadConfig:
 @dataclass
 class GeometryConfig:
     """The strip H x W (xi) and its crack: ``kind`` strip (edge crack to ``crack_tip`` W), treadmill (the
-    same, the window following the tip, kept at ``tip_window`` W) or centered (a seed of ``seed_length``
-    xi in the middle, two tips)."""
+    same, the window following the tip, kept at ``tip_window`` W, with absorbing end layers of
+    ``sponge_width`` xi, null: W/10, and ``sponge_strength``) or centered (a seed of ``seed_length`` xi in
+    the middle, two tips)."""
 
     kind: str = "strip"
     H: float = 20.37
@@ -60,6 +61,8 @@ class GeometryConfig:
     crack_tip: float = 0.3
     end_margin: float = 6.0
     tip_window: float = 0.5
+    sponge_width: float | None = None
+    sponge_strength: float = 10.0
     seed_length: float = 10.0
 
 
@@ -280,6 +283,9 @@ def _validate_scalars(cfg: DictConfig) -> None:
             f"geometry.end_margin={g.end_margin} leaves no room: the seed tip at x = {g.crack_tip * g.W:.4g} xi is "
             f"already within end_margin of the right edge x = {g.W} xi; lower geometry.end_margin or geometry.crack_tip"
         )
+    if g.sponge_width is not None:
+        _number("geometry.sponge_width", g.sponge_width, 0.0, 0.5 * g.W, hi_open=True)
+    _number("geometry.sponge_strength", g.sponge_strength, 0.0, 1e3, lo_open=False)
     if g.kind == "treadmill" and g.tip_window * g.W >= g.W - g.end_margin:
         raise ConfigError(
             f"geometry.tip_window={g.tip_window} keeps the tip at x = {g.tip_window * g.W:.4g} xi, within "

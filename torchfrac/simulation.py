@@ -39,7 +39,7 @@ from torchfrac.geometry.noise import apply_noise
 from torchfrac.grid import cell_avg_T
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.kernels.fast import make_advance
-from torchfrac.model import Model, make_model, strain_energy
+from torchfrac.model import Model, cell_weights, make_model, nodal_mass, phi_rate, strain_energy
 from torchfrac.progress import Progress
 from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, Recorder
 from torchfrac.relax import relax, relax_joint
@@ -57,6 +57,8 @@ STEP_FIELDS = 130
 RELAX_FIELDS = 190
 # During the load ramp the strain is raised every RAMP_BLOCK tau of steps (between step blocks).
 RAMP_BLOCK = 0.1
+# In a treadmill the absorbing end layers damp the momentum every SPONGE_BLOCK tau of steps.
+SPONGE_BLOCK = 0.25
 # Default size of the J-integral contour (half length and half height) as a fraction of H.
 J_SIZE_OVER_H = 0.2
 
@@ -332,10 +334,13 @@ class Simulation:
                     "p": torch.zeros_like(s.p),
                     "phi": torch.from_numpy(phi_in[:, None]).to(device=dev, dtype=self.dtype)}
         kt = torch.from_numpy(k).to(dev)
-        new = shift_fields({"u": s.u, "p": s.p, "phi": s.phi}, kt, entering)
-        u = new["u"].clone()
-        u[:, 0, :, 0] = 0.0  # the new left column is a roller again
-        fresh = init_fn(model, u, new["p"] * model.free, new["phi"], s.dissipated)
+        # the velocity moves with the material (a node that becomes the left edge keeps its velocity while half
+        # of its lumped mass leaves with the dropped cells)
+        v = s.p / nodal_mass(model, cell_weights(model, s.phi)[1])
+        entering["v"] = entering.pop("p")
+        new = shift_fields({"u": s.u, "v": v, "phi": s.phi}, kt, entering)
+        p = new["v"] * nodal_mass(model, cell_weights(model, new["phi"])[1]) * model.free
+        fresh = init_fn(model, new["u"], p, new["phi"], s.dissipated)
         moved = torch.from_numpy(k > 0).to(dev)
         self.state = State(**{f: torch.where(moved.view(-1, *[1] * (getattr(s, f).dim() - 1)), getattr(fresh, f),
                                              getattr(s, f)) for f in STATE_FIELDS})
@@ -343,6 +348,23 @@ class Simulation:
         e_after = (after["kinetic_energy"] + after["potential_energy"]).double().cpu().numpy()
         self.treadmill_energy = self.treadmill_energy + np.where(k > 0, e_after - e_before, 0.0)
         self.window_columns = self.window_columns + k
+
+    def _absorb(self, n_steps: int) -> None:
+        """Treadmill: damp the momentum in the absorbing end layers over ``n_steps`` steps; count the kinetic
+        energy removed in ``treadmill_energy`` (torchfrac.geometry.treadmill)."""
+        if getattr(self, "_sponge", None) is None:
+            rate = self.geometry.sponge_rate(self.grid, self.beta)
+            self._sponge = torch.as_tensor(rate, dtype=self.dtype, device=self.device).view(len(self.members), 1, 1, -1)
+        s, model = self.state, self.model
+        f = torch.exp(-self._sponge * (n_steps * self.dt))
+        _, g_c, dg_c = cell_weights(model, s.phi)
+        M = nodal_mass(model, g_c)
+        ke = (s.p * s.p).sum(dim=1, keepdim=True) / M
+        removed = ((1.0 - f * f) * ke).sum(dim=(1, 2, 3)) / (2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
+        p = s.p * f
+        rate = phi_rate(model, s.phi, p / M, s.strain, dg_c)
+        self.state = s.replace(p=p, rate=rate)
+        self.treadmill_energy = self.treadmill_energy - removed.double().cpu().numpy()
 
     def _freeze(self, members: np.ndarray) -> None:
         """Put diverged members at rest (u = 0, p = 0, phi = 1: an exact fixed point of the step)."""
@@ -471,6 +493,7 @@ class Simulation:
         rec = self.recorder
         steps_per_out = max(1, round(cfg.output.interval / self.dt))
         ramp_block = max(1, round(RAMP_BLOCK / self.dt))
+        sponge_block = max(1, round(SPONGE_BLOCK / self.dt))
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
         snap_times = sorted(float(t) for t in cfg.output.snapshot_times if float(t) > self.t + 1e-9)
         ck_every = cfg.output.checkpoint_interval
@@ -487,15 +510,17 @@ class Simulation:
                     self._sample()
                 while self.step < n_total and not self.done() and stop.received is None:
                     n = min(steps_per_out, n_total - self.step)
-                    if self.ramping():  # the ramp stretches between short blocks inside the output interval
-                        done = 0
-                        while done < n:
-                            k = min(ramp_block, n - done)
-                            self.advance(k)
-                            done += k
+                    ramping, absorbing = self.ramping(), self.geometry.moving_window
+                    block = min(n, ramp_block if ramping else n, sponge_block if absorbing else n)
+                    done = 0
+                    while done < n:  # the ramp and the treadmill's end layers act between step blocks
+                        k = min(block, n - done)
+                        self.advance(k)
+                        done += k
+                        if ramping:
                             self._apply_ramp()
-                    else:
-                        self.advance(n)
+                        if absorbing:
+                            self._absorb(k)
                     self._sample()
                     while snap_times and self.t >= snap_times[0] - 1e-9:
                         snap_times.pop(0)

@@ -8,3 +8,6 @@ end_margin: 6.0
 tip_window: 0.5
 # centered only: length (xi) of the centred seed crack
 seed_length: 10.0
+# treadmill only: absorbing layers at both ends of the window, width in xi (null: W/10) and strength
+sponge_width: null
+sponge_strength: 10.0

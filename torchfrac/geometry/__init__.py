@@ -34,7 +34,9 @@ def make_geometry(g: Any) -> Strip | Treadmill | Centered:
         return Strip(crack_tip=float(g.crack_tip), end_margin=float(g.end_margin))
     if kind == "treadmill":
         return Treadmill(crack_tip=float(g.crack_tip), end_margin=float(g.end_margin),
-                         tip_window=float(g.tip_window))
+                         tip_window=float(g.tip_window),
+                         sponge_width=None if g.sponge_width is None else float(g.sponge_width),
+                         sponge_strength=float(g.sponge_strength))
     if kind == "centered":
         return Centered(seed_length=float(g.seed_length), end_margin=float(g.end_margin))
     raise ValueError(f"geometry.kind={kind!r} is unknown; allowed: {', '.join(KINDS)}")

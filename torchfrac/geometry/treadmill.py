@@ -4,10 +4,27 @@ Whenever a member's tip passes ``x_w = tip_window W`` by at least one cell, that
 shift left by ``k = floor((x_tip - x_w)/dx)`` whole columns: the ``k`` leftmost columns (the far
 wake) are dropped, and ``k`` columns of intact material enter at the right in the background state at
 rest (phi = 1 times the material's quenched noise, u = (0, eps_yy y), p = 0). Members shift
-independently. The left and right columns stay rollers (u_x = 0, u_y free): the new left column's
-u_x and p_x are set to 0, which is the state of the relaxed far wake (each half of the broken strip
-translated rigidly by its grip). The shift is a tensor operation between step blocks, so every step
-path (eager, fused C++, compiled, Triton) runs unchanged inside a block.
+independently. The material's velocity moves with it (a node that becomes the left edge keeps its
+velocity while half of its lumped mass leaves with the dropped cells). The right column stays a
+roller at the background state. Left edge in the wake: a roller at the wake's own lateral position,
+u_x held at the value the column has when it becomes the edge (p_x = 0), u_y free. In the relaxed far
+wake (each half of the broken strip translated rigidly by its grip) that value is 0; holding it
+rather than resetting it to 0 keeps the shift from straining the new edge cells (zeroing it added
+1 % of the entering energy per shift 20 xi behind the tip in a 10 xi strip). The shift is a
+tensor operation between step blocks, so every step path (eager, fused C++, compiled, Triton) runs
+unchanged inside a block.
+
+Open ends. The window's left and right columns are artificial ends of an infinite strip, and with
+reflecting rollers alone a treadmill pumps energy into the waves trapped between them: the right
+end advances into the material at the crack speed (~0.95 c_s), so each reflection there gains energy
+like a mirror moving into the wave (measured: H = 10.3 xi, W = 2 H, G0/Gamma0 = 1.3, the kinetic
+energy followed a plain strip's for 200 tau, then grew from 17 to 56 e_c xi^2 in 60 tau and the run
+broke down). So both ends carry absorbing layers (sponges) of width ``sponge_width`` (default W/10)
+that damp the momentum toward rest, ``p -> p exp(-gamma(x) dt_block)`` between step blocks, with
+``gamma = sponge_strength c_s / sponge_width (1 - distance/sponge_width)^2`` (strength 10: a shear wave
+crossing the layer twice loses e^-6.7 of its amplitude; the quadratic ramp keeps the layer's own
+reflection small). The background (at rest) is untouched. The absorbed kinetic energy and the energy
+the shifts bring in and drop are ``treadmill_energy``.
 
 Positions are reported in the material frame: ``x_material = x_window + window_offset``.
 """
@@ -28,8 +45,17 @@ class Treadmill(Strip):
     """Edge crack in a strip whose window moves with the tip (kept near ``tip_window W``)."""
 
     tip_window: float = 0.5
+    sponge_width: float | None = None
+    sponge_strength: float = 10.0
     kind = "treadmill"
     moving_window = True
+
+    def sponge_rate(self, grid: Grid, beta: np.ndarray) -> np.ndarray:
+        """Damping rate gamma (1/tau) of the absorbing end layers, ``[B, nx]`` (beta = c_s in xi/tau per member)."""
+        L = self.sponge_width if self.sponge_width is not None else 0.1 * grid.W
+        x = np.arange(grid.nx) * grid.dx
+        ramp = np.clip(1.0 - x / L, 0.0, None) ** 2 + np.clip(1.0 - (grid.W - x) / L, 0.0, None) ** 2
+        return self.sponge_strength * np.asarray(beta, dtype=np.float64)[:, None] / L * ramp[None, :]
 
     def window_x(self, grid: Grid) -> float:
         """x (xi, window frame) where the tip is kept."""

@@ -55,8 +55,9 @@ SERIES_ATTRS: dict[str, tuple[str, str]] = {
     "dissipated_energy": ("e_c xi^2", "cumulative dissipated energy int 2D dt"),
     "total_energy": ("e_c xi^2", "kinetic + potential + dissipated energy"),
     "window_offset": ("xi", "treadmill window offset: x_material = x_window + window_offset (0 in a fixed strip)"),
-    "treadmill_energy": ("e_c xi^2", ("cumulative energy brought in by treadmill shifts (entering stretched "
-                                      "material minus the dropped wake); total_energy - treadmill_energy is conserved")),
+    "treadmill_energy": ("e_c xi^2", ("cumulative energy exchanged through a treadmill's open ends (entering "
+                                      "stretched material, minus the dropped wake and the waves absorbed in the end "
+                                      "layers); total_energy - ramp_work - treadmill_energy is conserved")),
     "ramp_work": ("e_c xi^2", ("cumulative work of the load ramp (init.ramp_time: energy added by the uniform "
                                "stretch increments); total_energy - ramp_work - treadmill_energy is conserved")),
     "applied_eps_yy": ("1", "background strain eps_yy applied at the time (the load ramp raises it to eps_yy)"),

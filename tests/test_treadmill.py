@@ -1,0 +1,121 @@
+"""The treadmill (geometry=treadmill): column shifts, their energy, the material frame, a long strip's v(d)."""
+
+import numpy as np
+import torch
+
+import torchfrac
+from torchfrac.diagnostics import tip_position
+from torchfrac.geometry import GAMMA0_OVER_ECXI, shift_fields
+from torchfrac.materials import uniaxial_energy
+from torchfrac.model import cell_weights, nodal_mass, strain_energy
+from torchfrac.simulation import Simulation
+
+QUIET = ["output.progress=false", "output.checkpoint_interval=null"]
+NARROW = ["geometry.H=10.29", "load.G0_over_Gamma0=1.3", "geometry.end_margin=3"]
+
+
+def test_shift_moves_each_member_by_its_own_columns_and_fills_from_the_entering_fields():
+    gen = torch.Generator().manual_seed(0)
+    x = torch.rand(3, 2, 4, 9, generator=gen, dtype=torch.float64)
+    enter = torch.rand(3, 2, 4, 9, generator=gen, dtype=torch.float64)
+    k = torch.tensor([0, 2, 5])
+    out = shift_fields({"x": x}, k, {"x": enter})["x"]
+    assert torch.equal(out[0], x[0])
+    assert torch.equal(out[1, ..., :7], x[1, ..., 2:]) and torch.equal(out[1, ..., 7:], enter[1, ..., 7:])
+    assert torch.equal(out[2, ..., :4], x[2, ..., 5:]) and torch.equal(out[2, ..., 4:], enter[2, ..., 4:])
+
+
+def _cell_energy(m, s):
+    """Per-cell T + U (e_c xi^2) ``[ny-1, nx-1]`` of member 0: elastic + surface energy of the cell and a quarter of
+    the kinetic energy of each of its corner nodes (their mass is lumped from the cells)."""
+    from torchfrac.grid import cell_avg, edge_diff
+
+    _, g_c, _ = cell_weights(m, s.phi)
+    Wc, _ = strain_energy(m, s.u, need_stress=False)
+    E = edge_diff(s.phi, m.st)
+    dx2 = m.grid.dx ** 2
+    el = dx2 * (g_c + m.residual) * Wc / m.ec
+    surf = dx2 * (0.5 * (E * E).sum(dim=1, keepdim=True) + (1.0 - g_c))
+    M = nodal_mass(m, g_c)
+    v2 = ((s.p / M) ** 2).sum(dim=1, keepdim=True)
+    kin = dx2 * (g_c + m.residual) * cell_avg(v2, m.st) / (2.0 * m.ec * m.beta**2)
+    return (el + surf + kin)[0, 0]
+
+
+def test_a_shift_brings_in_only_the_stretched_material_and_drops_the_wake():
+    """The energy a shift adds is the energy of the entering cells (intact, stretched, at rest: (1 + eta) W(eps) dx^2
+    per cell) minus that of the dropped cells; the cells that stay keep their energy, apart from the new left edge
+    (whose x-momentum is held: 1e-4 of the entering energy here)."""
+    sim = Simulation.from_config(torchfrac.compose([*QUIET, *NARROW, "geometry=treadmill", "geometry.W=41.16",
+                                                    "dtype=float64", "time.t_end=30"]))
+    sim.run()
+    m, s0 = sim.model, sim.state
+    before = _cell_energy(m, s0)
+    win = sim.geometry.window_x(sim.grid)
+    k = 4
+    e_tm, cols = float(sim.treadmill_energy[0]), int(sim.window_columns[0])
+    sim._shift(np.array([win + (k + 0.5) * sim.grid.dx]))
+    assert cols > 0 and int(sim.window_columns[0]) == cols + k
+    added = float(sim.treadmill_energy[0]) - e_tm
+    W0 = uniaxial_energy(float(sim.eps_applied[0]), "neo_hookean") / float(m.ec[0, 0, 0, 0])
+    entering = k * (sim.grid.ny - 1) * sim.grid.dx**2 * (1.0 + m.residual) * W0
+    dropped = float(before[:, :k].sum())
+    assert abs(added - (entering - dropped)) < 2e-4 * entering, (added, entering, dropped)
+    after = _cell_energy(m, sim.state)
+    assert torch.allclose(after[:, 1:-k], before[:, k + 1:], rtol=1e-10, atol=1e-14)  # the rest moved unchanged
+    assert torch.equal(sim.state.u[0, 0, :, 0], s0.u[0, 0, :, k])  # the edge keeps its lateral position
+    assert torch.equal(sim.state.p[0, 0, :, 0], torch.zeros_like(sim.state.p[0, 0, :, 0]))  # and is held there
+    assert torch.equal(sim.state.phi[0, 0, :, -k:], torch.ones_like(sim.state.phi[0, 0, :, -k:]))
+
+
+def _binned_speed(ds, edges):
+    """Mean speed (c_s) over bins of the propagation distance d (xi): distance over time."""
+    d, t = ds.d.values[0], ds.time.values
+    tt = np.interp(edges, d, t)
+    return np.diff(edges) / np.diff(tt) / float(ds.beta.values[0])
+
+
+def test_treadmill_matches_a_long_strip():
+    """H = 10.3 xi, G0/Gamma0 = 1.3: a treadmill of W = 4 H and a strip long enough for the same path give the same
+    v(d) (2.5 xi bins) within 1 % over d = 5..50 xi; the tip stays at the window point while tip_x grows."""
+    common = [*QUIET, *NARROW, "time.t_end=200"]
+    tread = Simulation.from_config(torchfrac.compose([*common, "geometry=treadmill", "geometry.W=41.16",
+                                                      "output.snapshot_times=[150]"])).run()
+    seed = 0.5 * 41.16
+    plain = Simulation.from_config(torchfrac.compose([*common, "geometry.W=81.9", f"geometry.crack_tip={seed / 81.9}"])
+                                   ).run()
+    edges = np.arange(5.0, 50.01, 2.5)
+    vt, vp = _binned_speed(tread, edges), _binned_speed(plain, edges)
+    assert np.abs(vt / vp - 1).max() < 0.01, np.round(vt / vp - 1, 4)
+    off = tread.window_offset.values[0]
+    win_x = tread.tip_x.values[0] - off
+    assert off[-1] > 40 and tread.tip_x.values[0, -1] > 41.16 + seed
+    assert (np.abs(win_x[20:] - seed) < 1.5).all()  # the tip is kept near tip_window W
+    # a snapshot's window offset maps its window to the material frame: its tip is the series' tip_x
+    i = int(np.argmin(np.abs(tread.time.values - 150)))
+    snap_off = float(tread.snapshot_window_offset.values[0, 0])
+    assert np.allclose(tread.x_material.values[0, 0], tread.x.values + snap_off)
+    phi = torch.from_numpy(tread.phi.values[0, 0][None, None].astype(np.float64))
+    x_snap = float(tip_position(phi, 0.21, float(tread.y.values[0]))[0][0]) + snap_off
+    assert abs(x_snap - float(tread.tip_x.values[0, i])) < 1e-4, (x_snap, float(tread.tip_x.values[0, i]))
+    bal = (tread.total_energy - tread.ramp_work - tread.treadmill_energy).values[0]
+    assert np.abs(bal - bal[0]).max() < 2e-4 * abs(bal[0]), np.abs(bal - bal[0]).max()
+
+
+def test_a_treadmill_crack_runs_ten_windows():
+    ds = Simulation.from_config(torchfrac.compose([*QUIET, *NARROW, "geometry=treadmill", "geometry.W=10.29",
+                                                   "time.t_end=500"])).run()
+    travelled = float(ds.tip_x.values[0, -1] - ds.tip_x.values[0, 0])
+    assert travelled > 10 * 10.29, travelled
+    assert int(ds.final_status.values[0]) == 0 and np.isfinite(ds.G.values[0, 10:]).any()
+    assert float(ds.G_steady.values[0, -50:].mean()) * GAMMA0_OVER_ECXI > 0
+
+
+def test_treadmill_runs_the_same_on_every_cpu_step_path():
+    """The shift is a tensor operation between step blocks: eager and fused C++ steps shift alike (float64)."""
+    cfg = [*QUIET, *NARROW, "geometry=treadmill", "geometry.W=20.37", "time.t_end=18", "dtype=float64"]
+    eager = Simulation.from_config(torchfrac.compose([*cfg, "solver.compile=false"])).run()
+    fast = Simulation.from_config(torchfrac.compose([*cfg, "solver.compile=auto"])).run()
+    assert np.array_equal(eager.window_offset.values, fast.window_offset.values)
+    assert eager.window_offset.values[0, -1] > 1.0
+    assert np.allclose(eager.tip_x.values, fast.tip_x.values, rtol=0, atol=1e-8)
