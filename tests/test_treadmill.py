@@ -5,7 +5,7 @@ import torch
 
 import torchfrac
 from torchfrac.diagnostics import tip_position
-from torchfrac.geometry import GAMMA0_OVER_ECXI, shift_fields
+from torchfrac.geometry import GAMMA0_OVER_ECXI, shift_fields, stretched_u
 from torchfrac.materials import uniaxial_energy
 from torchfrac.model import cell_weights, nodal_mass, strain_energy
 from torchfrac.simulation import Simulation
@@ -66,6 +66,9 @@ def test_a_shift_brings_in_only_the_stretched_material_and_drops_the_wake():
     assert torch.equal(sim.state.u[0, 0, :, 0], s0.u[0, 0, :, k])  # the edge keeps its lateral position
     assert torch.equal(sim.state.p[0, 0, :, 0], torch.zeros_like(sim.state.p[0, 0, :, 0]))  # and is held there
     assert torch.equal(sim.state.phi[0, 0, :, -k:], torch.ones_like(sim.state.phi[0, 0, :, -k:]))
+    # the right edge is a grip at the background state: the run kept it there, so entering columns meet no kink
+    bg = stretched_u(sim.grid, torch.tensor(sim.eps_applied, dtype=torch.float64))
+    assert torch.allclose(s0.u[..., -1], bg[..., -1], rtol=0, atol=1e-12)
 
 
 def _binned_speed(ds, edges):

@@ -169,7 +169,8 @@ class Simulation:
         m = self.cfg.material
         return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min, j_guard=m.J_guard,
                           residual=m.residual, void_quench=m.void_quench,
-                          phi_keep=self.cfg.time.phi_keep, free=free_mask(self.grid, dtype, self.device), dtype=dtype,
+                          phi_keep=self.cfg.time.phi_keep, free=free_mask(self.grid, dtype, self.device,
+                                                                   hold_right=self.geometry.moving_window), dtype=dtype,
                           stencil=self.cfg.grid.stencil,
                           device=self.device)
 

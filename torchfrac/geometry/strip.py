@@ -37,13 +37,16 @@ def seed_crack_phi(grid: Grid, tip_x: float) -> np.ndarray:
     return segment_phi(grid, -math.inf, tip_x)
 
 
-def free_mask(grid: Grid, dtype: torch.dtype, device) -> torch.Tensor:
-    """``[1, 2, ny, nx]``: 1 on free DOF; top/bottom rows held, left/right columns ``u_x`` held."""
+def free_mask(grid: Grid, dtype: torch.dtype, device, hold_right: bool = False) -> torch.Tensor:
+    """``[1, 2, ny, nx]``: 1 on free DOF; top/bottom rows held, left/right columns ``u_x`` held (rollers);
+    with ``hold_right`` the right column's ``u_y`` too (a treadmill's grip at the background state)."""
     m = torch.ones(1, 2, grid.ny, grid.nx, dtype=dtype, device=device)
     m[:, :, 0, :] = 0
     m[:, :, -1, :] = 0
     m[:, 0, :, 0] = 0
     m[:, 0, :, -1] = 0
+    if hold_right:
+        m[:, 1, :, -1] = 0
     return m
 
 

@@ -5,8 +5,12 @@ shift left by ``k = floor((x_tip - x_w)/dx)`` whole columns: the ``k`` leftmost 
 wake) are dropped, and ``k`` columns of intact material enter at the right in the background state at
 rest (phi = 1 times the material's quenched noise, u = (0, eps_yy y), p = 0). Members shift
 independently. The material's velocity moves with it (a node that becomes the left edge keeps its
-velocity while half of its lumped mass leaves with the dropped cells). The right column stays a
-roller at the background state. Left edge in the wake: a roller at the wake's own lateral position,
+velocity while half of its lumped mass leaves with the dropped cells). The right column is a grip
+at the background state (u_x = 0 and u_y = eps_yy y held), so the columns that enter continue it
+without a kink. (As a roller with u_y free, the columns next to it drifted away from the background
+while the crack's field reached them, every shift then put a strained junction next to the fresh
+columns, and at H = 20 xi, eps_yy = 25 % the energy it brought in grew exponentially: the kinetic
+energy went from 5 to 3000 e_c xi^2 in 20 tau, the same at dt/2.) Left edge in the wake: a roller at the wake's own lateral position,
 u_x held at the value the column has when it becomes the edge (p_x = 0), u_y free. In the relaxed far
 wake (each half of the broken strip translated rigidly by its grip) that value is 0; holding it
 rather than resetting it to 0 keeps the shift from straining the new edge cells (zeroing it added
