@@ -22,8 +22,8 @@ from torchfrac.stepper import init_fn
 
 
 def strip(H=8.4, W=16.8, dx=0.21, G=2.6, ell0=0.29, beta=0.28, tip=0.5, dtype=torch.float64, relax_u=True,
-          elasticity="neo_hookean", mass="degraded"):
-    """A cracked, stretched strip: (model, state, grid)."""
+          elasticity="neo_hookean", mass="degraded", relax_tol=1e-8):
+    """A cracked, stretched strip: (model, state, grid); u relaxed to ``relax_tol`` with the seed phi held."""
     grid = grid_from_lengths(H, W, dx)
     Gs = G if isinstance(G, (list, tuple)) else [G]
     eps = [background_strain(g, ell0, grid.H, elasticity) for g in Gs]
@@ -33,7 +33,7 @@ def strip(H=8.4, W=16.8, dx=0.21, G=2.6, ell0=0.29, beta=0.28, tip=0.5, dtype=to
     phi = torch.from_numpy(seed_crack_phi(grid, tip * grid.W)).expand(B, 1, -1, -1).clone()
     u = stretched_u(grid, torch.tensor(eps, dtype=torch.float64))
     if relax_u:
-        u, _ = relax(m64, u, phi, tol=1e-8)
+        u, _ = relax(m64, u, phi, tol=relax_tol)
     m = make_model(grid, [ec_over_mu(ell0)] * B, [beta] * B, elasticity=elasticity, mass=mass,
                    free=free_mask(grid, dtype, "cpu"), dtype=dtype)
     s = init_fn(m, u.to(dtype), torch.zeros_like(u, dtype=dtype), phi.to(dtype))

@@ -4,22 +4,14 @@ the contour; on a moving crack it is the energy flowing to the tip."""
 import numpy as np
 import pytest
 import torch
+from helpers import strip
 
 import torchfrac
 from torchfrac.diagnostics import tip_position
 from torchfrac.diagnostics.jintegral import contour_parts, energy_release_rate
-from torchfrac.geometry import (
-    GAMMA0_OVER_ECXI,
-    background_strain,
-    ec_over_mu,
-    free_mask,
-    grid_from_lengths,
-    seed_crack_phi,
-    stretched_u,
-)
+from torchfrac.geometry import GAMMA0_OVER_ECXI
 from torchfrac.grid import edge_diff
-from torchfrac.model import cell_weights, elastic_energy, make_model
-from torchfrac.relax import relax
+from torchfrac.model import cell_weights, elastic_energy
 from torchfrac.simulation import Simulation
 from torchfrac.state import State
 
@@ -38,14 +30,10 @@ def test_J_at_rest_is_the_static_energy_release_rate_and_does_not_depend_on_the_
     """Seed cracks of lengths a and a + 10 dx, u relaxed with phi held: -dU/da (fixed grips) from the two elastic
     energies equals the steady-state J at rest (Rice's J) on every contour outside the tip's zone. (Both are
     0.88 G0 here, not G0: the broken band of the discrete crack keeps some elastic energy, docs/numerics.md.)"""
-    grid = grid_from_lengths(20.37, 60.06, 0.21)
-    eps = background_strain(0.5, 0.29, grid.H)
-    m = make_model(grid, [ec_over_mu(0.29)], [0.28], free=free_mask(grid, torch.float64, "cpu"))
     out = []
     for k in (0, 10):
-        phi = torch.from_numpy(seed_crack_phi(grid, 30.03 + k * grid.dx))[None, None].clone()
-        u, _ = relax(m, stretched_u(grid, torch.tensor([eps], dtype=torch.float64)), phi, tol=1e-9)
-        out.append((float(elastic_energy(m, u, phi)[0]), u, phi))
+        m, s, grid = strip(H=20.37, W=60.06, G=0.5, tip=(30.03 + k * 0.21) / 60.06, relax_tol=1e-9)
+        out.append((float(elastic_energy(m, s.u, s.phi)[0]), s.u, s.phi))
     dUda = -(out[1][0] - out[0][0]) / (10 * grid.dx) / GAMMA0_OVER_ECXI
     Js = [float(_static_J(m, out[0][1], out[0][2], L, L)[0]) for L in (2.0, 4.0, 6.0)]
     assert all(abs(J / dUda - 1) < 2e-3 for J in Js), (dUda, Js)
