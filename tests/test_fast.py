@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from helpers import load_script, strip
+from helpers import import_triton, kernels_required, load_script, strip
 
 import torchfrac
 from torchfrac.kernels import cpu_kernel, fast
@@ -20,7 +20,8 @@ from torchfrac.stepper import step_fn
 
 TINY = ["geometry.H=4.41", "geometry.W=8.4", "geometry.end_margin=1", "time.t_end=1", "output.progress=false",
         "init=released"]
-needs_compile = pytest.mark.skipif(not compile_available("cpu"), reason="no C++ compiler for torch.compile")
+needs_compile = pytest.mark.skipif(not kernels_required() and not compile_available("cpu"),
+                                   reason="no C++ compiler for torch.compile")
 
 
 def _rel(a, b):
@@ -123,7 +124,7 @@ def test_cuda_kernel_leaves_the_cpu_path_alone():
 
 def test_fused_cuda_kernel_falls_back_to_the_staged_step_where_unsupported(caplog):
     """A model the fused Triton kernel cannot run (here: a CPU model) gets the staged step, with a warning."""
-    pytest.importorskip("triton")
+    import_triton()
     m = Simulation.from_config(torchfrac.compose(TINY)).model
     with caplog.at_level(logging.WARNING, logger="torchfrac"):
         _, path = fast._cuda_step(m, 0.005, "fused")
@@ -137,15 +138,21 @@ def test_run_clock_starts_after_the_step_path_is_built(monkeypatch):
 
     from torchfrac import simulation
 
+    build_cost = 1.0e4  # seconds the build takes on a clock the test controls (no sleeping, no real timing)
+    offset = [0.0]
+    real = time.perf_counter
+    monkeypatch.setattr(simulation._time, "perf_counter", lambda: real() + offset[0])
+
     def slow_build(*args, **kw):
-        time.sleep(1.0)
+        offset[0] += build_cost
         return make_advance(*args, **kw)
 
     monkeypatch.setattr(simulation, "make_advance", slow_build)
     sim = Simulation.from_config(torchfrac.compose(TINY))
-    t0 = time.perf_counter()
+    assert offset[0] == 0, "the step path is built by run(), not before"
     sim.run()
-    assert time.perf_counter() - t0 >= 1.0 and sim.wall_time < time.perf_counter() - t0 - 0.9
+    assert offset[0] == build_cost
+    assert 0 < sim.wall_time < build_cost
 
 
 @pytest.mark.parametrize("value", ["maybe", "yes", "1"])

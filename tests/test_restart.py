@@ -133,19 +133,35 @@ def _cli(args, **kw):
     return [sys.executable, "-m", "torchfrac", *args], kw
 
 
-def _wait_for_records(proc, part: Path, n: int, timeout: float = 180.0) -> int:
+# The child CLI of the kill/SIGTERM test: torchfrac's own entry point, paused (by the test, not by a clock) once
+# a checkpoint is written with at least N records streamed, until the parent has sent its signal and says go.
+PAUSED_CLI = """
+import sys, time
+from pathlib import Path
+import torchfrac.simulation as sim
+ready, go, n = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3])
+save = sim.Simulation.save_checkpoint
+def paused_save(self, *args, **kw):
+    out = save(self, *args, **kw)
+    if len(self.recorder.series.time) >= n and not ready.exists():
+        ready.touch()
+        while not go.exists():
+            time.sleep(0.01)
+    return out
+sim.Simulation.save_checkpoint = paused_save
+sys.argv = ["torchfrac", *sys.argv[4:]]
+from torchfrac.cli import main
+main()
+"""
+
+
+def _wait_for(proc, flag: Path, timeout: float = 300.0) -> None:
+    """Until the child touches ``flag`` (it then waits for the parent); fail if it exits first."""
     t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        assert proc.poll() is None, "the run ended before it could be stopped"
-        if part.exists() and (part.parent / "checkpoint.pt").exists():
-            try:
-                with xr.open_dataset(part) as ds:
-                    if ds.sizes["time"] >= n:
-                        return ds.sizes["time"]
-            except (OSError, ValueError):
-                pass
+    while not flag.exists():
+        assert proc.poll() is None, "the run ended before it reached its pause: " + proc.stderr.read()
+        assert time.monotonic() - t0 < timeout, "the run did not reach its pause"
         time.sleep(0.05)
-    raise AssertionError("no records appeared")
 
 
 @pytest.fixture(scope="module")
@@ -161,11 +177,15 @@ def reference(tmp_path_factory):
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_killed_run_leaves_readable_output_and_resumes_to_the_same_file(tmp_path, reference, sig):
     run1 = tmp_path / "run1"
-    proc = subprocess.Popen([sys.executable, "-m", "torchfrac", *CLI, f"hydra.run.dir={run1}"],
+    ready, go = tmp_path / "paused", tmp_path / "go"
+    proc = subprocess.Popen([sys.executable, "-c", PAUSED_CLI, str(ready), str(go), "10", *CLI, f"hydra.run.dir={run1}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_for_records(proc, run1 / "run.partial.nc", 10)
+        _wait_for(proc, ready)
+        with xr.open_dataset(run1 / "run.partial.nc") as part:
+            assert part.sizes["time"] >= 10 and (run1 / "checkpoint.pt").exists()
         proc.send_signal(sig)
+        go.touch()
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
@@ -227,18 +247,22 @@ def test_output_size_is_estimated_and_capped(tmp_path):
 
 
 def test_sigint_in_process_stops_with_checkpoint_and_complete_file(tmp_path):
-    import threading
-
     cfg = _cfg(tmp_path / "run.nc", time__t_end=500.0, load__G0_over_Gamma0=0.8)  # arrests: runs until stopped
     sim = Simulation.from_config(cfg)
+    sample = sim._sample
+    sent = []
+
+    def sample_then_interrupt():  # the user's Ctrl-C, sent at the third sample (an event, not a clock)
+        sample()
+        if len(sim.recorder.series.time) == 3:
+            sent.append(sim.t)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    sim._sample = sample_then_interrupt
     before = signal.getsignal(signal.SIGINT)  # Python's default_int_handler, or SIG_IGN under nohup / a background job
-    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    try:
-        sim.run()
-    finally:
-        timer.cancel()
-    assert sim.run_status == "interrupted by SIGINT" and 0 < sim.t < 500.0
+    sim.run()
+    assert sim.run_status == "interrupted by SIGINT" and sent == [pytest.approx(1.0)]
+    assert sim.t == pytest.approx(1.0), "it stops at the end of the output interval the signal came in"
     assert signal.getsignal(signal.SIGINT) is before, "the handler is restored"
     with xr.open_dataset(tmp_path / "run.nc") as ds:
         assert ds.attrs["run_status"] == "interrupted by SIGINT"
