@@ -23,9 +23,23 @@ def test_list_values_make_a_cartesian_batch():
     assert {m.seed for m in r.members} == {1, 2}
 
 
-def test_presets_compose():
-    for over in (["material=linear"], ["material=constant_mass"], ["noise=quenched"], ["init=released"]):
-        resolve(torchfrac.compose(over))
+@pytest.mark.parametrize("override, key, value", [
+    ("material=linear", "material.elasticity", "linear"),
+    ("material=constant_mass", "material.mass", "constant"),
+    ("noise=quenched", "noise.amplitude", 1.0e-3),
+    ("init=released", "init.start", "released"),
+    ("init=relaxed", "init.start", "relaxed"),
+    ("geometry=treadmill", "geometry.kind", "treadmill"),
+    ("geometry=centered", "geometry.kind", "centered"),
+])
+def test_config_groups_set_what_they_name(override, key, value):
+    """Each group option composes, validates, and sets its key (and only the default differs without it)."""
+    from omegaconf import OmegaConf
+
+    cfg = torchfrac.compose([override])
+    assert OmegaConf.select(cfg, key) == value
+    assert OmegaConf.select(torchfrac.compose(), key) != value
+    assert len(resolve(cfg).members) == 1
 
 
 @pytest.mark.parametrize(
@@ -64,18 +78,18 @@ def test_presets_compose():
 )
 def test_bad_input_names_the_key(override, key):
     cfg = torchfrac.compose([*TINY, override])
-    with pytest.raises(ValueError) as err:
+    with pytest.raises(ConfigError) as err:
         Simulation.from_config(cfg)
-    assert key in str(err.value)
+    assert f"{key}=" in str(err.value) or f"key {key!r}" in str(err.value), str(err.value)
 
 
 def test_dt_above_stability_limit_says_so():
-    with pytest.raises(ValueError, match="stability limit"):
+    with pytest.raises(ConfigError, match="stability limit"):
         Simulation.from_config(torchfrac.compose([*TINY, "time.dt=0.02"]))
 
 
 def test_non_whole_cells_suggests_valid_lengths():
-    with pytest.raises(ValueError, match="not a whole number of cells.*4.2"):
+    with pytest.raises(ConfigError, match="not a whole number of cells.*4.2"):
         Simulation.from_config(torchfrac.compose([*TINY, "geometry.H=4.3"]))
 
 

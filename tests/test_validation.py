@@ -1,4 +1,7 @@
-"""Property-based: random and malformed configs either run or fail with a clean ConfigError/ValueError."""
+"""Property-based: random and malformed configs either run or fail with a ConfigError that names a key they set.
+
+Any other exception (a ValueError from the numerics included) fails these tests: it is a bug, not a refusal.
+"""
 
 from __future__ import annotations
 
@@ -50,6 +53,24 @@ def nest(flat: dict[str, object]) -> dict:
 
 
 KEYS = sorted(DEFAULTS)
+
+
+def given_keys(cfg: dict, prefix: str = "") -> set[str]:
+    """Every dotted key path set in ``cfg`` and its parents (``{"a": {"b": 1}}`` gives ``a`` and ``a.b``)."""
+    out: set[str] = set()
+    for k, v in cfg.items():
+        path = f"{prefix}{k}"
+        out.add(path)
+        if isinstance(v, dict):
+            out |= given_keys(v, path + ".")
+    return out
+
+
+def assert_names_a_given_key(err: ConfigError, cfg: dict) -> None:
+    """The refusal names (``key=``, ``'key'`` or ``key[i]``) one of the keys the config set."""
+    msg = str(err)
+    keys = given_keys(cfg)
+    assert any(f"{k}=" in msg or f"'{k}'" in msg or f"{k}[" in msg for k in keys), (msg, sorted(keys))
 key_st = st.one_of(st.sampled_from(KEYS), st.sampled_from(["material.youngs_modulus", "bogus", "time.dt.sub", "grid"]))
 
 
@@ -67,7 +88,7 @@ def test_validation_accepts_or_names_the_problem(cfg):
     try:
         r = resolve(cfg)
     except ConfigError as e:
-        assert "=" in str(e) or "key" in str(e)
+        assert_names_a_given_key(e, cfg)
         return
     assert len(r.members) >= 1
     for m in r.members:
@@ -89,7 +110,8 @@ def test_random_configs_run_or_fail_cleanly(cfg):
         merged.time.t_end = 0.1  # keep the run short; validation of t_end is covered above
     try:
         sim = Simulation.from_config(merged)
-    except ValueError:
+    except ConfigError as e:
+        assert_names_a_given_key(e, {**TINY, **cfg} if cfg else TINY)
         return
     if sim.grid.n_cells > 50_000 or math.ceil(sim.cfg.time.t_end / sim.dt) > 2000:
         return  # valid, but too big for a unit test

@@ -22,9 +22,10 @@ import os
 
 os.environ.setdefault("THP_MEM_ALLOC_ENABLE", "1")
 
-__all__ = ["Simulation", "__version__", "compose", "simulate"]
+__all__ = ["ConfigError", "Simulation", "__version__", "compose", "simulate"]
 __version__ = "0.1.0"
-_LAZY = {"Simulation": "torchfrac.simulation", "simulate": "torchfrac.simulation", "compose": "torchfrac.config"}
+_LAZY = {"Simulation": "torchfrac.simulation", "simulate": "torchfrac.simulation", "compose": "torchfrac.config",
+         "ConfigError": "torchfrac.errors"}
 
 
 def __getattr__(name: str):

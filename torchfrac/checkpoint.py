@@ -32,6 +32,8 @@ from typing import Any
 
 import torch
 
+from torchfrac.errors import ConfigError
+
 FORMAT = "torchfrac-checkpoint"
 FORMAT_VERSION = 2  # 2: treadmill window offsets and energy, J-integral series (torchfrac 0.2)
 FILENAME = "checkpoint.pt"
@@ -85,7 +87,7 @@ def checkpoint_path(where: str | os.PathLike[str]) -> Path:
     if p.is_dir():
         p = p / FILENAME
     if not p.is_file():
-        raise ValueError(f"resume={str(where)!r}: no checkpoint file {str(p)!r}")
+        raise ConfigError(f"resume={str(where)!r}: no checkpoint file {str(p)!r}")
     return p
 
 
@@ -95,11 +97,11 @@ def load_checkpoint(where: str | os.PathLike[str]) -> dict[str, Any]:
     try:
         ck = torch.load(p, map_location="cpu", weights_only=True)
     except (RuntimeError, OSError, EOFError, ValueError, pickle.UnpicklingError) as e:
-        raise ValueError(f"resume={str(where)!r}: {str(p)!r} is not a readable torchfrac checkpoint ({e})") from None
+        raise ConfigError(f"resume={str(where)!r}: {str(p)!r} is not a readable torchfrac checkpoint ({e})") from None
     if not isinstance(ck, dict) or ck.get("format") != FORMAT:
-        raise ValueError(f"resume={str(where)!r}: {str(p)!r} is not a torchfrac checkpoint")
+        raise ConfigError(f"resume={str(where)!r}: {str(p)!r} is not a torchfrac checkpoint")
     if ck.get("format_version") != FORMAT_VERSION:
-        raise ValueError(f"resume={str(where)!r}: checkpoint format {ck.get('format_version')} is not the supported "
+        raise ConfigError(f"resume={str(where)!r}: checkpoint format {ck.get('format_version')} is not the supported "
                          f"version {FORMAT_VERSION}")
     ck["path"] = str(p)
     return ck

@@ -15,6 +15,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, open_dict
 
 from torchfrac.config import CONF_DIR, register_configs
+from torchfrac.errors import ConfigError
 
 log = logging.getLogger("torchfrac")
 
@@ -81,7 +82,7 @@ def _app(cfg: DictConfig) -> None:
     code = 0
     try:
         code = _run(cfg, out_dir, status)
-    except ValueError as e:
+    except ConfigError as e:
         log.error("%s", e)
         status.update(run_status="invalid config" if status["run_status"] == "starting" else "failed", error=str(e))
         code = 2

@@ -17,6 +17,7 @@ from typing import Any
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from torchfrac.errors import ConfigError
 from torchfrac.geometry import KINDS, grid_from_lengths
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -165,10 +166,6 @@ def register_configs() -> None:
     ConfigStore.instance().store(name="base_config", node=Config)
 
 
-class ConfigError(ValueError):
-    """An invalid config: the message names the key, the value and what is allowed."""
-
-
 def to_config(cfg: Any) -> DictConfig:
     """Merge a dict/DictConfig onto the schema; unknown keys and wrong types raise :class:`ConfigError`."""
     base = OmegaConf.structured(Config)
@@ -179,11 +176,26 @@ def to_config(cfg: Any) -> DictConfig:
             cfg = OmegaConf.create(cfg)
         return OmegaConf.merge(base, cfg)
     except OmegaConfBaseException as e:
-        key = getattr(e, "full_key", None) or "?"
+        key = getattr(e, "full_key", None) or _failing_key(base, cfg)
         msg = (getattr(e, "msg", None) or str(e)).splitlines()[0]
         raise ConfigError(f"invalid config at key {key!r}: {msg}") from None
     except (TypeError, ValueError) as e:
         raise ConfigError(f"invalid config: {e}") from None
+
+
+def _failing_key(base: DictConfig, cfg: DictConfig, prefix: str = "") -> str:
+    """The dotted key whose merge onto the schema fails (OmegaConf does not name it when a section is a scalar)."""
+    for k in cfg:
+        try:
+            OmegaConf.merge(base, {k: cfg[k]})
+        except OmegaConfBaseException:
+            sub_base, sub = OmegaConf.select(base, str(k)), cfg[k]
+            if isinstance(sub_base, DictConfig) and isinstance(sub, DictConfig):
+                return _failing_key(sub_base, sub, f"{prefix}{k}.")
+            return f"{prefix}{k}"
+        except (TypeError, ValueError):
+            return f"{prefix}{k}"
+    return prefix.rstrip(".") or "?"
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from torchfrac.errors import ConfigError
+
 # Edge differences of a node field inside one cell, in this channel order:
 # 0 Dx on the bottom edge, 1 Dx on the top edge, 2 Dy on the left edge,
 # 3 Dy on the right edge. Kernel rows are y (row 0 = lower y), columns x.
@@ -84,7 +86,7 @@ class Stencils:
     @staticmethod
     def build(dx: float, dtype: torch.dtype, device: str | torch.device, backend: str = "conv") -> Stencils:
         if backend not in STENCIL_BACKENDS:
-            raise ValueError(f"grid.stencil={backend!r} is unknown; allowed: {list(STENCIL_BACKENDS)}")
+            raise ConfigError(f"grid.stencil={backend!r} is unknown; allowed: {list(STENCIL_BACKENDS)}")
         k = torch.tensor(_EDGE_KERNELS, dtype=torch.float64).unsqueeze(1) / dx
         avg = torch.full((1, 1, 2, 2), 0.25, dtype=torch.float64)
         return Stencils(

@@ -21,6 +21,8 @@ from collections.abc import Callable
 
 import torch
 
+from torchfrac.errors import ConfigError
+
 Components = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
 
 
@@ -77,7 +79,7 @@ def get_material(name: str) -> Callable:
     try:
         return MATERIALS[name]
     except KeyError:
-        raise ValueError(
+        raise ConfigError(
             f"material.elasticity={name!r} is unknown; allowed: {sorted(MATERIALS)}"
         ) from None
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import torch
 
+from torchfrac.errors import ConfigError
 from torchfrac.grid import Grid, Stencils, cell_avg, cell_avg_T, edge_diff, edge_div
 from torchfrac.materials import get_material
 from torchfrac.state import STATE_FIELDS, State
@@ -242,7 +243,7 @@ def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: s
     """Build a Model; ``ec`` and ``beta`` are per-member sequences (length B)."""
     get_material(elasticity)
     if mass not in MASS_OPTIONS:
-        raise ValueError(f"material.mass={mass!r} is unknown; allowed: {list(MASS_OPTIONS)}")
+        raise ConfigError(f"material.mass={mass!r} is unknown; allowed: {list(MASS_OPTIONS)}")
     st = Stencils.build(grid.dx, dtype, device, stencil)
     ec_t = torch.as_tensor(ec, dtype=dtype, device=device).reshape(-1, 1, 1, 1)
     beta_t = torch.as_tensor(beta, dtype=dtype, device=device).reshape(-1, 1, 1, 1)

@@ -68,7 +68,7 @@ def pick_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if name == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device='cuda' but no CUDA device is available; use device=auto or device=cpu")
+        raise ConfigError("device='cuda' but no CUDA device is available; use device=auto or device=cpu")
     return torch.device(name)
 
 

@@ -16,6 +16,7 @@ from functools import lru_cache
 
 import torch
 
+from torchfrac.errors import ConfigError
 from torchfrac.grid import Grid
 from torchfrac.model import cell_weights, elastic_force, make_model, nodal_mass
 
@@ -76,7 +77,7 @@ def check_dt(dt: float, limits: dict[str, float]) -> None:
     """Refuse a dt above either stability limit with a message naming the limit."""
     for name, lim in limits.items():
         if dt > lim:
-            raise ValueError(
+            raise ConfigError(
                 f"time.dt={dt} tau is above the {name} stability limit {lim:.4g} tau of this scheme "
                 f"(limits: " + ", ".join(f"{k} {v:.4g}" for k, v in limits.items()) + "); choose a smaller time.dt"
             )

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from torchfrac.errors import ConfigError
 from torchfrac.geometry.centered import Centered
 from torchfrac.geometry.loading import GAMMA0_OVER_ECXI, I_GAMMA, background_strain, ec_over_mu
 from torchfrac.geometry.profile import crack_profile, profile_distance
@@ -39,4 +40,4 @@ def make_geometry(g: Any) -> Strip | Treadmill | Centered:
                          sponge_strength=float(g.sponge_strength))
     if kind == "centered":
         return Centered(seed_length=float(g.seed_length), end_margin=float(g.end_margin))
-    raise ValueError(f"geometry.kind={kind!r} is unknown; allowed: {', '.join(KINDS)}")
+    raise ConfigError(f"geometry.kind={kind!r} is unknown; allowed: {', '.join(KINDS)}")

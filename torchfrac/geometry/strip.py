@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from torchfrac.errors import ConfigError
 from torchfrac.geometry.profile import crack_profile
 from torchfrac.grid import Grid
 
@@ -63,19 +64,19 @@ def grid_from_lengths(H: float, W: float, dx: float, min_cells: int = 8) -> Grid
     """Grid of a strip, refusing lengths that are not whole numbers of cells."""
     for key, val in (("geometry.H", H), ("geometry.W", W), ("grid.dx", dx)):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-            raise ValueError(f"{key}={val!r} must be a positive number (xi)")
+            raise ConfigError(f"{key}={val!r} must be a positive number (xi)")
     cells = {}
     for key, L in (("geometry.H", H), ("geometry.W", W)):
         n = L / dx
         k = round(n)
         if abs(n - k) > 1e-6 * max(1.0, n):
             lo, hi = math.floor(n), math.ceil(n)
-            raise ValueError(
+            raise ConfigError(
                 f"{key}={L} is {n:.4f} cells of grid.dx={dx}: not a whole number of cells; "
                 f"use {key}={lo * dx:.6g} ({lo} cells) or {hi * dx:.6g} ({hi} cells)"
             )
         if k < min_cells:
-            raise ValueError(f"{key}={L} gives {k} cells of grid.dx={dx}; at least {min_cells} cells are needed")
+            raise ConfigError(f"{key}={L} gives {k} cells of grid.dx={dx}; at least {min_cells} cells are needed")
         cells[key] = k
     return Grid(nx=cells["geometry.W"] + 1, ny=cells["geometry.H"] + 1, dx=float(dx))
 

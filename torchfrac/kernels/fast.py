@@ -51,6 +51,7 @@ from collections.abc import Callable
 
 import torch
 
+from torchfrac.errors import ConfigError
 from torchfrac.kernels import cpu_kernel as _ck
 from torchfrac.model import Model, dg_fn, g_fn, quench_void
 from torchfrac.state import STATE_FIELDS, State
@@ -340,7 +341,7 @@ AUTO_CPU_MIN_WORK = 1.0e8
 def fused_usable(model: Model, cpu_kernel: str = "fused") -> bool:
     """Whether ``model`` runs on the fused CPU kernel: selected, supported, and buildable here."""
     if cpu_kernel not in CPU_KERNELS:
-        raise ValueError(f"solver.cpu_kernel={cpu_kernel!r} is unknown; allowed: {', '.join(CPU_KERNELS)}")
+        raise ConfigError(f"solver.cpu_kernel={cpu_kernel!r} is unknown; allowed: {', '.join(CPU_KERNELS)}")
     return cpu_kernel == "fused" and _ck.unsupported(model) is None and _ck.available()
 
 
@@ -355,7 +356,7 @@ def resolve_mode(mode: str, model: Model, n_steps: int | None = None, cpu_kernel
     default run: 3e8); below that eager (no compile time).
     """
     if mode not in MODES:
-        raise ValueError(f"solver.compile={mode!r} is unknown; allowed: {', '.join(MODES)}")
+        raise ConfigError(f"solver.compile={mode!r} is unknown; allowed: {', '.join(MODES)}")
     dev = model.device
     if mode == "false":
         return False
@@ -363,7 +364,7 @@ def resolve_mode(mode: str, model: Model, n_steps: int | None = None, cpu_kernel
         return True
     if mode == "true":
         if not compile_available(dev):
-            raise ValueError(f"solver.compile=true but torch.compile has no backend for device {dev.type!r} here "
+            raise ConfigError(f"solver.compile=true but torch.compile has no backend for device {dev.type!r} here "
                              "(no C++ compiler on CPU / no Triton on CUDA); use solver.compile=auto or false")
         return True
     if not compile_available(dev):
@@ -404,7 +405,7 @@ def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool =
     its first call falls back to eager with a warning.
     """
     if cuda_kernel not in CUDA_KERNELS:
-        raise ValueError(f"solver.cuda_kernel={cuda_kernel!r} is unknown; allowed: {', '.join(CUDA_KERNELS)}")
+        raise ConfigError(f"solver.cuda_kernel={cuda_kernel!r} is unknown; allowed: {', '.join(CUDA_KERNELS)}")
     eager = step_loop(lambda s: step_fn(model, s, dt))
     eager.compiled, eager.path = False, "eager"
     if not resolve_mode(mode, model, n_steps, cpu_kernel):
