@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import importlib.util
+import os
+import platform
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 from torchfrac.geometry import (
@@ -38,6 +41,43 @@ def strip(H=8.4, W=16.8, dx=0.21, G=2.6, ell0=0.29, beta=0.28, tip=0.5, dtype=to
                    free=free_mask(grid, dtype, "cpu"), dtype=dtype)
     s = init_fn(m, u.to(dtype), torch.zeros_like(u, dtype=dtype), phi.to(dtype))
     return m, s, grid
+
+
+def kernels_required() -> bool:
+    """Whether a fast path that cannot be built fails the suite instead of skipping its tests.
+
+    True under CI (``CI=true``, as .ci/run sets it) or with ``TORCHFRAC_REQUIRE_KERNELS=1``; then the fused
+    CPU kernel must build (its tests fail with the compiler's message), torch.compile must find a C++
+    compiler, and Triton (in the ``test`` extra on Linux x86_64) must import.
+    """
+    if os.environ.get("TORCHFRAC_REQUIRE_KERNELS", "").strip() in ("1", "true", "yes"):
+        return True
+    return os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+
+
+def triton_expected() -> bool:
+    """Whether the ``test`` extra installs Triton on this platform (its marker in pyproject.toml)."""
+    return platform.system() == "Linux" and platform.machine() == "x86_64"
+
+
+def require_or_skip(ok: bool, what: str, why: str = "") -> None:
+    """Skip the calling test when ``what`` is missing here, or fail it when :func:`kernels_required`."""
+    if ok:
+        return
+    msg = f"{what} is not available here" + (f": {why}" if why else "")
+    if kernels_required():
+        pytest.fail(msg + " (required: CI=true or TORCHFRAC_REQUIRE_KERNELS=1)", pytrace=False)
+    pytest.skip(msg)
+
+
+def import_triton():
+    """The triton module; skip without it, fail without it when kernels are required on a platform that has it."""
+    try:
+        import triton
+    except ImportError as e:
+        require_or_skip(not triton_expected(), "triton", str(e))
+        pytest.skip(f"triton is not available on {platform.system()} {platform.machine()}")
+    return triton
 
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"

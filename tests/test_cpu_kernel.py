@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from helpers import strip
+from helpers import kernels_required, strip
 
 from torchfrac.kernels import cpu_kernel, fast
 from torchfrac.kernels.fast import make_advance
@@ -16,8 +16,17 @@ from torchfrac.model import cell_weights, nodal_mass, void_mask
 from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import init_fn, step_fn
 
-pytestmark = pytest.mark.skipif(not cpu_kernel.available(), reason="the fused CPU kernel cannot be built here")
+# Skipped where the kernel cannot be built, unless kernels are required (CI): then every test here runs and a
+# kernel that does not compile fails them with the compiler's message (test_kernel_builds shows it first).
+pytestmark = pytest.mark.skipif(not kernels_required() and not cpu_kernel.available(),
+                                reason="the fused CPU kernel cannot be built here")
 DT = 0.005
+
+
+def test_kernel_builds():
+    """The kernel builds and loads (RuntimeError with the compiler's output otherwise) and reports its ABI."""
+    lib = cpu_kernel.library()
+    assert lib.torchfrac_fused_abi() == cpu_kernel.ABI and cpu_kernel.available()
 
 
 def _rel(a, b):
@@ -98,7 +107,7 @@ def test_a_smaller_thread_team_than_asked_for_still_covers_the_grid(tmp_path):
     code = f"""
 import sys, torch
 sys.path.insert(0, {str(Path(__file__).parent)!r})
-from helpers import strip
+from helpers import kernels_required, strip
 from torchfrac.kernels import cpu_kernel
 from torchfrac.stepper import step_fn
 torch.set_num_threads(2)

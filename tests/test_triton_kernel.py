@@ -22,9 +22,9 @@ from pathlib import Path
 
 import pytest
 import torch
-from helpers import strip
+from helpers import import_triton, strip
 
-pytest.importorskip("triton")
+import_triton()
 HERE = Path(__file__).resolve().parent
 
 

@@ -4,14 +4,15 @@ import dataclasses
 
 import pytest
 import torch
-from helpers import strip
+from helpers import kernels_required, strip
 
 from torchfrac.kernels.fast import compile_available, make_advance, staged_step
 from torchfrac.model import cell_weights, kinetic_energy, nodal_mass, void_mask
 from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import init_fn, step_fn
 
-needs_compile = pytest.mark.skipif(not compile_available("cpu"), reason="no C++ compiler for torch.compile")
+needs_compile = pytest.mark.skipif(not kernels_required() and not compile_available("cpu"),
+                                   reason="no C++ compiler for torch.compile")
 
 
 def _with_void(mass="degraded"):
