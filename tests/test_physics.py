@@ -8,6 +8,7 @@ from helpers import strip
 from torchfrac.diagnostics import energies, tip_position
 from torchfrac.geometry import background_strain
 from torchfrac.grid import Grid
+from torchfrac.kernels.fast import make_advance
 from torchfrac.model import cell_weights, make_model, nodal_mass
 from torchfrac.stepper import advance, init_fn, step_fn
 
@@ -38,7 +39,7 @@ def _pulse_speed(component: int, elasticity: str, beta=0.28, dx=0.21, width=3.0,
     v[:, component] = -c0 * slope
     s = init_fn(m, u, M * v * free, phi)
     n = round(travel_time / dt)
-    s = advance(m, s, dt, n)
+    s = make_advance(m, dt, "auto")(s, n)
     prof = s.u[0, component, g.ny // 2]
     w = prof.clamp(min=0) ** 2
     xc = float((w * x).sum() / w.sum())
@@ -47,11 +48,99 @@ def _pulse_speed(component: int, elasticity: str, beta=0.28, dx=0.21, width=3.0,
 
 @pytest.mark.parametrize("elasticity", ["neo_hookean", "linear"])
 def test_wave_speeds(elasticity):
-    beta = 0.28
-    cs = _pulse_speed(1, elasticity, beta)
-    cd = _pulse_speed(0, elasticity, beta)
-    assert abs(cs / beta - 1) < 0.01, cs / beta
-    assert abs(cd / beta - 2) < 0.02, cd / beta
+    """Shear and dilatational pulses run at c_s = beta and c_d = 2 beta, less the lattice's dispersion.
+
+    The second-order stencil's group velocity is c (1 - (k dx)^2 / 8); averaged over the power spectrum of a
+    Gaussian of width w (<k^2> = 1/w^2) the centroid of u^2 moves at c (1 - dx^2 / (8 w^2)): -6.1e-4 for
+    w = 3 xi, dx = 0.21 xi (measured: -6.10e-4 and -6.01e-4). The bound, 1.5e-4 about it, fails a modulus
+    wrong by 0.1 %.
+    """
+    beta, dx, width = 0.28, 0.21, 3.0
+    expected = -(dx**2) / (8 * width**2)
+    cs = _pulse_speed(1, elasticity, beta, dx=dx, width=width)
+    cd = _pulse_speed(0, elasticity, beta, dx=dx, width=width)
+    assert abs(cs / beta - 1 - expected) < 1.5e-4, cs / beta - 1
+    assert abs(cd / (2 * beta) - 1 - expected) < 1.5e-4, cd / (2 * beta) - 1
+
+
+def _rayleigh_ratio(cd_over_cs: float = 2.0) -> float:
+    """c_R / c_s: the root in (0, 1) of (2 - x^2)^2 = 4 sqrt(1 - x^2) sqrt(1 - x^2 / (c_d/c_s)^2) (bisection)."""
+    def f(x):
+        return (2 - x * x) ** 2 - 4 * np.sqrt(1 - x * x) * np.sqrt(1 - x * x / cd_over_cs**2)
+
+    lo, hi = 0.5, 0.999
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if f(lo) * f(mid) <= 0 else (mid, hi)
+    return 0.5 * (lo + hi)
+
+
+def _surface_wave_speed(elasticity: str, beta=0.28, dx=0.21, w_cells=14, nx=480, ny=140, travel=40.0, dt=0.1):
+    """Speed (xi/tau) of a Rayleigh pulse along the free top edge of a block (bottom row held).
+
+    The initial u and velocity are the continuum's exact Rayleigh pulse, a sum of surface modes
+    exp(ikx) [A e^{kqy}, B e^{ksy}] (y <= 0 below the surface, q = sqrt(1 - c_R^2/c_d^2),
+    s = sqrt(1 - c_R^2/c_s^2), B = -2iqA/(1 + s^2) from the free shear traction) with the zero-mean spectrum
+    A(k) = k exp(-(k w)^2/4), moving at c_R. The speed is that of the centroid of u_y^2 on the surface
+    (within 4 w of it) from a quarter of the run to its end, after the lattice's mismatch has radiated away.
+    """
+    xr = _rayleigh_ratio()
+    c_r = xr * beta
+    g = Grid(nx=nx, ny=ny, dx=dx)
+    free = torch.ones(1, 2, ny, nx, dtype=torch.float64)
+    free[:, :, 0, :] = 0
+    m = make_model(g, [0.1], [beta], elasticity=elasticity, free=free)
+    w = w_cells * dx
+    x = np.arange(nx) * dx
+    y = (np.arange(ny) - (ny - 1)) * dx
+    k = 2 * np.pi * np.fft.rfftfreq(nx, dx)[1:]
+    q, s_ = np.sqrt(1 - xr**2 / 4), np.sqrt(1 - xr**2)
+    A = k * np.exp(-((k * w) ** 2) / 4) * np.exp(-1j * k * 0.25 * g.W)
+    B = -2j * q * A / (1 + s_**2)
+    ex = np.exp(np.outer(1j * k, x))
+    eq, es = np.exp(np.outer(k * q, y)), np.exp(np.outer(k * s_, y))
+    ux = np.einsum("k,ky,kx->yx", 1j * k * A, eq, ex) + np.einsum("k,ky,kx->yx", k * s_ * B, es, ex)
+    uy = np.einsum("k,ky,kx->yx", k * q * A, eq, ex) + np.einsum("k,ky,kx->yx", -1j * k * B, es, ex)
+    u = np.stack([ux, uy])
+    dudx = np.stack([np.einsum("k,ky,kx->yx", 1j * k * a, e, ex) + np.einsum("k,ky,kx->yx", 1j * k * b, f, ex)
+                     for a, e, b, f in ((1j * k * A, eq, k * s_ * B, es), (k * q * A, eq, -1j * k * B, es))])
+    vel = (-c_r * dudx).real  # a pulse moving at c_R: du/dt = -c_R du/dx
+    scale = 1e-4 / np.abs(u.real).max()
+    uu = torch.from_numpy(u.real * scale)[None]
+    phi = torch.ones(1, 1, ny, nx, dtype=torch.float64)
+    M = nodal_mass(m, cell_weights(m, phi)[1])
+    st = init_fn(m, uu * free, M * torch.from_numpy(vel * scale)[None] * free, phi)
+    n = round(travel / c_r / dt)
+    adv = make_advance(m, dt, "auto")
+    xx = torch.from_numpy(x)
+
+    def centroid(prof):
+        e = prof**2
+        xc = float((e * xx).sum() / e.sum())
+        for _ in range(3):
+            win = ((xx - xc).abs() < 4 * w).double()
+            xc = float((e * win * xx).sum() / (e * win).sum())
+        return xc
+
+    st = adv(st, n // 4)
+    x0 = centroid(st.u[0, 1, -1])
+    st = adv(st, n - n // 4)
+    return (centroid(st.u[0, 1, -1]) - x0) / ((n - n // 4) * dt), c_r
+
+
+def test_rayleigh_ratio_matches_the_reference():
+    assert abs(_rayleigh_ratio() - 0.9325) < 5e-5
+
+
+def test_surface_wave_runs_at_the_rayleigh_speed(elasticity="linear"):
+    """A well-resolved Rayleigh pulse (w = 14 dx) along a free edge runs at c_R = 0.9325 c_s within 0.3 %.
+
+    Measured (Xeon, float64, linear; the neo-Hookean law at this amplitude gives the same digits): +0.55 %,
+    +0.21 %, -0.02 % at w = 10, 14, 20 dx: the lattice's free edge makes the surface wave slightly fast, less
+    so as (dx/w)^2 falls. A Poisson ratio off by 0.01 moves c_R by 0.2 %.
+    """
+    c, c_r = _surface_wave_speed(elasticity)
+    assert abs(c / c_r - 1) < 3e-3, c / c_r - 1
 
 
 def test_background_strain_matches_paper_loads():
