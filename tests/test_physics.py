@@ -5,6 +5,7 @@ import pytest
 import torch
 from helpers import strip
 
+import torchfrac
 from torchfrac.diagnostics import energies, tip_position
 from torchfrac.geometry import background_strain
 from torchfrac.grid import Grid
@@ -177,18 +178,19 @@ def test_mirror_symmetry_without_noise():
     assert tx[0] > 0.5 * g.W + 1.0 and abs(float(ty[0])) < 1e-12
 
 
-def test_griffith_threshold():
-    """A crack in a strip stays put at G0/Gamma0 = 0.8 and runs at 1.5 (one batch)."""
-    m, s, g = strip(H=12.6, W=25.2, G=[0.8, 1.5])
-    x0 = tip_position(s.phi, g.dx, -g.H / 2)[0]
-    s = advance(m, s, 0.01, 2000)
-    x1 = tip_position(s.phi, g.dx, -g.H / 2)[0]
-    s = advance(m, s, 0.01, 1000)
-    x2 = tip_position(s.phi, g.dx, -g.H / 2)[0]
-    assert float(x2[0] - x0[0]) < 1.0, (x0, x1, x2)  # only the seed tip's profile settles
-    assert float(x2[0] - x1[0]) < 0.05  # and then it is arrested
-    assert float(x2[1] - x0[1]) > 3.0, (x0, x2)  # runs
-    assert float(x2[1] - x1[1]) > 1.0
+def test_griffith_threshold_within_ten_percent():
+    """The griffith preset as a user runs it (preload start, stretch ramp, H = 12.6 xi), at G0/Gamma0 = 0.96
+    and 1.05: arrested below, at the end of the strip above. scripts/griffith_threshold.py puts the discrete
+    model's threshold in [1.000, 1.008] here (docs/numerics.md "Griffith threshold of the discrete model")."""
+    from torchfrac.recording import ARRESTED, REACHED_END
+    from torchfrac.simulation import Simulation
+
+    cfg = torchfrac.compose(["experiment=griffith", "load.G0_over_Gamma0=[0.96,1.05]", "time.t_end=150",
+                             "output.progress=false", "output.plot=false"])
+    ds = Simulation.from_config(cfg).run()
+    assert list(ds.final_status.values) == [ARRESTED, REACHED_END], ds.final_status.values
+    x = ds.tip_x.values
+    assert np.nanmax(x[0]) - x[0, 0] < 1.0  # only the seed tip's profile settles
 
 
 def test_batch_equals_single_runs_and_float32_tracks_float64():
@@ -214,3 +216,31 @@ def test_step_is_pure():
     s1 = step_fn(m, s, 0.01)
     s2 = step_fn(m, s, 0.01)
     assert torch.equal(s.u, u0) and torch.equal(s1.u, s2.u) and torch.equal(s1.phi, s2.phi)
+
+
+def window_speed(t: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
+    """Mean tip speed (xi/tau) over every ``window`` tau of the path x(t): the lattice's sub-cell jitter of the
+    tip (a period of dx/v, aliased by the sampling) averages out over many cells."""
+    k = max(1, round(window / float(t[1] - t[0])))
+    return (x[k:] - x[:-k]) / (t[k:] - t[:-k])
+
+
+def test_linear_elastic_crack_stays_below_the_rayleigh_speed():
+    """The linear-elastic control's crack accelerates towards c_R = 0.9325 c_s and not past it by more than 2 %.
+
+    H = 20.37 xi, G0/Gamma0 = 1.5: the background energy density is 0.21 e_c. In smaller strips the
+    background is closer to breaking and the tip outruns c_R (measured, 20 tau means, dx = 0.21 xi:
+    +13.6 % at H = 10.08 xi, G0/Gamma0 = 2; +3.6 % at H = 20.37 xi, G0/Gamma0 = 2; +1.2 % here;
+    docs/numerics.md "Linear-elastic control and c_R").
+    """
+    from torchfrac.output.plot import RAYLEIGH_SPEED
+    from torchfrac.simulation import REACHED_END, Simulation
+
+    cfg = torchfrac.compose(["geometry.H=20.37", "geometry.W=50.19", "geometry.crack_tip=0.15",
+                             "load.G0_over_Gamma0=1.5", "material=linear", "init=relaxed", "time.t_end=300",
+                             "output.interval=1", "output.progress=false", "output.plot=false"])
+    ds = Simulation.from_config(cfg).run()
+    assert int(ds.final_status.values[0]) == REACHED_END
+    v = window_speed(ds.time.values, ds.tip_x.values[0], 20.0) / float(cfg.material.beta)
+    assert np.nanmax(v) > 0.9 * RAYLEIGH_SPEED, np.nanmax(v)  # it got close
+    assert np.nanmax(v) < 1.02 * RAYLEIGH_SPEED, np.nanmax(v) / RAYLEIGH_SPEED
