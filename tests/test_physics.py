@@ -228,10 +228,11 @@ def window_speed(t: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
 def test_linear_elastic_crack_stays_below_the_rayleigh_speed():
     """The linear-elastic control's crack accelerates towards c_R = 0.9325 c_s and not past it by more than 2 %.
 
-    H = 20.37 xi, G0/Gamma0 = 1.5: the background energy density is 0.21 e_c. In smaller strips the
-    background is closer to breaking and the tip outruns c_R (measured, 20 tau means, dx = 0.21 xi:
-    +13.6 % at H = 10.08 xi, G0/Gamma0 = 2; +3.6 % at H = 20.37 xi, G0/Gamma0 = 2; +1.2 % here;
-    docs/numerics.md "Linear-elastic control and c_R").
+    H = 20.37 xi, G0/Gamma0 = 1.5: the background energy density is 0.21 e_c; measured here 0.959 c_R
+    (largest 20 tau mean; 0.984 c_R for the largest sampled speed). In smaller strips the background is
+    closer to breaking and the tip outruns c_R (released starts, 20 tau means: +13.6 % at H = 10.08 xi,
+    G0/Gamma0 = 2; +3.6 % at H = 20.37 xi, G0/Gamma0 = 2; docs/numerics.md "Rayleigh waves and the
+    linear-elastic control").
     """
     from torchfrac.output.plot import RAYLEIGH_SPEED
     from torchfrac.simulation import REACHED_END, Simulation
