@@ -3,8 +3,14 @@ import os
 import pytest
 import torch
 
-# Two threads (the CI machine's cores); TORCHFRAC_TEST_THREADS overrides it on a shared machine.
-torch.set_num_threads(int(os.environ.get("TORCHFRAC_TEST_THREADS", "2")))
+# Under pytest-xdist (one worker per core) each worker gets its share of the cores, at least one thread; alone,
+# two threads (the CI machine's cores). TORCHFRAC_TEST_THREADS overrides it on a shared machine.
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
+_DEFAULT = max(1, (os.cpu_count() or 2) // _WORKERS) if _WORKERS else 2
+_THREADS = int(os.environ.get("TORCHFRAC_TEST_THREADS", str(_DEFAULT)))
+torch.set_num_threads(_THREADS)
+if _WORKERS:
+    os.environ.setdefault("OMP_NUM_THREADS", str(_THREADS))  # the CLI runs the tests start share it too
 
 
 @pytest.fixture(autouse=True)

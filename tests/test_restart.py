@@ -174,6 +174,7 @@ def reference(tmp_path_factory):
     return xr.open_dataset(out / "run.nc")
 
 
+@pytest.mark.xdist_group("restart_reference")  # one worker runs the reference fixture for both
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_killed_run_leaves_readable_output_and_resumes_to_the_same_file(tmp_path, reference, sig):
     run1 = tmp_path / "run1"

@@ -67,10 +67,10 @@ def given_keys(cfg: dict, prefix: str = "") -> set[str]:
 
 
 def assert_names_a_given_key(err: ConfigError, cfg: dict) -> None:
-    """The refusal names (``key=``, ``'key'`` or ``key[i]``) one of the keys the config set."""
+    """The refusal names (``key=``, ``key[i]`` or the key's repr) one of the keys the config set."""
     msg = str(err)
     keys = given_keys(cfg)
-    assert any(f"{k}=" in msg or f"'{k}'" in msg or f"{k}[" in msg for k in keys), (msg, sorted(keys))
+    assert any(f"{k}=" in msg or repr(k) in msg or f"{k}[" in msg for k in keys), (msg, sorted(keys))
 key_st = st.one_of(st.sampled_from(KEYS), st.sampled_from(["material.youngs_modulus", "bogus", "time.dt.sub", "grid"]))
 
 
