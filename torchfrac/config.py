@@ -134,6 +134,7 @@ class OutputConfig:
     path: str | None = None
     plot: bool = True
     snapshot_times: list[float] = field(default_factory=list)
+    snapshot_interval: float | None = None
     progress: bool = True
     summary: bool = True
     checkpoint_interval: float | None = 25.0
@@ -324,12 +325,31 @@ def _validate_scalars(cfg: DictConfig) -> None:
         raise ConfigError(f"output.interval={o.interval} is below time.dt={t.dt}: must be at least one step")
     for i, ts in enumerate(o.snapshot_times):
         _number(f"output.snapshot_times[{i}]", ts, 0.0, lo_open=False)
+    if o.snapshot_interval is not None:
+        every = _number("output.snapshot_interval", o.snapshot_interval, 0.0)
+        ratio = every / o.interval
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ConfigError(f"output.snapshot_interval={every:g} must be a whole multiple of "
+                              f"output.interval={o.interval:g} (snapshots are taken at sampling times)")
     if o.checkpoint_interval is not None:
         _number("output.checkpoint_interval", o.checkpoint_interval, 0.0)
     if o.max_bytes is not None:
         _number("output.max_bytes", o.max_bytes, 0.0)
     if cfg.resume is not None and not Path(cfg.resume).exists():
         raise ConfigError(f"resume={cfg.resume!r} does not exist: give a checkpoint file or a run directory")
+
+
+def snapshot_schedule(times: Any, interval: float | None, t_end: float) -> list[float]:
+    """Sorted snapshot times (tau) up to ``t_end``: the listed ``times`` and every multiple of ``interval``
+    (null: none) from ``interval`` on, each time once."""
+    wanted = [float(t) for t in times if float(t) <= t_end + 1e-9]
+    if interval:
+        wanted += [k * float(interval) for k in range(1, math.floor(t_end / interval + 1e-9) + 1)]
+    out: list[float] = []
+    for t in sorted(wanted):
+        if not out or t - out[-1] > 1e-9:
+            out.append(t)
+    return out
 
 
 def resolve(cfg: Any) -> Resolved:

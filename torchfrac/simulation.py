@@ -22,7 +22,7 @@ from omegaconf import OmegaConf
 
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
-from torchfrac.config import ConfigError, Member, Resolved, resolve, to_config
+from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
 from torchfrac.diagnostics import energies, finite_members
 from torchfrac.diagnostics.probe import probe
 from torchfrac.diagnostics.tip import tip_position
@@ -117,8 +117,8 @@ class Simulation:
         if limit is not None and self.sizes["output_bytes"] > limit:
             raise ConfigError(
                 f"output.max_bytes={limit:.4g}: this run would write about {self.sizes['output_bytes']:.4g} bytes "
-                f"({_describe_sizes(self.sizes)}); fewer output.snapshot_times, a smaller grid or a larger "
-                f"output.max_bytes (null: no limit) are the ways out")
+                f"({_describe_sizes(self.sizes)}); fewer output.snapshot_times, a longer output.snapshot_interval, "
+                f"a smaller grid or a larger output.max_bytes (null: no limit) are the ways out")
         log.info("estimated sizes: %s", _describe_sizes(self.sizes))
         self.model = self._model(self.dtype)
         self.tip_x0 = self.geometry.seed_tip(self.grid)
@@ -461,7 +461,8 @@ class Simulation:
         """Snapshots at requested times up to the checkpoint, from the old run's complete or partial file."""
         from torchfrac.output.stream import partial_paths, read_snapshots
 
-        wanted = sorted(float(t) for t in old_cfg["output"]["snapshot_times"] if float(t) <= self.t + 1e-9)
+        out = old_cfg["output"]
+        wanted = snapshot_schedule(out["snapshot_times"], out.get("snapshot_interval"), self.t)
         if not wanted:
             return []
         old_path = old_cfg["output"]["path"]
@@ -496,7 +497,8 @@ class Simulation:
         ramp_block = max(1, round(RAMP_BLOCK / self.dt))
         sponge_block = max(1, round(SPONGE_BLOCK / self.dt))
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
-        snap_times = sorted(float(t) for t in cfg.output.snapshot_times if float(t) > self.t + 1e-9)
+        snap_times = [t for t in snapshot_schedule(cfg.output.snapshot_times, cfg.output.snapshot_interval,
+                                                   cfg.time.t_end) if t > self.t + 1e-9]
         ck_every = cfg.output.checkpoint_interval
         next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
         show = cfg.output.progress if progress is None else progress
@@ -523,8 +525,9 @@ class Simulation:
                         if absorbing:
                             self._absorb(k)
                     self._sample()
-                    while snap_times and self.t >= snap_times[0] - 1e-9:
-                        snap_times.pop(0)
+                    if snap_times and self.t >= snap_times[0] - 1e-9:  # one snapshot per sample
+                        while snap_times and self.t >= snap_times[0] - 1e-9:
+                            snap_times.pop(0)
                         self._snapshot()
                     if self.checkpoint_file is not None and self.t >= next_ck - 1e-9:
                         self.save_checkpoint()
@@ -666,7 +669,7 @@ def estimate_sizes(sim: Simulation) -> dict[str, float]:
     item = 4 if cfg.dtype == "float32" else 8
     n_samples = math.ceil(cfg.time.t_end / cfg.output.interval) + 1
     series = n_samples * B * 16 * 8
-    n_req = sum(1 for t in cfg.output.snapshot_times if float(t) <= cfg.time.t_end)
+    n_req = len(snapshot_schedule(cfg.output.snapshot_times, cfg.output.snapshot_interval, cfg.time.t_end))
     snap_one = B * 4 * nodes * 4
     final_file = series + (n_req + 1) * snap_one
     checkpoint = B * 9 * nodes * item + series

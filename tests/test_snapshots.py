@@ -1,0 +1,33 @@
+"""output.snapshot_interval: snapshots at regular times, validated with a message naming the key."""
+
+import numpy as np
+import pytest
+
+from torchfrac.config import ConfigError, resolve, snapshot_schedule
+from torchfrac.simulation import Simulation, estimate_sizes
+
+TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 2.0},
+        "init": {"start": "released"}, "output": {"interval": 0.5, "progress": False}}
+
+
+def test_schedule_merges_listed_times_and_multiples_of_the_interval_once_each():
+    assert snapshot_schedule([], None, 3.0) == []
+    assert snapshot_schedule([], 1.0, 3.0) == [1.0, 2.0, 3.0]
+    assert snapshot_schedule([2.0, 0.5, 9.0], 1.0, 3.0) == [0.5, 1.0, 2.0, 3.0]
+    assert snapshot_schedule([], 0.1, 0.3) == pytest.approx([0.1, 0.2, 0.3])
+
+
+@pytest.mark.parametrize("every", [0.75, 0.25, 0.0, -1.0, float("nan")])
+def test_bad_interval_is_refused_naming_the_key(every):
+    with pytest.raises(ConfigError, match=r"output\.snapshot_interval"):
+        resolve({**TINY, "output": {**TINY["output"], "snapshot_interval": every}})
+
+
+def test_run_records_a_snapshot_every_interval_without_duplicates():
+    out = {**TINY["output"], "snapshot_interval": 1.0, "snapshot_times": [0.7, 1.5]}
+    sim = Simulation.from_config({**TINY, "output": out})
+    base = estimate_sizes(Simulation.from_config(TINY))
+    assert sim.sizes["file_bytes"] - base["file_bytes"] == 4 * sim.sizes["snapshot_bytes"]  # 0.7, 1, 1.5, 2
+    ds = sim.run()
+    # 0.7 is taken at the next sample, t = 1, together with the interval's snapshot: one frame, not two
+    assert list(np.round(ds.snapshot_time.values, 6)) == [1.0, 1.5, 2.0]
