@@ -20,7 +20,16 @@ from omegaconf.errors import OmegaConfBaseException
 from torchfrac.errors import ConfigError
 from torchfrac.geometry import KINDS, grid_from_lengths
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+def _conf_dir() -> Path:
+    """The Hydra config directory: ``torchfrac/conf`` in an installed wheel, ``conf/`` beside the package in a
+    checkout (editable install)."""
+    here = Path(__file__).resolve().parent
+    packaged = here / "conf"
+    return packaged if (packaged / "config.yaml").is_file() else here.parent / "conf"
+
+
+CONF_DIR = _conf_dir()
 
 # Keys whose value may be a list: each list adds a batch axis (Cartesian product).
 BATCH_KEYS = ("load.G0_over_Gamma0", "material.ell0_over_xi", "material.beta", "noise.seed")
