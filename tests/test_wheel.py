@@ -28,7 +28,7 @@ def _sh(args, **kw):
 
 
 def test_wheel_installs_in_a_fresh_venv_and_runs_a_job_from_another_directory(tmp_path):
-    pytest.importorskip("setuptools", minversion="64")
+    pytest.importorskip("setuptools", minversion="70.1")  # builds wheels itself (no 'wheel' package), offline
     _sh([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", "--no-build-isolation", "-q",
          "-w", str(tmp_path / "dist")], cwd=tmp_path)
     wheel = next((tmp_path / "dist").glob("torchfrac-*.whl"))
@@ -44,8 +44,8 @@ def test_wheel_installs_in_a_fresh_venv_and_runs_a_job_from_another_directory(tm
     work = tmp_path / "elsewhere"
     work.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
-    where = _sh([str(py), "-c", "import torchfrac, torchfrac.config as c; print(torchfrac.__file__); "
-                 "print(c.CONF_DIR)"], cwd=work, env=env).stdout.split()
+    code = "import torchfrac, torchfrac.config as c; print(torchfrac.__file__); print(c.CONF_DIR)"
+    where = _sh([str(py), "-c", code], cwd=work, env=env).stdout.split()
     assert all(Path(p).is_relative_to(site / "torchfrac") for p in where), where  # the wheel, not the checkout
     assert (Path(where[1]) / "output" / "default.yaml").is_file()
     _sh([str(venv / "bin" / "torchfrac-run"), *TINY, "hydra.run.dir=out"], cwd=work, env=env)
