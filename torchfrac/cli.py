@@ -12,21 +12,28 @@ from pathlib import Path
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
-from omegaconf import DictConfig, open_dict
+from omegaconf import DictConfig, OmegaConf, open_dict
 
-from torchfrac.config import CONF_DIR, register_configs
+from torchfrac.config import CONF_DIR, register_configs, resolve
 from torchfrac.errors import ConfigError
+from torchfrac.jobs import configure_job
 
 log = logging.getLogger("torchfrac")
 
 
-def _run(cfg: DictConfig, out_dir: Path, status: dict) -> int:
+def _run(cfg: DictConfig, out_dir: Path, status: dict, multirun: bool = False, launcher: dict | None = None,
+         job_num: int = 0) -> int:
     from torchfrac.output import summary_table
     from torchfrac.simulation import DIVERGED, STATUS_NAMES, Simulation
 
     if cfg.output.path is None:
         with open_dict(cfg):
             cfg.output.path = str(out_dir / "run.nc")
+    elif multirun and not Path(cfg.output.path).is_absolute():  # jobs must not share one file
+        cfg.output.path = str(out_dir / cfg.output.path)
+    if multirun or cfg.solver.threads is not None:
+        resolve(cfg)  # solver.threads checked before it is used
+        log.info("job %s: %s", out_dir.name, configure_job(cfg.solver.threads, launcher, job_num, cfg.device))
     sim = Simulation.from_config(cfg)
     status.update(run_status="running", output=cfg.output.path)
     g = sim.grid
@@ -81,7 +88,8 @@ def _app(cfg: DictConfig) -> None:
     status: dict = {"run_status": "starting", "overrides": list(hc.overrides.task)}
     code = 0
     try:
-        code = _run(cfg, out_dir, status)
+        launcher = OmegaConf.to_container(hc.launcher, resolve=False) if multirun else None
+        code = _run(cfg, out_dir, status, multirun, launcher, hc.job.num if multirun else 0)
     except ConfigError as e:
         log.error("%s", e)
         status.update(run_status="invalid config" if status["run_status"] == "starting" else "failed", error=str(e))

@@ -130,11 +130,13 @@ class SolverConfig:
     """How the step runs (torchfrac.kernels.fast.make_advance): ``compile`` auto | true | false, the CPU fast
     path ``cpu_kernel`` fused (the C++ kernel of torchfrac.kernels.cpu_kernel) | inductor (torch.compile), and
     the CUDA fast path ``cuda_kernel`` staged (nine compiled Triton stages) | fused (one Triton kernel
-    per step, torchfrac.kernels.triton_kernel)."""
+    per step, torchfrac.kernels.triton_kernel). ``threads``: torch CPU threads of the run (null: torch's default
+for a run alone, a share of the CPUs for a job of a parallel sweep, torchfrac.jobs)."""
 
     compile: str = "auto"
     cpu_kernel: str = "fused"
     cuda_kernel: str = "staged"
+    threads: int | None = None
 
 
 @dataclass
@@ -274,6 +276,8 @@ def _validate_scalars(cfg: DictConfig) -> None:
     _choice("solver.compile", cfg.solver.compile, ("auto", "true", "false"))
     _choice("solver.cpu_kernel", cfg.solver.cpu_kernel, ("fused", "inductor"))
     _choice("solver.cuda_kernel", cfg.solver.cuda_kernel, ("staged", "fused"))
+    if cfg.solver.threads is not None and not 1 <= cfg.solver.threads <= 4096:
+        raise _fail("solver.threads", cfg.solver.threads, "an integer in [1, 4096] or null")
     _number("material.J_min", m.J_min, 0.0, 1.0, hi_open=True)
     _number("material.J_guard", m.J_guard, 0.0, m.J_min, lo_open=False)
     _number("material.residual", m.residual, 0.0, 0.1, lo_open=False, hi_open=True)

@@ -9,3 +9,6 @@ cpu_kernel: fused
 # cuda_kernel: the CUDA fast path: staged (nine torch.compile'd Triton stages) or fused (one Triton kernel
 #   per step, torchfrac/triton_kernel.py; checked in Triton's interpreter, not yet timed on a GPU)
 cuda_kernel: staged
+# threads: torch CPU threads of the run; null: torch's default for a run alone, cores / n_jobs for each job
+#   of a joblib sweep, cpus_per_task for a submitit job (torchfrac/jobs.py)
+threads: null
