@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import load_script
+from helpers import load_script, require_or_skip
 from PIL import Image
 
 import torchfrac
-from torchfrac.output.movie import movie_frames, write_movie
+from torchfrac.output.movie import ffmpeg_exe, movie_frames, write_movie
 
 TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 2.0},
         "init": {"start": "released"}, "load": {"G0_over_Gamma0": [1.5, 2.6]},
@@ -42,7 +42,7 @@ def test_frame_text_has_the_time_speed_and_status_of_the_member(run_file):
 
 
 def test_mp4_through_imageio_ffmpeg(run_file, tmp_path):
-    pytest.importorskip("imageio_ffmpeg")
+    require_or_skip(ffmpeg_exe() is not None, "imageio-ffmpeg (test extra)")
     out = write_movie(xr.open_dataset(run_file), tmp_path / "m.mp4")
     assert out.read_bytes()[4:8] == b"ftyp" and out.stat().st_size > 1000
 

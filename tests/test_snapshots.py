@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from torchfrac.config import ConfigError, resolve, snapshot_schedule
+from torchfrac.config import resolve, snapshot_schedule
+from torchfrac.errors import ConfigError
 from torchfrac.simulation import Simulation, estimate_sizes
 
 TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 2.0},

@@ -1,15 +1,17 @@
 """A parallel sweep on this machine (Hydra's joblib launcher, conf/hydra/launcher/local.yaml) merged by
 scripts/collect.py; the thread share of each job (torchfrac.jobs)."""
 
+import importlib.util
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import load_script
+from helpers import load_script, require_or_skip
 
-from torchfrac.config import ConfigError, resolve
+from torchfrac.config import resolve
+from torchfrac.errors import ConfigError
 from torchfrac.jobs import available_cpus, concurrent_jobs, job_device_index, job_threads
 
 JOBLIB = {"_target_": "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"}
@@ -31,7 +33,8 @@ def test_each_job_takes_its_share_of_the_cpus():
 
 
 def test_joblib_sweep_of_two_jobs_runs_in_parallel_and_collect_merges_them(tmp_path):
-    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    require_or_skip(importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not None,
+                    "hydra-joblib-launcher (test extra)")
     sweep = tmp_path / "sweep"
     r = subprocess.run([sys.executable, "-m", "torchfrac", "-m", "hydra/launcher=local", "hydra.launcher.n_jobs=2",
                         *TINY, "load.G0_over_Gamma0=[1.5,2.6]", "time.t_end=1,1.5", f"hydra.sweep.dir={sweep}"],

@@ -1,5 +1,6 @@
 """A wheel install works outside the repository: conf/ ships in the wheel and a job runs from elsewhere."""
 
+import importlib.metadata
 import os
 import subprocess
 import sys
@@ -7,7 +8,7 @@ import sysconfig
 import tomllib
 from pathlib import Path
 
-import pytest
+from helpers import require_or_skip
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = ["geometry.H=4.41", "geometry.W=8.4", "geometry.end_margin=1", "time.t_end=1", "output.interval=0.5",
@@ -21,6 +22,14 @@ def test_every_package_is_listed_in_pyproject():
     assert listed == found | {"torchfrac.conf"}
 
 
+def _setuptools_builds_wheels() -> bool:
+    try:
+        major, minor = (int(x) for x in importlib.metadata.version("setuptools").split(".")[:2])
+    except (importlib.metadata.PackageNotFoundError, ValueError):
+        return False
+    return (major, minor) >= (70, 1)
+
+
 def _sh(args, **kw):
     r = subprocess.run(args, capture_output=True, text=True, timeout=300, check=False, **kw)
     assert r.returncode == 0, f"{args}\n{r.stdout}\n{r.stderr}"
@@ -28,7 +37,8 @@ def _sh(args, **kw):
 
 
 def test_wheel_installs_in_a_fresh_venv_and_runs_a_job_from_another_directory(tmp_path):
-    pytest.importorskip("setuptools", minversion="70.1")  # builds wheels itself (no 'wheel' package), offline
+    # setuptools >= 70.1 (test extra) builds wheels itself, without the wheel package or the network
+    require_or_skip(_setuptools_builds_wheels(), "setuptools >= 70.1 (test extra)")
     _sh([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", "--no-build-isolation", "-q",
          "-w", str(tmp_path / "dist")], cwd=tmp_path)
     wheel = next((tmp_path / "dist").glob("torchfrac-*.whl"))
