@@ -70,3 +70,13 @@ def test_joblib_sweep_of_two_jobs_runs_in_parallel_and_collect_merges_them(tmp_p
 def test_bad_thread_count_is_refused_naming_the_key():
     with pytest.raises(ConfigError, match=r"solver\.threads"):
         resolve({"solver": {"threads": 0}})
+
+
+def test_a_relative_output_path_of_a_sweep_job_goes_into_its_own_directory(tmp_path):
+    sweep = tmp_path / "sweep"
+    r = subprocess.run([sys.executable, "-m", "torchfrac", "-m", *TINY, "time.t_end=0.5", "output.path=res.nc",
+                        "load.G0_over_Gamma0=1.5,2.6", f"hydra.sweep.dir={sweep}"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    assert (sweep / "0" / "res.nc").is_file() and (sweep / "1" / "res.nc").is_file()
+    assert not (tmp_path / "res.nc").exists()
