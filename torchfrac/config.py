@@ -20,7 +20,16 @@ from omegaconf.errors import OmegaConfBaseException
 from torchfrac.errors import ConfigError
 from torchfrac.geometry import KINDS, grid_from_lengths
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+def _conf_dir() -> Path:
+    """The Hydra config directory: ``torchfrac/conf`` in an installed wheel, ``conf/`` beside the package in a
+    checkout (editable install)."""
+    here = Path(__file__).resolve().parent
+    packaged = here / "conf"
+    return packaged if (packaged / "config.yaml").is_file() else here.parent / "conf"
+
+
+CONF_DIR = _conf_dir()
 
 # Keys whose value may be a list: each list adds a batch axis (Cartesian product).
 BATCH_KEYS = ("load.G0_over_Gamma0", "material.ell0_over_xi", "material.beta", "noise.seed")
@@ -121,11 +130,13 @@ class SolverConfig:
     """How the step runs (torchfrac.kernels.fast.make_advance): ``compile`` auto | true | false, the CPU fast
     path ``cpu_kernel`` fused (the C++ kernel of torchfrac.kernels.cpu_kernel) | inductor (torch.compile), and
     the CUDA fast path ``cuda_kernel`` staged (nine compiled Triton stages) | fused (one Triton kernel
-    per step, torchfrac.kernels.triton_kernel)."""
+    per step, torchfrac.kernels.triton_kernel). ``threads``: torch CPU threads of the run (null: torch's default
+for a run alone, a share of the CPUs for a job of a parallel sweep, torchfrac.jobs)."""
 
     compile: str = "auto"
     cpu_kernel: str = "fused"
     cuda_kernel: str = "staged"
+    threads: int | None = None
 
 
 @dataclass
@@ -134,6 +145,7 @@ class OutputConfig:
     path: str | None = None
     plot: bool = True
     snapshot_times: list[float] = field(default_factory=list)
+    snapshot_interval: float | None = None
     progress: bool = True
     summary: bool = True
     checkpoint_interval: float | None = 25.0
@@ -264,6 +276,8 @@ def _validate_scalars(cfg: DictConfig) -> None:
     _choice("solver.compile", cfg.solver.compile, ("auto", "true", "false"))
     _choice("solver.cpu_kernel", cfg.solver.cpu_kernel, ("fused", "inductor"))
     _choice("solver.cuda_kernel", cfg.solver.cuda_kernel, ("staged", "fused"))
+    if cfg.solver.threads is not None and not 1 <= cfg.solver.threads <= 4096:
+        raise _fail("solver.threads", cfg.solver.threads, "an integer in [1, 4096] or null")
     _number("material.J_min", m.J_min, 0.0, 1.0, hi_open=True)
     _number("material.J_guard", m.J_guard, 0.0, m.J_min, lo_open=False)
     _number("material.residual", m.residual, 0.0, 0.1, lo_open=False, hi_open=True)
@@ -324,12 +338,31 @@ def _validate_scalars(cfg: DictConfig) -> None:
         raise ConfigError(f"output.interval={o.interval} is below time.dt={t.dt}: must be at least one step")
     for i, ts in enumerate(o.snapshot_times):
         _number(f"output.snapshot_times[{i}]", ts, 0.0, lo_open=False)
+    if o.snapshot_interval is not None:
+        every = _number("output.snapshot_interval", o.snapshot_interval, 0.0)
+        ratio = every / o.interval
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ConfigError(f"output.snapshot_interval={every:g} must be a whole multiple of "
+                              f"output.interval={o.interval:g} (snapshots are taken at sampling times)")
     if o.checkpoint_interval is not None:
         _number("output.checkpoint_interval", o.checkpoint_interval, 0.0)
     if o.max_bytes is not None:
         _number("output.max_bytes", o.max_bytes, 0.0)
     if cfg.resume is not None and not Path(cfg.resume).exists():
         raise ConfigError(f"resume={cfg.resume!r} does not exist: give a checkpoint file or a run directory")
+
+
+def snapshot_schedule(times: Any, interval: float | None, t_end: float) -> list[float]:
+    """Sorted snapshot times (tau) up to ``t_end``: the listed ``times`` and every multiple of ``interval``
+    (null: none) from ``interval`` on, each time once."""
+    wanted = [float(t) for t in times if float(t) <= t_end + 1e-9]
+    if interval:
+        wanted += [k * float(interval) for k in range(1, math.floor(t_end / interval + 1e-9) + 1)]
+    out: list[float] = []
+    for t in sorted(wanted):
+        if not out or t - out[-1] > 1e-9:
+            out.append(t)
+    return out
 
 
 def resolve(cfg: Any) -> Resolved:
