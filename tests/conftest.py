@@ -25,3 +25,8 @@ def pytest_report_header(config):
     if kernels_required():
         return "torchfrac: fast paths required (CI=true or TORCHFRAC_REQUIRE_KERNELS=1): one that cannot be built fails"
     return "torchfrac: fast paths that cannot be built here are skipped (set TORCHFRAC_REQUIRE_KERNELS=1 to fail)"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Heavy tests first (stable order otherwise): the workers then finish at about the same time."""
+    items.sort(key=lambda item: item.get_closest_marker("heavy") is None)

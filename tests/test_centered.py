@@ -12,6 +12,7 @@ SMALL = [*QUIET, "geometry=centered", "geometry.H=10.29", "geometry.W=30.03", "g
          "geometry.end_margin=3"]
 
 
+@pytest.mark.heavy
 def test_centred_crack_grows_at_both_tips_symmetrically_until_one_reaches_an_end():
     ds = Simulation.from_config(torchfrac.compose([*SMALL, "load.G0_over_Gamma0=[1.5,2.5]", "time.t_end=80",
                                                    "dtype=float64"])).run()

@@ -34,6 +34,7 @@ def test_batch_override_runs_members_in_one_file(tmp_path):
     assert list(ds["G0_over_Gamma0"].values) == [1.5, 2.6]
 
 
+@pytest.mark.heavy
 def test_multirun_sweep_writes_one_run_per_value(tmp_path):
     sweep = tmp_path / "sweep"
     r = _run(["-m", *TINY, "load.G0_over_Gamma0=1.5,2.6", f"hydra.sweep.dir={sweep}", "output.plot=false"],

@@ -178,6 +178,7 @@ def test_mirror_symmetry_without_noise():
     assert tx[0] > 0.5 * g.W + 1.0 and abs(float(ty[0])) < 1e-12
 
 
+@pytest.mark.heavy
 def test_griffith_threshold_within_ten_percent():
     """The griffith preset as a user runs it (preload start, stretch ramp, H = 12.6 xi), at G0/Gamma0 = 0.96
     and 1.05: arrested below, at the end of the strip above. scripts/griffith_threshold.py puts the discrete
@@ -193,6 +194,7 @@ def test_griffith_threshold_within_ten_percent():
     assert np.nanmax(x[0]) - x[0, 0] < 1.0  # only the seed tip's profile settles
 
 
+@pytest.mark.heavy
 def test_batch_equals_single_runs_and_float32_tracks_float64():
     loads = [1.5, 2.0, 2.6]
     mb, sb, g = strip(H=8.4, W=16.8, G=loads)
@@ -225,6 +227,7 @@ def window_speed(t: np.ndarray, x: np.ndarray, window: float) -> np.ndarray:
     return (x[k:] - x[:-k]) / (t[k:] - t[:-k])
 
 
+@pytest.mark.heavy
 def test_linear_elastic_crack_stays_below_the_rayleigh_speed():
     """The linear-elastic control's crack accelerates towards c_R = 0.9325 c_s and not past it by more than 2 %.
 

@@ -110,6 +110,7 @@ def test_checkpoint_holds_plain_data_only(tmp_path):
     assert not list(tmp_path.glob(".*.tmp")), "no temporary file is left behind"
 
 
+@pytest.mark.heavy
 def test_one_unstable_member_is_frozen_and_the_others_equal_solo_runs():
     base = {"geometry": {"H": 8.19, "W": 12.6, "end_margin": 1.0}, "time": {"t_end": 1.5, "check_dt": False},
             "output": {"interval": 0.5, "progress": False}, "dtype": "float64"}
@@ -174,6 +175,7 @@ def reference(tmp_path_factory):
     return xr.open_dataset(out / "run.nc")
 
 
+@pytest.mark.heavy
 @pytest.mark.xdist_group("restart_reference")  # one worker runs the reference fixture for both
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_killed_run_leaves_readable_output_and_resumes_to_the_same_file(tmp_path, reference, sig):
@@ -214,6 +216,7 @@ def test_killed_run_leaves_readable_output_and_resumes_to_the_same_file(tmp_path
         _same_data(reference, resumed)
 
 
+@pytest.mark.heavy
 def test_a_failing_job_does_not_stop_the_sweep_and_says_why(tmp_path):
     sweep = tmp_path / "sweep"
     args = ["-m", "geometry.H=8.19", "geometry.W=12.6", "geometry.end_margin=1", "time.t_end=1", "output.interval=0.5",

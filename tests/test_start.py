@@ -2,6 +2,7 @@
 the energy identity holds from t = 0 with the ramp's work counted."""
 
 import numpy as np
+import pytest
 
 import torchfrac
 from torchfrac.simulation import Simulation
@@ -23,6 +24,7 @@ def test_a_crack_below_the_threshold_does_not_move():
     assert float(np.abs(ds.kinetic_energy.values).max()) < 1e-6
 
 
+@pytest.mark.heavy
 def test_the_default_run_has_no_supersonic_sample():
     """The README's main job: the crack accelerates from rest; no sample reports v above c_s."""
     ds = _run()

@@ -1,6 +1,7 @@
 """The treadmill (geometry=treadmill): column shifts, their energy, the material frame, a long strip's v(d)."""
 
 import numpy as np
+import pytest
 import torch
 
 import torchfrac
@@ -78,6 +79,7 @@ def _binned_speed(ds, edges):
     return np.diff(edges) / np.diff(tt) / float(ds.beta.values[0])
 
 
+@pytest.mark.heavy
 def test_treadmill_matches_a_long_strip():
     """H = 10.3 xi, G0/Gamma0 = 1.3: a treadmill of W = 4 H and a strip long enough for the same path give the same
     v(d) (2.5 xi bins) within 1 % over d = 5..50 xi; the tip stays at the window point while tip_x grows."""
@@ -105,6 +107,7 @@ def test_treadmill_matches_a_long_strip():
     assert np.abs(bal - bal[0]).max() < 2e-4 * abs(bal[0]), np.abs(bal - bal[0]).max()
 
 
+@pytest.mark.heavy
 def test_a_treadmill_crack_runs_ten_windows():
     ds = Simulation.from_config(torchfrac.compose([*QUIET, *NARROW, "geometry=treadmill", "geometry.W=10.29",
                                                    "time.t_end=500"])).run()
@@ -114,6 +117,7 @@ def test_a_treadmill_crack_runs_ten_windows():
     assert float(ds.G_steady.values[0, -50:].mean()) * GAMMA0_OVER_ECXI > 0
 
 
+@pytest.mark.heavy
 def test_treadmill_runs_the_same_on_every_cpu_step_path():
     """The shift is a tensor operation between step blocks: eager and fused C++ steps shift alike (float64)."""
     cfg = [*QUIET, *NARROW, "geometry=treadmill", "geometry.W=20.37", "time.t_end=18", "dtype=float64"]

@@ -27,7 +27,7 @@ from helpers import import_triton, strip
 import_triton()
 HERE = Path(__file__).resolve().parent
 # the interpreter's cases run once (a module fixture, about a minute): keep its tests on one xdist worker
-pytestmark = pytest.mark.xdist_group("triton_interp")
+pytestmark = [pytest.mark.xdist_group("triton_interp"), pytest.mark.heavy]
 
 
 @pytest.fixture(scope="module")
