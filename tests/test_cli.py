@@ -28,7 +28,8 @@ def test_tiny_run_writes_netcdf_png_and_summary(tmp_path):
 
 def test_batch_override_runs_members_in_one_file(tmp_path):
     out = tmp_path / "batch"
-    r = _run([*TINY, "load.G0_over_Gamma0=[1.5,2.6]", f"hydra.run.dir={out}", "output.plot=false"], cwd=tmp_path)
+    r = _run([*TINY, "load.G0_over_Gamma0=[1.5,2.6]", f"hydra.run.dir={out}", "output.plot=false",
+              "init.start=released"], cwd=tmp_path)  # the start is not what this test is about
     assert r.returncode == 0, r.stderr
     ds = xr.open_dataset(out / "run.nc")
     assert list(ds["G0_over_Gamma0"].values) == [1.5, 2.6]
@@ -37,7 +38,8 @@ def test_batch_override_runs_members_in_one_file(tmp_path):
 @pytest.mark.heavy
 def test_multirun_sweep_writes_one_run_per_value(tmp_path):
     sweep = tmp_path / "sweep"
-    r = _run(["-m", *TINY, "load.G0_over_Gamma0=1.5,2.6", f"hydra.sweep.dir={sweep}", "output.plot=false"],
+    r = _run(["-m", *TINY, "load.G0_over_Gamma0=1.5,2.6", f"hydra.sweep.dir={sweep}", "output.plot=false",
+              "init.start=released"],
              cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     files = sorted(sweep.glob("*/run.nc"))

@@ -113,7 +113,8 @@ def test_checkpoint_holds_plain_data_only(tmp_path):
 @pytest.mark.heavy
 def test_one_unstable_member_is_frozen_and_the_others_equal_solo_runs():
     base = {"geometry": {"H": 8.19, "W": 12.6, "end_margin": 1.0}, "time": {"t_end": 1.5, "check_dt": False},
-            "output": {"interval": 0.5, "progress": False}, "dtype": "float64"}
+            "output": {"interval": 0.5, "progress": False}, "dtype": "float64",
+            "init": {"start": "released"}}  # any deterministic start will do; this one needs no relaxation
     batch = Simulation.from_config({**base, "material": {"beta": [0.28, 40.0, 0.3]}})
     ds = batch.run()
     assert list(ds.final_status.values) == [0, DIVERGED, 0]
@@ -220,7 +221,8 @@ def test_killed_run_leaves_readable_output_and_resumes_to_the_same_file(tmp_path
 def test_a_failing_job_does_not_stop_the_sweep_and_says_why(tmp_path):
     sweep = tmp_path / "sweep"
     args = ["-m", "geometry.H=8.19", "geometry.W=12.6", "geometry.end_margin=1", "time.t_end=1", "output.interval=0.5",
-            "time.check_dt=false", "output.plot=false", "material.beta=0.28,40,-1", f"hydra.sweep.dir={sweep}"]
+            "time.check_dt=false", "output.plot=false", "init.start=released", "material.beta=0.28,40,-1",
+            f"hydra.sweep.dir={sweep}"]
     r = subprocess.run([sys.executable, "-m", "torchfrac", *args], capture_output=True, text=True, timeout=300,
                        check=False)
     assert r.returncode == 0, r.stderr
@@ -235,7 +237,7 @@ def test_a_failing_job_does_not_stop_the_sweep_and_says_why(tmp_path):
 
 
 def test_output_size_is_estimated_and_capped(tmp_path):
-    cfg = _cfg(tmp_path / "run.nc", time__t_end=1.0)
+    cfg = _cfg(tmp_path / "run.nc", time__t_end=1.0, init__start="released")  # sizes only: no relaxation needed
     sim = Simulation.from_config(cfg)
     sz = sim.sizes
     nodes = sim.grid.nx * sim.grid.ny

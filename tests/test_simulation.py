@@ -33,13 +33,14 @@ def test_step_level_control():
 
 
 def test_one_diverged_member_does_not_disturb_the_others():
-    cfg = {**SMALL, "load": {"G0_over_Gamma0": [2.0, 2.6]}}
+    released = {"init": {"start": "released"}}  # any deterministic start will do; this one needs no relaxation
+    cfg = {**SMALL, **released, "load": {"G0_over_Gamma0": [2.0, 2.6]}}
     batch = Simulation.from_config(cfg)
     u = batch.state.u.clone()
     u[1, 1, 10, 10] = float("nan")
     batch.state = batch.state.replace(u=u)
     ds = batch.run()
-    solo = Simulation.from_config({**SMALL, "load": {"G0_over_Gamma0": 2.0}}).run()
+    solo = Simulation.from_config({**SMALL, **released, "load": {"G0_over_Gamma0": 2.0}}).run()
     assert int(ds.final_status.values[1]) == DIVERGED
     assert ds.diverged_time.values[1] == 0.0 or np.isfinite(ds.diverged_time.values[1])
     assert int(ds.final_status.values[0]) in (RUNNING, 1, 2)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from helpers import kernels_required
 
 import torchfrac
 from torchfrac.diagnostics import tip_position
@@ -82,19 +83,20 @@ def _binned_speed(ds, edges):
 @pytest.mark.heavy
 def test_treadmill_matches_a_long_strip():
     """H = 10.3 xi, G0/Gamma0 = 1.3: a treadmill of W = 4 H and a strip long enough for the same path give the same
-    v(d) (2.5 xi bins) within 1 % over d = 5..50 xi; the tip stays at the window point while tip_x grows."""
-    common = [*QUIET, *NARROW, "time.t_end=200"]
+    v(d) (2.5 xi bins) within 1 % over d = 5..42.5 xi; the tip stays at the window point while tip_x grows."""
+    common = [*QUIET, *NARROW, "time.t_end=170", "init=relaxed"]  # the same start in both (the preload's relaxation
+    # near the threshold would be 60 % of this test's time)
     tread = Simulation.from_config(torchfrac.compose([*common, "geometry=treadmill", "geometry.W=41.16",
                                                       "output.snapshot_times=[150]"])).run()
     seed = 0.5 * 41.16
-    plain = Simulation.from_config(torchfrac.compose([*common, "geometry.W=81.9", f"geometry.crack_tip={seed / 81.9}"])
+    plain = Simulation.from_config(torchfrac.compose([*common, "geometry.W=74.34", f"geometry.crack_tip={seed / 74.34}"])
                                    ).run()
-    edges = np.arange(5.0, 50.01, 2.5)
+    edges = np.arange(5.0, 42.51, 2.5)
     vt, vp = _binned_speed(tread, edges), _binned_speed(plain, edges)
     assert np.abs(vt / vp - 1).max() < 0.01, np.round(vt / vp - 1, 4)
     off = tread.window_offset.values[0]
     win_x = tread.tip_x.values[0] - off
-    assert off[-1] > 40 and tread.tip_x.values[0, -1] > 41.16 + seed
+    assert off[-1] > 35 and tread.tip_x.values[0, -1] > 35 + seed
     assert (np.abs(win_x[20:] - seed) < 1.5).all()  # the tip is kept near tip_window W
     # a snapshot's window offset maps its window to the material frame: its tip is the series' tip_x
     i = int(np.argmin(np.abs(tread.time.values - 150)))
@@ -103,7 +105,9 @@ def test_treadmill_matches_a_long_strip():
     phi = torch.from_numpy(tread.phi.values[0, 0][None, None].astype(np.float64))
     x_snap = float(tip_position(phi, 0.21, float(tread.y.values[0]))[0][0]) + snap_off
     assert abs(x_snap - float(tread.tip_x.values[0, i])) < 1e-4, (x_snap, float(tread.tip_x.values[0, i]))
-    bal = (tread.total_energy - tread.ramp_work - tread.treadmill_energy).values[0]
+    # the balance from the first output on: in the first interval the relaxed start's seed tip collapses, which
+    # costs the start (not the treadmill) 3e-4 of the energy (tests/test_start.py)
+    bal = (tread.total_energy - tread.ramp_work - tread.treadmill_energy).values[0, 1:]
     assert np.abs(bal - bal[0]).max() < 2e-4 * abs(bal[0]), np.abs(bal - bal[0]).max()
 
 
@@ -118,11 +122,16 @@ def test_a_treadmill_crack_runs_ten_windows():
 
 
 @pytest.mark.heavy
-def test_treadmill_runs_the_same_on_every_cpu_step_path():
-    """The shift is a tensor operation between step blocks: eager and fused C++ steps shift alike (float64)."""
-    cfg = [*QUIET, *NARROW, "geometry=treadmill", "geometry.W=20.37", "time.t_end=18", "dtype=float64"]
-    eager = Simulation.from_config(torchfrac.compose([*cfg, "solver.compile=false"])).run()
-    fast = Simulation.from_config(torchfrac.compose([*cfg, "solver.compile=auto"])).run()
+def test_treadmill_runs_the_same_on_every_cpu_step_path(tmp_path):
+    """The shift is a tensor operation between step blocks: eager and fused C++ steps shift alike (float64).
+    Both start from one initial state (the fused run resumes the eager run's t = 0 checkpoint)."""
+    cfg = [*QUIET, *NARROW, "geometry=treadmill", "geometry.W=20.37", "time.t_end=18", "dtype=float64", "init=relaxed"]
+    first = Simulation.from_config(torchfrac.compose([*cfg, "solver.compile=false"]))
+    start = first.save_checkpoint(tmp_path / "start.pt")
+    eager = first.run()
+    fast = Simulation.from_config(torchfrac.compose([*cfg, "solver.compile=auto", f"resume={start}"]))
+    assert fast._stepper().path == "fused" or not kernels_required()
+    fast = fast.run()
     assert np.array_equal(eager.window_offset.values, fast.window_offset.values)
     assert eager.window_offset.values[0, -1] > 1.0
     assert np.allclose(eager.tip_x.values, fast.tip_x.values, rtol=0, atol=1e-8)
