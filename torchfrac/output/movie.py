@@ -21,6 +21,7 @@ from matplotlib.colors import PowerNorm
 from matplotlib.figure import Figure
 
 from torchfrac.output.netcdf import STATUS_MEANINGS
+from torchfrac.output.plot import deformed_frame
 
 MAX_POINTS_PER_SIDE = 400
 FORMATS = ("mp4", "gif")
@@ -57,19 +58,6 @@ def movie_frames(ds: xr.Dataset, member: int) -> tuple[xr.Dataset, list[dict[str
     return snaps, info
 
 
-def _deformed(snap: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ma.MaskedArray]:
-    """Deformed node positions X, Y (xi) and e_strain/mu, hidden where broken (phi < 1/2) or not finite."""
-    x, y = np.meshgrid(snap["x"].values, snap["y"].values)
-    ux = snap["ux"].values.astype(np.float64)
-    uy = snap["uy"].values.astype(np.float64)
-    energy = snap["strain_energy"].values.astype(np.float64)
-    bad = ~(np.isfinite(ux) & np.isfinite(uy))
-    ux[bad] = 0.0
-    uy[bad] = 0.0
-    hidden = bad | ~np.isfinite(energy) | ~(snap["phi"].values >= 0.5)
-    return x + ux, y + uy, np.ma.masked_where(hidden, energy)
-
-
 def _writer(fmt: str, fps: float) -> animation.AbstractMovieWriter:
     if fmt == "gif":
         return animation.PillowWriter(fps=fps)
@@ -90,7 +78,7 @@ def write_movie(ds: xr.Dataset, path: str | os.PathLike[str], member: int = 0, f
     if fmt not in FORMATS:
         raise ValueError(f"{path}: the movie must be .mp4 or .gif")
     snaps, info = movie_frames(ds, member)
-    frames = [_deformed(snaps.isel(snapshot_time=i)) for i in range(len(info))]
+    frames = [deformed_frame(snaps.isel(snapshot_time=i)) for i in range(len(info))]
     X = np.concatenate([f[0].ravel() for f in frames])
     Y = np.concatenate([f[1].ravel() for f in frames])
     vmax = max((float(f[2].max()) for f in frames if f[2].count()), default=1.0) or 1.0

@@ -45,6 +45,20 @@ def _plot_speed(ax: Axes, ds: xr.Dataset) -> None:
     ax.legend(fontsize="small")
 
 
+def deformed_frame(snap: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ma.MaskedArray]:
+    """One member's snapshot in the deformed frame: node positions X = x + u_x, Y = y + u_y (xi) and
+    e_strain/mu, masked where broken (phi < 1/2) or not finite (non-finite u counts as 0 in X, Y)."""
+    x, y = np.meshgrid(snap["x"].values, snap["y"].values)
+    ux = snap["ux"].values.astype(np.float64)
+    uy = snap["uy"].values.astype(np.float64)
+    energy = snap["strain_energy"].values.astype(np.float64)
+    bad = ~(np.isfinite(ux) & np.isfinite(uy))
+    ux[bad] = 0.0
+    uy[bad] = 0.0
+    hidden = bad | ~np.isfinite(energy) | ~(snap["phi"].values >= 0.5)
+    return x + ux, y + uy, np.ma.masked_where(hidden, energy)
+
+
 def _plot_snapshot(fig: Figure, ax: Axes, ds: xr.Dataset) -> None:
     ax.set_title("(c) e_strain/μ, deformed frame, member 0")
     if "strain_energy" not in ds or ds.sizes.get("snapshot_time", 0) == 0:
@@ -60,22 +74,11 @@ def _plot_snapshot(fig: Figure, ax: Axes, ds: xr.Dataset) -> None:
         x=slice(None, None, stride),
         y=slice(None, None, stride),
     )
-    x, y = np.meshgrid(snap["x"].values, snap["y"].values)
-    ux = snap["ux"].values.astype(np.float64)
-    uy = snap["uy"].values.astype(np.float64)
-    energy = snap["strain_energy"].values.astype(np.float64)
-    bad_u = ~(np.isfinite(ux) & np.isfinite(uy))
-    ux[bad_u] = 0.0
-    uy[bad_u] = 0.0
-    hidden = bad_u | ~np.isfinite(energy) | ~(snap["phi"].values >= 0.5)
-    energy = np.ma.masked_where(hidden, energy)
-
+    X, Y, energy = deformed_frame(snap)
     vmax = float(energy.max()) if energy.count() else 1.0
     norm = PowerNorm(gamma=0.5, vmin=0.0, vmax=vmax if vmax > 0 else 1.0)
     cmap = mpl.colormaps["viridis"].with_extremes(bad="white")
-    mesh = ax.pcolormesh(
-        x + ux, y + uy, energy, shading="auto", cmap=cmap, norm=norm, rasterized=True
-    )
+    mesh = ax.pcolormesh(X, Y, energy, shading="auto", cmap=cmap, norm=norm, rasterized=True)
     fig.colorbar(mesh, ax=ax, label="e_strain/μ")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"X = x + u_x [ξ]   (t = {float(snap['snapshot_time']):.4g} τ)")
