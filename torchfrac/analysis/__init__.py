@@ -1,9 +1,15 @@
 """Analysis of run datasets (xarray in, xarray out): no solver imports, so it reads anyone's ``run.nc``.
 
 - :func:`fracture_energy`: Gamma(v) from the J-integral of accelerating cracks, binned in v;
-- :func:`steady_fracture_energy`: Gamma(v_ss) = G0 from cracks that reached a steady speed.
+- :func:`steady_fracture_energy`: Gamma(v_ss) = G0 from cracks that reached a steady speed;
+- :func:`oscillations`: onset, amplitude and wavelength of the path oscillations y(x), per sample and per member
+  (onset path length, time and speed v_c, saturated amplitude and wavelength with their spread);
+- :func:`regime`: per member arrested, straight, oscillating, tip_split or diverged, and where it was decided;
+- :func:`analyse_run`: the run's Dataset with the variables of both added, ready to be written to NetCDF.
 """
 
 from torchfrac.analysis.fracture_energy import fracture_energy, steady_fracture_energy
+from torchfrac.analysis.oscillations import oscillations
+from torchfrac.analysis.regime import REGIMES, analyse_run, regime
 
-__all__ = ["fracture_energy", "steady_fracture_energy"]
+__all__ = ["REGIMES", "analyse_run", "fracture_energy", "oscillations", "regime", "steady_fracture_energy"]
