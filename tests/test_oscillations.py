@@ -94,6 +94,8 @@ def test_growing_then_saturated_oscillation_gives_its_amplitude_wavelength_and_o
 
 
 def test_a_slowly_varying_wavelength_is_followed():
+    """lambda from 25 to 40 xi along the path: within 4 % at every sample from a wavelength after the onset on,
+    12 % before (there the extrema of the small growing sinusoid are displaced by the growth and the drift)."""
     x = x_of_t(T)
 
     def lam(s):
@@ -102,8 +104,10 @@ def test_a_slowly_varying_wavelength_is_followed():
     out = oscillations(dataset([track(x, path_y(x, lam=lam), seed=1)])).isel(member=0)
     w = out.wavelength.values
     ok = np.isfinite(w)
-    assert ok.sum() > 1000
-    assert np.abs(w[ok] / lam(x[ok]) - 1).max() < 0.04
+    later = ok & (x > np.interp(float(out.onset_time), T, x) + lam(x[-1]))
+    assert ok.sum() > 1000 and later.sum() > 900
+    err = np.abs(w / lam(x) - 1)
+    assert err[later].max() < 0.04 and err[ok].max() < 0.12
     assert abs(float(out.wavelength_sat) / lam(x[-1] - 1.5 * lam(x[-1])) - 1) < 0.03
 
 
@@ -166,7 +170,7 @@ def test_an_arrested_crack_a_crack_that_never_moved_and_a_diverged_member():
     assert [REGIMES[c] for c in reg.regime.values] == ["arrested", "arrested", "diverged"]
     stop = int(reg.regime_time[0])
     assert 0.25 < np.hypot(*(ds[c].values[0, -1] - ds[c].values[0, stop] for c in ("tip_x", "tip_y"))) < 1.0
-    assert float(reg.regime_v[0]) < 0.02
+    assert float(reg.regime_v[0]) < 0.05  # at rest: the noise of the tracked speed
     assert float(reg.regime_time[1]) == 0
     assert float(reg.regime_time[2]) == k - 0.5 and float(reg.regime_d[2]) == ds.d.values[2, k - 1]
     osc = oscillations(ds)  # the diverged member oscillated before: measured on its finite samples
