@@ -126,3 +126,17 @@ def test_preload_is_a_static_equilibrium_of_u_and_phi():
     x1 = float(tip_position(s.phi, m.grid.dx, -m.grid.H / 2)[0][0])
     assert abs(x1 - x0) < 1e-3, (x0, x1)
     assert float(kinetic_energy(m, s.p, s.phi)[0]) < 1e-8
+
+
+def test_multigrid_of_a_treadmill_holds_its_right_grip_on_every_grid():
+    """A treadmill holds u_y of the right column; coarse grids that left it free made the V-cycle a poor
+    correction (34 cycles instead of 8 on a 20 x 60 xi window). Same cycle count as the strip, same tolerance,
+    and the held column stays at the background state."""
+    m, u0, phi = _strip(13.65, 40.95, [2.6])
+    held = make_model(m.grid, [ec_over_mu(0.29)], [0.28],
+                      free=free_mask(m.grid, torch.float64, "cpu", hold_right=True))
+    _, info_strip = relax(m, u0, phi, tol=1e-6)
+    u, info = relax(held, u0, phi, tol=1e-6)
+    assert info["residual"] < 1e-6 and info["cycles"] <= info_strip["cycles"] + 1, (info_strip, info)
+    assert torch.equal(u[:, 1, :, -1], u0[:, 1, :, -1])
+    assert strip_free(5, 4, u0, hold_right=True)[0, 1, :, -1].eq(0).all()

@@ -134,14 +134,22 @@ def coarse_level(model: Model, phi: torch.Tensor, nx: int, ny: int, free_fn: Cal
     return Level(nx, ny, hx, hy, st, g_c + model.residual, free_fn(nx, ny), model.material, model.j_min, model.j_guard)
 
 
-def strip_free(nx: int, ny: int, like: torch.Tensor) -> torch.Tensor:
-    """The strip's held DOF (top/bottom rows, u_x of the left/right columns) on an ``nx x ny`` grid."""
+def strip_free(nx: int, ny: int, like: torch.Tensor, hold_right: bool = False) -> torch.Tensor:
+    """The strip's held DOF (top/bottom rows, u_x of the left/right columns; with ``hold_right`` u_y of the
+    right column too, a treadmill's grip) on an ``nx x ny`` grid."""
     m = torch.ones(1, 2, ny, nx, dtype=like.dtype, device=like.device)
     m[:, :, 0, :] = 0
     m[:, :, -1, :] = 0
     m[:, 0, :, 0] = 0
     m[:, 0, :, -1] = 0
+    if hold_right:
+        m[:, 1, :, -1] = 0
     return m
+
+
+def holds_right(model: Model) -> bool:
+    """True when the model's free mask holds u_y of the right column (a treadmill), so coarse grids must too."""
+    return bool((model.free[..., 1, :, -1] == 0).all())
 
 
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -351,7 +359,8 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
     ``coarsest`` cells in each direction, each V-cycle smooths ``smooth`` PCG iterations before and after the
     coarse correction, and ``iterations`` counts the fine grid's PCG iterations (at most ``max_iter``);
     without it (or on a grid too small to coarsen) it is the single-grid PCG of :func:`cg`. ``free_fn(nx, ny)``
-    gives a coarse grid's free mask (default: the strip's held rows and rollers). A member stops at the first
+    gives a coarse grid's free mask (default: the strip's held rows and rollers, and the right column's u_y
+    where the fine grid holds it). A member stops at the first
     check (every ``check_every`` iterations, every cycle) where its own residual is below ``tol``, so a batch
     member ends exactly where its solo run would. ``rz_ref`` (from :func:`reference_residual`) replaces the
     given u's r0.z0 as the reference, for a warm start that must reach the same equilibrium as a cold one.
@@ -364,7 +373,8 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
         u, info = cg(fine, u, tol=tol, max_iter=max_iter, rz_ref=rz_ref, **kw)
         return symmetrize(u, None, mirror)[0], {"iterations": info["iterations"], "residual": info["residual"],
                                                 "backtracks": info["backtracks"], "cycles": 0}
-    free_fn = free_fn or (lambda nx, ny: strip_free(nx, ny, u))
+    hold = holds_right(model)
+    free_fn = free_fn or (lambda nx, ny: strip_free(nx, ny, u, hold))
     levels = [fine] + [coarse_level(model, phi, nx, ny, free_fn) for nx, ny in shapes[1:]]
     rz0 = reference_residual(model, u, phi) if rz_ref is None else rz_ref
     res = _residual(fine, u, rz0)
