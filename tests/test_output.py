@@ -10,6 +10,7 @@ import pytest
 import xarray as xr
 import yaml
 
+from torchfrac.analysis import analyse_run
 from torchfrac.output import (
     STATUS_MEANINGS,
     RunRecord,
@@ -143,8 +144,8 @@ def test_status_flags(written: tuple[RunRecord, Path]) -> None:
         for name in ("status", "final_status"):
             var = ds[name]
             assert var.dtype == np.int8, name
-            assert var.attrs["flag_meanings"] == "running arrested reached_end diverged"
-            np.testing.assert_array_equal(var.attrs["flag_values"], [0, 1, 2, 3])
+            assert var.attrs["flag_meanings"] == "running arrested reached_end diverged tip_split"
+            np.testing.assert_array_equal(var.attrs["flag_values"], [0, 1, 2, 3, 4])
         np.testing.assert_array_equal(ds["final_status"], [0, 3])
         assert STATUS_MEANINGS[int(ds["final_status"][1])] == "diverged"
 
@@ -180,6 +181,8 @@ def test_summary_table() -> None:
     assert len(lines) == 2 + B
     assert "G0/Gamma0" in lines[0] and "status" in lines[0]
     assert set(lines[1]) == {"-"}
-    assert lines[2].split()[0] == "0" and lines[2].split()[-1] == "running"
-    assert lines[3].split()[0] == "1" and lines[3].split()[-1] == "diverged"
+    assert lines[2].split()[0] == "0" and lines[2].split()[-2:] == ["running", "-"]
+    assert lines[3].split()[0] == "1" and lines[3].split()[-2:] == ["diverged", "-"]
+    with_regime = summary_table(analyse_run(build_dataset(make_record()))).splitlines()
+    assert "regime" in with_regime[0] and with_regime[3].split()[-2:] == ["diverged", "diverged"]
     assert "nan" not in lines[3].split()[6]

@@ -35,7 +35,7 @@ import torch
 from torchfrac.errors import ConfigError
 
 FORMAT = "torchfrac-checkpoint"
-FORMAT_VERSION = 2  # 2: treadmill window offsets and energy, J-integral series (torchfrac 0.2)
+FORMAT_VERSION = 3  # 2: treadmill window offsets and energy, J-integral series; 3: branches and the split state
 FILENAME = "checkpoint.pt"
 
 

@@ -79,10 +79,15 @@ class GeometryConfig:
 @dataclass
 class DiagnosticsConfig:
     """The J-integral contour: a rectangle of half length ``J_half_length`` (ahead of and behind the tip)
-    and half height ``J_half_height`` (xi) around the tip, moving with it; null: H/5."""
+    and half height ``J_half_height`` (xi) around the tip, moving with it; null: H/5. Tip-splitting:
+    separate phi < 1/2 runs are counted in the node columns from ``branch_near`` to ``branch_far`` xi
+    behind the most advanced point; two or more at ``split_samples`` consecutive samples is a split."""
 
     J_half_length: float | None = None
     J_half_height: float | None = None
+    branch_near: float = 2.0
+    branch_far: float = 8.0
+    split_samples: int = 2
 
 
 @dataclass
@@ -320,6 +325,12 @@ def _validate_scalars(cfg: DictConfig) -> None:
         val = cfg.diagnostics[key]
         if val is not None:
             _number(f"diagnostics.{key}", val, 0.0, 0.5 * max(g.W, g.H))
+    dg = cfg.diagnostics
+    _number("diagnostics.branch_near", dg.branch_near, 0.0, 1e6, lo_open=False)
+    _number("diagnostics.branch_far", dg.branch_far, 0.0, 1e6)
+    if dg.branch_far <= dg.branch_near:
+        raise _fail("diagnostics.branch_far", dg.branch_far, f"more than diagnostics.branch_near={dg.branch_near}")
+    _number("diagnostics.split_samples", dg.split_samples, 1.0, 1e6, lo_open=False)
     _number("time.dt", t.dt, 0.0, 10.0)
     _number("time.phi_keep", t.phi_keep, 0.0, 1.0, lo_open=False, hi_open=True)
     _number("time.t_end", t.t_end, 0.0, 1.0e9)

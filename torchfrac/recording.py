@@ -17,8 +17,11 @@ import torch
 from torchfrac.diagnostics.jintegral import energy_release_rate
 from torchfrac.geometry.loading import GAMMA0_OVER_ECXI
 
-RUNNING, ARRESTED, REACHED_END, DIVERGED = 0, 1, 2, 3
-STATUS_NAMES = ("running", "arrested", "reached_end", "diverged")
+RUNNING, ARRESTED, REACHED_END, DIVERGED, TIP_SPLIT = 0, 1, 2, 3, 4
+STATUS_NAMES = ("running", "arrested", "reached_end", "diverged", "tip_split")
+
+SPLIT_KEYS = ("lead_x", "lead_y", "fork_y")
+"""Probe values the recorder uses to decide a split and does not record as series."""
 
 
 @dataclass
@@ -36,6 +39,10 @@ class Series:
         self.status.append(status.copy())
 
 
+SPLIT_STATE = ("split_streak", "split_time", "split_d", "split_y", "split_side", "streak_time", "streak_d")
+"""The recorder's split bookkeeping, per member, kept in checkpoints."""
+
+
 def _f64(a) -> torch.Tensor:
     return torch.as_tensor(np.asarray(a, dtype=np.float64))
 
@@ -43,15 +50,30 @@ def _f64(a) -> torch.Tensor:
 class Recorder:
     """Series, status bookkeeping, snapshots and streams of a batch of ``n`` members.
 
-    Status per member: ``diverged`` (sticky, set by :meth:`mark_diverged`), ``reached_end`` (sticky,
+    Status per member: ``diverged`` (sticky, set by :meth:`mark_diverged`), ``tip_split`` (sticky: the
+    probe's ``branches`` was 2 or more at ``split_samples`` consecutive samples), ``reached_end`` (sticky,
     when the caller says a tip is at the end), ``arrested`` (no tracked position moved more than
-    ``2 dx`` in the last ``arrest_time`` tau), else ``running``.
+    ``2 dx`` in the last ``arrest_time`` tau), else ``running``. ``ended`` remembers a tip at the end
+    whatever the status says.
+
+    After a split the tracked tip follows one branch: the one that led (the side of the fork's y,
+    ``fork_y``, that the most advanced point ``lead_y`` was on, the upper one on a tie) at the sample
+    that confirmed the split; :meth:`band` gives the probe the rows of that side.
     """
 
-    def __init__(self, n: int, dx: float, arrest_time: float):
+    def __init__(self, n: int, dx: float, arrest_time: float, split_samples: int = 2):
         self.n = n
         self.dx = dx
         self.arrest_time = arrest_time
+        self.split_samples = int(split_samples)
+        self.split_streak = np.zeros(n, dtype=np.int64)
+        self.split_time = np.full(n, np.nan)
+        self.split_d = np.full(n, np.nan)
+        self.split_y = np.full(n, np.nan)
+        self.split_side = np.zeros(n, dtype=np.int64)
+        self.streak_time = np.full(n, np.nan)
+        self.streak_d = np.full(n, np.nan)
+        self.ended = np.zeros(n, dtype=bool)
         self.series = Series()
         self.snapshots: list[tuple[float, dict[str, np.ndarray]]] = []
         self.status = np.full(n, RUNNING, dtype=np.int8)
@@ -77,8 +99,9 @@ class Recorder:
             step = np.hypot(tx - px, ty - py)
             self.d = self.d + np.where(np.isfinite(step), step, 0.0)
         dead = self.status == DIVERGED
+        self._update_split(t, values)
         vals = {"tip_x": tx, "tip_y": ty, "d": self.d.copy(), **{k: v for k, v in values.items()
-                                                                  if k not in ("tip_x", "tip_y")}}
+                                                                  if k not in ("tip_x", "tip_y", *SPLIT_KEYS)}}
         vals = {k: np.where(dead, np.nan, np.asarray(v, dtype=np.float64)) for k, v in vals.items()}
         self._update_status(t, at_end, track)
         self.last_tip = (tx, ty)
@@ -87,16 +110,46 @@ class Recorder:
             self.streams.sample(t, vals, self.status)
         return vals
 
+    def _update_split(self, t: float, values: dict[str, np.ndarray]) -> None:
+        """Count consecutive samples with two or more branches; confirm a split after ``split_samples``."""
+        if "branches" not in values:
+            return
+        live = (self.status != DIVERGED) & np.isnan(self.split_time)
+        many = live & (np.nan_to_num(np.asarray(values["branches"], dtype=np.float64)) >= 2)
+        first = many & (self.split_streak == 0)
+        self.streak_time = np.where(first, t, self.streak_time)
+        self.streak_d = np.where(first, self.d, self.streak_d)
+        self.split_streak = np.where(many, self.split_streak + 1, 0)
+        new = many & (self.split_streak >= self.split_samples)
+        if not new.any():
+            return
+        fork = np.asarray(values["fork_y"], dtype=np.float64)
+        lead = np.asarray(values["lead_y"], dtype=np.float64)
+        self.split_time = np.where(new, self.streak_time, self.split_time)
+        self.split_d = np.where(new, self.streak_d, self.split_d)
+        self.split_y = np.where(new, fork, self.split_y)
+        self.split_side = np.where(new, np.where(lead < fork, -1, 1), self.split_side)
+
+    def band(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Per member ``(y_lo, y_hi)`` (xi) of the branch the tracked tip follows; None while no member split."""
+        if not (self.split_side != 0).any():
+            return None
+        up, down = self.split_side > 0, self.split_side < 0
+        return np.where(up, self.split_y, -np.inf), np.where(down, self.split_y, np.inf)
+
     def _update_status(self, t: float, at_end: np.ndarray, track: np.ndarray) -> None:
         live = self.status != DIVERGED
+        self.ended |= live & np.asarray(at_end, dtype=bool)
         track = np.asarray(track, dtype=np.float64).reshape(self.n, -1)
         if self.last_move_x is None or self.last_move_x.shape != track.shape:
             self.last_move_x = track.copy()
         moved = (np.abs(track - self.last_move_x) > 2 * self.dx).any(axis=1)
         self.last_move_x = np.where(moved[:, None], track, self.last_move_x)
         self.last_move_t = np.where(moved, t, self.last_move_t)
-        self.status[live & at_end] = REACHED_END
-        still = live & ~at_end & (self.status != REACHED_END)
+        split = live & np.isfinite(self.split_time)
+        self.status[split] = TIP_SPLIT
+        self.status[live & ~split & at_end] = REACHED_END
+        still = live & ~split & ~at_end & (self.status != REACHED_END)
         arrested = (t - self.last_move_t) >= self.arrest_time
         self.status[still & arrested] = ARRESTED
         self.status[still & ~arrested] = RUNNING
@@ -146,7 +199,9 @@ class Recorder:
         host = {"status": torch.as_tensor(self.status.astype(np.int64)), "diverged_time": _f64(self.diverged_time),
                 "d": _f64(self.d), "last_tip_x": _f64(last_tip[0]), "last_tip_y": _f64(last_tip[1]),
                 "has_last_tip": self.last_tip is not None, "last_move_t": _f64(self.last_move_t),
-                "last_move_x": _f64(lmx), "has_last_move_x": self.last_move_x is not None}
+                "last_move_x": _f64(lmx), "has_last_move_x": self.last_move_x is not None,
+                "ended": torch.as_tensor(self.ended), **{k: torch.as_tensor(getattr(self, k).copy())
+                                                          for k in SPLIT_STATE}}
         series = {"time": _f64(self.series.time),
                   "status": torch.as_tensor(np.array(self.series.status, dtype=np.int64).reshape(-1, n))}
         for k, rows in self.series.rows.items():
@@ -162,6 +217,9 @@ class Recorder:
             if host["has_last_tip"] else None
         self.last_move_t = host["last_move_t"].numpy().copy()
         self.last_move_x = host["last_move_x"].numpy().copy() if host["has_last_move_x"] else None
+        self.ended = host["ended"].numpy().copy()
+        for k in SPLIT_STATE:
+            setattr(self, k, host[k].numpy().copy())
         self.series = Series(time=[float(x) for x in series["time"]],
                              status=[r for r in series["status"].numpy().astype(np.int8)])
         self.series.rows = {k: [r for r in v.numpy()] for k, v in series.items() if k not in ("time", "status")}

@@ -41,13 +41,17 @@ from torchfrac.interrupt import StopOnSignals
 from torchfrac.kernels.fast import make_advance
 from torchfrac.model import Model, cell_weights, make_model, nodal_mass, phi_rate, strain_energy
 from torchfrac.progress import Progress
-from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, Recorder
+from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
 from torchfrac.relax import relax, relax_joint
 from torchfrac.stability import check_dt, dt_limits
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import init_fn
 
-__all__ = ["DIVERGED", "REACHED_END", "RUNNING", "STATE_FIELDS", "STATUS_NAMES", "Simulation", "save", "simulate"]
+SPLIT_V_SAMPLES = 5
+"""split_v: the mean speed over this many samples ending at split_time (the tracker may jump after it)."""
+
+__all__ = ["DIVERGED", "REACHED_END", "RUNNING", "STATE_FIELDS", "STATUS_NAMES", "TIP_SPLIT", "Simulation", "save",
+           "simulate"]
 
 log = logging.getLogger("torchfrac")
 
@@ -127,7 +131,7 @@ class Simulation:
         # t = t_base + (step - step_base) dt; (0, 0) unless resumed with a different time.dt
         self._t_base, self._step_base = 0.0, 0
         B = len(self.members)
-        self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time)
+        self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time, split_samples=dg.split_samples)
         self.window_columns = np.zeros(B, dtype=np.int64)
         self.treadmill_energy = np.zeros(B)
         # the load ramp (init.ramp_time): the background strain applied now, where it starts, its work
@@ -299,14 +303,18 @@ class Simulation:
                 log.warning("member %d diverged at t = %.4g tau (non-finite fields): frozen, its last good sample "
                             "is kept", b, self.t)
             self._freeze(newly)
+        band = rec.band()
+        if band is not None:
+            band = tuple(torch.from_numpy(b) for b in band)
+        dg = self.cfg.diagnostics
         m = {k: v.detach().double().cpu().numpy()
              for k, v in probe(self.model, self.state, self.geometry.two_tips, self.J_half_length,
-                               self.J_half_height).items()}
+                               self.J_half_height, dg.branch_near, dg.branch_far, band).items()}
         off = self.window_offset
         win_x = m["tip_x"]
-        values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
+        values = {**m, "tip_x": win_x + off, "lead_x": m["lead_x"] + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
                   "ramp_work": self.ramp_work.copy(), "applied_eps_yy": self.eps_applied.copy()}
-        at_end = win_x >= self.grid.W - self.geometry.end_margin
+        at_end = m["lead_x"] >= self.grid.W - self.geometry.end_margin
         track = [values["tip_x"]]
         if self.geometry.two_tips:
             at_end |= m["left_tip_x"] <= self.geometry.end_margin
@@ -394,9 +402,9 @@ class Simulation:
         self.recorder.snapshot(self.t, fields, stream=stream)
 
     def done(self) -> bool:
-        """True when every member has reached the end or diverged (arrested members may restart)."""
+        """True when every member has reached the end (split or not) or diverged (arrested members may restart)."""
         st = self.recorder.status
-        return bool(np.all((st == REACHED_END) | (st == DIVERGED)))
+        return bool(np.all((st == REACHED_END) | (st == DIVERGED) | ((st == TIP_SPLIT) & self.recorder.ended)))
 
     # checkpoints ----------------------------------------------------------------------
     def checkpoint_payload(self) -> dict[str, Any]:
@@ -589,7 +597,9 @@ class Simulation:
         }
 
     def dataset(self):
-        """The run so far as an xarray Dataset (see README for the schema)."""
+        """The run so far as an xarray Dataset (see README for the schema), with its oscillations and regime
+        (:func:`torchfrac.analysis.analyse_run`)."""
+        from torchfrac.analysis import analyse_run
         from torchfrac.output import RunRecord, build_dataset
 
         t, series, status = self.recorder.arrays(self.beta)
@@ -621,10 +631,17 @@ class Simulation:
             attrs["tip_window"] = self.geometry.tip_window
         if self.resumed_from:
             attrs["resumed_from"] = self.resumed_from
+        r = self.recorder
+        split_v = np.full(len(self.members), np.nan)
+        for b in np.flatnonzero(np.isfinite(r.split_time)):
+            i = int(np.searchsorted(t, r.split_time[b]))
+            split_v[b] = np.nanmean(series["v"][b, max(0, i - SPLIT_V_SAMPLES + 1):i + 1])
+        split = {"split_time": r.split_time, "split_d": r.split_d, "split_v": split_v, "split_y": r.split_y,
+                 "split_side": r.split_side}
         rec = RunRecord(time=t, members=self._member_coords(), series=series, status=status,
-                        diverged_time=self.recorder.diverged_time, snapshots=snaps,
+                        diverged_time=r.diverged_time, split=split, snapshots=snaps,
                         config_yaml=OmegaConf.to_yaml(self.cfg, resolve=True), attrs=attrs)
-        return build_dataset(rec)
+        return analyse_run(build_dataset(rec), split_samples=int(cfg.diagnostics.split_samples))
 
 
 def save(ds, path: str | Path, plot: bool = True) -> Path:

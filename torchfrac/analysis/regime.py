@@ -8,7 +8,9 @@ averaged over ``v_samples`` samples):
   divergence: its time, and d and v of the last finite sample before it.
 - **tip_split**: ``status`` tip_split (value 4 of the solver's flags, read from ``flag_meanings``), or
   ``branches`` (broken branches crossing a column behind the tip) >= 2 on ``split_samples`` (2)
-  consecutive samples, so that a one-sample glitch is no split; decided at the first such sample. A member
+  consecutive samples, so that a one-sample glitch is no split; decided at the first such sample, with v
+  averaged over the ``v_samples`` samples ending there (before the solver's tracker settles on one branch
+  it may jump between them, a spurious speed of several c_s). A member
   that split is never called oscillating; ``oscillated_before_split`` says whether its path had an
   oscillation onset (:func:`torchfrac.analysis.oscillations`, measured on the samples before the split) first.
 - **oscillating**: an oscillation onset; decided there (``onset_d``, ``onset_time``, ``v_c``).
@@ -27,7 +29,15 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis._flags import attrs, flag_attrs, member_series, smoothed_at, status_array, status_codes
+from torchfrac.analysis._flags import (
+    attrs,
+    flag_attrs,
+    member_series,
+    smoothed_at,
+    status_array,
+    status_codes,
+    trailing_mean,
+)
 from torchfrac.analysis.oscillations import analysis_end, oscillations
 
 REGIMES: tuple[str, ...] = ("arrested", "straight", "oscillating", "tip_split", "diverged")
@@ -90,7 +100,8 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
             where_t[m] = div_t[m] if np.isfinite(div_t[m]) else (t[div[m]] if div[m] < t.size else np.nan)
         elif split[m] >= 0:
             code[m] = TIP_SPLIT
-            where_d[m], where_t[m], where_v[m] = at(m, int(split[m]))
+            where_d[m], where_t[m], _ = at(m, int(split[m]))
+            where_v[m] = trailing_mean(v[m], int(split[m]), v_samples)
         elif np.isfinite(onset):
             code[m] = OSCILLATING
             where_d[m], where_t[m], where_v[m] = onset, float(osc["onset_time"].values[m]), float(osc["v_c"].values[m])

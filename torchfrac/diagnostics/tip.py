@@ -8,6 +8,10 @@ blunt tip whose leading rows agree within 0.02 dx). The tip's y is the
 centroid of the broken region (weight max(0, 1/2 - phi)) in the last xi
 behind the tip: the crack's centre line there, robust to round-off between
 nearly equal rows. A mirror-symmetric field gives y_tip = 0 exactly.
+
+After tip-splitting the tracker follows one branch: ``band = (y_lo, y_hi)`` per member restricts it to
+the rows with y_lo < y < y_hi (the other rows read as intact), i.e. to one side of the fork
+(:mod:`.branches`, :class:`torchfrac.recording.Recorder`).
 """
 
 from __future__ import annotations
@@ -32,8 +36,18 @@ def row_crossings(phi: torch.Tensor, dx: float, level: float = 0.5) -> torch.Ten
     return torch.where(has, x, torch.full_like(x, float("-inf")))
 
 
+def in_band(phi: torch.Tensor, dx: float, y0: float, band: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+    """phi with every row outside ``y_lo < y < y_hi`` (``band``, each ``[B]``, xi) set to 1 (intact)."""
+    ny = phi.shape[-2]
+    ys = y0 + torch.arange(ny, device=phi.device, dtype=phi.dtype) * dx
+    lo, hi = (b.to(device=phi.device, dtype=phi.dtype).view(-1, 1) for b in band)
+    keep = (ys.view(1, -1) > lo) & (ys.view(1, -1) < hi)
+    return torch.where(keep.view(keep.shape[0], 1, ny, 1), phi, torch.ones((), dtype=phi.dtype, device=phi.device))
+
+
 def tip_position(phi: torch.Tensor, dx: float, y0: float, flat: float = 0.02,
-                 window: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+                 window: float = 1.0, band: tuple[torch.Tensor, torch.Tensor] | None = None
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Sub-grid crack tip ``(tip_x, tip_y)`` (xi), each ``[B]``; NaN where there is no crack.
 
     ``y0`` is the y of row 0. tip_x: the largest row crossing, refined by the
@@ -41,7 +55,10 @@ def tip_position(phi: torch.Tensor, dx: float, y0: float, flat: float = 0.02,
     ``flat * dx`` (a blunt tip). tip_y: the centroid, weighted by
     ``max(0, 1/2 - phi)``, of the broken region in the last ``window`` xi behind
     tip_x, i.e. the crack's centre line at the tip; exact 0 for a symmetric field.
+    ``band``: per-member ``(y_lo, y_hi)`` (xi) to which the search is restricted (:func:`in_band`).
     """
+    if band is not None:
+        phi = in_band(phi, dx, y0, band)
     xr = row_crossings(phi, dx)
     ny, nx = phi.shape[-2], phi.shape[-1]
     xmax = xr.amax(dim=-1, keepdim=True)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-STATUS_MEANINGS: tuple[str, ...] = ("running", "arrested", "reached_end", "diverged")
+STATUS_MEANINGS: tuple[str, ...] = ("running", "arrested", "reached_end", "diverged", "tip_split")
 """Status words, indexed by status code (int8)."""
 
 REFERENCES = (
@@ -69,6 +69,8 @@ SERIES_ATTRS: dict[str, tuple[str, str]] = {
     "J_B": ("e_c xi^2 tau-1", "J-integral part oint s_ij (du_i/dt) n_j dC on the tip contour"),
     "J_Cx": ("e_c xi", "J-integral part -oint s_ij n_j (du_i/dx) dC on the tip contour"),
     "J_Cy": ("e_c xi", "J-integral part -oint s_ij n_j (du_i/dy) dC on the tip contour"),
+    "branches": ("1", ("number of crack branches: the most separate phi < 1/2 runs along y in a node column between "
+                       "diagnostics.branch_near and branch_far behind the most advanced point (2 or more: tip-split)")),
     "left_tip_x": ("xi", "left crack tip x position of a centred crack (phi = 1/2 contour)"),
     "left_tip_y": ("xi", "left crack tip y position of a centred crack (phi = 1/2 contour)"),
     "left_v": ("c_s", "left crack tip speed of a centred crack"),
@@ -77,6 +79,16 @@ SERIES_ATTRS: dict[str, tuple[str, str]] = {
 
 OPTIONAL_SERIES: tuple[str, ...] = ("left_tip_x", "left_tip_y", "left_v", "crack_length")
 """Series only some geometries have (the centred crack's second tip)."""
+
+SPLIT_ATTRS: dict[str, tuple[str, str]] = {
+    "split_time": ("tau", ("time of tip-splitting: first of the consecutive samples with two or more branches "
+                          "(NaN: no split)")),
+    "split_d": ("xi", "crack propagation distance d at tip-splitting"),
+    "split_v": ("c_s", "crack tip speed at tip-splitting: mean over the 5 samples ending at split_time"),
+    "split_y": ("xi", "y of the fork: centroid of the broken nodes in the branched column nearest the tip"),
+    "split_side": ("1", "branch the tracked tip follows after tip-splitting: +1 above split_y, -1 below, 0 no split"),
+}
+"""Per-member tip-splitting variables of a run (:class:`torchfrac.recording.Recorder`)."""
 
 SNAPSHOT_ATTRS: dict[str, tuple[str, str]] = {
     "phi": ("1", "phase field phi (1 intact, 0 broken)"),
@@ -102,6 +114,7 @@ class RunRecord:
     series: dict[str, np.ndarray]
     status: np.ndarray
     diverged_time: np.ndarray
+    split: dict[str, np.ndarray] = field(default_factory=dict)
     snapshots: dict[str, np.ndarray] | None = None
     config_yaml: str = ""
     attrs: dict[str, str | int | float] = field(default_factory=dict)
@@ -209,6 +222,12 @@ def build_dataset(record: RunRecord) -> xr.Dataset:
     data_vars["diverged_time"] = xr.Variable(
         "member", diverged_time, _var_attrs("tau", "time at which the member diverged")
     )
+    for name, (units, long_name) in SPLIT_ATTRS.items():
+        if name not in record.split:
+            continue
+        values = np.asarray(record.split[name], dtype=np.int8 if name == "split_side" else np.float64)
+        _check_shape(f"split[{name!r}]", values, (n_member,))
+        data_vars[name] = xr.Variable("member", values, _var_attrs(units, long_name))
 
     if record.snapshots is not None:
         snaps = record.snapshots

@@ -18,6 +18,7 @@ COLUMNS: tuple[tuple[str, int], ...] = (
     ("v_max [c_s]", 11),
     ("d [xi]", 9),
     ("status", 11),
+    ("regime", 11),
 )
 
 
@@ -36,8 +37,17 @@ def _status_words(ds: xr.Dataset) -> list[str]:
     return str(meanings).split() if meanings else list(STATUS_MEANINGS)
 
 
+def _regime_word(ds: xr.Dataset, m: int) -> str:
+    """The member's regime (torchfrac.analysis.regime) as a word; '-' where the dataset has none."""
+    if "regime" not in ds:
+        return "-"
+    words = str(ds["regime"].attrs.get("flag_meanings", "")).split()
+    code = int(ds["regime"][m])
+    return words[code] if 0 <= code < len(words) else f"code {code}"
+
+
 def summary_table(ds: xr.Dataset) -> str:
-    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), status."""
+    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), status, regime."""
     words = _status_words(ds)
     header = " ".join(f"{name:>{width}}" for name, width in COLUMNS)
     lines = [header, "-" * len(header)]
@@ -56,6 +66,7 @@ def summary_table(ds: xr.Dataset) -> str:
             f"{_max_finite(v):.4f}",
             f"{_last_finite(ds['d'][m].values):.2f}",
             status,
+            _regime_word(ds, m),
         )
         lines.append(" ".join(f"{c:>{w}}" for c, (_, w) in zip(cells, COLUMNS)))
     return "\n".join(lines)

@@ -1,0 +1,56 @@
+"""Tip-splitting bookkeeping of the recorder: confirmation, the branch followed, status, checkpoints."""
+
+import numpy as np
+
+from torchfrac.recording import ARRESTED, REACHED_END, RUNNING, TIP_SPLIT, Recorder
+
+
+def _sample(rec, t, branches, lead_y, fork_y=0.3, at_end=(False, False)):
+    x = np.array([t, t])  # both tips keep moving: 1 xi per tau
+    values = {"tip_x": x, "tip_y": np.zeros(2), "lead_x": x, "lead_y": np.asarray(lead_y, float),
+              "branches": np.asarray(branches, float), "fork_y": np.array([fork_y, np.nan])}
+    return rec.record(float(t), values, np.array(at_end), x[:, None])
+
+
+def test_a_split_is_confirmed_after_consecutive_samples_and_the_tracker_follows_the_branch_that_led():
+    rec = Recorder(2, dx=0.21, arrest_time=40.0, split_samples=2)
+    _sample(rec, 0, [1, 1], [0.0, 0.0])
+    _sample(rec, 1, [2, 1], [2.0, 0.0])  # one sample with two branches: a glitch
+    _sample(rec, 2, [1, 1], [0.0, 0.0])
+    assert rec.band() is None and (rec.status == RUNNING).all()
+    _sample(rec, 3, [2, 1], [-1.5, 0.0])
+    row = _sample(rec, 4, [2, 1], [-2.0, 0.0])
+    assert rec.status.tolist() == [TIP_SPLIT, RUNNING]
+    assert rec.split_time[0] == 3.0 and rec.split_d[0] == 3.0 and np.isnan(rec.split_time[1])
+    assert rec.split_side.tolist() == [-1, 0] and rec.split_y[0] == 0.3
+    lo, hi = rec.band()
+    assert lo.tolist() == [-np.inf, -np.inf] and hi.tolist() == [0.3, np.inf]  # the lower branch led
+    assert "branches" in row and not {"lead_x", "lead_y", "fork_y"} & set(row)
+    # sticky: one branch left, the end reached, or no motion for arrest_time: still tip_split, end remembered
+    _sample(rec, 5, [1, 1], [0.0, 0.0], at_end=(True, False))
+    assert rec.status.tolist() == [TIP_SPLIT, RUNNING] and rec.ended.tolist() == [True, False]
+    _sample(rec, 6, [1, 1], [0.0, 0.0], at_end=(False, True))
+    assert rec.status.tolist() == [TIP_SPLIT, REACHED_END]
+
+
+def test_the_split_state_survives_a_checkpoint():
+    rec = Recorder(2, dx=0.21, arrest_time=40.0, split_samples=3)
+    for t, b in enumerate([1, 2, 2]):
+        _sample(rec, t, [b, 1], [1.0, 0.0])
+    host, series = rec.payload()
+    back = Recorder(2, dx=0.21, arrest_time=40.0, split_samples=3)
+    back.restore(host, series)
+    for r in (rec, back):  # the third sample with two branches confirms it, in both
+        _sample(r, 3, [2, 1], [1.0, 0.0])
+    for k in ("split_time", "split_d", "split_y", "split_side", "split_streak", "status", "ended"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(rec, k), err_msg=k)
+    assert back.status[0] == TIP_SPLIT and back.split_time[0] == 1.0
+
+
+def test_a_member_that_stops_after_a_split_stays_tip_split():
+    rec = Recorder(1, dx=0.21, arrest_time=2.0, split_samples=1)
+    values = {"tip_x": np.array([5.0]), "tip_y": np.zeros(1), "lead_x": np.array([5.0]), "lead_y": np.ones(1),
+              "branches": np.array([2.0]), "fork_y": np.zeros(1)}
+    for t in range(5):
+        rec.record(float(t), values, np.array([False]), np.array([[5.0]]))
+    assert rec.status[0] == TIP_SPLIT and ARRESTED != TIP_SPLIT
