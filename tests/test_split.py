@@ -1,6 +1,7 @@
 """Tip-splitting bookkeeping of the recorder: confirmation, the branch followed, status, checkpoints."""
 
 import numpy as np
+import torch
 
 from torchfrac.recording import ARRESTED, REACHED_END, RUNNING, TIP_SPLIT, Recorder
 
@@ -54,3 +55,45 @@ def test_a_member_that_stops_after_a_split_stays_tip_split():
     for t in range(5):
         rec.record(float(t), values, np.array([False]), np.array([[5.0]]))
     assert rec.status[0] == TIP_SPLIT and ARRESTED != TIP_SPLIT
+
+
+def _forked_phi(sim, x_fork, upper_tip, lower_tip, slope=0.5):
+    """phi = clip(r / 2, 0, 1), r the distance to an edge crack that forks at x_fork into two branches (xi)."""
+    x, y = (c.numpy() for c in sim.grid.coords(dtype=torch.float64))
+    X, Y = np.meshgrid(x, y)
+    r = np.full(X.shape, np.inf)
+    for (x0, y0), (x1, y1) in [((0.0, 0.0), (x_fork, 0.0)), ((x_fork, 0.0), (upper_tip, slope * (upper_tip - x_fork))),
+                               ((x_fork, 0.0), (lower_tip, -slope * (lower_tip - x_fork)))]:
+        ex, ey = x1 - x0, y1 - y0
+        s = np.clip(((X - x0) * ex + (Y - y0) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        r = np.minimum(r, np.hypot(X - x0 - s * ex, Y - y0 - s * ey))
+    return torch.from_numpy(np.clip(r / 2.0, 0, 1)).to(sim.state.phi.dtype)
+
+
+def test_the_simulation_flags_a_forked_crack_and_its_tracker_stays_on_the_leading_branch():
+    """The run loop's probe, recorder and band together: a forked phi field in a live simulation is counted,
+    confirmed at the second sample, and from then on tip_x / tip_y follow the branch that led (here the lower
+    one) even when the other one leads later; the dataset says tip_split with the split's time and fork."""
+    from torchfrac import compose
+    from torchfrac.simulation import Simulation
+
+    sim = Simulation.from_config(compose(["init=released", "geometry.H=20.37", "geometry.W=39.9",
+                                          "output.progress=false", "load.G0_over_Gamma0=[0.5,0.5]"]))
+    one = sim.state.phi.clone()
+    forked = _forked_phi(sim, 20.0, 30.0, 31.0)
+    sim.state = sim.state.replace(phi=torch.stack([one[0], forked[None]]))
+    for t in (1.0, 2.0):
+        sim.t = t
+        sim._sample()
+    assert sim.status.tolist() == [RUNNING, TIP_SPLIT]
+    assert sim.recorder.split_side[1] == -1 and abs(sim.recorder.split_y[1]) < 0.5
+    # the upper branch now leads by 3 xi: the tracker stays on the lower one
+    sim.state = sim.state.replace(phi=torch.stack([one[0], _forked_phi(sim, 20.0, 34.0, 31.0)[None]]))
+    sim.t = 3.0
+    sim._sample()
+    ds = sim.dataset()
+    tip_x, tip_y = ds.tip_x.values[1], ds.tip_y.values[1]
+    assert abs(tip_x[-1] - 32.0) < 0.05 and tip_y[-1] < -4.0, (tip_x, tip_y)
+    assert ds.branches.values[1].tolist() == [2.0, 2.0, 2.0] and ds.branches.values[0].tolist() == [1.0, 1.0, 1.0]
+    assert ds.regime_name.values[1] == b"tip_split" and float(ds.split_time[1]) == 1.0
+    assert int(ds.split_side[1]) == -1 and np.isnan(float(ds.split_time[0]))
