@@ -1,0 +1,25 @@
+# @package _global_
+# Paper Fig. S2 (system-size independence of lambda): H/ell0 = 365, 730, 1030, 1460 at ell0/xi = 0.29, i.e.
+# H = 106.05 .. 423.57 xi (odd numbers of cells), W = 1030 ell0 = 298.7 xi, G0/Gamma0 = 1.8, Delta = 0.21,
+# beta = 0.28, treadmill. The heights change the grid, so they are a sweep: torchfrac-run -m +experiment=figS2
+# (one job per H). 0.7e6 .. 2.9e6 nodes: GPU jobs.
+defaults:
+  - override /geometry: treadmill
+  - override /noise: quenched
+geometry:
+  H: 106.05
+  W: 298.83
+  tip_window: 0.5
+  end_margin: 20.0
+load:
+  G0_over_Gamma0: 1.8
+material:
+  ell0_over_xi: 0.29
+time:
+  t_end: 4000.0
+output:
+  interval: 2.0
+hydra:
+  sweeper:
+    params:
+      geometry.H: 106.05,211.89,298.83,423.57
