@@ -91,6 +91,7 @@ def test_the_simulation_flags_a_forked_crack_and_its_tracker_stays_on_the_leadin
     sim.state = sim.state.replace(phi=torch.stack([one[0], _forked_phi(sim, 20.0, 34.0, 31.0)[None]]))
     sim.t = 3.0
     sim._sample()
+    assert set(sim.recorder.series.rows) == set(sim._sampled_names())  # the crash-safe stream holds every series
     ds = sim.dataset()
     tip_x, tip_y = ds.tip_x.values[1], ds.tip_y.values[1]
     assert abs(tip_x[-1] - 32.0) < 0.05 and tip_y[-1] < -4.0, (tip_x, tip_y)

@@ -563,7 +563,7 @@ class Simulation:
         names = ["tip_x", "tip_y", "d", "kinetic_energy", "elastic_energy", "surface_energy", "potential_energy",
                  "dissipated_energy", "total_energy", "window_offset", "treadmill_energy", "ramp_work",
                  "applied_eps_yy", "J_Ax", "J_Ay", "J_B",
-                 "J_Cx", "J_Cy"]
+                 "J_Cx", "J_Cy", "branches"]
         if self.geometry.two_tips:
             names += ["left_tip_x", "left_tip_y"]
         return tuple(names)

@@ -1,0 +1,18 @@
+# @package _global_
+# figS2 on 2 CPU cores: H = 40.11, 60.27, 80.01 xi (a sweep: torchfrac-run -m experiment=figS2_small), W = 100.17 xi,
+# G0/Gamma0 = 1.8, ell0/xi = 0.29, treadmill; the largest job (182k nodes, 1500 tau) about 45 min. README, "Presets".
+defaults:
+  - figS2
+  - _self_
+geometry:
+  H: 40.11
+  W: 100.17
+  end_margin: 10.0
+time:
+  t_end: 1500.0
+output:
+  interval: 1.0
+hydra:
+  sweeper:
+    params:
+      geometry.H: 40.11,60.27,80.01
