@@ -163,14 +163,18 @@ def short_name(name: str) -> str:
 
 
 def analysed(ds: xr.Dataset) -> xr.Dataset:
-    """ds with analyse_run's oscillation and regime variables (computed only where one is missing)."""
+    """ds with analyse_run's oscillation and regime variables (computed only where one is missing) and every
+    variable but the snapshot fields in memory (a lazily opened file is read once)."""
+    for var in ds.variables.values():
+        if not {"x", "y"} & set(var.dims):
+            var.load()
     if all(name in ds for name in ANALYSIS_VARS):
         return ds
     return analyse_run(ds)
 
 
 def prepare(datasets: Datasets) -> dict[str, xr.Dataset]:
-    """The datasets by name, each with the analysis variables."""
+    """The datasets by name, each with the analysis variables (:func:`analysed`)."""
     items = datasets.items() if isinstance(datasets, Mapping) else (
         (dataset_name(ds, i), ds) for i, ds in enumerate(datasets))
     return {name: analysed(ds) for name, ds in items}
@@ -447,8 +451,6 @@ def panel_s2(ax: Axes, datasets: Datasets) -> None:
     """Fig. S2: crack paths tip_y against tip_x (xi) for several H (one member per H, its first oscillating one),
     offset vertically."""
     groups = _by_H(_run_members(datasets, ("tip_x", "tip_y"), "figS2"))
-    if len(groups) < 2:
-        raise MissingData(f"figS2 needs strip or treadmill runs at >= 2 widths H (got H = {next(iter(groups)):.4g} ξ)")
     paths = []
     for h in sorted(groups):
         m = _representative(groups[h])
@@ -456,6 +458,9 @@ def panel_s2(ax: Axes, datasets: Datasets) -> None:
         ok = np.isfinite(x) & np.isfinite(y)
         if ok.any():
             paths.append((h, m, x[ok], y[ok] - y[ok][0]))
+    if len(paths) < 2:
+        widths = ", ".join(f"{h:.4g}" for h, *_ in paths) or "none"
+        raise MissingData(f"figS2 needs strip or treadmill paths at >= 2 widths H (got H = {widths} ξ)")
     spacing = max(1.0, 1.3 * max(float(np.ptp(y)) for *_, y in paths))
     for k, (h, m, x, y) in enumerate(paths):
         ax.plot(x, y + k * spacing, linewidth=1, label=f"H = {h:.4g} ξ (G0/Γ0={m.G0:.3g}, ℓ0/ξ={m.ell0:.3g})")
