@@ -1,0 +1,52 @@
+"""The regime map of a sweep: each member's regime against G0/Gamma0 and ell0/xi, one panel per H.
+
+    torchfrac-run -m +experiment=phase_diagram                    # the sweep (GPU jobs)
+    python scripts/phase_diagram.py outputs/multirun/2026-12-16/10-00-00 -o regime_map.png
+    python scripts/phase_diagram.py runA runB/run.nc sweep.nc
+
+Each argument is a run file, a run directory or a multirun directory (every job's run.nc). The runs are
+opened one by one (a sweep over H cannot be merged along member); a table of H, G0/Gamma0, ell0/xi, regime,
+regime_v (c_s), regime_d (xi) and wavelength_sat (xi) is printed and the map drawn
+(torchfrac.output.figures.figure_regime_map, as scripts/figures.py does).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from contextlib import ExitStack
+from pathlib import Path
+
+import xarray as xr
+
+from torchfrac.output.collect import MergeError, find_runs
+from torchfrac.output.figures import DPI, MissingData, figure_regime_map, prepare, regime_table
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("paths", nargs="+", help="run.nc files, run directories or multirun directories")
+    ap.add_argument("-o", "--output", type=Path, default=Path("regime_map.png"), help="PNG of the map "
+                    "(default: regime_map.png)")
+    a = ap.parse_args(argv)
+    try:
+        files = find_runs(a.paths)
+    except MergeError as e:
+        print(f"phase_diagram: {e}", file=sys.stderr)
+        return 2
+    with ExitStack() as stack:
+        datasets = prepare({str(f): stack.enter_context(xr.open_dataset(f)) for f in files})
+        try:
+            print(regime_table(datasets))
+            fig = figure_regime_map(datasets)
+        except MissingData as e:
+            print(f"phase_diagram: {e}", file=sys.stderr)
+            return 1
+    a.output.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(a.output, dpi=DPI)
+    print(f"wrote {a.output}: {len(files)} run(s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
