@@ -234,6 +234,7 @@ def _small_batch(ms: Sequence[Member]) -> list[Member]:
 
 
 def _by_H(ms: Sequence[Member]) -> dict[float, list[Member]]:
+    """ms grouped by strip width H (xi, to 6 digits; inf where not recorded)."""
     groups: dict[float, list[Member]] = {}
     for m in ms:
         groups.setdefault(_H_key(m.H), []).append(m)
@@ -444,6 +445,7 @@ def panel_s4(ax: Axes, datasets: Datasets) -> None:
 
 
 def _representative(ms: Sequence[Member]) -> Member:
+    """The first oscillating member of ms, else its first."""
     return next((m for m in ms if m.regime == "oscillating"), ms[0])
 
 
