@@ -5,7 +5,7 @@ The paper-size presets (6e6 nodes per member) are GPU jobs: their smoke run keep
 the strip's size (H and W scaled down to a 20 xi strip, the sweep's H list ignored), so that material, geometry
 kind, load batch, noise, treadmill and outputs are exercised on CPU in seconds. The `_small` presets run at
 their own size. Both start released (no static relaxation, which is tested elsewhere) and stop after two
-output intervals."""
+output intervals of 10 steps."""
 
 from pathlib import Path
 
@@ -39,7 +39,7 @@ def test_every_paper_figure_has_a_preset_and_a_small_one():
 def _smoke_overrides(name: str) -> list[str]:
     cfg = torchfrac.compose([f"experiment={name}"])
     out = [f"experiment={name}", "init=released", "output.progress=false", "output.summary=false",
-           f"time.t_end={2 * cfg.output.interval}", "output.snapshot_interval=null", "output.snapshot_times=[]"]
+           "output.interval=0.05", "time.t_end=0.1", "output.snapshot_interval=null", "output.snapshot_times=[]"]
     if name in PAPER:
         W = 120.12 if cfg.geometry.kind == "centered" else 60.06
         out += ["geometry.H=20.37", f"geometry.W={W}", "geometry.end_margin=5.0"]

@@ -12,7 +12,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from collections.abc import Sequence
 
 import torch
 
@@ -26,30 +26,66 @@ def phi_dt_limit(dx: float) -> float:
     return 2.0 / (8.0 / dx**2 + 6.0)
 
 
-@lru_cache(maxsize=256)
-def elastic_dt_limit(dx: float, beta: float, eps: float, elasticity: str, mass: str, j_min: float = 0.2, j_guard: float = 0.1,
-                     n: int = 24, iters: int = 300) -> float:
-    """Largest stable dt (tau) of the u update for a strip stretched by eps (float64, CPU)."""
+_LIMITS: dict[tuple, float] = {}
+"""Elastic limits computed so far, by (dx, beta, eps, elasticity, mass, j_min, j_guard, n, iters)."""
+
+
+def elastic_dt_limits(dx: float, cases: Sequence[tuple[float, float]], elasticity: str, mass: str,
+                      j_min: float = 0.2, j_guard: float = 0.1, n: int = 24, iters: int = 300) -> list[float]:
+    """Largest stable dt (tau) of the u update for each ``(beta, eps)`` case: an ``n x n`` patch stretched by eps
+    (float64, CPU), all new cases in one batched power iteration on one thread (a patch this small runs
+    fastest, and is not slowed by a busy machine's thread pool), cached per case."""
+    keys = [(float(dx), float(b), float(e), elasticity, mass, float(j_min), float(j_guard), n, iters)
+            for b, e in cases]
+    todo = sorted({k for k in keys if k not in _LIMITS})
+    if todo:
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            for k, lim in zip(todo, _power_iteration(dx, [k[1] for k in todo], [k[2] for k in todo], elasticity,
+                                                     mass, j_min, j_guard, n, iters)):
+                _LIMITS[k] = lim
+        finally:
+            torch.set_num_threads(threads)
+    return [_LIMITS[k] for k in keys]
+
+
+def _power_iteration(dx: float, betas: list[float], eps: list[float], elasticity: str, mass: str, j_min: float,
+                     j_guard: float, n: int, iters: int) -> list[float]:
+    """2 / omega_max per member of a batch of stretched patches (members never interact)."""
+    B = len(betas)
     grid = Grid(nx=n, ny=n, dx=dx)
-    model = make_model(grid, [0.1], [beta], elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard)
-    phi = torch.ones(1, 1, n, n, dtype=torch.float64)
+    model = make_model(grid, [0.1] * B, betas, elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard)
+    phi = torch.ones(B, 1, n, n, dtype=torch.float64)
     _, g_c, _ = cell_weights(model, phi)
     M = nodal_mass(model, g_c)
     y = (torch.arange(n, dtype=torch.float64) - (n - 1) / 2) * dx
-    u0 = torch.zeros(1, 2, n, n, dtype=torch.float64)
-    u0[:, 1] = eps * y.view(-1, 1)
+    u0 = torch.zeros(B, 2, n, n, dtype=torch.float64)
+    u0[:, 1] = torch.tensor(eps, dtype=torch.float64).view(B, 1, 1) * y.view(1, -1, 1)
     gen = torch.Generator().manual_seed(1)
-    v = torch.randn(1, 2, n, n, dtype=torch.float64, generator=gen)
+    v = torch.randn(1, 2, n, n, dtype=torch.float64, generator=gen).expand(B, -1, -1, -1).clone()
     h = 1e-6
-    lam = torch.zeros(())
+    lam = torch.zeros(B, dtype=torch.float64)
     for _ in range(iters):
-        v = v / v.norm()
+        v = v / torch.linalg.vector_norm(v, dim=(1, 2, 3), keepdim=True)
         kv = -(elastic_force(model, u0 + h * v, g_c)[0] - elastic_force(model, u0 - h * v, g_c)[0]) / (2 * h)
         w = kv / M
-        lam = (v * w).sum()
+        lam = (v * w).sum(dim=(1, 2, 3))
         v = w
-    omega = (beta**2 * float(lam)) ** 0.5
-    return 2.0 / omega
+    return [2.0 / (b**2 * float(lv)) ** 0.5 for b, lv in zip(betas, lam)]
+
+
+def elastic_dt_limit(dx: float, beta: float, eps: float, elasticity: str, mass: str, j_min: float = 0.2,
+                     j_guard: float = 0.1, n: int = 24, iters: int = 300) -> float:
+    """Largest stable dt (tau) of the u update for a strip stretched by eps (float64, CPU)."""
+    return elastic_dt_limits(dx, [(beta, eps)], elasticity, mass, j_min, j_guard, n, iters)[0]
+
+
+def _compressed_dets(elasticity: str, j_min: float, j_guard: float) -> list[float]:
+    if elasticity != "neo_hookean":
+        return [1.0]
+    return [d for d in sorted({max(0.5 * j_guard, 0.01), j_guard, 0.5 * (j_guard + j_min), j_min, 1.5 * j_min, 0.5, 1.0})
+            if d > 0]
 
 
 def compressed_dt_limit(dx: float, beta: float, elasticity: str, mass: str, j_min: float = 0.2,
@@ -58,18 +94,18 @@ def compressed_dt_limit(dx: float, beta: float, elasticity: str, mass: str, j_mi
 
     The neo-Hookean tangent grows as det F falls; the guard caps it below J_guard.
     """
-    if elasticity != "neo_hookean":
-        return elastic_dt_limit(dx, beta, 0.0, elasticity, mass, j_min, j_guard, n=16, iters=150)
-    dets = sorted({max(0.5 * j_guard, 0.01), j_guard, 0.5 * (j_guard + j_min), j_min, 1.5 * j_min, 0.5, 1.0})
-    return min(elastic_dt_limit(dx, beta, d - 1.0, elasticity, mass, j_min, j_guard, n=16, iters=150)
-               for d in dets if d > 0)
+    cases = [(beta, d - 1.0) for d in _compressed_dets(elasticity, j_min, j_guard)]
+    return min(elastic_dt_limits(dx, cases, elasticity, mass, j_min, j_guard, n=16, iters=150))
 
 
 def dt_limits(dx: float, betas, eps_list, elasticity: str, mass: str, j_min: float = 0.2,
               j_guard: float = 0.1) -> dict[str, float]:
     """All limits (tau): elastic (stretched intact strip), compressed (worst squeezed cell), phi."""
-    el = min(elastic_dt_limit(dx, float(b), float(e), elasticity, mass, j_min, j_guard) for b, e in zip(betas, eps_list))
-    comp = min(compressed_dt_limit(dx, float(b), elasticity, mass, j_min, j_guard) for b in set(map(float, betas)))
+    el = min(elastic_dt_limits(dx, [(float(b), float(e)) for b, e in zip(betas, eps_list)], elasticity, mass,
+                               j_min, j_guard))
+    dets = _compressed_dets(elasticity, j_min, j_guard)
+    comp = min(elastic_dt_limits(dx, [(b, d - 1.0) for b in sorted(set(map(float, betas))) for d in dets],
+                                 elasticity, mass, j_min, j_guard, n=16, iters=150))
     return {"elastic": el, "compressed": comp, "phi": phi_dt_limit(dx)}
 
 

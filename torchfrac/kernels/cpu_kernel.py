@@ -56,19 +56,21 @@ def cache_dir() -> Path:
 
 
 def compiler() -> str | None:
-    """The C++ compiler to build with (``$CXX``, else the one torch.compile uses, else ``g++``), or None."""
-    names = [os.environ.get("CXX")]
+    """The C++ compiler to build with (``$CXX``, else ``g++``, else the one torch.compile uses), or None.
+
+    torch.compile's choice is asked last: importing ``torch._inductor`` costs seconds per process, and on
+    Linux it is ``$CXX`` or ``g++`` anyway."""
+    for name in (os.environ.get("CXX"), "g++"):
+        if name and shutil.which(name):
+            return shutil.which(name)
     try:
         from torch._inductor import cpp_builder
 
-        names.append(cpp_builder.get_cpp_compiler())
-    except Exception as e:  # noqa: BLE001 - Inductor internals moved: fall back to g++
+        name = cpp_builder.get_cpp_compiler()
+    except Exception as e:  # noqa: BLE001 - Inductor internals moved: no compiler
         log.debug("no compiler from torch._inductor.cpp_builder (%s)", e)
-    names.append("g++")
-    for name in names:
-        if name and shutil.which(name):
-            return shutil.which(name)
-    return None
+        return None
+    return shutil.which(name) if name else None
 
 
 def _cpu_id() -> str:
