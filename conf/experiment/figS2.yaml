@@ -1,7 +1,7 @@
 # @package _global_
 # Paper Fig. S2 (system-size independence of lambda): H/ell0 = 365, 730, 1030, 1460 at ell0/xi = 0.29, i.e.
 # H = 106.05 .. 423.57 xi (odd numbers of cells), W = 1030 ell0 = 298.7 xi, G0/Gamma0 = 1.8, Delta = 0.21,
-# beta = 0.28, treadmill. The heights change the grid, so they are a sweep: torchfrac-run -m +experiment=figS2
+# beta = 0.28, treadmill. The heights change the grid, so they are a sweep: torchfrac-run -m experiment=figS2
 # (one job per H). 0.7e6 .. 2.9e6 nodes: GPU jobs.
 defaults:
   - override /geometry: treadmill
