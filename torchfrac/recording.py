@@ -21,7 +21,7 @@ RUNNING, ARRESTED, REACHED_END, DIVERGED, TIP_SPLIT = 0, 1, 2, 3, 4
 STATUS_NAMES = ("running", "arrested", "reached_end", "diverged", "tip_split")
 
 SPLIT_KEYS = ("lead_x", "lead_y", "fork_y")
-"""Probe values the recorder uses to decide a split and does not record as series."""
+"""Probe values not recorded as series (lead_y and fork_y decide a split's side and band)."""
 
 
 @dataclass

@@ -312,7 +312,7 @@ class Simulation:
                                self.J_half_height, dg.branch_near, dg.branch_far, band).items()}
         off = self.window_offset
         win_x = m["tip_x"]
-        values = {**m, "tip_x": win_x + off, "lead_x": m["lead_x"] + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
+        values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
                   "ramp_work": self.ramp_work.copy(), "applied_eps_yy": self.eps_applied.copy()}
         at_end = m["lead_x"] >= self.grid.W - self.geometry.end_margin
         track = [values["tip_x"]]
@@ -600,6 +600,7 @@ class Simulation:
         """The run so far as an xarray Dataset (see README for the schema), with its oscillations and regime
         (:func:`torchfrac.analysis.analyse_run`)."""
         from torchfrac.analysis import analyse_run
+        from torchfrac.analysis._flags import trailing_mean
         from torchfrac.output import RunRecord, build_dataset
 
         t, series, status = self.recorder.arrays(self.beta)
@@ -634,8 +635,7 @@ class Simulation:
         r = self.recorder
         split_v = np.full(len(self.members), np.nan)
         for b in np.flatnonzero(np.isfinite(r.split_time)):
-            i = int(np.searchsorted(t, r.split_time[b]))
-            split_v[b] = np.nanmean(series["v"][b, max(0, i - SPLIT_V_SAMPLES + 1):i + 1])
+            split_v[b] = trailing_mean(series["v"][b], int(np.searchsorted(t, r.split_time[b])), SPLIT_V_SAMPLES)
         split = {"split_time": r.split_time, "split_d": r.split_d, "split_v": split_v, "split_y": r.split_y,
                  "split_side": r.split_side}
         rec = RunRecord(time=t, members=self._member_coords(), series=series, status=status,
