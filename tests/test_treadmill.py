@@ -80,9 +80,10 @@ def _binned_speed(ds, edges):
     return np.diff(edges) / np.diff(tt) / float(ds.beta.values[0])
 
 
-@pytest.mark.heavy
+@pytest.mark.slow
 def test_treadmill_matches_a_long_strip():
-    """H = 10.3 xi, G0/Gamma0 = 1.3: a treadmill of W = 4 H and a strip long enough for the same path give the same
+    """(slow: a validation of the treadmill, 50 s; the default suite keeps the shift's energy accounting, its step
+    paths and its bitwise resume) H = 10.3 xi, G0/Gamma0 = 1.3: a treadmill of W = 4 H and a strip long enough for the same path give the same
     v(d) (2.5 xi bins) within 1 % over d = 5..42.5 xi; the tip stays at the window point while tip_x grows."""
     common = [*QUIET, *NARROW, "time.t_end=170", "init=relaxed"]  # the same start in both (the preload's relaxation
     # near the threshold would be 60 % of this test's time)
@@ -111,8 +112,9 @@ def test_treadmill_matches_a_long_strip():
     assert np.abs(bal - bal[0]).max() < 2e-4 * abs(bal[0]), np.abs(bal - bal[0]).max()
 
 
-@pytest.mark.heavy
+@pytest.mark.slow
 def test_a_treadmill_crack_runs_ten_windows():
+    """(slow: a validation, 25 s) A crack runs through ten window lengths, its J-integral read along the way."""
     ds = Simulation.from_config(torchfrac.compose([*QUIET, *NARROW, "geometry=treadmill", "geometry.W=10.29",
                                                    "time.t_end=500"])).run()
     travelled = float(ds.tip_x.values[0, -1] - ds.tip_x.values[0, 0])

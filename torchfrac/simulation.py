@@ -44,6 +44,7 @@ from torchfrac.progress import Progress
 from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
 from torchfrac.relax import relax, relax_joint
 from torchfrac.stability import check_dt, dt_limits
+from torchfrac.start_cache import cached
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import init_fn
 
@@ -192,16 +193,18 @@ class Simulation:
         eps_t = torch.tensor(self.eps, dtype=torch.float64, device=self.device)
         kw = {"tol": ini.relax_tol, "max_iter": ini.relax_max_iter, "multigrid": ini.multigrid}
         m64 = self._model(torch.float64) if ini.start != "released" else None
+        reused = False
         if ini.start == "released":
             u = stretched_u(self.grid, eps_t)
         elif ini.start == "relaxed":
-            u, self.relax_info = relax(m64, stretched_u(self.grid, eps_t), phi, **kw)
+            (u, self.relax_info), reused = cached(relax, m64, stretched_u(self.grid, eps_t), phi, **kw)
         else:
             G_s = np.minimum([mb.G0_over_Gamma0 for mb in self.members], ini.preload)
             eps_s = np.array([background_strain(gs, mb.ell0_over_xi, self.grid.H, m.elasticity, m.J_min)
                               for gs, mb in zip(G_s, self.members)])
             eps_s = torch.tensor(eps_s, dtype=torch.float64, device=self.device)
-            u, phi, info = relax_joint(m64, stretched_u(self.grid, eps_s), phi, phi_tol=ini.phi_tol, **kw)
+            (u, phi, info), reused = cached(relax_joint, m64, stretched_u(self.grid, eps_s), phi, phi_tol=ini.phi_tol,
+                                            **kw)
             self.relax_info = {**info, "preload": G_s}
             if not info["converged"]:
                 log.warning("init.start=preload: the seed crack did not come to rest at G0/Gamma0 = %s within %d "
@@ -213,6 +216,9 @@ class Simulation:
             if ini.ramp_time <= 0:
                 u = self._stretch(u, self.eps - self.eps_applied)
                 self.eps_applied = self.eps.copy()
+        if ini.start != "released" and reused:
+            log.info("init: the static relaxation of this start is reused from an identical start earlier in this "
+                     "process (torchfrac.start_cache; TORCHFRAC_START_CACHE=0 turns it off)")
         if ini.start != "released" and not self.relax_info["residual"] <= ini.relax_tol:
             log.warning("init: the relaxation stopped after %d iterations at relative residual %.3g > "
                         "init.relax_tol=%g: the run starts from a state that is not in equilibrium (raise "
@@ -321,17 +327,19 @@ class Simulation:
             track.append(m["left_tip_x"])
         rec.record(self.t, values, at_end, np.stack(track, axis=1))
         if self.geometry.moving_window:
-            self._shift(win_x)
+            self._shift(win_x, m["kinetic_energy"] + m["potential_energy"])
 
-    def _shift(self, win_x: np.ndarray) -> None:
-        """Treadmill: shift every member whose tip passed the window point (torchfrac.geometry.treadmill)."""
+    def _shift(self, win_x: np.ndarray, e_before: np.ndarray | None = None) -> None:
+        """Treadmill: shift every member whose tip passed the window point (torchfrac.geometry.treadmill);
+        ``e_before``: T + U of the current state per member (e_c xi^2; the probe's, so not computed twice)."""
         k = self.geometry.shift_columns(self.grid, win_x)
         k[self.recorder.status == DIVERGED] = 0
         if not k.any():
             return
         s, model, dev = self.state, self.model, self.device
-        before = energies(model, s)
-        e_before = (before["kinetic_energy"] + before["potential_energy"]).double().cpu().numpy()
+        if e_before is None:
+            before = energies(model, s)
+            e_before = (before["kinetic_energy"] + before["potential_energy"]).double().cpu().numpy()
         nx, ny = self.grid.nx, self.grid.ny
         phi_in = np.ones((len(k), ny, nx))
         amp = float(self.cfg.noise.amplitude)
