@@ -1,23 +1,25 @@
 # @package _global_
-# fig2 on 2 CPU cores (about 50 min at the measured 2.8e7 node-updates/s of a treadmill on the 2-core Xeon):
-# H = 60.27 xi, W = 150.15 xi (205k nodes), treadmill, ell0/xi = 0.29, quenched noise. At the paper's H the
-# load G0/Gamma0 = 2.6 means eps_yy = 3.6 %; at H = 60 it would be 7.7 %, far more energy per area near the tip,
-# and small strips at large loads tip-split (issue 13: H = 40, G0/Gamma0 = 2.6 split at d ~ 100 xi). G0/Gamma0 =
-# 1.8 (the load of the paper's Fig. S2, eps_yy 6.8 % here) instead. Measured (docs/numerics.md, "Regimes in
-# small strips"): the crack runs straight at a steady 0.93 c_s, the paper's v_c, through 3 H (762 tau); the
-# noise-seeded path perturbation grows too slowly (e per 120 xi) to reach an oscillation within this run.
-# What it shows and what it cannot: README, "Presets".
+# fig2 on 2 CPU cores (about 45 min on the 2-core Xeon, 2 x 92k nodes, 1800 tau): treadmill H = 40.11 xi,
+# W = 100.17 xi, ell0/xi = 0.29, G0/Gamma0 = 1.8 and 2.2 as one batch, quenched noise of amplitude 0.05 (50x the
+# default: in a strip this small the noise-seeded path perturbation grows slowly and needs a larger seed), the
+# u-only relaxed start of the measured run. At the paper's load 2.6 a strip this low tip-splits (H = 40: d ~ 100 xi).
+# Measured (docs/numerics.md, "Regimes in small strips"): G0/Gamma0 = 2.2 runs straight at 0.96 c_s, then from
+# t ~ 1100 tau (d ~ 290 xi) oscillates with A ~ 0.45 xi and lambda ~ 54 xi; 1.8 stays straight (0.94 c_s, |y| of
+# 2e-3 xi). What it shows and what it cannot: README, "Presets".
 defaults:
   - fig2
+  - override /init: relaxed
   - _self_
 geometry:
-  H: 60.27
-  W: 150.15
-  end_margin: 15.0
+  H: 40.11
+  W: 100.17
+  end_margin: 10.0
 load:
-  G0_over_Gamma0: 1.8
+  G0_over_Gamma0: [1.8, 2.2]
+noise:
+  amplitude: 0.05
 time:
-  t_end: 2000.0
+  t_end: 1800.0
 output:
   interval: 1.0
-  snapshot_interval: 200.0
+  snapshot_interval: 100.0
