@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -210,11 +211,15 @@ def test_killed_run_leaves_readable_output_and_resumes_to_the_same_file(tmp_path
         assert json.loads((run1 / "status.json").read_text())["run_status"] == "interrupted by SIGTERM"
         assert not list(run1.glob("*.partial.nc"))
     run2 = tmp_path / "run2"
+    ck_step = int(load_checkpoint(run1)["step"])
     r = subprocess.run([sys.executable, "-m", "torchfrac", *CLI, f"hydra.run.dir={run2}", f"resume={run1}"],
                        capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 0, r.stderr
     with xr.open_dataset(run2 / "run.nc") as resumed:
         _same_data(reference, resumed)
+    # the throughput counts the steps of this process only, not the checkpoint's
+    done = re.search(r"(\d+) steps \((\d+) in this process\)", (run2 / "cli.log").read_text())
+    assert done and int(done[1]) == 1000 and 0 < ck_step < 1000 and int(done[2]) == 1000 - ck_step, done
 
 
 @pytest.mark.heavy

@@ -56,8 +56,9 @@ def _run(cfg: DictConfig, out_dir: Path, status: dict, multirun: bool = False, l
     finally:
         status.update(run_status=sim.run_status, t=sim.t, step=sim.step,
                       member_status=[STATUS_NAMES[int(x)] for x in sim.status])
-    log.info("%d steps, %.1f s wall, %.3g cell-updates/s", sim.step, sim.wall_time,
-             sim.step * g.n_cells * len(sim.members) / max(sim.wall_time, 1e-9))
+    done = sim.step - sim.run_start_step
+    log.info("%d steps (%d in this process), %.1f s wall, %.3g cell-updates/s", sim.step, done, sim.wall_time,
+             done * g.n_cells * len(sim.members) / max(sim.wall_time, 1e-9))
     if cfg.output.summary:
         print(summary_table(ds))
     if sim.run_status.startswith("interrupted"):

@@ -129,6 +129,7 @@ class Simulation:
         self.tip_x0 = self.geometry.seed_tip(self.grid)
         self.t = 0.0
         self.step = 0
+        self.run_start_step = 0
         # t = t_base + (step - step_base) dt; (0, 0) unless resumed with a different time.dt
         self._t_base, self._step_base = 0.0, 0
         B = len(self.members)
@@ -521,6 +522,7 @@ class Simulation:
         self._stepper()  # before the clock: may build the fused CPU kernel (once per machine)
         bar = Progress(cfg.time.t_end, enabled=show, members=len(self.members), t0=self.t)
         wall0 = _time.perf_counter()
+        self.run_start_step = self.step  # steps before this call (a resumed run's checkpoint) are not timed
         self.run_status = "running"
         self._open_streams()
         try:
