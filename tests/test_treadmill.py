@@ -56,7 +56,8 @@ def test_a_shift_brings_in_only_the_stretched_material_and_drops_the_wake():
     win = sim.geometry.window_x(sim.grid)
     k = 4
     e_tm, cols = float(sim.treadmill_energy[0]), int(sim.window_columns[0])
-    sim._shift(np.array([win + (k + 0.5) * sim.grid.dx]))
+    e = sim.energies()
+    sim._shift(np.array([win + (k + 0.5) * sim.grid.dx]), e["kinetic_energy"] + e["potential_energy"])
     assert cols > 0 and int(sim.window_columns[0]) == cols + k
     added = float(sim.treadmill_energy[0]) - e_tm
     W0 = uniaxial_energy(float(sim.eps_applied[0]), "neo_hookean") / float(m.ec[0, 0, 0, 0])

@@ -217,7 +217,7 @@ class Simulation:
             if ini.ramp_time <= 0:
                 u = self._stretch(u, self.eps - self.eps_applied)
                 self.eps_applied = self.eps.copy()
-        if ini.start != "released" and reused:
+        if reused:
             log.info("init: the static relaxation of this start is reused from an identical start earlier in this "
                      "process (torchfrac.start_cache; TORCHFRAC_START_CACHE=0 turns it off)")
         if ini.start != "released" and not self.relax_info["residual"] <= ini.relax_tol:
@@ -330,7 +330,7 @@ class Simulation:
         if self.geometry.moving_window:
             self._shift(win_x, m["kinetic_energy"] + m["potential_energy"])
 
-    def _shift(self, win_x: np.ndarray, e_before: np.ndarray | None = None) -> None:
+    def _shift(self, win_x: np.ndarray, e_before: np.ndarray) -> None:
         """Treadmill: shift every member whose tip passed the window point (torchfrac.geometry.treadmill);
         ``e_before``: T + U of the current state per member (e_c xi^2; the probe's, so not computed twice)."""
         k = self.geometry.shift_columns(self.grid, win_x)
@@ -338,9 +338,6 @@ class Simulation:
         if not k.any():
             return
         s, model, dev = self.state, self.model, self.device
-        if e_before is None:
-            before = energies(model, s)
-            e_before = (before["kinetic_energy"] + before["potential_energy"]).double().cpu().numpy()
         nx, ny = self.grid.nx, self.grid.ny
         phi_in = np.ones((len(k), ny, nx))
         amp = float(self.cfg.noise.amplitude)
