@@ -1,6 +1,10 @@
 """Smoke tests of the study scripts (scripts/dt_scan.py) on a tiny strip."""
 
+import numpy as np
 from helpers import load_script
+from omegaconf import OmegaConf
+
+from torchfrac.checkpoint import load_checkpoint
 
 
 def test_dt_scan_runs_tabulates_plots_and_rereads_its_runs(tmp_path, capsys):
@@ -37,3 +41,27 @@ def test_bench_target_lines_judge_the_issue_targets_from_the_table_rows():
     assert any("1430x4286: triton-fused 1.5e+10" in line and "NOT met" in line for line in lines)
     assert any(line.startswith("cuda 2048x2048: per-member cost B=16 / B=1 = 0.988") for line in lines)
     assert any(line.startswith("CPU 512^2: compiled 22.6x") and line.endswith("met") for line in lines)
+
+
+def test_energy_budget_counts_the_dissipation_as_the_stepper_does_and_prints_the_budget(tmp_path, capsys):
+    """scripts/energy_budget.py: its per-column dissipation sums to the State's own count; the table prints."""
+    from torchfrac.config import to_config
+    from torchfrac.simulation import Simulation
+
+    cfg = to_config({"geometry": {"H": 8.19, "W": 12.6, "end_margin": 1.0}, "dtype": "float64",
+                     "load": {"G0_over_Gamma0": [2.0, 3.0]}, "init": {"start": "released"}, "time": {"t_end": 2.0},
+                     "output": {"interval": 0.5, "progress": False, "plot": False, "path": str(tmp_path / "run.nc")}})
+    Simulation.from_config(cfg).run()
+    budget = load_script("energy_budget")
+    ck = load_checkpoint(tmp_path)
+    cfg = OmegaConf.to_container(OmegaConf.create(ck["config_yaml"]), resolve=True)
+    cfg["resume"] = str(tmp_path)
+    sim = Simulation.from_config(cfg)
+    before = sim.state.dissipated.clone()
+    per_column = budget.advance_counting(sim, 20)
+    grown = (sim.state.dissipated - before).numpy()
+    assert (grown > 0).all()
+    np.testing.assert_allclose(per_column.sum(axis=1), grown, rtol=1e-9)
+    assert budget.main([str(tmp_path), "--samples", "2", "--interval", "0.1", "--behind", "4"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("per unit advance: G0 = ") == 2 and "J rectangle L =  4.0 xi" in out

@@ -1,0 +1,145 @@
+"""Where the energy of a running crack goes: profiles behind and ahead of the tip, from a checkpoint.
+
+    python scripts/energy_budget.py RUN_DIR_OR_CHECKPOINT [--samples 10] [--interval 1.0]
+
+Resumes the checkpoint in memory (nothing is written) and advances ``--samples`` intervals of
+``--interval`` tau (a treadmill does not shift meanwhile: keep samples x interval x v well below the
+room ahead of the tip). Per member it prints, in Gamma_0 per unit length of x (Gamma_0 = 2.8663 e_c xi):
+
+- in bins of x - x_tip, averaged over the samples, the column integrals over y of the degraded
+  elastic energy, the kinetic energy and the surface energy (what the crack leaves behind it; far
+  ahead the surface energy is that of the quenched noise), and the dissipation 2D per unit crack
+  advance accumulated step by step exactly as the stepper counts it, with its sum from the far
+  right (how far behind the tip energy is still dissipated);
+- the J-integral's G on rectangles of half length L = 4 ... 32 xi at the run's half height (mean and
+  spread over the samples): the energy flowing into a rectangle is everything dissipated and stored
+  as surface energy inside it, so G(L) grows where the band widens inside the larger rectangle;
+- G0, and per unit advance the surface energy the wake keeps far behind, the dissipation, and the
+  rest (G0 minus both: the energy that leaves with the wake's waves and strain).
+
+docs/numerics.md ("Where the energy goes") gives the measured budget of the small fig2 treadmill.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from torchfrac.checkpoint import load_checkpoint
+from torchfrac.diagnostics.jintegral import contour_parts, energy_release_rate
+from torchfrac.grid import cell_avg, edge_diff
+from torchfrac.model import cell_weights, nodal_mass, strain_energy
+from torchfrac.simulation import Simulation
+
+GAMMA0 = 2.8663
+"""Quasi-static fracture energy 4 I e_c xi (MODEL.md)."""
+HALF_LENGTHS = (4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 24.0, 28.0, 32.0)
+
+
+def column_profiles(sim: Simulation) -> dict[str, np.ndarray]:
+    """Per member and cell column ``[B, nx-1]``: elastic, kinetic and surface energy integrated over y (e_c xi)."""
+    m, s, dx = sim.model, sim.state, sim.grid.dx
+    _, g_c, _ = cell_weights(m, s.phi)
+    Wc, _ = strain_energy(m, s.u, need_stress=False)
+    E = edge_diff(s.phi, m.st)
+    M = nodal_mass(m, g_c)
+    dens = {
+        "elastic": (g_c + m.residual) * Wc / m.ec,
+        "kinetic": cell_avg((s.p * s.p).sum(dim=1, keepdim=True) / M, m.st) / (dx * dx * 2.0 * m.ec * m.beta**2),
+        "surface": 0.5 * (E * E).sum(dim=1, keepdim=True) + (1.0 - g_c),
+    }
+    return {k: (x[:, 0].sum(dim=1) * dx).double().cpu().numpy() for k, x in dens.items()}
+
+
+def advance_counting(sim: Simulation, n: int) -> np.ndarray:
+    """Advance ``n`` single steps; return the dissipation per node column ``[B, nx]`` (e_c xi^2), counted
+    as the stepper counts it (2 dx^2 V_n dphi^2 / dt per node and step)."""
+    m, dx, dt = sim.model, sim.grid.dx, sim.dt
+    acc = torch.zeros(sim.state.phi.shape[0], sim.grid.nx, dtype=torch.float64)
+    for _ in range(n):
+        phi0 = sim.state.phi
+        sim.advance(1)
+        d = sim.state.phi - phi0
+        acc += ((2.0 * dx * dx / dt) * (m.area * d * d)).sum(dim=(1, 2)).double().cpu()
+    return acc.numpy()
+
+
+def J_scan(sim: Simulation, tx: np.ndarray, ty: np.ndarray, vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
+    """G (Gamma_0) ``[len(HALF_LENGTHS), B]`` on rectangles of half lengths HALF_LENGTHS at the run's half height."""
+    out = []
+    for L in HALF_LENGTHS:
+        parts = contour_parts(sim.model, sim.state, torch.from_numpy(tx - sim.window_offset), torch.from_numpy(ty),
+                              L, sim.J_half_height)
+        G, _ = energy_release_rate({k: x.double().cpu().numpy() for k, x in parts.items()}, vx, vy)
+        out.append(G / GAMMA0)
+    return np.array(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkpoint", help="a checkpoint.pt or the run directory holding one")
+    ap.add_argument("--samples", type=int, default=10, help="number of intervals averaged")
+    ap.add_argument("--interval", type=float, default=1.0, help="tau between samples")
+    ap.add_argument("--bin", type=float, default=2.0, help="bin width in x - x_tip (xi)")
+    ap.add_argument("--behind", type=float, default=40.0, help="how far behind the tip the table goes (xi)")
+    a = ap.parse_args(argv)
+    ck = load_checkpoint(a.checkpoint)
+    cfg = OmegaConf.to_container(OmegaConf.create(ck["config_yaml"]), resolve=True)
+    cfg["resume"] = a.checkpoint
+    sim = Simulation.from_config(cfg)
+    dx, B = sim.grid.dx, len(sim.members)
+    n = max(1, round(a.interval / sim.dt))
+    edges = np.arange(-a.behind, 10.0 + a.bin, a.bin)
+    nb = len(edges) - 1
+    x_cells = (np.arange(sim.grid.nx - 1) + 0.5) * dx
+    x_nodes = np.arange(sim.grid.nx) * dx
+    prof = {k: np.zeros((B, nb)) for k in ("elastic", "kinetic", "surface", "dissipation")}
+    Js, vs = [], []
+    tx0, ty0 = sim.tip()
+    t0 = sim.t
+    for _ in range(a.samples):
+        off = sim.window_offset.copy()
+        diss = advance_counting(sim, n)
+        tx1, ty1 = sim.tip()
+        dt_s = n * sim.dt
+        vx, vy = (tx1 - tx0) / dt_s, (ty1 - ty0) / dt_s
+        p = column_profiles(sim)
+        for b in range(B):
+            rel_c = x_cells - (tx1[b] - sim.window_offset[b])
+            rel_n = x_nodes - (0.5 * (tx0[b] + tx1[b]) - off[b])  # the dissipation belongs to the mean tip
+            for k in range(nb):
+                sc = (rel_c >= edges[k]) & (rel_c < edges[k + 1])
+                sn = (rel_n >= edges[k]) & (rel_n < edges[k + 1])
+                for name in ("elastic", "kinetic", "surface"):
+                    prof[name][b, k] += p[name][b][sc].mean() / GAMMA0 / a.samples if sc.any() else np.nan
+                prof["dissipation"][b, k] += diss[b][sn].sum() / (tx1[b] - tx0[b]) / GAMMA0 / a.samples
+        Js.append(J_scan(sim, tx1, ty1, vx, vy))
+        vs.append(np.hypot(vx, vy) / sim.beta)
+        tx0, ty0 = tx1, ty1
+    Js, vs = np.array(Js), np.array(vs)
+    for b, mb in enumerate(sim.members):
+        print(f"\nmember {b}: G0/Gamma0 = {mb.G0_over_Gamma0}, ell0/xi = {mb.ell0_over_xi}, t = {t0:.1f} to "
+              f"{sim.t:.1f} tau, v = {vs[:, b].mean():.4f} +- {vs[:, b].std():.4f} c_s")
+        print(f"{'x - x_tip [xi]':>15} {'elastic':>8} {'kinetic':>8} {'surface':>8} {'2D/adv':>8} {'2D from right':>13}")
+        cum = np.cumsum(prof["dissipation"][b][::-1])[::-1]
+        for k in range(nb):
+            print(f"{edges[k]:7.1f} {edges[k + 1]:7.1f} {prof['elastic'][b, k]:8.3f} {prof['kinetic'][b, k]:8.3f} "
+                  f"{prof['surface'][b, k]:8.3f} {prof['dissipation'][b, k]:8.3f} {cum[k]:13.3f}")
+        for i, L in enumerate(HALF_LENGTHS):
+            G = Js[:, i, b][np.isfinite(Js[:, i, b])]
+            what = f"G = {G.mean():.3f} +- {G.std():.3f} Gamma_0" if len(G) else "does not fit in the grid"
+            print(f"  J rectangle L = {L:4.1f} xi, h = {sim.J_half_height:.2f} xi: {what}")
+        noise = prof["surface"][b, -1]
+        far = prof["surface"][b, :3].mean() - noise
+        d_tot = prof["dissipation"][b].sum()
+        print(f"  per unit advance: G0 = {mb.G0_over_Gamma0:.3f}; surface energy kept far behind {far:.3f} (above the "
+              f"noise's {noise:.3f} ahead); dissipation {d_tot:.3f}; rest (wake waves and strain) "
+              f"{mb.G0_over_Gamma0 - far - d_tot:.3f} Gamma_0")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
