@@ -42,6 +42,25 @@ def test_fracture_energy_collapses_accelerating_members_on_one_curve_and_ignores
     assert out.Gamma.attrs["units"] == "Gamma_0" and out.v.attrs["units"] == "c_s"
 
 
+def test_fracture_energy_stops_each_member_at_reached_end():
+    """A tip that meets the strip's end jumps (v spikes, G meaningless) while the run goes on for the others: the
+    samples from the first flagged reached_end (or diverged) on are not pairs of the curve."""
+    t = np.linspace(0.0, 100.0, 401)
+    v = np.array([0.9 * (1 - np.exp(-r * t)) for r in (0.05, 0.03)])
+    G = gamma_true(v)
+    status = np.zeros(v.shape, dtype=np.int8)
+    status[0, 200:] = 2  # reached_end at t = 50: afterwards its tip jumps to the end
+    v[0, 200:] = 2.0
+    G[0, 200:] = 10.0
+    ds = _dataset(t, v, G, np.array([2.0, 3.0]))
+    ds["status"] = (("member", "time"), status, {"flag_values": np.arange(5, dtype=np.int8),
+                                                 "flag_meanings": "running arrested reached_end diverged tip_split"})
+    out = fracture_energy(ds)
+    first = out.pair_member.values == 0
+    assert first.sum() > 100 and (out.pair_v.values[first] < 0.9).all() and (out.pair_G.values < 1.2).all()
+    assert (out.pair_member.values == 1).sum() > 200
+
+
 def test_steady_fracture_energy_takes_only_members_at_a_steady_speed():
     t = np.linspace(0.0, 100.0, 401)
     v = np.array([0.6 * (1 - np.exp(-t / 5)), 0.8 * (1 - np.exp(-t / 5)), 0.9 + 0.05 * np.sin(t)])

@@ -93,6 +93,21 @@ def diverged_index(status: np.ndarray, diverged_code: int | None, diverged_time:
     return None
 
 
+def free_samples(ds: xr.Dataset) -> np.ndarray:
+    """Per member the number of leading samples in which its crack ran free: up to (not including) the first
+    sample flagged ``reached_end`` or ``diverged``. After reaching the end the run goes on for the other
+    members, and a tip meeting the strip's end moves in jumps that are not crack growth."""
+    codes = status_codes(ds)
+    stop = [c for w, c in codes.items() if w in ("reached_end", "diverged")]
+    status = status_array(ds)
+    n = np.full(status.shape[0], status.shape[1], dtype=np.int64)
+    for m in range(status.shape[0]):
+        hit = np.flatnonzero(np.isin(status[m], stop))
+        if hit.size:
+            n[m] = int(hit[0])
+    return n
+
+
 def smoothed_at(values: np.ndarray, i: int, samples: int) -> float:
     """Mean of the finite ``values`` over the ``samples`` samples centred on sample i (NaN if none)."""
     lo, hi = max(0, i - samples // 2), min(values.size, i + samples // 2 + 1)

@@ -2,7 +2,8 @@
 
 1. :func:`fracture_energy`: the equation of motion of a straight crack, G = Gamma(v), read off every member
    while its crack accelerates: the pairs (v, G) of the samples from the first one with v >= ``v_min`` up
-   to the first maximum of v (the speed smoothed over ``smooth`` samples), with G the J-integral's energy
+   to the first maximum of v (the speed smoothed over ``smooth`` samples), and never past a sample flagged
+   ``reached_end`` or ``diverged``, with G the J-integral's energy
    release rate (``G``, units of Gamma_0). The pairs are binned in v; per bin each member contributes
    its mean, and the curve is the mean over members with their spread (standard deviation, min, max).
    Different loads give different v(a) but, if Gamma is a material function, the same Gamma(v).
@@ -18,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
+
+from torchfrac.analysis._flags import free_samples
 
 V_BINS = np.round(np.arange(0.0, 1.2001, 0.02), 6)
 """Default bin edges of v (c_s)."""
@@ -56,9 +59,10 @@ def fracture_energy(ds: xr.Dataset, v_bins: np.ndarray | None = None, v_at: floa
     edges = V_BINS if v_bins is None else np.asarray(v_bins, dtype=np.float64)
     centres = 0.5 * (edges[1:] + edges[:-1])
     vv, GG, mm = [], [], []
+    free = free_samples(ds)
     for m in range(ds.sizes["member"]):
-        v = np.asarray(ds["v"].values[m], dtype=np.float64)
-        g = np.asarray(ds[G].values[m], dtype=np.float64)
+        v = np.asarray(ds["v"].transpose("member", "time").values[m, :free[m]], dtype=np.float64)
+        g = np.asarray(ds[G].transpose("member", "time").values[m, :free[m]], dtype=np.float64)
         idx = accelerating_samples(v, g, v_min, smooth)
         vv.append(v[idx])
         GG.append(g[idx])

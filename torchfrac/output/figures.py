@@ -42,7 +42,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import NullLocator
 
 from torchfrac.analysis import REGIMES, analyse_run, fracture_energy
-from torchfrac.analysis._flags import smoothed_at
+from torchfrac.analysis._flags import free_samples, smoothed_at
 from torchfrac.output.plot import MAX_POINTS_PER_SIDE, RAYLEIGH_SPEED, deformed_frame
 
 log = logging.getLogger(__name__)
@@ -432,7 +432,8 @@ def panel_s4(ax: Axes, datasets: Datasets) -> None:
     if not ms:
         raise MissingData("figS4 needs the global attribute H (xi) of the centred run")
     for m, colour in zip(ms, _load_colours(ms), strict=True):
-        ax.plot(m.series("crack_length") / m.H, m.series("v"), color=colour, linewidth=1,
+        n = int(free_samples(m.ds)[m.index])  # up to reached_end: the tips then meet the ends
+        ax.plot(m.series("crack_length")[:n] / m.H, m.series("v")[:n], color=colour, linewidth=1,
                 label=f"G0/Γ0 = {m.G0:.3g}, H = {m.H:.4g} ξ")
     ax.axhline(RAYLEIGH_SPEED, color="k", linestyle="--", linewidth=1, label=f"c_R = {RAYLEIGH_SPEED} c_s")
     inset = _gamma_inset(ax, ms)
