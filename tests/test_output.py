@@ -186,3 +186,20 @@ def test_summary_table() -> None:
     with_regime = summary_table(analyse_run(build_dataset(make_record()))).splitlines()
     assert "regime" in with_regime[0] and with_regime[3].split()[-2:] == ["diverged", "diverged"]
     assert "nan" not in lines[3].split()[6]
+
+
+def test_summary_v_max_is_the_free_crack_s_largest_speed() -> None:
+    """After a tip split the tracker may jump between branches (v of several c_s); after reaching the end a tip
+    meets the strip's end: neither is a crack speed, so v_max stops at the first such sample."""
+    ds = build_dataset(make_record())
+    v = ds["v"].values
+    v[0] = 0.5
+    v[0, 7:] = 3.9
+    status = ds["status"].values
+    status[0, 7:] = 4  # tip_split
+    table = summary_table(ds).splitlines()
+    assert float(table[2].split()[7]) == 0.5 and float(table[2].split()[6]) == 3.9
+    status[0, 7:] = 2  # reached_end
+    assert float(summary_table(ds).splitlines()[2].split()[7]) == 0.5
+    status[0, 7:] = 0
+    assert float(summary_table(ds).splitlines()[2].split()[7]) == 3.9

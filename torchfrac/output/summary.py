@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from torchfrac.analysis._flags import free_samples
+from torchfrac.analysis.oscillations import analysis_end
 from torchfrac.output.netcdf import STATUS_MEANINGS
 
 COLUMNS: tuple[tuple[str, int], ...] = (
@@ -47,8 +49,13 @@ def _regime_word(ds: xr.Dataset, m: int) -> str:
 
 
 def summary_table(ds: xr.Dataset) -> str:
-    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), status, regime."""
+    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), status, regime.
+
+    ``v_max`` is the largest sampled speed while the crack ran as one free tip: before a tip split (the
+    tracker may then jump between branches), a divergence or reaching the end (torchfrac.analysis).
+    """
     words = _status_words(ds)
+    end = np.minimum(analysis_end(ds)[0], free_samples(ds))
     header = " ".join(f"{name:>{width}}" for name, width in COLUMNS)
     lines = [header, "-" * len(header)]
     for m in range(ds.sizes["member"]):
@@ -63,7 +70,7 @@ def summary_table(ds: xr.Dataset) -> str:
             f"{int(ds['seed'][m])}",
             f"{100.0 * float(ds['eps_yy'][m]):.4g}",
             f"{_last_finite(v):.4f}",
-            f"{_max_finite(v):.4f}",
+            f"{_max_finite(v[:end[m]]):.4f}",
             f"{_last_finite(ds['d'][m].values):.2f}",
             status,
             _regime_word(ds, m),
