@@ -4,8 +4,8 @@
 # default: in a strip this small the noise-seeded path perturbation grows slowly and needs a larger seed), the
 # u-only relaxed start of the measured run. At the paper's load 2.6 a strip this low tip-splits (H = 40: d ~ 100 xi).
 # Measured (docs/numerics.md, "Regimes in small strips"): G0/Gamma0 = 2.2 runs straight at 0.96 c_s, then from
-# t ~ 1100 tau (d ~ 290 xi) oscillates with A ~ 0.45 xi and lambda ~ 54 xi; 1.8 stays straight (0.94 c_s, |y| of
-# 2e-3 xi). What it shows and what it cannot: README, "Presets".
+# t = 1156 tau (d = 305 xi) oscillates irregularly (A_sat = 0.46 +- 0.19 xi, lambda_sat = 23 +- 17 xi); 1.8 stays
+# straight (0.94 c_s, |y| of 2e-3 xi). What it shows and what it cannot: README, "Presets".
 defaults:
   - fig2
   - override /init: relaxed
