@@ -203,3 +203,24 @@ def test_summary_v_max_is_the_free_crack_s_largest_speed() -> None:
     assert float(summary_table(ds).splitlines()[2].split()[7]) == 0.5
     status[0, 7:] = 0
     assert float(summary_table(ds).splitlines()[2].split()[7]) == 3.9
+
+
+def test_a_deformed_frame_folded_in_broken_material_plots_without_a_warning() -> None:
+    """An open crack folds the deformed coordinates (X = x + u_x not monotonic) in its broken band, which the
+    plot hides; matplotlib's warning about inferred cell edges is not shown to the user for it."""
+    import warnings
+
+    from matplotlib.figure import Figure
+
+    from torchfrac.output.plot import deformed_pcolormesh
+
+    x, y = np.meshgrid(np.arange(6.0), np.arange(4.0))
+    X = x.copy()
+    X[2, 3] = X[2, 1] - 0.5  # a fold on row 2
+    energy = np.ma.masked_where(np.zeros_like(x, dtype=bool) | ((np.arange(4)[:, None] == 2) & (x > 0)), x * 0.1)
+    ax = Figure().subplots()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mesh = deformed_pcolormesh(ax, X, y, energy)
+    assert not [w for w in caught if "pcolormesh" in str(w.message)]
+    assert mesh.get_array().count() == energy.count()

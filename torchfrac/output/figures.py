@@ -43,7 +43,7 @@ from matplotlib.ticker import NullLocator
 
 from torchfrac.analysis import REGIMES, analyse_run, fracture_energy
 from torchfrac.analysis._flags import free_samples, smoothed_at
-from torchfrac.output.plot import MAX_POINTS_PER_SIDE, RAYLEIGH_SPEED, deformed_frame
+from torchfrac.output.plot import MAX_POINTS_PER_SIDE, RAYLEIGH_SPEED, deformed_frame, deformed_pcolormesh
 
 log = logging.getLogger(__name__)
 
@@ -523,7 +523,7 @@ def figure_2a(datasets: Datasets) -> Figure:
     axes = fig.subplots(1, len(frames), squeeze=False)[0]
     mesh = None
     for ax, (X, Y, energy, t) in zip(axes, frames, strict=True):
-        mesh = ax.pcolormesh(X, Y, energy, shading="auto", cmap=cmap, norm=norm, rasterized=True)
+        mesh = deformed_pcolormesh(ax, X, Y, energy, cmap=cmap, norm=norm, rasterized=True)
         ax.set_aspect("equal", adjustable="box")
         ax.set_title(f"t = {t:.4g} τ", fontsize="medium")
         ax.set_xlabel("X = x + u_x [ξ]")

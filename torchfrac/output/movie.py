@@ -21,7 +21,7 @@ from matplotlib.colors import PowerNorm
 from matplotlib.figure import Figure
 
 from torchfrac.output.netcdf import STATUS_MEANINGS
-from torchfrac.output.plot import deformed_frame
+from torchfrac.output.plot import deformed_frame, deformed_pcolormesh
 
 MAX_POINTS_PER_SIDE = 400
 FORMATS = ("mp4", "gif")
@@ -106,7 +106,7 @@ def write_movie(ds: xr.Dataset, path: str | os.PathLike[str], member: int = 0, f
         for (X_f, Y_f, energy), text in zip(frames, info, strict=True):
             if mesh is not None:
                 mesh.remove()
-            mesh = ax.pcolormesh(X_f, Y_f, energy, shading="auto", cmap=cmap, norm=norm, rasterized=True)
+            mesh = deformed_pcolormesh(ax, X_f, Y_f, energy, cmap=cmap, norm=norm, rasterized=True)
             label.set_text(f"t = {text['t']:8.2f} τ   v = {text['v']:5.3f} c_s   {text['status']}")
             writer.grab_frame()
     return path

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from pathlib import Path
 
 import matplotlib as mpl
@@ -59,6 +60,18 @@ def deformed_frame(snap: xr.Dataset) -> tuple[np.ndarray, np.ndarray, np.ma.Mask
     return x + ux, y + uy, np.ma.masked_where(hidden, energy)
 
 
+def deformed_pcolormesh(ax: Axes, X: np.ndarray, Y: np.ndarray, energy: np.ma.MaskedArray, **kw):
+    """``ax.pcolormesh`` of node values on the deformed frame of :func:`deformed_frame`, cells centred on the nodes.
+
+    Matplotlib infers the cell edges at the midpoints between neighbouring nodes and warns where the deformed
+    coordinates are not monotonic. They fold only where the material is broken (an open crack's band), which
+    :func:`deformed_frame` hides (phi < 1/2), so that warning is silenced here and nowhere else.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The input coordinates to pcolormesh", category=UserWarning)
+        return ax.pcolormesh(X, Y, energy, shading="auto", **kw)
+
+
 def _plot_snapshot(fig: Figure, ax: Axes, ds: xr.Dataset) -> None:
     ax.set_title("(c) e_strain/μ, deformed frame, member 0")
     if "strain_energy" not in ds or ds.sizes.get("snapshot_time", 0) == 0:
@@ -78,7 +91,7 @@ def _plot_snapshot(fig: Figure, ax: Axes, ds: xr.Dataset) -> None:
     vmax = float(energy.max()) if energy.count() else 1.0
     norm = PowerNorm(gamma=0.5, vmin=0.0, vmax=vmax if vmax > 0 else 1.0)
     cmap = mpl.colormaps["viridis"].with_extremes(bad="white")
-    mesh = ax.pcolormesh(X, Y, energy, shading="auto", cmap=cmap, norm=norm, rasterized=True)
+    mesh = deformed_pcolormesh(ax, X, Y, energy, cmap=cmap, norm=norm, rasterized=True)
     fig.colorbar(mesh, ax=ax, label="e_strain/μ")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(f"X = x + u_x [ξ]   (t = {float(snap['snapshot_time']):.4g} τ)")
