@@ -11,8 +11,8 @@ room ahead of the tip). Per member it prints, in Gamma_0 per unit length of x (G
   ahead the surface energy is that of the quenched noise), and the dissipation 2D per unit crack
   advance accumulated step by step exactly as the stepper counts it, with its sum from the far
   right (how far behind the tip energy is still dissipated);
-- the J-integral's G on rectangles of half length L = 4 ... 32 xi at the run's half height (mean and
-  spread over the samples): the energy flowing into a rectangle is everything dissipated and stored
+- the J-integral's G on rectangles of half length L = 4 ... 32 xi at the run's half height h, and on the
+  run's rectangle with h/2, 2h and (2L, 2h) (mean and spread over the samples): the energy flowing into a rectangle is everything dissipated and stored
   as surface energy inside it, so G(L) grows where the band widens inside the larger rectangle;
 - G0, and per unit advance the surface energy the wake keeps far behind, the dissipation, and the
   rest (G0 minus both: the energy that leaves with the wake's waves and strain).
@@ -30,8 +30,8 @@ from omegaconf import OmegaConf
 
 from torchfrac.checkpoint import load_checkpoint
 from torchfrac.diagnostics.jintegral import contour_parts, energy_release_rate
-from torchfrac.grid import cell_avg, edge_diff
-from torchfrac.model import cell_weights, nodal_mass, strain_energy
+from torchfrac.grid import cell_avg
+from torchfrac.model import cell_weights, elastic_density, nodal_mass, surface_density
 from torchfrac.simulation import Simulation
 
 GAMMA0 = 2.8663
@@ -42,14 +42,12 @@ HALF_LENGTHS = (4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 24.0, 28.0, 32.0)
 def column_profiles(sim: Simulation) -> dict[str, np.ndarray]:
     """Per member and cell column ``[B, nx-1]``: elastic, kinetic and surface energy integrated over y (e_c xi)."""
     m, s, dx = sim.model, sim.state, sim.grid.dx
-    _, g_c, _ = cell_weights(m, s.phi)
-    Wc, _ = strain_energy(m, s.u, need_stress=False)
-    E = edge_diff(s.phi, m.st)
-    M = nodal_mass(m, g_c)
+    M = nodal_mass(m, cell_weights(m, s.phi)[1])
     dens = {
-        "elastic": (g_c + m.residual) * Wc / m.ec,
+        "elastic": elastic_density(m, s.u, s.phi),
+        # the nodal kinetic energy shared among the node's cells (a quarter each), per unit area
         "kinetic": cell_avg((s.p * s.p).sum(dim=1, keepdim=True) / M, m.st) / (dx * dx * 2.0 * m.ec * m.beta**2),
-        "surface": 0.5 * (E * E).sum(dim=1, keepdim=True) + (1.0 - g_c),
+        "surface": surface_density(m, s.phi),
     }
     return {k: (x[:, 0].sum(dim=1) * dx).double().cpu().numpy() for k, x in dens.items()}
 
@@ -67,12 +65,19 @@ def advance_counting(sim: Simulation, n: int) -> np.ndarray:
     return acc.numpy()
 
 
+def rectangles(sim: Simulation) -> list[tuple[float, float]]:
+    """(half length, half height) in xi: HALF_LENGTHS at the run's half height, then the run's rectangle
+    with half and twice its height and twice both its sizes."""
+    L, h = sim.J_half_length, sim.J_half_height
+    return [(x, h) for x in HALF_LENGTHS] + [(L, 0.5 * h), (L, h), (L, 2.0 * h), (2.0 * L, 2.0 * h)]
+
+
 def J_scan(sim: Simulation, tx: np.ndarray, ty: np.ndarray, vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
-    """G (Gamma_0) ``[len(HALF_LENGTHS), B]`` on rectangles of half lengths HALF_LENGTHS at the run's half height."""
+    """G (Gamma_0) ``[len(rectangles(sim)), B]`` on the rectangles of :func:`rectangles`."""
     out = []
-    for L in HALF_LENGTHS:
+    for L, h in rectangles(sim):
         parts = contour_parts(sim.model, sim.state, torch.from_numpy(tx - sim.window_offset), torch.from_numpy(ty),
-                              L, sim.J_half_height)
+                              L, h)
         G, _ = energy_release_rate({k: x.double().cpu().numpy() for k, x in parts.items()}, vx, vy)
         out.append(G / GAMMA0)
     return np.array(out)
@@ -128,10 +133,10 @@ def main(argv: list[str] | None = None) -> int:
         for k in range(nb):
             print(f"{edges[k]:7.1f} {edges[k + 1]:7.1f} {prof['elastic'][b, k]:8.3f} {prof['kinetic'][b, k]:8.3f} "
                   f"{prof['surface'][b, k]:8.3f} {prof['dissipation'][b, k]:8.3f} {cum[k]:13.3f}")
-        for i, L in enumerate(HALF_LENGTHS):
+        for i, (L, h) in enumerate(rectangles(sim)):
             G = Js[:, i, b][np.isfinite(Js[:, i, b])]
             what = f"G = {G.mean():.3f} +- {G.std():.3f} Gamma_0" if len(G) else "does not fit in the grid"
-            print(f"  J rectangle L = {L:4.1f} xi, h = {sim.J_half_height:.2f} xi: {what}")
+            print(f"  J rectangle L = {L:4.1f} xi, h = {h:5.2f} xi: {what}")
         noise = prof["surface"][b, -1]
         far = prof["surface"][b, :3].mean() - noise
         d_tot = prof["dissipation"][b].sum()

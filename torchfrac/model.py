@@ -198,19 +198,28 @@ def _cell_sum(x: torch.Tensor) -> torch.Tensor:
     return x.sum(dim=(1, 2, 3))
 
 
-def elastic_energy(model: Model, u: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
-    """``dx^2 sum_c (g_c + eta) <W>_c / (e_c/mu)``."""
+def elastic_density(model: Model, u: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
+    """Cell densities ``(g_c + eta) <W>_c / (e_c/mu)`` ``[B, 1, ny-1, nx-1]`` (e_c) of the elastic energy."""
     _, g_c, _ = cell_weights(model, phi)
     Wc, _ = strain_energy(model, u, need_stress=False)
-    return model.grid.dx**2 * _cell_sum((g_c + model.residual) * Wc / model.ec)
+    return (g_c + model.residual) * Wc / model.ec
+
+
+def surface_density(model: Model, phi: torch.Tensor) -> torch.Tensor:
+    """Cell densities ``sum_e (D_e phi)^2 / 2 + 1 - g_c`` ``[B, 1, ny-1, nx-1]`` (e_c) of the surface energy."""
+    E = edge_diff(phi, model.st)
+    _, g_c, _ = cell_weights(model, phi)
+    return 0.5 * (E * E).sum(dim=1, keepdim=True) + (1.0 - g_c)
+
+
+def elastic_energy(model: Model, u: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
+    """``dx^2 sum_c (g_c + eta) <W>_c / (e_c/mu)``."""
+    return model.grid.dx**2 * _cell_sum(elastic_density(model, u, phi))
 
 
 def surface_energy(model: Model, phi: torch.Tensor) -> torch.Tensor:
     """Fracture-surface energy ``dx^2 sum_c [ sum_e (D_e phi)^2 / 2 + 1 - g_c ]``."""
-    E = edge_diff(phi, model.st)
-    _, g_c, _ = cell_weights(model, phi)
-    dens = 0.5 * (E * E).sum(dim=1, keepdim=True) + (1.0 - g_c)
-    return model.grid.dx**2 * _cell_sum(dens)
+    return model.grid.dx**2 * _cell_sum(surface_density(model, phi))
 
 
 def potential_energy(model: Model, u: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
