@@ -14,8 +14,10 @@ room ahead of the tip). Per member it prints, in Gamma_0 per unit length of x (G
 - the J-integral's G on rectangles of half length L = 4 ... 32 xi at the run's half height h, and on the
   run's rectangle with h/2, 2h and (2L, 2h) (mean and spread over the samples): the energy flowing into a rectangle is everything dissipated and stored
   as surface energy inside it, so G(L) grows where the band widens inside the larger rectangle;
-- G0, and per unit advance the surface energy the wake keeps far behind, the dissipation, and the
-  rest (G0 minus both: the energy that leaves with the wake's waves and strain).
+- G0, and per unit advance the surface energy the wake keeps far behind, the dissipation 2D, the
+  kinetic energy the void quench removes (counted as dissipated by the stepper, not part of 2D), and the
+  rest (G0 minus these: the energy that leaves with the wake's waves and strain, plus, while the crack
+  is not yet steady, the growth of the fields about it; the run's series give that growth).
 
 docs/numerics.md ("Where the energy goes") gives the measured budget of the small fig2 treadmill.
 """
@@ -104,10 +106,12 @@ def main(argv: list[str] | None = None) -> int:
     prof = {k: np.zeros((B, nb)) for k in ("elastic", "kinetic", "surface", "dissipation")}
     Js, vs = [], []
     tx0, ty0 = sim.tip()
-    t0 = sim.t
+    t0, x_start = sim.t, tx0.copy()
+    diss_start, counted = sim.state.dissipated.double().cpu().numpy().copy(), np.zeros(B)
     for _ in range(a.samples):
         off = sim.window_offset.copy()
         diss = advance_counting(sim, n)
+        counted += diss.sum(axis=1)
         tx1, ty1 = sim.tip()
         dt_s = n * sim.dt
         vx, vy = (tx1 - tx0) / dt_s, (ty1 - ty0) / dt_s
@@ -125,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         vs.append(np.hypot(vx, vy) / sim.beta)
         tx0, ty0 = tx1, ty1
     Js, vs = np.array(Js), np.array(vs)
+    # what the state counts as dissipated beyond 2D: the kinetic energy the void quench removes
+    quench = (sim.state.dissipated.double().cpu().numpy() - diss_start - counted) / (tx1 - x_start) / GAMMA0
     for b, mb in enumerate(sim.members):
         print(f"\nmember {b}: G0/Gamma0 = {mb.G0_over_Gamma0}, ell0/xi = {mb.ell0_over_xi}, t = {t0:.1f} to "
               f"{sim.t:.1f} tau, v = {vs[:, b].mean():.4f} +- {vs[:, b].std():.4f} c_s")
@@ -141,8 +147,9 @@ def main(argv: list[str] | None = None) -> int:
         far = prof["surface"][b, :3].mean() - noise
         d_tot = prof["dissipation"][b].sum()
         print(f"  per unit advance: G0 = {mb.G0_over_Gamma0:.3f}; surface energy kept far behind {far:.3f} (above the "
-              f"noise's {noise:.3f} ahead); dissipation {d_tot:.3f}; rest (wake waves and strain) "
-              f"{mb.G0_over_Gamma0 - far - d_tot:.3f} Gamma_0")
+              f"noise's {noise:.3f} ahead); dissipation 2D {d_tot:.3f}; void quench {quench[b]:.3f}; rest (the wake's "
+              f"waves and strain, and the growth of the field while not steady) "
+              f"{mb.G0_over_Gamma0 - far - d_tot - quench[b]:.3f} Gamma_0")
     return 0
 
 

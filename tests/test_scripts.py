@@ -64,4 +64,4 @@ def test_energy_budget_counts_the_dissipation_as_the_stepper_does_and_prints_the
     np.testing.assert_allclose(per_column.sum(axis=1), grown, rtol=1e-9)
     assert budget.main([str(tmp_path), "--samples", "2", "--interval", "0.1", "--behind", "4"]) == 0
     out = capsys.readouterr().out
-    assert out.count("per unit advance: G0 = ") == 2 and "J rectangle L =  4.0 xi" in out
+    assert out.count("per unit advance: G0 = ") == 2 and "J rectangle L =  4.0 xi" in out and "void quench 0.000" in out
