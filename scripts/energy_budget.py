@@ -14,7 +14,8 @@ room ahead of the tip). Per member it prints, in Gamma_0 per unit length of x (G
 - the J-integral's G on rectangles of half length L = 4 ... 32 xi at the run's half height h, and on the
   run's rectangle with h/2, 2h and (2L, 2h) (mean and spread over the samples): the energy flowing into a rectangle is everything dissipated and stored
   as surface energy inside it, so G(L) grows where the band widens inside the larger rectangle;
-- G0, and per unit advance the surface energy the wake keeps far behind, the dissipation 2D, the
+- G0, and per unit advance the surface energy the wake keeps far behind, the dissipation 2D (in the
+  table, and further ahead, where a treadmill's entering noise relaxes), the
   kinetic energy the void quench removes (counted as dissipated by the stepper, not part of 2D), and the
   rest (G0 minus these: the energy that leaves with the wake's waves and strain, plus, while the crack
   is not yet steady, the growth of the fields about it; the run's series give that growth).
@@ -104,6 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     x_cells = (np.arange(sim.grid.nx - 1) + 0.5) * dx
     x_nodes = np.arange(sim.grid.nx) * dx
     prof = {k: np.zeros((B, nb)) for k in ("elastic", "kinetic", "surface", "dissipation")}
+    ahead = np.zeros(B)  # dissipation per unit advance beyond the table's right end
     Js, vs = [], []
     tx0, ty0 = sim.tip()
     t0, x_start = sim.t, tx0.copy()
@@ -125,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
                 for name in ("elastic", "kinetic", "surface"):
                     prof[name][b, k] += p[name][b][sc].mean() / GAMMA0 / a.samples if sc.any() else np.nan
                 prof["dissipation"][b, k] += diss[b][sn].sum() / (tx1[b] - tx0[b]) / GAMMA0 / a.samples
+            ahead[b] += diss[b][rel_n >= edges[-1]].sum() / (tx1[b] - tx0[b]) / GAMMA0 / a.samples
         Js.append(J_scan(sim, tx1, ty1, vx, vy))
         vs.append(np.hypot(vx, vy) / sim.beta)
         tx0, ty0 = tx1, ty1
@@ -147,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         far = prof["surface"][b, :3].mean() - noise
         d_tot = prof["dissipation"][b].sum()
         print(f"  per unit advance: G0 = {mb.G0_over_Gamma0:.3f}; surface energy kept far behind {far:.3f} (above the "
-              f"noise's {noise:.3f} ahead); dissipation 2D {d_tot:.3f}; void quench {quench[b]:.3f}; rest (the wake's "
+              f"noise's {noise:.3f} ahead); dissipation 2D {d_tot:.3f} in the table, {ahead[b]:.3f} further ahead "
+              f"(the quenched noise relaxing: it enters with {noise:.3f}); void quench {quench[b]:.3f}; rest (the wake's "
               f"waves and strain, and the growth of the field while not steady) "
               f"{mb.G0_over_Gamma0 - far - d_tot - quench[b]:.3f} Gamma_0")
     return 0
