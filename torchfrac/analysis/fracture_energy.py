@@ -10,9 +10,9 @@
 2. :func:`steady_fracture_energy`: a crack that runs at a steady speed v_ss in a long strip or treadmill
    takes the energy G0 per unit advance, so Gamma(v_ss) = G0 (energy balance). A member counts as
    steady when the relative spread of v over the last ``tail`` of its samples is below ``tolerance``.
-   This holds where the wake takes no energy: in small strips the faces' overshoot and the ringing halves
-   behind the tip take part of G0 (docs/numerics.md, "Energy budget of fast cracks in small treadmills"),
-   and G0 is then an upper bound of the tip's Gamma(v_ss); compare ``G_mean``, the J-integral.
+   This holds only in a steady state: in small strips the fields about the tip keep growing for about 10 H
+   of travel, and strong quenched noise adds its own dissipation and widens the band behind the tip
+   (docs/numerics.md, "Energy budget of fast cracks in small treadmills"); compare ``G_mean``, the J-integral.
 
 Only numpy and xarray: a dataset written by torchfrac (or anything with the same variable names) is
 enough.
