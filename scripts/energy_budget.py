@@ -12,15 +12,16 @@ room ahead of the tip). Per member it prints, in Gamma_0 per unit length of x (G
   advance accumulated step by step exactly as the stepper counts it, with its sum from the far
   right (how far behind the tip energy is still dissipated);
 - the J-integral's G on rectangles of half length L = 4 ... 32 xi at the run's half height h, and on the
-  run's rectangle with h/2, 2h and (2L, 2h) (mean and spread over the samples): the energy flowing into a rectangle is everything dissipated and stored
-  as surface energy inside it, so G(L) grows where the band widens inside the larger rectangle;
+  run's rectangle with h/2, 2h and (2L, 2h) (mean and spread over the samples): the energy flowing into a
+  rectangle is everything dissipated and stored as surface energy inside it, so G(L) grows where the band
+  widens inside the larger rectangle;
 - G0, and per unit advance the surface energy the wake keeps far behind, the dissipation 2D (in the
   table, and further ahead, where a treadmill's entering noise relaxes), the
   kinetic energy the void quench removes (counted as dissipated by the stepper, not part of 2D), and the
   rest (G0 minus these: the energy that leaves with the wake's waves and strain, plus, while the crack
   is not yet steady, the growth of the fields about it; the run's series give that growth).
 
-docs/numerics.md ("Where the energy goes") gives the measured budget of the small fig2 treadmill.
+docs/numerics.md ("Energy budget of fast cracks in small treadmills") gives the measured budgets.
 """
 
 from __future__ import annotations
@@ -33,12 +34,13 @@ from omegaconf import OmegaConf
 
 from torchfrac.checkpoint import load_checkpoint
 from torchfrac.diagnostics.jintegral import contour_parts, energy_release_rate
+from torchfrac.geometry.loading import GAMMA0_OVER_ECXI
 from torchfrac.grid import cell_avg
 from torchfrac.model import cell_weights, elastic_density, nodal_mass, surface_density
 from torchfrac.simulation import Simulation
 
-GAMMA0 = 2.8663
-"""Quasi-static fracture energy 4 I e_c xi (MODEL.md)."""
+GAMMA0 = GAMMA0_OVER_ECXI
+"""Quasi-static fracture energy Gamma_0 = 4 I e_c xi (MODEL.md), the project's constant."""
 HALF_LENGTHS = (4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 24.0, 28.0, 32.0)
 
 
