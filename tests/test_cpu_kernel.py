@@ -9,10 +9,12 @@ from pathlib import Path
 import pytest
 import torch
 from helpers import kernels_required, strip
+from test_relax import _cracked
 
 from torchfrac.kernels import cpu_kernel, fast
 from torchfrac.kernels.fast import make_advance
-from torchfrac.model import cell_weights, nodal_mass, void_mask
+from torchfrac.model import _triangle_F, cell_weights, nodal_mass, strain_energy, void_mask
+from torchfrac.relax import coarse_level, fine_level, strip_free
 from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import init_fn, step_fn
 
@@ -108,6 +110,7 @@ def test_a_smaller_thread_team_than_asked_for_still_covers_the_grid(tmp_path):
 import sys, torch
 sys.path.insert(0, {str(Path(__file__).parent)!r})
 from helpers import kernels_required, strip
+from test_relax import _cracked
 from torchfrac.kernels import cpu_kernel
 from torchfrac.stepper import step_fn
 torch.set_num_threads(2)
@@ -207,3 +210,71 @@ def test_unavailable_kernel_falls_back_to_torch_compile_or_eager(monkeypatch):
     assert make_advance(m, DT, "auto").path == "eager"
     if fast.compile_available("cpu"):
         assert make_advance(m, DT, "true").path == "inductor"
+
+
+def _elastic_case(law: str, dtype=torch.float64):
+    """A stretched, cracked and randomly disturbed strip (det F down to about 0: the J_min branch and the guard)."""
+    m, u, phi, _ = _cracked(8.4, 16.8, [2.0, 2.6], 0.29)
+    m = dataclasses.replace(m, elasticity=law)
+    gen = torch.Generator().manual_seed(3)
+    u = (u + 0.12 * torch.randn(u.shape, generator=gen, dtype=u.dtype)).to(dtype)
+    return m, u, phi
+
+
+@pytest.mark.parametrize("law", ["neo_hookean", "linear"])
+def test_elastic_kernel_is_the_relaxation_force_and_cell_energy(law):
+    """The C++ force and <W>_c equal the torch formulas (Level with kernel=False) to round-off, on the model's grid, on
+    a coarse grid with rectangular cells, with a per-member free mask, in float32 too; the force is minus the
+    gradient of the discrete elastic energy (autograd)."""
+    m, u, phi = _elastic_case(law)
+    fine = fine_level(m, phi)
+    coarse = coarse_level(m, phi, 41, 22, lambda nx, ny: strip_free(nx, ny, u))
+    uc = torch.nn.functional.interpolate(u, size=(22, 41), mode="bilinear", align_corners=True)
+    det = None
+    for lev, x in ((fine, u), (coarse, uc), (dataclasses.replace(fine, free=fine.free.expand(2, -1, -1, -1) * 1.0), u)):
+        ref = dataclasses.replace(lev, kernel=False)
+        assert lev._kernel_law(x) == law and ref._kernel_law(x) is None
+        f, f_ref = lev.force(x), ref.force(x)
+        assert float((f - f_ref).abs().max()) < 1e-13 * float(f_ref.abs().max())
+        e, e_ref = lev.energy(x), ref.energy(x)
+        assert float(((e - e_ref) / e_ref).abs().max()) < 1e-13
+        if det is None:
+            E = torch.nn.functional.conv2d(x, m.st.edge2, groups=2)
+            F11, F12, F21, F22 = _triangle_F(E)
+            det = F11 * F22 - F12 * F21
+    if law == "neo_hookean":
+        assert float(det.min()) < m.j_guard  # the guard's branch is exercised
+    xg = u.clone().requires_grad_(True)
+    (g,) = torch.autograd.grad(dataclasses.replace(fine, kernel=False).energy(xg).sum(), xg)
+    assert torch.allclose(fine.force(u), -g * fine.free, rtol=0, atol=1e-12 * float(g.abs().max()))
+    _, u32, _ = _elastic_case(law, torch.float32)
+    lev32 = dataclasses.replace(fine, w=fine.w.float(), free=fine.free.float())
+    f32 = lev32.force(u32)
+    assert f32.dtype == torch.float32
+    assert float((f32.double() - fine.force(u32.double())).abs().max()) < 1e-4 * float(f32.abs().max())
+
+
+def test_elastic_kernel_does_not_depend_on_the_thread_count():
+    """Each node sums its four cells in one order, whatever the row bands: 1, 2 and 3 threads agree bitwise."""
+    m, u, phi = _elastic_case("neo_hookean")
+    fine = fine_level(m, phi)
+    n0 = torch.get_num_threads()
+    try:
+        out = []
+        for n in (1, 2, 3):
+            torch.set_num_threads(n)
+            out.append((fine.force(u), fine.energy(u)))
+    finally:
+        torch.set_num_threads(n0)
+    for f, e in out[1:]:
+        assert torch.equal(f, out[0][0]) and torch.equal(e, out[0][1])
+
+
+def test_strain_energy_without_stress_comes_from_the_kernel_and_matches_torch():
+    """model.strain_energy(need_stress=False) (the diagnostics' and the phase flow's) is the kernel's <W>_c; it
+    equals the stress path's to round-off."""
+    m, u, _ = _elastic_case("neo_hookean")
+    Wk, none = strain_energy(m, u, need_stress=False)
+    Wt, sig = strain_energy(m, u)
+    assert none is None and sig is not None
+    assert float((Wk - Wt).abs().max()) < 1e-13 * float(Wt.abs().max())

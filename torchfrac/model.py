@@ -126,7 +126,18 @@ def cell_weights(model: Model, phi: torch.Tensor):
 
 
 def strain_energy(model: Model, u: torch.Tensor, need_stress: bool = True):
-    """Cell-mean ``<W>_c`` ``[B, 1, ...]`` and, optionally, the edge stress ``[B, 8, ...]``."""
+    """Cell-mean ``<W>_c`` ``[B, 1, ...]`` and, optionally, the edge stress ``[B, 8, ...]``.
+
+    Without the stress (diagnostics, the relaxation's phase flow; never the step) CPU float fields are
+    evaluated in one pass by the C++ kernel where it is built (:func:`torchfrac.kernels.cpu_kernel.elastic`,
+    the same formulas, equal to round-off)."""
+    if not need_stress and u.device.type == "cpu" and not torch.compiler.is_compiling():
+        from torchfrac.kernels import cpu_kernel  # imported here: cpu_kernel imports this module
+
+        if cpu_kernel.elastic_law(model.elasticity, u):
+            _, Wc = cpu_kernel.elastic(u, None, None, model.grid.dx, model.grid.dx, model.elasticity, model.j_min,
+                                       model.j_guard, need_force=False, need_energy=True)
+            return Wc, None
     E = edge_diff(u, model.st)
     W, P = model.material(*_triangle_F(E), j_min=model.j_min, j_guard=model.j_guard, need_stress=need_stress)
     Wc = W.mean(dim=1, keepdim=True)

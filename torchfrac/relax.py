@@ -45,6 +45,8 @@ import torch
 import torch.nn.functional as F
 
 from torchfrac.grid import _EDGE_KERNELS, Stencils, cell_avg_T, edge_diff, edge_div
+from torchfrac.kernels import cpu_kernel
+from torchfrac.materials import MATERIALS
 from torchfrac.model import Model, _edge_stress, _triangle_F, cell_weights, dg_fn, strain_energy
 from torchfrac.stability import phi_dt_limit
 
@@ -60,7 +62,9 @@ class Level:
 
     ``nx, ny`` nodes, cell sizes ``hx, hy`` (xi), ``st`` its edge stencils, ``w`` the cell stiffness
     weights ``g(phi_c) + eta`` ``[B, 1, ny-1, nx-1]``, ``free`` ``[1, 2, ny, nx]``, ``law`` the
-    strain-energy function with ``j_min``/``j_guard``.
+    strain-energy function with ``j_min``/``j_guard``. With ``kernel`` (default) the force and the cell energy
+    of CPU float fields come from the fused C++ kernel (:func:`torchfrac.kernels.cpu_kernel.elastic`, the
+    same formulas in one pass, equal to round-off) where it can be built; otherwise from torch operations.
     """
 
     nx: int
@@ -73,6 +77,12 @@ class Level:
     law: Callable
     j_min: float
     j_guard: float
+    kernel: bool = True
+
+    def _kernel_law(self, u: torch.Tensor) -> str | None:
+        """The law's name where the C++ kernel evaluates this level's fields ``u``, else None."""
+        name = next((k for k, f in MATERIALS.items() if f is self.law), None)
+        return name if self.kernel and name is not None and cpu_kernel.elastic_law(name, u) else None
 
     def strain(self, u: torch.Tensor, need_stress: bool = True):
         E = edge_diff(u, self.st)
@@ -80,13 +90,22 @@ class Level:
         return W.mean(dim=1, keepdim=True), (_edge_stress(P) if need_stress else None)
 
     def force(self, u: torch.Tensor) -> torch.Tensor:
-        """``-dU/du`` (mu xi units) on the free DOF; on the finest level exactly :func:`model.elastic_force`."""
+        """``-dU/du`` (mu xi units) on the free DOF; on the finest level :func:`model.elastic_force`."""
+        law = self._kernel_law(u)
+        if law is not None:
+            f, _ = cpu_kernel.elastic(u, self.w, self.free, self.hx, self.hy, law, self.j_min, self.j_guard)
+            return f
         _, sig = self.strain(u)
         return -(self.hx * self.hy) * edge_div(self.w * sig, self.st) * self.free
 
     def energy(self, u: torch.Tensor) -> torch.Tensor:
         """(e_c/mu) times the elastic part of U_h, per member ``[B, 1, 1, 1]``."""
-        Wc, _ = self.strain(u, need_stress=False)
+        law = self._kernel_law(u)
+        if law is not None:
+            _, Wc = cpu_kernel.elastic(u, None, None, self.hx, self.hy, law, self.j_min, self.j_guard,
+                                       need_force=False, need_energy=True)
+        else:
+            Wc, _ = self.strain(u, need_stress=False)
         return (self.hx * self.hy) * (self.w * Wc).sum(dim=(1, 2, 3), keepdim=True)
 
     def preconditioner(self) -> torch.Tensor:

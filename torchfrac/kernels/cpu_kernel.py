@@ -40,7 +40,7 @@ log = logging.getLogger("torchfrac")
 
 SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
 FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
-ABI = 2
+ABI = 3
 # the scalar constants of the C ABI (dv[16]), in order (torchfrac.model.fused_constants)
 DV_ORDER = ("dt", "inv_dx", "eta", "keep", "keep_h", "half_dt", "dx2", "lap_s", "void_c", "diss_c", "neg_dx",
             "jmin", "jg", "slope0", "c_j2", "c_j3")
@@ -114,7 +114,7 @@ def library() -> ctypes.CDLL:
     lib = ctypes.CDLL(str(_build(cxx)))
     if lib.torchfrac_fused_abi() != ABI:
         raise RuntimeError("the cached fused CPU step has another ABI; remove it from " + str(cache_dir()))
-    for name in ("torchfrac_fused_f32", "torchfrac_fused_f64"):
+    for name in ("torchfrac_fused_f32", "torchfrac_fused_f64", "torchfrac_elastic_f32", "torchfrac_elastic_f64"):
         fn = getattr(lib, name)
         fn.restype = ctypes.c_int
         fn.argtypes = [ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_double),
@@ -131,6 +131,61 @@ def available() -> bool:
         log.warning("fused CPU step unavailable: %s", str(e).splitlines()[0] if str(e) else type(e).__name__)
         return False
     return True
+
+
+ELASTIC_LAWS = {"neo_hookean": 1, "linear": 0}
+"""The strain-energy laws :func:`elastic` knows (torchfrac/materials.py), with their kernel flag."""
+
+
+def elastic(u: torch.Tensor, w: torch.Tensor | None, free: torch.Tensor | None, hx: float, hy: float, law: str,
+            j_min: float, j_guard: float, need_force: bool = True, need_energy: bool = False
+            ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+    """The elastic force ``-dU/du`` (mu xi) on the free DOF and the cell means ``<W>_c`` of one grid, in one pass.
+
+    ``u`` ``[B, 2, ny, nx]`` (xi), ``w`` the cell stiffness weights ``[B, 1, ny-1, nx-1]``, ``free`` ``[1 or B, 2,
+    ny, nx]`` (both only used for the force), cell sizes ``hx, hy`` (xi): the same formulas as
+    :meth:`torchfrac.relax.Level.force` and :func:`torchfrac.model.strain_energy` (one cell row at a time; equal
+    to round-off, and the result does not depend on the thread count). Returns ``(force or None, W_c or None)``;
+    CPU float32/float64 only.
+    """
+    if u.device.type != "cpu" or u.dtype not in (torch.float32, torch.float64):
+        raise ValueError(f"the elastic kernel takes CPU float32/float64 tensors, not {u.device.type} {u.dtype}")
+    B, _, ny, nx = u.shape
+    uc = u.contiguous()
+    keep = [uc]
+    force = Wc = None
+    per_member = False
+    wp = fp = None
+    if need_force:
+        if w is None or free is None:
+            raise ValueError("the elastic force needs the cell weights w and the free mask")
+        wc = w.to(u.dtype).expand(B, 1, ny - 1, nx - 1).contiguous()
+        fc = free.to(u.dtype).contiguous()
+        per_member = fc.shape[0] != 1
+        if per_member:
+            fc = fc.expand(B, 2, ny, nx).contiguous()
+        force = torch.empty_like(uc)
+        keep += [wc, fc]
+        wp, fp = wc.data_ptr(), fc.data_ptr()
+    if need_energy:
+        Wc = torch.empty(B, 1, ny - 1, nx - 1, dtype=u.dtype)
+    lib = library()
+    fn = lib.torchfrac_elastic_f32 if u.dtype == torch.float32 else lib.torchfrac_elastic_f64
+    iv = (ctypes.c_int64 * 6)(B, ny, nx, ELASTIC_LAWS[law], torch.get_num_threads(), int(per_member))
+    dv = (ctypes.c_double * 4)(float(hx), float(hy), float(j_min), float(j_guard))
+    ptrs = [uc.data_ptr(), wp, fp, force.data_ptr() if force is not None else None,
+            Wc.data_ptr() if Wc is not None else None]
+    rc = fn(iv, dv, (ctypes.c_void_p * 5)(*ptrs))
+    if rc != 0:
+        raise RuntimeError(f"elastic CPU kernel refused its arguments (code {rc})")
+    del keep
+    return force, Wc
+
+
+def elastic_law(name: str, u: torch.Tensor) -> bool:
+    """Whether :func:`elastic` evaluates the law ``name`` on fields like ``u`` here (CPU float, kernel built)."""
+    return (name in ELASTIC_LAWS and u.device.type == "cpu" and u.dtype in (torch.float32, torch.float64)
+            and available())
 
 
 def unsupported(model: Model) -> str | None:

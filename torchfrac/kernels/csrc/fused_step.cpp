@@ -522,10 +522,164 @@ int dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   return 0;
 }
 
+
+// ---- The elastic force and cell energy of one grid: the static relaxation's hot loop (torchfrac/relax.py) ----
+// Level.force = -(hx hy) edge_div(w sig) * free and Level.strain's cell mean <W>_c, formula by formula as
+// torchfrac/model.py (_triangle_F, _edge_stress) and torchfrac/grid.py (edge_diff, edge_div) write them, in
+// one pass. Each thread takes a band of node rows and computes the cell rows it needs (one halo row
+// recomputed), so a node's four cell contributions are always summed in the same order: the result does
+// not depend on the thread count.
+
+// corner contributions of one cell row (index i: cell i; X00 node (j, i), X01 (j, i+1), X10 (j+1, i), X11
+// (j+1, i+1); x then y component), and its cell means of W
+template <typename T>
+struct CellRow {
+  std::vector<T> c[8];
+  explicit CellRow(int64_t n) {
+    for (auto& v : c) v.assign(n, T(0));
+  }
+};
+
+template <typename T, bool NEO>
+void cell_row(const Law<T> law, const T* __restrict ux, const T* __restrict uy, const T* __restrict w, int64_t j,
+              int64_t nx, T hx, T hy, CellRow<T>* out, T* __restrict Wc) {
+  const T ihx = T(1) / hx, ihy = T(1) / hy;
+  const T* x0 = ux + j * nx;
+  const T* x1 = x0 + nx;
+  const T* y0 = uy + j * nx;
+  const T* y1 = y0 + nx;
+  const T* wr = out ? w + j * (nx - 1) : nullptr;  // the weights only enter the force
+  for (int64_t i = 0; i < nx - 1; ++i) {
+    const T e0 = (x0[i + 1] - x0[i]) * ihx, e1 = (x1[i + 1] - x1[i]) * ihx;
+    const T e2 = (x1[i] - x0[i]) * ihy, e3 = (x1[i + 1] - x0[i + 1]) * ihy;
+    const T g0 = (y0[i + 1] - y0[i]) * ihx, g1 = (y1[i + 1] - y1[i]) * ihx;
+    const T g2 = (y1[i] - y0[i]) * ihy, g3 = (y1[i + 1] - y0[i + 1]) * ihy;
+    T W[4], P11[4], P12[4], P21[4], P22[4];
+    material<T, NEO>(law, T(1) + e0, e2, g0, T(1) + g2, W[0], P11[0], P12[0], P21[0], P22[0]);  // SW
+    material<T, NEO>(law, T(1) + e0, e3, g0, T(1) + g3, W[1], P11[1], P12[1], P21[1], P22[1]);  // SE
+    material<T, NEO>(law, T(1) + e1, e2, g1, T(1) + g2, W[2], P11[2], P12[2], P21[2], P22[2]);  // NW
+    material<T, NEO>(law, T(1) + e1, e3, g1, T(1) + g3, W[3], P11[3], P12[3], P21[3], P22[3]);  // NE
+    if (Wc) Wc[j * (nx - 1) + i] = (((W[0] + W[1]) + W[2]) + W[3]) / T(4);
+    if (!out) continue;
+    const T wi = wr[i];
+    const T s0 = wi * (T(0.25) * (P11[0] + P11[1])), s1 = wi * (T(0.25) * (P11[2] + P11[3]));
+    const T s2 = wi * (T(0.25) * (P12[0] + P12[2])), s3 = wi * (T(0.25) * (P12[1] + P12[3]));
+    const T s4 = wi * (T(0.25) * (P21[0] + P21[1])), s5 = wi * (T(0.25) * (P21[2] + P21[3]));
+    const T s6 = wi * (T(0.25) * (P22[0] + P22[2])), s7 = wi * (T(0.25) * (P22[1] + P22[3]));
+    // edge_div: node (j+a, i+b) gets k[a][b] s / h of each edge kernel; force = -(hx hy) of that
+    out->c[0][i] = (-s0 * ihx - s2 * ihy);
+    out->c[1][i] = (s0 * ihx - s3 * ihy);
+    out->c[2][i] = (-s1 * ihx + s2 * ihy);
+    out->c[3][i] = (s1 * ihx + s3 * ihy);
+    out->c[4][i] = (-s4 * ihx - s6 * ihy);
+    out->c[5][i] = (s4 * ihx - s7 * ihy);
+    out->c[6][i] = (-s5 * ihx + s6 * ihy);
+    out->c[7][i] = (s5 * ihx + s7 * ihy);
+  }
+}
+
+template <typename T, bool NEO>
+void elastic_member(const Law<T> law, int64_t ny, int64_t nx, T hx, T hy, const T* u, const T* w, const T* fr,
+                    T* force, T* Wc, int threads) {
+  const T* ux = u;
+  const T* uy = u + ny * nx;
+  const T area = hx * hy;
+  if (!force) {
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (int64_t j = 0; j < ny - 1; ++j) cell_row<T, NEO>(law, ux, uy, w, j, nx, hx, hy, nullptr, Wc);
+    return;
+  }
+  const int64_t per = (ny + threads - 1) / threads;
+#pragma omp parallel num_threads(threads)
+  {
+    const int64_t t = omp_get_thread_num();
+    const int64_t r0 = t * per, r1 = r0 + per < ny ? r0 + per : ny;
+    if (r0 < r1) {
+      CellRow<T> ra(nx), rb(nx);
+      CellRow<T>* below = nullptr;  // cell row j - 1 (none below node row 0)
+      CellRow<T>* buf = &ra;
+      if (r0 > 0) {
+        cell_row<T, NEO>(law, ux, uy, w, r0 - 1, nx, hx, hy, &ra, nullptr);
+        below = &ra;
+        buf = &rb;
+      }
+      for (int64_t j = r0; j < r1; ++j) {
+        CellRow<T>* above = nullptr;  // cell row j (none above node row ny - 1)
+        if (j < ny - 1) {
+          cell_row<T, NEO>(law, ux, uy, w, j, nx, hx, hy, buf, Wc);
+          above = buf;
+        }
+        for (int k = 0; k < 2; ++k) {
+          const T* fm = fr + k * ny * nx + j * nx;
+          T* o = force + k * ny * nx + j * nx;
+          for (int64_t i = 0; i < nx; ++i) {
+            T s = T(0);
+            if (below) {
+              if (i < nx - 1) s = s + below->c[4 * k + 2][i];
+              if (i > 0) s = s + below->c[4 * k + 3][i - 1];
+            }
+            if (above) {
+              if (i < nx - 1) s = s + above->c[4 * k][i];
+              if (i > 0) s = s + above->c[4 * k + 1][i - 1];
+            }
+            o[i] = (-area * s) * fm[i];
+          }
+        }
+        if (above) buf = above == &ra ? &rb : &ra;
+        below = above;
+      }
+    }
+  }
+}
+
+// iv: B, ny, nx, neo, threads, free_per_member; dv: hx, hy, jmin, jg; ptr: u [B,2,ny,nx], w [B,ny-1,nx-1],
+// free [2,ny,nx] (or [B,2,ny,nx]), force [B,2,ny,nx] or null, Wc [B,ny-1,nx-1] or null (w and free may be
+// null without the force)
+template <typename T>
+int elastic_dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
+  const int64_t B = iv[0], ny = iv[1], nx = iv[2];
+  const bool neo = iv[3] != 0, per_member = iv[5] != 0;
+  const int threads = iv[4] > 0 ? static_cast<int>(iv[4]) : 1;
+  if (ny < 2 || nx < 2 || B < 1) return 1;
+  if (ptr[3] && (!ptr[1] || !ptr[2])) return 2;
+  const T hx = static_cast<T>(dv[0]), hy = static_cast<T>(dv[1]);
+  Law<T> law;
+  law.jmin = static_cast<T>(dv[2]);
+  law.jg = static_cast<T>(dv[3]);
+  const double s0 = -16.0 / ((dv[3] + dv[2]) * (dv[3] + dv[2]) * (dv[3] + dv[2]));
+  law.slope0 = static_cast<T>(s0);
+  law.c_j2 = static_cast<T>(2.0 / (dv[2] * dv[2]));
+  law.c_j3 = static_cast<T>(2.0 / (dv[2] * dv[2] * dv[2]));
+  law.inv_jmin = T(1) / law.jmin;
+  law.inv_2jmin = T(1) / (law.jmin + law.jmin);
+  const T* u = static_cast<const T*>(ptr[0]);
+  const T* w = static_cast<const T*>(ptr[1]);
+  const T* fr = static_cast<const T*>(ptr[2]);
+  T* force = static_cast<T*>(ptr[3]);
+  T* Wc = static_cast<T*>(ptr[4]);
+  const int64_t nn = ny * nx, nc = (ny - 1) * (nx - 1);
+  for (int64_t b = 0; b < B; ++b) {
+    const T* ub = u + b * 2 * nn;
+    const T* wb = force ? w + b * nc : nullptr;  // weights and free mask only enter the force
+    const T* fb = !force ? nullptr : per_member ? fr + b * 2 * nn : fr;
+    T* ob = force ? force + b * 2 * nn : nullptr;
+    T* cb = Wc ? Wc + b * nc : nullptr;
+    if (neo) elastic_member<T, true>(law, ny, nx, hx, hy, ub, wb, fb, ob, cb, threads);
+    else elastic_member<T, false>(law, ny, nx, hx, hy, ub, wb, fb, ob, cb, threads);
+  }
+  return 0;
+}
+
 }  // namespace
 
 extern "C" {
-int torchfrac_fused_abi() { return 2; }
+int torchfrac_fused_abi() { return 3; }
 int torchfrac_fused_f32(const int64_t* iv, const double* dv, void* const* ptr) { return dispatch<float>(iv, dv, ptr); }
 int torchfrac_fused_f64(const int64_t* iv, const double* dv, void* const* ptr) { return dispatch<double>(iv, dv, ptr); }
+int torchfrac_elastic_f32(const int64_t* iv, const double* dv, void* const* ptr) {
+  return elastic_dispatch<float>(iv, dv, ptr);
+}
+int torchfrac_elastic_f64(const int64_t* iv, const double* dv, void* const* ptr) {
+  return elastic_dispatch<double>(iv, dv, ptr);
+}
 }
