@@ -278,3 +278,26 @@ def test_strain_energy_without_stress_comes_from_the_kernel_and_matches_torch():
     Wt, sig = strain_energy(m, u)
     assert none is None and sig is not None
     assert float((Wk - Wt).abs().max()) < 1e-13 * float(Wt.abs().max())
+
+
+def test_phase_flow_kernel_takes_the_same_steps_as_the_torch_loop():
+    """relax.phi_flow on the C++ kernel equals its torch loop to round-off: a stretched seed crack whose phi breaks
+    ahead of the tip and heals up to the cap, one member held (inactive), the box's inner edge held."""
+    from torchfrac.relax import crack_box, phi_flow
+    from torchfrac.stability import phi_dt_limit
+
+    m, u, phi, _ = _cracked(16.8, 16.8, [2.0, 2.6], 0.29)
+    gen = torch.Generator().manual_seed(5)
+    noisy = phi * (1.0 - 0.05 * torch.rand(phi.shape, generator=gen, dtype=phi.dtype))
+    phi = torch.where(phi < 0.99, noisy, phi)  # the seed's phi disturbed, the box stays around it
+    box = crack_box(phi, m.grid.dx)
+    h = 0.5 * phi_dt_limit(m.grid.dx)
+    active = torch.tensor([True, False])
+    cap = torch.ones_like(phi)
+    pk, ck = phi_flow(m, u, phi, cap, box, h, 40, keep=0.5, active=active)
+    pt, ct = phi_flow(m, u, phi, cap, box, h, 40, keep=0.5, active=active, kernel=False)
+    assert float(ct[0]) > 1e-3 and float(ct[1]) == 0.0  # it moved, the held member did not
+    assert float((pk - pt).abs().max()) < 1e-13 and torch.equal(pk[1], phi[1])
+    assert float((ck - ct).abs().max()) < 1e-13
+    j0, _, i0, i1 = box
+    assert j0 > 0 and torch.equal(pk[0, :, j0, i0:i1], phi[0, :, j0, i0:i1])  # the box's inner edge holds

@@ -439,12 +439,13 @@ def _box_update_mask(box: tuple[int, int, int, int], ny: int, nx: int, device) -
 
 
 def phi_flow(model: Model, u: torch.Tensor, phi: torch.Tensor, cap: torch.Tensor, box: tuple[int, int, int, int],
-             h: float, n_steps: int, keep: float = 0.5, active: torch.Tensor | None = None
+             h: float, n_steps: int, keep: float = 0.5, active: torch.Tensor | None = None, kernel: bool = True
              ) -> tuple[torch.Tensor, torch.Tensor]:
     """Gradient flow ``dphi/ds = -dU_h/dphi / (2 V)`` of phi at fixed u inside ``box`` for ``n_steps`` steps of
     ``h``, kept in ``[keep phi, cap]`` (and >= 0): phi may heal up to ``cap`` (the seed). Returns the new phi and
     each member's largest change ``[B]``. Nodes outside the box, on its inner edge and of inactive members
-    do not change."""
+    do not change. With ``kernel`` CPU float fields take the steps in the C++ kernel
+    (:func:`torchfrac.kernels.cpu_kernel.phase_flow`, equal to round-off) where it is built."""
     j0, j1, i0, i1 = box
     st, ec = model.st, model.ec
     Wc, _ = strain_energy(model, u, need_stress=False)
@@ -456,10 +457,13 @@ def phi_flow(model: Model, u: torch.Tensor, phi: torch.Tensor, cap: torch.Tensor
     upd = _box_update_mask(box, model.grid.ny, model.grid.nx, phi.device)
     if active is not None:
         upd = upd & active.view(-1, 1, 1, 1)
-    for _ in range(n_steps):
-        pc = F.conv2d(P, st.avg)
-        rate = (-edge_div(edge_diff(P, st), st) - cell_avg_T(dg_fn(pc) * Wb, st)) / A2
-        P = torch.where(upd, torch.minimum(torch.maximum(P + h * rate, keep * P), C), P)
+    if kernel and P.device.type == "cpu" and P.dtype in (torch.float32, torch.float64) and cpu_kernel.available():
+        P = cpu_kernel.phase_flow(P, C, Wb, A2, upd, model.grid.dx, h, n_steps, keep)
+    else:
+        for _ in range(n_steps):
+            pc = F.conv2d(P, st.avg)
+            rate = (-edge_div(edge_diff(P, st), st) - cell_avg_T(dg_fn(pc) * Wb, st)) / A2
+            P = torch.where(upd, torch.minimum(torch.maximum(P + h * rate, keep * P), C), P)
     out = phi.clone()
     out[..., j0:j1, i0:i1] = P
     return out, (P - P0).abs().amax(dim=(1, 2, 3))

@@ -114,7 +114,8 @@ def library() -> ctypes.CDLL:
     lib = ctypes.CDLL(str(_build(cxx)))
     if lib.torchfrac_fused_abi() != ABI:
         raise RuntimeError("the cached fused CPU step has another ABI; remove it from " + str(cache_dir()))
-    for name in ("torchfrac_fused_f32", "torchfrac_fused_f64", "torchfrac_elastic_f32", "torchfrac_elastic_f64"):
+    for name in ("torchfrac_fused_f32", "torchfrac_fused_f64", "torchfrac_elastic_f32", "torchfrac_elastic_f64",
+                 "torchfrac_phase_flow_f32", "torchfrac_phase_flow_f64"):
         fn = getattr(lib, name)
         fn.restype = ctypes.c_int
         fn.argtypes = [ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_double),
@@ -180,6 +181,28 @@ def elastic(u: torch.Tensor, w: torch.Tensor | None, free: torch.Tensor | None, 
         raise RuntimeError(f"elastic CPU kernel refused its arguments (code {rc})")
     del keep
     return force, Wc
+
+
+def phase_flow(P: torch.Tensor, cap: torch.Tensor, Wb: torch.Tensor, A2: torch.Tensor, upd: torch.Tensor, dx: float,
+               h: float, n_steps: int, keep: float) -> torch.Tensor:
+    """``n_steps`` explicit steps of ``h`` of the phase field's gradient flow at fixed u inside a box (the loop of
+    :func:`torchfrac.relax.phi_flow`, same formulas, equal to round-off): a new ``[B, 1, hb, wb]`` tensor.
+
+    ``P``, ``cap`` ``[B, 1, hb, wb]``, ``Wb`` = <W>_c/(e_c/mu) - 1 of the box's cells ``[B, 1, hb-1, wb-1]``,
+    ``A2`` twice the node area fractions ``[1, 1, hb, wb]``, ``upd`` the nodes that move (bool, broadcast to P).
+    """
+    B, _, hb, wb = P.shape
+    out = P.contiguous().clone()
+    args = [cap.to(P.dtype).expand_as(out).contiguous(), Wb.to(P.dtype).expand(B, 1, hb - 1, wb - 1).contiguous(),
+            A2.to(P.dtype).reshape(hb, wb).contiguous(), upd.to(P.dtype).expand_as(out).contiguous()]
+    lib = library()
+    fn = lib.torchfrac_phase_flow_f32 if P.dtype == torch.float32 else lib.torchfrac_phase_flow_f64
+    iv = (ctypes.c_int64 * 5)(B, hb, wb, int(n_steps), torch.get_num_threads())
+    dv = (ctypes.c_double * 3)(float(dx), float(h), float(keep))
+    rc = fn(iv, dv, (ctypes.c_void_p * 5)(out.data_ptr(), *[a.data_ptr() for a in args]))
+    if rc != 0:
+        raise RuntimeError(f"phase-flow CPU kernel refused its arguments (code {rc})")
+    return out
 
 
 def elastic_law(name: str, u: torch.Tensor) -> bool:

@@ -670,6 +670,88 @@ int elastic_dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   return 0;
 }
 
+
+// ---- The phase field's gradient flow at fixed u inside a box: the loop of torchfrac/relax.py phi_flow ----
+// rate = (-edge_div(edge_diff(P)) - cell_avg_T(g'(P_c) Wb)) / A2, P <- upd ? min(max(P + h rate, keep P), C) : P,
+// n_steps times (each step from the previous step's P everywhere).
+template <typename T>
+void phase_flow_member(int64_t hb, int64_t wb, int64_t n_steps, T dx, T h, T keep, T* P, const T* C, const T* Wb,
+                       const T* A2, const T* upd) {
+  const int64_t nn = hb * wb, cw = wb - 1, nc = (hb - 1) * cw;
+  std::vector<T> mem(nn + 4 * nc);
+  T* Q = mem.data();
+  T* k00 = Q + nn;
+  T* k01 = k00 + nc;
+  T* k10 = k01 + nc;
+  T* k11 = k10 + nc;
+  const T idx = T(1) / dx;
+  T* cur = P;
+  T* nxt = Q;
+  for (int64_t n = 0; n < n_steps; ++n) {
+    for (int64_t j = 0; j < hb - 1; ++j) {
+      const T* p0 = cur + j * wb;
+      const T* p1 = p0 + wb;
+      for (int64_t i = 0; i < cw; ++i) {
+        const int64_t c = j * cw + i;
+        const T pc = T(0.25) * (((p0[i] + p0[i + 1]) + p1[i]) + p1[i + 1]);
+        const T q = T(0.25) * (dg_of(pc) * Wb[c]);
+        const T e0 = (p0[i + 1] - p0[i]) * idx, e1 = (p1[i + 1] - p1[i]) * idx;
+        const T e2 = (p1[i] - p0[i]) * idx, e3 = (p1[i + 1] - p0[i + 1]) * idx;
+        k00[c] = (-e0 - e2) * idx + q;
+        k01[c] = (e0 - e3) * idx + q;
+        k10[c] = (e2 - e1) * idx + q;
+        k11[c] = (e1 + e3) * idx + q;
+      }
+    }
+    for (int64_t j = 0; j < hb; ++j) {
+      for (int64_t i = 0; i < wb; ++i) {
+        const int64_t m = j * wb + i;
+        const T pm = cur[m];
+        if (upd[m] == T(0)) {
+          nxt[m] = pm;
+          continue;
+        }
+        T s = T(0);
+        if (j > 0) {
+          if (i < cw) s = s + k10[(j - 1) * cw + i];
+          if (i > 0) s = s + k11[(j - 1) * cw + i - 1];
+        }
+        if (j < hb - 1) {
+          if (i < cw) s = s + k00[j * cw + i];
+          if (i > 0) s = s + k01[j * cw + i - 1];
+        }
+        T x = pm + h * (-s / A2[m]);
+        x = maxi(x, keep * pm);
+        nxt[m] = C[m] < x ? C[m] : x;
+      }
+    }
+    T* t = cur;
+    cur = nxt;
+    nxt = t;
+  }
+  if (cur != P) std::memcpy(P, cur, sizeof(T) * nn);
+}
+
+// iv: B, hb, wb, n_steps, threads; dv: dx, h, keep; ptr: P [B,hb,wb] (in and out), C [B,hb,wb], Wb [B,hb-1,wb-1],
+// A2 [hb,wb], upd [B,hb,wb] (0 or 1)
+template <typename T>
+int phase_flow_dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
+  const int64_t B = iv[0], hb = iv[1], wb = iv[2], n_steps = iv[3];
+  const int threads = iv[4] > 0 ? static_cast<int>(iv[4]) : 1;
+  if (hb < 2 || wb < 2 || B < 1 || n_steps < 0) return 1;
+  const T dx = static_cast<T>(dv[0]), h = static_cast<T>(dv[1]), keep = static_cast<T>(dv[2]);
+  T* P = static_cast<T*>(ptr[0]);
+  const T* C = static_cast<const T*>(ptr[1]);
+  const T* Wb = static_cast<const T*>(ptr[2]);
+  const T* A2 = static_cast<const T*>(ptr[3]);
+  const T* upd = static_cast<const T*>(ptr[4]);
+  const int64_t nn = hb * wb, nc = (hb - 1) * (wb - 1);
+#pragma omp parallel for num_threads(threads) schedule(static) if (B > 1)
+  for (int64_t b = 0; b < B; ++b)
+    phase_flow_member<T>(hb, wb, n_steps, dx, h, keep, P + b * nn, C + b * nn, Wb + b * nc, A2, upd + b * nn);
+  return 0;
+}
+
 }  // namespace
 
 extern "C" {
@@ -681,5 +763,11 @@ int torchfrac_elastic_f32(const int64_t* iv, const double* dv, void* const* ptr)
 }
 int torchfrac_elastic_f64(const int64_t* iv, const double* dv, void* const* ptr) {
   return elastic_dispatch<double>(iv, dv, ptr);
+}
+int torchfrac_phase_flow_f32(const int64_t* iv, const double* dv, void* const* ptr) {
+  return phase_flow_dispatch<float>(iv, dv, ptr);
+}
+int torchfrac_phase_flow_f64(const int64_t* iv, const double* dv, void* const* ptr) {
+  return phase_flow_dispatch<double>(iv, dv, ptr);
 }
 }
