@@ -5,8 +5,9 @@
 # u-only relaxed start of the measured run. At the paper's load 2.6 a strip this low tip-splits (H = 40: d ~ 100 xi).
 # Measured (docs/numerics.md, "Regimes in small strips"): G0/Gamma0 = 2.2 runs straight at 0.96 c_s, then from
 # t = 1156 tau (d = 305 xi) oscillates irregularly (A_sat = 0.46 +- 0.19 xi, lambda_sat = 23 +- 17 xi); 1.8 stays
-# straight (0.94 c_s, |y| of 2e-3 xi). The strong noise pre-damages the material: the broken band widens again
-# 10-15 xi behind the tip, about 0.5 Gamma_0 more fracture energy (docs/numerics.md, "Energy budget ..."). What it shows and what it cannot: README, "Presets".
+# straight (0.94 c_s, |y| of 2e-3 xi). The strong noise relaxes ahead of the tip (0.14 Gamma_0 per unit advance);
+# as in every steady crack of these strips the broken band widens again 10-15 xi behind the tip, about 0.5 Gamma_0
+# more fracture energy (docs/numerics.md, "Energy budget ..."). What it shows and what it cannot: README, "Presets".
 defaults:
   - fig2
   - override /init: relaxed
