@@ -1,6 +1,6 @@
 """Where the energy of a running crack goes: profiles behind and ahead of the tip, from a checkpoint.
 
-    python scripts/energy_budget.py RUN_DIR_OR_CHECKPOINT [--samples 10] [--interval 1.0]
+    python scripts/energy_budget.py RUN_DIR_OR_CHECKPOINT [--samples 10] [--interval 1.0] [--plot tip.png]
 
 Resumes the checkpoint in memory (nothing is written) and advances ``--samples`` intervals of
 ``--interval`` tau (a treadmill does not shift meanwhile: keep samples x interval x v well below the
@@ -20,6 +20,10 @@ room ahead of the tip). Per member it prints, in Gamma_0 per unit length of x (G
   kinetic energy the void quench removes (counted as dissipated by the stepper, not part of 2D), and the
   rest (G0 minus these: the energy that leaves with the wake's waves and strain, plus, while the crack
   is not yet steady, the growth of the fields about it; the run's series give that growth).
+
+With ``--plot PNG`` it also draws, per member at the last sample, phi about the tip and, against
+x - x_tip, the width of the broken band (phi < 1/2) and the opening u_y(y0 + h) - u_y(y0 - h) across the
+crack line at h = 1 and 5 xi: where the band widens behind the tip and how the faces swing.
 
 docs/numerics.md ("Energy budget of fast cracks in small treadmills") gives the measured budgets.
 """
@@ -88,6 +92,43 @@ def J_scan(sim: Simulation, tx: np.ndarray, ty: np.ndarray, vx: np.ndarray, vy: 
     return np.array(out)
 
 
+def plot_tip(sim: Simulation, path: str, behind: float) -> None:
+    """PNG of phi about each member's tip, the band's phi < 1/2 width and the crack's opening (module doc)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dx, B = sim.grid.dx, len(sim.members)
+    tx, _ = sim.tip()
+    y = np.arange(sim.grid.ny) * dx - 0.5 * sim.grid.H
+    fig, axes = plt.subplots(2, B, figsize=(7 * B, 6), squeeze=False, sharex="col")
+    for b in range(B):
+        x = np.arange(sim.grid.nx) * dx - (tx[b] - sim.window_offset[b])
+        sel = (x >= -behind) & (x <= 10.0)
+        phi = sim.state.phi[b, 0].double().cpu().numpy()
+        uy = sim.state.u[b, 1].double().cpu().numpy()
+        ax = axes[0, b]
+        im = ax.pcolormesh(x[sel], y, phi[:, sel], shading="auto", cmap="gray", vmin=0.0, vmax=1.0)
+        fig.colorbar(im, ax=ax, label="phi")
+        ax.set_ylim(-min(10.0, 0.5 * sim.grid.H), min(10.0, 0.5 * sim.grid.H))
+        ax.set_ylabel("y [xi]")
+        ax.set_title(f"member {b}: G0/Gamma0 = {sim.members[b].G0_over_Gamma0}, t = {sim.t:.1f} tau")
+        ax = axes[1, b]
+        ax.plot(x[sel], (phi < 0.5).sum(axis=0)[sel] * dx, "k", label="band width (phi < 1/2)")
+        j0 = int(np.argmin(np.abs(y)))
+        for h in (1.0, 5.0):
+            k = max(1, round(h / dx))
+            if j0 - k >= 0 and j0 + k < sim.grid.ny:
+                ax.plot(x[sel], (uy[j0 + k] - uy[j0 - k])[sel], label=f"opening u_y(+{k * dx:.2f}) - u_y(-{k * dx:.2f})")
+        ax.set_xlabel("x - x_tip [xi]")
+        ax.set_ylabel("[xi]")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("checkpoint", help="a checkpoint.pt or the run directory holding one")
@@ -95,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--interval", type=float, default=1.0, help="tau between samples")
     ap.add_argument("--bin", type=float, default=2.0, help="bin width in x - x_tip (xi)")
     ap.add_argument("--behind", type=float, default=40.0, help="how far behind the tip the table goes (xi)")
+    ap.add_argument("--plot", default=None, help="PNG of phi, band width and opening about the tip")
     a = ap.parse_args(argv)
     ck = load_checkpoint(a.checkpoint)
     cfg = OmegaConf.to_container(OmegaConf.create(ck["config_yaml"]), resolve=True)
@@ -156,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
               f"(the quenched noise relaxing: it enters with {noise:.3f}); void quench {quench[b]:.3f}; rest (the wake's "
               f"waves and strain, and the growth of the field while not steady) "
               f"{mb.G0_over_Gamma0 - far - d_tot - quench[b]:.3f} Gamma_0")
+    if a.plot:
+        plot_tip(sim, a.plot, a.behind)
+        print(f"wrote {a.plot}")
     return 0
 
 

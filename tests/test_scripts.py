@@ -62,6 +62,8 @@ def test_energy_budget_counts_the_dissipation_as_the_stepper_does_and_prints_the
     grown = (sim.state.dissipated - before).numpy()
     assert (grown > 0).all()
     np.testing.assert_allclose(per_column.sum(axis=1), grown, rtol=1e-9)
-    assert budget.main([str(tmp_path), "--samples", "2", "--interval", "0.1", "--behind", "4"]) == 0
+    png = tmp_path / "tip.png"
+    assert budget.main([str(tmp_path), "--samples", "2", "--interval", "0.1", "--behind", "4", "--plot", str(png)]) == 0
+    assert png.stat().st_size > 10_000
     out = capsys.readouterr().out
     assert out.count("per unit advance: G0 = ") == 2 and "J rectangle L =  4.0 xi" in out and "void quench 0.000" in out
