@@ -206,7 +206,10 @@ def phase_flow(P: torch.Tensor, cap: torch.Tensor, Wb: torch.Tensor, A2: torch.T
 
 
 def elastic_law(name: str, u: torch.Tensor) -> bool:
-    """Whether :func:`elastic` evaluates the law ``name`` on fields like ``u`` here (CPU float, kernel built)."""
+    """Whether :func:`elastic` evaluates the law ``name`` on fields like ``u`` here: CPU float, kernel built, and
+    no gradient wanted (the kernel is not differentiable: autograd through ``u`` takes the torch formulas)."""
+    if u.requires_grad and torch.is_grad_enabled():
+        return False
     return (name in ELASTIC_LAWS and u.device.type == "cpu" and u.dtype in (torch.float32, torch.float64)
             and available())
 
