@@ -29,6 +29,11 @@ in x and y. The finest grid's stopping test is unchanged: its preconditioned
 residual relative to that of the start (``tol``), so the equilibrium is the
 same as a single-grid relaxation's (docs/numerics.md, "Static relaxation").
 
+The force and cell energy of a grid (:class:`Level`) and the phase flow's steps (:func:`phi_flow`) run in
+the fused C++ library (:mod:`torchfrac.kernels.cpu_kernel`) for CPU float fields where it builds and no
+gradient is wanted, else as torch operations; both give the same numbers to round-off (about 5-7x faster
+relaxations on this project's 2-core CPU, docs/performance.md).
+
 Without the safeguard the relaxation of a seed crack in a strip stretched
 by 45 % (ell_0/xi = 2.9, G0/Gamma0 = 2, H = 20 xi) ran away (residual 1e12,
 det F = -1e18) and the run diverged in its first tau. Runs in the model's
