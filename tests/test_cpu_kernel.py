@@ -254,8 +254,10 @@ def test_elastic_kernel_is_the_relaxation_force_and_cell_energy(law):
     assert float((f32.double() - fine.force(u32.double())).abs().max()) < 1e-4 * float(f32.abs().max())
 
 
-def test_elastic_kernel_does_not_depend_on_the_thread_count():
-    """Each node sums its four cells in one order, whatever the row bands: 1, 2 and 3 threads agree bitwise."""
+def test_elastic_kernel_does_not_depend_on_the_thread_count(monkeypatch):
+    """Each node sums its four cells in one order, whatever the row bands: 1, 2 and 3 threads agree bitwise
+    (the grain that keeps small grids on one thread lowered so that this grid is split)."""
+    monkeypatch.setattr(cpu_kernel, "NODES_PER_THREAD", 64)
     m, u, phi = _elastic_case("neo_hookean")
     fine = fine_level(m, phi)
     n0 = torch.get_num_threads()

@@ -138,6 +138,16 @@ ELASTIC_LAWS = {"neo_hookean": 1, "linear": 0}
 """The strain-energy laws :func:`elastic` knows (torchfrac/materials.py), with their kernel flag."""
 
 
+NODES_PER_THREAD = 32768
+"""Fewest nodes per OpenMP thread in :func:`elastic` and :func:`phase_flow` (torch's own grain size for its
+intra-op parallelism): a smaller call runs on one thread, since a fork-join per call costs more than it gains
+there, and much more on a machine whose cores are busy with other processes."""
+
+
+def _threads(work: int) -> int:
+    return max(1, min(torch.get_num_threads(), work // NODES_PER_THREAD))
+
+
 def elastic(u: torch.Tensor, w: torch.Tensor | None, free: torch.Tensor | None, hx: float, hy: float, law: str,
             j_min: float, j_guard: float, need_force: bool = True, need_energy: bool = False
             ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
@@ -172,7 +182,7 @@ def elastic(u: torch.Tensor, w: torch.Tensor | None, free: torch.Tensor | None, 
         Wc = torch.empty(B, 1, ny - 1, nx - 1, dtype=u.dtype)
     lib = library()
     fn = lib.torchfrac_elastic_f32 if u.dtype == torch.float32 else lib.torchfrac_elastic_f64
-    iv = (ctypes.c_int64 * 6)(B, ny, nx, ELASTIC_LAWS[law], torch.get_num_threads(), int(per_member))
+    iv = (ctypes.c_int64 * 6)(B, ny, nx, ELASTIC_LAWS[law], _threads(B * ny * nx), int(per_member))
     dv = (ctypes.c_double * 4)(float(hx), float(hy), float(j_min), float(j_guard))
     ptrs = [uc.data_ptr(), wp, fp, force.data_ptr() if force is not None else None,
             Wc.data_ptr() if Wc is not None else None]
@@ -197,7 +207,7 @@ def phase_flow(P: torch.Tensor, cap: torch.Tensor, Wb: torch.Tensor, A2: torch.T
             A2.to(P.dtype).reshape(hb, wb).contiguous(), upd.to(P.dtype).expand_as(out).contiguous()]
     lib = library()
     fn = lib.torchfrac_phase_flow_f32 if P.dtype == torch.float32 else lib.torchfrac_phase_flow_f64
-    iv = (ctypes.c_int64 * 5)(B, hb, wb, int(n_steps), torch.get_num_threads())
+    iv = (ctypes.c_int64 * 5)(B, hb, wb, int(n_steps), _threads(B * hb * wb * int(n_steps)))
     dv = (ctypes.c_double * 3)(float(dx), float(h), float(keep))
     rc = fn(iv, dv, (ctypes.c_void_p * 5)(out.data_ptr(), *[a.data_ptr() for a in args]))
     if rc != 0:
