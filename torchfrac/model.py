@@ -297,16 +297,22 @@ def fused_unsupported(model: Model) -> str | None:
     return None
 
 
+def law_constants(j_min: float, j_guard: float) -> dict[str, float]:
+    """The constants of the regularised 1/J^2 (:func:`torchfrac.materials.inv_j2`) the C++ kernels take:
+    ``jmin``, ``jg``, ``slope0`` (the guard's slope), ``c_j2`` = 2/j_min^2, ``c_j3`` = 2/j_min^3."""
+    jmin, jg = float(j_min), float(j_guard)
+    return {"jmin": jmin, "jg": jg, "slope0": -16.0 / (jg + jmin) ** 3, "c_j2": 2.0 / jmin**2, "c_j3": 2.0 / jmin**3}
+
+
 def fused_constants(model: Model, dt: float) -> tuple[dict[str, float], dict[str, torch.Tensor]]:
     """The constants both fused kernels take: scalars (Python floats, each kernel casts them to its dtype) and
     per-member tensors ``[B]`` (b2dt = dt/2 beta^2, kin = 1/(2 e_c beta^2), inv_ec = 1/e_c, rem_c = 2 e_c beta^2),
     computed as torchfrac.kernels.fast._Stages and quench_void compute them, so the kernels agree to round-off."""
     d, dx, eta = float(dt), float(model.grid.dx), float(model.residual)
-    keep, jmin, jg = float(model.phi_keep), float(model.j_min), float(model.j_guard)
+    keep = float(model.phi_keep)
     scalars = {"dt": d, "inv_dx": 1.0 / dx, "eta": eta, "keep": keep, "keep_h": math.sqrt(keep), "half_dt": 0.5 * d,
                "dx2": dx**2, "lap_s": 1.0 / dx**2, "void_c": 2.0 * dx**2 * eta, "diss_c": 2.0 * dx**2 / d,
-               "neg_dx": -dx, "jmin": jmin, "jg": jg, "slope0": -16.0 / (jg + jmin) ** 3, "c_j2": 2.0 / jmin**2,
-               "c_j3": 2.0 / jmin**3}
+               "neg_dx": -dx, **law_constants(model.j_min, model.j_guard)}
     ec, beta = model.ec.view(-1), model.beta.view(-1)
     members = {"b2dt": (0.5 * d) * beta**2, "kin": 1.0 / (2.0 * ec * beta**2), "inv_ec": 1.0 / ec,
                "rem_c": 2.0 * ec * beta**2}

@@ -462,9 +462,7 @@ def phi_flow(model: Model, u: torch.Tensor, phi: torch.Tensor, cap: torch.Tensor
     upd = _box_update_mask(box, model.grid.ny, model.grid.nx, phi.device)
     if active is not None:
         upd = upd & active.view(-1, 1, 1, 1)
-    grad = torch.is_grad_enabled() and (P.requires_grad or Wb.requires_grad)
-    if kernel and not grad and P.device.type == "cpu" and P.dtype in (torch.float32, torch.float64) \
-            and cpu_kernel.available():
+    if kernel and cpu_kernel.takes(P, Wb):
         P = cpu_kernel.phase_flow(P, C, Wb, A2, upd, model.grid.dx, h, n_steps, keep)
     else:
         for _ in range(n_steps):

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import torch
 
-from torchfrac.model import Model, fused_constants, fused_unsupported, state_fields
+from torchfrac.model import Model, fused_constants, fused_unsupported, law_constants, state_fields
 from torchfrac.state import STATE_FIELDS, State
 
 log = logging.getLogger("torchfrac")
@@ -163,7 +163,6 @@ def elastic(u: torch.Tensor, w: torch.Tensor | None, free: torch.Tensor | None, 
         raise ValueError(f"the elastic kernel takes CPU float32/float64 tensors, not {u.device.type} {u.dtype}")
     B, _, ny, nx = u.shape
     uc = u.contiguous()
-    keep = [uc]
     force = Wc = None
     per_member = False
     wp = fp = None
@@ -176,20 +175,18 @@ def elastic(u: torch.Tensor, w: torch.Tensor | None, free: torch.Tensor | None, 
         if per_member:
             fc = fc.expand(B, 2, ny, nx).contiguous()
         force = torch.empty_like(uc)
-        keep += [wc, fc]
         wp, fp = wc.data_ptr(), fc.data_ptr()
     if need_energy:
         Wc = torch.empty(B, 1, ny - 1, nx - 1, dtype=u.dtype)
     lib = library()
     fn = lib.torchfrac_elastic_f32 if u.dtype == torch.float32 else lib.torchfrac_elastic_f64
     iv = (ctypes.c_int64 * 6)(B, ny, nx, ELASTIC_LAWS[law], _threads(B * ny * nx), int(per_member))
-    dv = (ctypes.c_double * 4)(float(hx), float(hy), float(j_min), float(j_guard))
+    dv = (ctypes.c_double * 7)(float(hx), float(hy), *law_constants(j_min, j_guard).values())
     ptrs = [uc.data_ptr(), wp, fp, force.data_ptr() if force is not None else None,
             Wc.data_ptr() if Wc is not None else None]
     rc = fn(iv, dv, (ctypes.c_void_p * 5)(*ptrs))
     if rc != 0:
         raise RuntimeError(f"elastic CPU kernel refused its arguments (code {rc})")
-    del keep
     return force, Wc
 
 
@@ -215,13 +212,18 @@ def phase_flow(P: torch.Tensor, cap: torch.Tensor, Wb: torch.Tensor, A2: torch.T
     return out
 
 
-def elastic_law(name: str, u: torch.Tensor) -> bool:
-    """Whether :func:`elastic` evaluates the law ``name`` on fields like ``u`` here: CPU float, kernel built, and
-    no gradient wanted (the kernel is not differentiable: autograd through ``u`` takes the torch formulas)."""
-    if u.requires_grad and torch.is_grad_enabled():
+def takes(*tensors: torch.Tensor) -> bool:
+    """Whether :func:`elastic` and :func:`phase_flow` evaluate fields like ``tensors`` here: CPU float32/float64,
+    the library built, and no gradient wanted (the kernels are not differentiable: autograd takes the torch
+    formulas)."""
+    if torch.is_grad_enabled() and any(t.requires_grad for t in tensors):
         return False
-    return (name in ELASTIC_LAWS and u.device.type == "cpu" and u.dtype in (torch.float32, torch.float64)
-            and available())
+    return all(t.device.type == "cpu" and t.dtype in (torch.float32, torch.float64) for t in tensors) and available()
+
+
+def elastic_law(name: str, u: torch.Tensor) -> bool:
+    """Whether :func:`elastic` evaluates the law ``name`` on fields like ``u`` here (:func:`takes`)."""
+    return name in ELASTIC_LAWS and takes(u)
 
 
 def unsupported(model: Model) -> str | None:

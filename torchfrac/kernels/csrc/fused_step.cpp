@@ -88,6 +88,14 @@ struct Law {  // constants of inv_j2 (torchfrac/materials.py), copied by value s
   T jmin, jg, slope0, c_j2, c_j3, inv_jmin, inv_2jmin;
 };
 
+// Law from the five constants of torchfrac.model.law_constants: jmin, jg, slope0, c_j2, c_j3
+template <typename T>
+inline Law<T> make_law(const double* d) {
+  const T jmin = static_cast<T>(d[0]);
+  return Law<T>{jmin, static_cast<T>(d[1]), static_cast<T>(d[2]), static_cast<T>(d[3]), static_cast<T>(d[4]),
+                T(1) / jmin, T(1) / (jmin + jmin)};
+}
+
 template <typename T, bool NEO>
 inline void material(const Law<T> a, T F11, T F12, T F21, T F22, T& W, T& P11, T& P12, T& P21, T& P22) {
   if constexpr (NEO) {
@@ -497,8 +505,9 @@ int dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   T* f[] = {&a.dt,     &a.inv_dx, &a.eta,    &a.keep, &a.keep_h, &a.half_dt, &a.dx2,
             &a.lap_s,  &a.void_c, &a.diss_c, &a.neg_dx, &a.jmin, &a.jg, &a.slope0, &a.c_j2, &a.c_j3};
   for (int k = 0; k < 16; ++k) *f[k] = static_cast<T>(dv[k]);
-  a.inv_jmin = T(1) / a.jmin;
-  a.inv_2jmin = T(1) / (a.jmin + a.jmin);
+  const Law<T> law = make_law<T>(dv + 11);
+  a.inv_jmin = law.inv_jmin;
+  a.inv_2jmin = law.inv_2jmin;
   int k = 0;
   a.b2dt = static_cast<const T*>(ptr[k++]);
   a.kin = static_cast<const T*>(ptr[k++]);
@@ -632,9 +641,9 @@ void elastic_member(const Law<T> law, int64_t ny, int64_t nx, T hx, T hy, const 
   }
 }
 
-// iv: B, ny, nx, neo, threads, free_per_member; dv: hx, hy, jmin, jg; ptr: u [B,2,ny,nx], w [B,ny-1,nx-1],
-// free [2,ny,nx] (or [B,2,ny,nx]), force [B,2,ny,nx] or null, Wc [B,ny-1,nx-1] or null (w and free may be
-// null without the force)
+// iv: B, ny, nx, neo, threads, free_per_member; dv: hx, hy, then jmin, jg, slope0, c_j2, c_j3;
+// ptr: u [B,2,ny,nx], w [B,ny-1,nx-1], free [2,ny,nx] (or [B,2,ny,nx]), force [B,2,ny,nx] or null,
+// Wc [B,ny-1,nx-1] or null (w and free may be null without the force)
 template <typename T>
 int elastic_dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   const int64_t B = iv[0], ny = iv[1], nx = iv[2];
@@ -643,15 +652,7 @@ int elastic_dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   if (ny < 2 || nx < 2 || B < 1) return 1;
   if (ptr[3] && (!ptr[1] || !ptr[2])) return 2;
   const T hx = static_cast<T>(dv[0]), hy = static_cast<T>(dv[1]);
-  Law<T> law;
-  law.jmin = static_cast<T>(dv[2]);
-  law.jg = static_cast<T>(dv[3]);
-  const double s0 = -16.0 / ((dv[3] + dv[2]) * (dv[3] + dv[2]) * (dv[3] + dv[2]));
-  law.slope0 = static_cast<T>(s0);
-  law.c_j2 = static_cast<T>(2.0 / (dv[2] * dv[2]));
-  law.c_j3 = static_cast<T>(2.0 / (dv[2] * dv[2] * dv[2]));
-  law.inv_jmin = T(1) / law.jmin;
-  law.inv_2jmin = T(1) / (law.jmin + law.jmin);
+  const Law<T> law = make_law<T>(dv + 2);
   const T* u = static_cast<const T*>(ptr[0]);
   const T* w = static_cast<const T*>(ptr[1]);
   const T* fr = static_cast<const T*>(ptr[2]);
