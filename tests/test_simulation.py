@@ -67,3 +67,22 @@ def test_snapshots_at_requested_times_and_at_the_end():
     assert list(np.round(ds.snapshot_time.values, 6)) == [1.0, 2.0, 3.0]
     assert ds.phi.dims == ("snapshot_time", "member", "y", "x")
     assert float(ds.strain_energy.max()) > 0 and ds.strain_energy.attrs["units"] == "mu"
+
+
+def test_a_run_in_segments_is_the_same_run():
+    """run(t_end=...) then run(): the same samples, snapshots and final state as one run() (a segment ends on the
+    sample grid, takes no extra snapshot and says it is a segment)."""
+    cfg = {**SMALL, "init": {"start": "released"}, "output": {**SMALL["output"], "snapshot_interval": 1.0}}
+    whole = Simulation.from_config(cfg)
+    one = whole.run()
+    parts = Simulation.from_config(cfg)
+    first = parts.run(t_end=1.25)
+    assert parts.run_status == "segment to t = 1.5 tau" and abs(parts.t - 1.5) < 1e-9  # the next sample
+    assert first.sizes["time"] == 4 and first.sizes["snapshot_time"] == 1
+    two = parts.run()
+    assert parts.run_status == "completed"
+    assert np.array_equal(one.time.values, two.time.values)
+    assert np.array_equal(one.snapshot_time.values, two.snapshot_time.values)
+    for k in ("tip_x", "total_energy", "G_steady"):
+        assert np.array_equal(one[k].values, two[k].values, equal_nan=True), k
+    assert torch.equal(whole.state.u, parts.state.u) and torch.equal(whole.state.phi, parts.state.phi)

@@ -497,8 +497,12 @@ class Simulation:
         return []
 
     # the loop -------------------------------------------------------------------------
-    def run(self, progress: bool | None = None):
+    def run(self, progress: bool | None = None, t_end: float | None = None):
         """Run to ``time.t_end`` or until every member has reached the end or diverged; return the Dataset.
+
+        ``t_end`` (tau) stops at the first sample at or after it instead (at most ``time.t_end``); a later
+        ``run()`` continues from there. A run in segments steps, samples and snapshots exactly as one run (the final snapshot only at
+        ``time.t_end``), and each Dataset returned holds every sample so far.
 
         With ``output.path`` set, the time series and snapshots stream to ``*.partial.nc`` files as the run
         goes, checkpoints are written every ``output.checkpoint_interval`` tau and at the end, and the
@@ -511,8 +515,11 @@ class Simulation:
         ramp_block = max(1, round(RAMP_BLOCK / self.dt))
         sponge_block = max(1, round(SPONGE_BLOCK / self.dt))
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
+        if t_end is not None:  # a segment ends on the sample grid, so the next run() keeps it
+            n_total = min(n_total, self.step + steps_per_out * max(1, math.ceil((t_end - self.t) / cfg.output.interval - 1e-9)))
+        stop_t = self._t_base + (n_total - self._step_base) * self.dt
         snap_times = [t for t in snapshot_schedule(cfg.output.snapshot_times, cfg.output.snapshot_interval,
-                                                   cfg.time.t_end) if t > self.t + 1e-9]
+                                                   cfg.time.t_end) if self.t + 1e-9 < t <= stop_t + 1e-9]
         ck_every = cfg.output.checkpoint_interval
         next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
         show = cfg.output.progress if progress is None else progress
@@ -549,8 +556,10 @@ class Simulation:
                         next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every
                     bar.update(self.t, rec.series.rows["tip_x"][-1], rec.speeds(self.beta))
             bar.close()
-            self.run_status = f"interrupted by {stop.name}" if stop.received is not None else "completed"
-            if stop.received is None and (not rec.snapshots or rec.snapshots[-1][0] != self.t):
+            whole = stop_t >= cfg.time.t_end - 1e-9 or self.done()  # not a segment of a run
+            self.run_status = (f"interrupted by {stop.name}" if stop.received is not None
+                               else "completed" if whole else f"segment to t = {stop_t:g} tau")
+            if whole and stop.received is None and (not rec.snapshots or rec.snapshots[-1][0] != self.t):
                 self._snapshot(stream=False)
             if self.checkpoint_file is not None:
                 self.save_checkpoint()
