@@ -37,7 +37,7 @@ import torch
 from omegaconf import OmegaConf
 
 from torchfrac.checkpoint import load_checkpoint
-from torchfrac.diagnostics.jintegral import contour_parts, energy_release_rate
+from torchfrac.diagnostics.jintegral import G_on_rectangles
 from torchfrac.geometry.loading import GAMMA0_OVER_ECXI
 from torchfrac.grid import cell_avg
 from torchfrac.model import cell_weights, elastic_density, nodal_mass, surface_density
@@ -83,13 +83,7 @@ def rectangles(sim: Simulation) -> list[tuple[float, float]]:
 
 def J_scan(sim: Simulation, tx: np.ndarray, ty: np.ndarray, vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
     """G (Gamma_0) ``[len(rectangles(sim)), B]`` on the rectangles of :func:`rectangles`."""
-    out = []
-    for L, h in rectangles(sim):
-        parts = contour_parts(sim.model, sim.state, torch.from_numpy(tx - sim.window_offset), torch.from_numpy(ty),
-                              L, h)
-        G, _ = energy_release_rate({k: x.double().cpu().numpy() for k, x in parts.items()}, vx, vy)
-        out.append(G / GAMMA0)
-    return np.array(out)
+    return G_on_rectangles(sim.model, sim.state, tx - sim.window_offset, ty, vx, vy, rectangles(sim)) / GAMMA0
 
 
 def plot_tip(sim: Simulation, path: str, behind: float) -> None:

@@ -8,7 +8,7 @@ from helpers import strip
 
 import torchfrac
 from torchfrac.diagnostics import tip_position
-from torchfrac.diagnostics.jintegral import contour_parts, energy_release_rate
+from torchfrac.diagnostics.jintegral import G_on_rectangles, contour_parts, energy_release_rate
 from torchfrac.geometry import GAMMA0_OVER_ECXI
 from torchfrac.grid import edge_diff
 from torchfrac.model import cell_weights, elastic_energy
@@ -65,3 +65,30 @@ def test_J_on_a_moving_crack_is_the_energy_flowing_to_the_tip():
     G = [float(np.nanmean(d.G.values[0, n:])) for d, _ in runs]
     assert all(abs(g / tip - 1) < 0.03 for g in G), (G, tip)
     assert abs(G[1] / G[0] - 1) < 0.03, G
+
+
+@pytest.mark.slow
+def test_G_of_a_steady_treadmill_crack_is_G0():
+    """(slow: about 6 min on one thread) Energy balance of a strip: a crack running steadily through an
+    H = 20.4 xi treadmill at G0/Gamma0 = 1.4 (ell0/xi = 0.29, noise 1e-3; v ~ 0.93 c_s from t ~ 200 tau, but J
+    settles only after t ~ 600 tau, 7 H of travel) reads, averaged over t = 600-800 tau, G = G0 within 3 % on
+    rectangles that enclose the dissipation zone, and within 2 % of itself when the rectangle's length, or
+    both its sizes, are doubled (docs/numerics.md, "Energy budget of fast cracks in small treadmills")."""
+    cfg = torchfrac.compose(["output.progress=false", "output.checkpoint_interval=null", "geometry=treadmill",
+                             "noise=quenched", "geometry.H=20.37", "geometry.W=80.01", "geometry.end_margin=8.0",
+                             "load.G0_over_Gamma0=1.4", "material.ell0_over_xi=0.29", "time.t_end=800"])
+    sim = Simulation.from_config(cfg)
+    rects = [(12.0, 4.07), (24.0, 4.07), (12.0, 8.15), (24.0, 8.15)]
+    Gs = []
+    for t in range(610, 801, 10):  # the run in segments: the treadmill shifts and absorbs as in one run
+        sim.run(t_end=t - 1)
+        tx0, ty0 = sim.tip()
+        sim.run(t_end=t)
+        tx1, ty1 = sim.tip()
+        vx, vy = tx1 - tx0, ty1 - ty0  # xi/tau over the last 1 tau
+        Gs.append(G_on_rectangles(sim.model, sim.state, tx1 - sim.window_offset, ty1, vx, vy, rects)[:, 0])
+    G = np.mean(Gs, axis=0) / GAMMA0_OVER_ECXI
+    print("G (Gamma_0) on", rects, ":", G, "+-", np.std(Gs, axis=0) / GAMMA0_OVER_ECXI)
+    assert np.all(np.abs(G / 1.4 - 1) < 0.03), G
+    assert abs(G[1] / G[0] - 1) < 0.02 and abs(G[3] / G[2] - 1) < 0.02, G
+    assert abs(G[3] / G[0] - 1) < 0.02, G

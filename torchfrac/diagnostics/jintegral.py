@@ -125,3 +125,18 @@ def energy_release_rate(parts: dict, vx, vy, v_min: float = 1e-6):
     G = np.where(moving, (Ax * vx + Ay * vy + Bp) / safe, np.nan)
     G_steady = Ax * ex + Ay * ey + Cx * ex + Cy * ey
     return G, G_steady
+
+
+def G_on_rectangles(model: Model, s: State, tip_x, tip_y, vx, vy,
+                    rectangles: list[tuple[float, float]]) -> np.ndarray:
+    """G = J/|V| (e_c xi) ``[len(rectangles), B]`` on rectangles of (half length, half height) (xi) about
+    each member's tip (window frame, xi), for tip velocities (vx, vy) (xi/tau): how J depends on the
+    contour (NaN where a rectangle does not fit, see :func:`contour_parts`)."""
+    tx = torch.as_tensor(np.asarray(tip_x, dtype=np.float64))
+    ty = torch.as_tensor(np.asarray(tip_y, dtype=np.float64))
+    out = []
+    for L, h in rectangles:
+        parts = contour_parts(model, s, tx, ty, L, h)
+        G, _ = energy_release_rate({k: x.double().cpu().numpy() for k, x in parts.items()}, vx, vy)
+        out.append(G)
+    return np.array(out)
