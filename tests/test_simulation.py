@@ -86,3 +86,33 @@ def test_a_run_in_segments_is_the_same_run():
     for k in ("tip_x", "total_energy", "G_steady"):
         assert np.array_equal(one[k].values, two[k].values, equal_nan=True), k
     assert torch.equal(whole.state.u, parts.state.u) and torch.equal(whole.state.phi, parts.state.phi)
+
+
+def test_a_finite_blow_up_is_caught_by_the_energy_identity(caplog):
+    """Energy put into member 1 after the first sample (a node displaced by 0.3 or 3 xi: finite fields, so the finiteness
+    check does not see it) breaks the energy identity: `energy_error` shows it, a warning says so once above
+    diagnostics.energy_warn, and above energy_diverged the member is diverged and frozen; member 0 runs on
+    as alone, its energy_error within 1e-4."""
+    released = {"init": {"start": "released"}}
+    cfg = {**SMALL, **released, "load": {"G0_over_Gamma0": [2.0, 2.0]}}
+    quiet = Simulation.from_config({**cfg, "diagnostics": {"energy_diverged": 1e6}})
+    quiet.run(t_end=0.5)
+    u = quiet.state.u.clone()
+    u[1, 1, 10, 20] += 0.3
+    quiet.state = quiet.state.replace(u=u)
+    with caplog.at_level("WARNING", logger="torchfrac"):
+        ds = quiet.run()
+    err = ds.energy_error.values
+    assert ds.energy_error.attrs["units"] == "1" and np.abs(err[0]).max() < 1e-4
+    assert err[1, -1] > 1e-2 and int(ds.final_status.values[1]) != DIVERGED
+    assert sum("member 1: the energy identity is off" in r.message for r in caplog.records) == 1
+    batch = Simulation.from_config(cfg)
+    batch.run(t_end=0.5)
+    u = batch.state.u.clone()
+    u[1, 1, 10, 20] += 3.0
+    batch.state = batch.state.replace(u=u)
+    ds = batch.run()
+    solo = Simulation.from_config({**SMALL, **released, "load": {"G0_over_Gamma0": 2.0}}).run()
+    assert int(ds.final_status.values[1]) == DIVERGED and abs(float(ds.diverged_time.values[1]) - 1.0) < 1e-9
+    assert np.isnan(ds.tip_x.values[1, 2:]).all() and torch.count_nonzero(batch.state.u[1]) == 0
+    assert np.allclose(ds.tip_x.values[0], solo.tip_x.values[0], rtol=0, atol=1e-12)

@@ -81,13 +81,17 @@ class DiagnosticsConfig:
     """The J-integral contour: a rectangle of half length ``J_half_length`` (ahead of and behind the tip)
     and half height ``J_half_height`` (xi) around the tip, moving with it; null: H/5. Tip-splitting:
     separate phi < 1/2 runs are counted in the node columns from ``branch_near`` to ``branch_far`` xi
-    behind the most advanced point; two or more at ``split_samples`` consecutive samples is a split."""
+    behind the most advanced point; two or more at ``split_samples`` consecutive samples is a split. The
+    energy identity: a member whose ``energy_error`` (relative to its initial energy) passes ``energy_warn``
+    is reported once, one that passes ``energy_diverged`` is flagged diverged and frozen."""
 
     J_half_length: float | None = None
     J_half_height: float | None = None
     branch_near: float = 2.0
     branch_far: float = 8.0
     split_samples: int = 2
+    energy_warn: float = 0.01
+    energy_diverged: float = 0.5
 
 
 @dataclass
@@ -331,6 +335,8 @@ def _validate_scalars(cfg: DictConfig) -> None:
     if dg.branch_far <= dg.branch_near:
         raise _fail("diagnostics.branch_far", dg.branch_far, f"more than diagnostics.branch_near={dg.branch_near}")
     _number("diagnostics.split_samples", dg.split_samples, 1.0, 1e6, lo_open=False)
+    _number("diagnostics.energy_warn", dg.energy_warn, 0.0, 1e6)
+    _number("diagnostics.energy_diverged", dg.energy_diverged, 0.0, 1e6)
     _number("time.dt", t.dt, 0.0, 10.0)
     _number("time.phi_keep", t.phi_keep, 0.0, 1.0, lo_open=False, hi_open=True)
     _number("time.t_end", t.t_end, 0.0, 1.0e9)

@@ -23,7 +23,7 @@ from omegaconf import OmegaConf
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
-from torchfrac.diagnostics import energies, finite_members
+from torchfrac.diagnostics import energies, energy_error, finite_members
 from torchfrac.diagnostics.probe import probe
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry import (
@@ -135,6 +135,7 @@ class Simulation:
         B = len(self.members)
         self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time, split_samples=dg.split_samples)
         self.window_columns = np.zeros(B, dtype=np.int64)
+        self._energy_warned = np.zeros(B, dtype=bool)  # energy_error passed diagnostics.energy_warn (logged once)
         self.treadmill_energy = np.zeros(B)
         # the load ramp (init.ramp_time): the background strain applied now, where it starts, its work
         self.eps_start = self.eps.copy()
@@ -317,6 +318,7 @@ class Simulation:
         m = {k: v.detach().double().cpu().numpy()
              for k, v in probe(self.model, self.state, self.geometry.two_tips, self.J_half_length,
                                self.J_half_height, dg.branch_near, dg.branch_far, band).items()}
+        self._check_energy(m["total_energy"])
         off = self.window_offset
         win_x = m["tip_x"]
         values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
@@ -329,6 +331,32 @@ class Simulation:
         rec.record(self.t, values, at_end, np.stack(track, axis=1))
         if self.geometry.moving_window:
             self._shift(win_x, m["kinetic_energy"] + m["potential_energy"])
+
+    def _check_energy(self, total: np.ndarray) -> None:
+        """The energy identity against the first sample: log a member once when its relative error passes
+        ``diagnostics.energy_warn``; flag it diverged (and freeze it) when it passes ``energy_diverged`` (a
+        finite blow-up, which the finiteness check does not see)."""
+        rows = self.recorder.series.rows
+        if not rows.get("total_energy"):
+            return
+        ref = rows["total_energy"][0] - rows["ramp_work"][0] - rows["treadmill_energy"][0]
+        err = np.abs(energy_error(total, self.ramp_work, self.treadmill_energy, ref))
+        alive = self.recorder.status != DIVERGED
+        dg = self.cfg.diagnostics
+        warn = alive & ~self._energy_warned & (err > dg.energy_warn)
+        for b in np.flatnonzero(warn):
+            log.warning("member %d: the energy identity is off by %.2g of the initial energy at t = %.4g tau "
+                        "(diagnostics.energy_warn = %g; the series energy_error has it per sample)",
+                        b, err[b], self.t, dg.energy_warn)
+        self._energy_warned |= warn
+        broken = alive & (err > dg.energy_diverged)
+        if broken.any():
+            self.recorder.mark_diverged(self.t, broken)
+            for b in np.flatnonzero(broken):
+                log.warning("member %d diverged at t = %.4g tau: the energy identity is off by %.3g of the initial "
+                            "energy (diagnostics.energy_diverged = %g): frozen, its last good sample is kept",
+                            b, self.t, err[b], dg.energy_diverged)
+            self._freeze(broken)
 
     def _shift(self, win_x: np.ndarray, e_before: np.ndarray) -> None:
         """Treadmill: shift every member whose tip passed the window point (torchfrac.geometry.treadmill);

@@ -6,3 +6,7 @@ J_half_height: null
 branch_near: 2.0
 branch_far: 8.0
 split_samples: 2
+# Energy identity (total_energy - ramp_work - treadmill_energy conserved): its relative error energy_error, against
+# the initial energy, is reported once per member above energy_warn; above energy_diverged the member is diverged
+energy_warn: 0.01
+energy_diverged: 0.5

@@ -1,7 +1,8 @@
-"""Per-member energies and finiteness of a State (read it, never change it)."""
+"""Per-member energies and finiteness of a State (read it, never change it), and the energy identity's error."""
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from torchfrac.model import Model, elastic_energy, kinetic_energy, surface_energy
@@ -29,3 +30,13 @@ def finite_members(s: State) -> torch.Tensor:
     ok &= torch.isfinite(s.p).flatten(1).all(dim=1)
     ok &= torch.isfinite(s.phi).flatten(1).all(dim=1)
     return ok
+
+
+def energy_error(total, ramp_work, treadmill_energy, reference) -> np.ndarray:
+    """Relative error of the energy identity: (E - E_ref) / |E_ref| with E = total_energy - ramp_work -
+    treadmill_energy (e_c xi^2, conserved by the scheme up to its time error) and E_ref its value at the first
+    sample (broadcast against E); 0 where E_ref = 0 (an unloaded strip)."""
+    E = np.asarray(total, dtype=np.float64) - np.asarray(ramp_work) - np.asarray(treadmill_energy)
+    ref = np.asarray(reference, dtype=np.float64)
+    scale = np.where(ref != 0.0, np.abs(ref), np.inf)
+    return (E - ref) / scale

@@ -60,6 +60,8 @@ SERIES_ATTRS: dict[str, tuple[str, str]] = {
                                       "layers); total_energy - ramp_work - treadmill_energy is conserved")),
     "ramp_work": ("e_c xi^2", ("cumulative work of the load ramp (init.ramp_time: energy added by the uniform "
                                "stretch increments); total_energy - ramp_work - treadmill_energy is conserved")),
+    "energy_error": ("1", ("relative error of the energy identity (E - E(t=0)) / |E(t=0)|, E = total_energy - "
+                           "ramp_work - treadmill_energy; above diagnostics.energy_diverged a member is diverged")),
     "applied_eps_yy": ("1", "background strain eps_yy applied at the time (the load ramp raises it to eps_yy)"),
     "G": ("Gamma_0", "energy release rate G = J/|V|, J-integral on a rectangle around the tip moving with it"),
     "G_steady": ("Gamma_0", ("energy release rate from the steady-state J-integral "

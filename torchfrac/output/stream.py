@@ -35,7 +35,7 @@ from torchfrac.output.netcdf import (
     global_attrs,
 )
 
-DERIVED_SERIES = ("vx", "vy", "v", "G", "G_steady", "left_v", "crack_length")
+DERIVED_SERIES = ("vx", "vy", "v", "G", "G_steady", "energy_error", "left_v", "crack_length")
 """Series computed from the sampled ones when the final file is written (not streamed)."""
 
 
