@@ -186,6 +186,11 @@ def test_summary_table() -> None:
     with_regime = summary_table(analyse_run(build_dataset(make_record()))).splitlines()
     assert "regime" in with_regime[0] and with_regime[3].split()[-2:] == ["diverged", "diverged"]
     assert "nan" not in lines[3].split()[6]
+    ds = build_dataset(make_record())
+    ds["energy_error"].values[0] = np.linspace(0.0, -0.034, T)
+    row = summary_table(ds).splitlines()[2].split()
+    assert "E err [%]" in lines[0] and row[-3] == "3.4"
+    assert summary_table(ds.drop_vars("energy_error")).splitlines()[2].split()[-3] == "-"
 
 
 def test_summary_v_max_is_the_free_crack_s_largest_speed() -> None:

@@ -19,6 +19,7 @@ COLUMNS: tuple[tuple[str, int], ...] = (
     ("v_final [c_s]", 13),
     ("v_max [c_s]", 11),
     ("d [xi]", 9),
+    ("E err [%]", 9),
     ("status", 11),
     ("regime", 11),
 )
@@ -48,8 +49,18 @@ def _regime_word(ds: xr.Dataset, m: int) -> str:
     return words[code] if 0 <= code < len(words) else f"code {code}"
 
 
+def _energy_error(ds: xr.Dataset, m: int) -> str:
+    """The member's largest |energy_error| (the energy identity's relative error) in %; '-' where none."""
+    if "energy_error" not in ds:
+        return "-"
+    e = np.abs(ds["energy_error"][m].values)
+    e = e[np.isfinite(e)]
+    return f"{100.0 * e.max():.2g}" if e.size else "-"
+
+
 def summary_table(ds: xr.Dataset) -> str:
-    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), status, regime.
+    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), the energy identity's
+    largest relative error (%, ``energy_error``), status, regime.
 
     ``v_max`` is the largest sampled speed while the crack ran as one free tip: before a tip split (the
     tracker may then jump between branches), a divergence or reaching the end (torchfrac.analysis).
@@ -72,6 +83,7 @@ def summary_table(ds: xr.Dataset) -> str:
             f"{_last_finite(v):.4f}",
             f"{_max_finite(v[:end[m]]):.4f}",
             f"{_last_finite(ds['d'][m].values):.2f}",
+            _energy_error(ds, m),
             status,
             _regime_word(ds, m),
         )
