@@ -337,7 +337,7 @@ class Simulation:
         ``diagnostics.energy_warn``; flag it diverged (and freeze it) when it passes ``energy_diverged`` (a
         finite blow-up, which the finiteness check does not see)."""
         rows = self.recorder.series.rows
-        if not rows.get("total_energy"):
+        if not all(rows.get(k) for k in ("total_energy", "ramp_work", "treadmill_energy")):
             return
         ref = rows["total_energy"][0] - rows["ramp_work"][0] - rows["treadmill_energy"][0]
         err = np.abs(energy_error(total, self.ramp_work, self.treadmill_energy, ref))
