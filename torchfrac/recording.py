@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from torchfrac.diagnostics.energies import energy_error
+from torchfrac.diagnostics.energies import energy_balance, energy_error
 from torchfrac.diagnostics.jintegral import energy_release_rate
 from torchfrac.geometry.loading import GAMMA0_OVER_ECXI
 
@@ -241,8 +241,8 @@ class Recorder:
         G, Gs = energy_release_rate(s, vx, vy, v_min=1e-3 * float(np.min(cs)))
         s.update(G=G / GAMMA0_OVER_ECXI, G_steady=Gs / GAMMA0_OVER_ECXI)
         if {"total_energy", "ramp_work", "treadmill_energy"} <= s.keys():
-            E = s["total_energy"] - s["ramp_work"] - s["treadmill_energy"]
-            s["energy_error"] = energy_error(s["total_energy"], s["ramp_work"], s["treadmill_energy"], E[:, :1])
+            E = energy_balance(s["total_energy"], s["ramp_work"], s["treadmill_energy"])
+            s["energy_error"] = energy_error(E, E[:, :1])
         if "left_tip_x" in s:
             s["left_v"] = np.hypot(rate(s["left_tip_x"]), rate(s["left_tip_y"])) / cs
             s["crack_length"] = s["tip_x"] - s["left_tip_x"]

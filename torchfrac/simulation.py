@@ -23,7 +23,7 @@ from omegaconf import OmegaConf
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
-from torchfrac.diagnostics import energies, energy_error, finite_members
+from torchfrac.diagnostics import energies, energy_balance, energy_error, finite_members
 from torchfrac.diagnostics.probe import probe
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry import (
@@ -339,8 +339,8 @@ class Simulation:
         rows = self.recorder.series.rows
         if not all(rows.get(k) for k in ("total_energy", "ramp_work", "treadmill_energy")):
             return
-        ref = rows["total_energy"][0] - rows["ramp_work"][0] - rows["treadmill_energy"][0]
-        err = np.abs(energy_error(total, self.ramp_work, self.treadmill_energy, ref))
+        ref = energy_balance(rows["total_energy"][0], rows["ramp_work"][0], rows["treadmill_energy"][0])
+        err = np.abs(energy_error(energy_balance(total, self.ramp_work, self.treadmill_energy), ref))
         alive = self.recorder.status != DIVERGED
         dg = self.cfg.diagnostics
         warn = alive & ~self._energy_warned & (err > dg.energy_warn)
@@ -529,8 +529,8 @@ class Simulation:
         """Run to ``time.t_end`` or until every member has reached the end or diverged; return the Dataset.
 
         ``t_end`` (tau) stops at the first sample at or after it instead (at most ``time.t_end``); a later
-        ``run()`` continues from there. A run in segments steps, samples and snapshots exactly as one run (the final snapshot only at
-        ``time.t_end``), and each Dataset returned holds every sample so far.
+        ``run()`` continues from there. A run in segments steps, samples and snapshots exactly as one run
+        (the final snapshot only at ``time.t_end``), and each Dataset returned holds every sample so far.
 
         With ``output.path`` set, the time series and snapshots stream to ``*.partial.nc`` files as the run
         goes, checkpoints are written every ``output.checkpoint_interval`` tau and at the end, and the
@@ -544,7 +544,8 @@ class Simulation:
         sponge_block = max(1, round(SPONGE_BLOCK / self.dt))
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
         if t_end is not None:  # a segment ends on the sample grid, so the next run() keeps it
-            n_total = min(n_total, self.step + steps_per_out * max(1, math.ceil((t_end - self.t) / cfg.output.interval - 1e-9)))
+            samples = max(1, math.ceil((t_end - self.t) / cfg.output.interval - 1e-9))
+            n_total = min(n_total, self.step + samples * steps_per_out)
         stop_t = self._t_base + (n_total - self._step_base) * self.dt
         snap_times = [t for t in snapshot_schedule(cfg.output.snapshot_times, cfg.output.snapshot_interval,
                                                    cfg.time.t_end) if self.t + 1e-9 < t <= stop_t + 1e-9]

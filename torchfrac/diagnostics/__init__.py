@@ -6,7 +6,7 @@
 Torch only (no xarray, no I/O), so they run on any device at output intervals.
 """
 
-from torchfrac.diagnostics.energies import energies, energy_error, finite_members
+from torchfrac.diagnostics.energies import energies, energy_balance, energy_error, finite_members
 from torchfrac.diagnostics.tip import row_crossings, tip_position
 
-__all__ = ["energies", "energy_error", "finite_members", "row_crossings", "tip_position"]
+__all__ = ["energies", "energy_balance", "energy_error", "finite_members", "row_crossings", "tip_position"]

@@ -32,11 +32,13 @@ def finite_members(s: State) -> torch.Tensor:
     return ok
 
 
-def energy_error(total, ramp_work, treadmill_energy, reference) -> np.ndarray:
-    """Relative error of the energy identity: (E - E_ref) / |E_ref| with E = total_energy - ramp_work -
-    treadmill_energy (e_c xi^2, conserved by the scheme up to its time error) and E_ref its value at the first
-    sample (broadcast against E); 0 where E_ref = 0 (an unloaded strip)."""
-    E = np.asarray(total, dtype=np.float64) - np.asarray(ramp_work) - np.asarray(treadmill_energy)
-    ref = np.asarray(reference, dtype=np.float64)
-    scale = np.where(ref != 0.0, np.abs(ref), np.inf)
-    return (E - ref) / scale
+def energy_balance(total, ramp_work, treadmill_energy) -> np.ndarray:
+    """E = total_energy - ramp_work - treadmill_energy (e_c xi^2): conserved by the scheme up to its time error."""
+    return np.asarray(total, dtype=np.float64) - np.asarray(ramp_work) - np.asarray(treadmill_energy)
+
+
+def energy_error(E, E_ref) -> np.ndarray:
+    """Relative error of the energy identity (E - E_ref) / |E_ref|, E from :func:`energy_balance` and E_ref its
+    value at the first sample (broadcast against E); 0 where E_ref = 0 (an unloaded strip)."""
+    ref = np.asarray(E_ref, dtype=np.float64)
+    return (np.asarray(E, dtype=np.float64) - ref) / np.where(ref != 0.0, np.abs(ref), np.inf)

@@ -63,11 +63,12 @@ def cell_fields(model: Model, s: State) -> dict[str, torch.Tensor]:
 
 
 def contour_parts(model: Model, s: State, tip_x: torch.Tensor, tip_y: torch.Tensor, half_length: float,
-                  half_height: float) -> dict[str, torch.Tensor]:
+                  half_height: float, cells: dict[str, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
     """The contour parts ``[B]`` (see :data:`PARTS`) on the rectangle of half sizes ``half_length`` (in x)
     and ``half_height`` (in y, xi) centred on each member's tip (window frame, xi); NaN where the
-    tip is NaN or the rectangle does not keep one cell off every edge of the grid."""
-    c = cell_fields(model, s)
+    tip is NaN or the rectangle does not keep one cell off every edge of the grid. ``cells``: the state's
+    :func:`cell_fields`, when already computed."""
+    c = cell_fields(model, s) if cells is None else cells
     g, dx = model.grid, model.grid.dx
     B, ncy, ncx = c["UT"].shape
     dev, dt = c["UT"].device, c["UT"].dtype
@@ -134,9 +135,10 @@ def G_on_rectangles(model: Model, s: State, tip_x, tip_y, vx, vy,
     contour (NaN where a rectangle does not fit, see :func:`contour_parts`)."""
     tx = torch.as_tensor(np.asarray(tip_x, dtype=np.float64))
     ty = torch.as_tensor(np.asarray(tip_y, dtype=np.float64))
+    cells = cell_fields(model, s)
     out = []
     for L, h in rectangles:
-        parts = contour_parts(model, s, tx, ty, L, h)
+        parts = contour_parts(model, s, tx, ty, L, h, cells)
         G, _ = energy_release_rate({k: x.double().cpu().numpy() for k, x in parts.items()}, vx, vy)
         out.append(G)
     return np.array(out)

@@ -35,9 +35,6 @@ from torchfrac.output.netcdf import (
     global_attrs,
 )
 
-DERIVED_SERIES = ("vx", "vy", "v", "G", "G_steady", "energy_error", "left_v", "crack_length")
-"""Series computed from the sampled ones when the final file is written (not streamed)."""
-
 
 def partial_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
     """The series and snapshot stream files that go with the final file ``path``."""
