@@ -88,6 +88,27 @@ def test_dt_above_stability_limit_says_so():
         Simulation.from_config(torchfrac.compose([*TINY, "time.dt=0.02"]))
 
 
+def test_wake_limit_warns_where_the_measured_blow_up_was(caplog):
+    """Squeezed cells stretched across (a fast crack's wake) have a lower limit than the uniaxial check's: with
+    J_min = 0.1 it lies between the dt that blew up (0.005) and the one that ran on (0.0025); the default J_min
+    keeps the default dt below it. Advisory: a warning, not a refusal."""
+    from torchfrac.stability import compressed_dt_limit, wake_dt_limit
+
+    for j_min in (0.2, 0.1):
+        wake = wake_dt_limit(0.21, [0.28], "neo_hookean", "degraded", j_min, 0.1)
+        assert wake < 0.6 * compressed_dt_limit(0.21, 0.28, "neo_hookean", "degraded", j_min, 0.1)
+    assert 0.0025 < wake_dt_limit(0.21, [0.28], "neo_hookean", "degraded", 0.1, 0.1) < 0.005
+    assert wake_dt_limit(0.21, [0.28], "neo_hookean", "degraded", 0.2, 0.1) > 0.005
+    with caplog.at_level("WARNING", logger="torchfrac"):
+        Simulation.from_config(torchfrac.compose(TINY))
+        assert "wake limit" not in caplog.text
+        sim = Simulation.from_config(torchfrac.compose([*TINY, "material.J_min=0.1"]))
+        assert "wake limit" in caplog.text and sim.wake_limit < sim.dt
+        caplog.clear()
+        Simulation.from_config(torchfrac.compose([*TINY, "material.J_min=0.1", "time.dt=0.0025"]))
+        assert "wake limit" not in caplog.text
+
+
 def test_non_whole_cells_suggests_valid_lengths():
     with pytest.raises(ConfigError, match="not a whole number of cells.*4.2"):
         Simulation.from_config(torchfrac.compose([*TINY, "geometry.H=4.3"]))

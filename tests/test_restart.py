@@ -288,3 +288,17 @@ def test_resume_with_another_dt_keeps_counting_time_from_the_checkpoint(tmp_path
     ds = sim.run()
     assert sim.t == pytest.approx(2.0) and sim.step == 200 + 400
     assert np.allclose(np.diff(ds.time.values), 0.5)
+
+
+def test_resume_accepts_changed_and_missing_diagnostics_keys(tmp_path):
+    """diagnostics.* only measure and flag: a checkpoint from before a diagnostics key existed still resumes."""
+    Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0, output__snapshot_times=[])).run()
+    ck_path = tmp_path / "a/checkpoint.pt"
+    ck = torch.load(ck_path, weights_only=True)
+    ck["config_yaml"] = re.sub(r"\n  energy_warn: [^\n]*", "", ck["config_yaml"])
+    assert "energy_warn" not in ck["config_yaml"]
+    torch.save(ck, ck_path)
+    sim = Simulation.from_config(_cfg(tmp_path / "b/run.nc", time__t_end=1.5, output__snapshot_times=[],
+                                      diagnostics__energy_diverged=0.25, resume=str(ck_path)))
+    sim.run()
+    assert sim.t == pytest.approx(1.5)

@@ -119,8 +119,10 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
 
 
 # Keys that may differ between a checkpoint's config and the config that resumes it. solver.* only picks
-# how the same step is evaluated (eager, fused kernel, torch.compile: results agree to round-off).
-RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "resume")
+# how the same step is evaluated (eager, fused kernel, torch.compile: results agree to round-off);
+# diagnostics.* only what is measured and flagged (J contour, branch columns, energy watchdog levels), so a
+# checkpoint written before a diagnostics key existed still resumes.
+RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "diagnostics.", "resume")
 
 
 def config_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:

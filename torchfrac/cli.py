@@ -38,9 +38,9 @@ def _run(cfg: DictConfig, out_dir: Path, status: dict, multirun: bool = False, l
     status.update(run_status="running", output=cfg.output.path)
     g = sim.grid
     log.info("grid %d x %d nodes (dx = %g xi, H = %g xi, W = %g xi), %d member(s), dt = %g tau "
-             "(limits: elastic %.3g, compressed %.3g, phi %.3g), device %s, %s", g.nx, g.ny, g.dx, g.H, g.W,
-             len(sim.members), sim.dt, sim.limits["elastic"], sim.limits["compressed"], sim.limits["phi"], sim.device,
-             cfg.dtype)
+             "(limits: elastic %.3g, compressed %.3g, phi %.3g; advisory: wake %.3g), device %s, %s", g.nx, g.ny,
+             g.dx, g.H, g.W, len(sim.members), sim.dt, sim.limits["elastic"], sim.limits["compressed"],
+             sim.limits["phi"], sim.wake_limit, sim.device, cfg.dtype)
     log.info("eps_yy per member: %s (%%)", ", ".join(f"{100 * e:.3f}" for e in sim.eps))
     if cfg.init.start != "released" and not cfg.resume:
         info = sim.relax_info

@@ -43,7 +43,7 @@ from torchfrac.model import Model, cell_weights, make_model, nodal_mass, phi_rat
 from torchfrac.progress import Progress
 from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
 from torchfrac.relax import relax, relax_joint
-from torchfrac.stability import check_dt, dt_limits
+from torchfrac.stability import WAKE_STRETCH, check_dt, dt_limits, wake_dt_limit
 from torchfrac.start_cache import cached
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import init_fn
@@ -113,6 +113,13 @@ class Simulation:
         elif any(self.dt > v for v in self.limits.values()):
             log.warning("time.dt=%g tau is above a stability limit (%s) and time.check_dt=false: members may diverge",
                         self.dt, ", ".join(f"{k} {v:.4g}" for k, v in self.limits.items()))
+        self.wake_limit = wake_dt_limit(self.grid.dx, self.beta, m.elasticity, m.mass, m.J_min, m.J_guard)
+        if self.dt > self.wake_limit:
+            log.warning("time.dt=%g tau is above the wake limit %.4g tau: the limit of cells squeezed to det F ~ "
+                        "J_min while stretched %gx across, which form behind a fast crack's tip (with "
+                        "material.J_min=0.1 a steady crack blew up so at dt = 0.005, docs/numerics.md, \"The wake "
+                        "limit\"); the energy watchdog flags a member that does; time.dt <= %.3g stays below it",
+                        self.dt, self.wake_limit, WAKE_STRETCH, self.wake_limit)
         dg = cfg.diagnostics
         self.J_half_length = float(dg.J_half_length) if dg.J_half_length is not None else J_SIZE_OVER_H * self.grid.H
         self.J_half_height = float(dg.J_half_height) if dg.J_half_height is not None else J_SIZE_OVER_H * self.grid.H
@@ -479,7 +486,7 @@ class Simulation:
             detail = "; ".join(f"{k}: checkpoint {flat_old.get(k, '<absent>')!r}, now {flat_new.get(k, '<absent>')!r}"
                                for k in diff)
             raise ConfigError(f"resume={self.cfg.resume!r}: the checkpoint was written with a different config "
-                              f"({detail}); only output.*, time.* and solver.* keys may change on resume")
+                              f"({detail}); only output.*, time.*, solver.* and diagnostics.* keys may change on resume")
         st = ck["state"]
         self.state = State(**{k: st[k].to(device=self.device, dtype=self.dtype) for k in STATE_FIELDS})
         self.step = int(ck["step"])
@@ -665,7 +672,7 @@ class Simulation:
             "void_quench": int(cfg.material.void_quench), "phi_keep": cfg.time.phi_keep, "dtype": cfg.dtype,
             "device": str(self.device), "scheme": "velocity Verlet (momentum form) + explicit midpoint phi",
             "dt_limit_elastic": self.limits["elastic"], "dt_limit_compressed": self.limits["compressed"],
-            "dt_limit_phi": self.limits["phi"],
+            "dt_limit_phi": self.limits["phi"], "dt_limit_wake": self.wake_limit,
             "J_half_length": self.J_half_length, "J_half_height": self.J_half_height,
             "init_start": cfg.init.start, "init_preload": cfg.init.preload, "init_ramp_time": cfg.init.ramp_time,
             "relax_iterations": int(self.relax_info["iterations"]),

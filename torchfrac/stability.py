@@ -5,6 +5,10 @@
   stretched intact strip. Found by power iteration on a small patch.
 - compressed: the same for cells squeezed uniaxially down to the guard,
   where the neo-Hookean tangent is largest (binding only for a small J_guard).
+- wake (advisory, not enforced): cells squeezed to the same det F while
+  stretched ``WAKE_STRETCH`` times across, as in the broken cells on the crack
+  line behind a fast tip; the h(det F) tangent grows with |cof F|^2, so this
+  limit is about the compressed one over the stretch.
 - phi (explicit midpoint, stable on the real interval [-2, 0] like Euler):
   ``dt < 2 / (8/dx^2 + 6)``: 8/dx^2 is the largest eigenvalue of the
   5-point Laplacian and 6 = max |g''(1)|/2 the relaxation rate of intact phi.
@@ -26,32 +30,40 @@ def phi_dt_limit(dx: float) -> float:
     return 2.0 / (8.0 / dx**2 + 6.0)
 
 
+WAKE_STRETCH = 2.0
+"""Stretch across (lambda_y) of the squeezed cells of the wake limit. Measured (docs/numerics.md, "The wake
+limit"): with J_min = 0.1 a steady crack blew up at dt = 0.005 from crack-line cells 5 xi behind the tip at
+det F 0.26, |F|^2 5.8; at this stretch the limit is 0.0031 tau there (dt = 0.0025 ran on), and 0.0094 tau for
+the default J_min = 0.2 (dt = 0.01 spoilt members of the dt scan, 0.005 none)."""
+
 _LIMITS: dict[tuple, float] = {}
-"""Elastic limits computed so far, by (dx, beta, eps, elasticity, mass, j_min, j_guard, n, iters)."""
+"""Elastic limits computed so far, by (dx, beta, eps_y, eps_x, elasticity, mass, j_min, j_guard, n, iters)."""
 
 
-def elastic_dt_limits(dx: float, cases: Sequence[tuple[float, float]], elasticity: str, mass: str,
+def elastic_dt_limits(dx: float, cases: Sequence[tuple[float, ...]], elasticity: str, mass: str,
                       j_min: float = 0.2, j_guard: float = 0.1, n: int = 24, iters: int = 300) -> list[float]:
-    """Largest stable dt (tau) of the u update for each ``(beta, eps)`` case: an ``n x n`` patch stretched by eps
-    (float64, CPU), all new cases in one batched power iteration on one thread (a patch this small runs
-    fastest, and is not slowed by a busy machine's thread pool), cached per case."""
-    keys = [(float(dx), float(b), float(e), elasticity, mass, float(j_min), float(j_guard), n, iters)
-            for b, e in cases]
+    """Largest stable dt (tau) of the u update for each ``(beta, eps_y)`` or ``(beta, eps_y, eps_x)`` case: an
+    ``n x n`` patch stretched by eps_y across and eps_x along (float64, CPU), all new cases in one batched power
+    iteration on one thread (a patch this small runs fastest, and is not slowed by a busy machine's thread
+    pool), cached per case."""
+    keys = [(float(dx), float(c[0]), float(c[1]), float(c[2]) if len(c) > 2 else 0.0, elasticity, mass,
+             float(j_min), float(j_guard), n, iters) for c in cases]
     todo = sorted({k for k in keys if k not in _LIMITS})
     if todo:
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
-            for k, lim in zip(todo, _power_iteration(dx, [k[1] for k in todo], [k[2] for k in todo], elasticity,
-                                                     mass, j_min, j_guard, n, iters)):
+            for k, lim in zip(todo, _power_iteration(dx, [k[1] for k in todo], [k[2] for k in todo],
+                                                     [k[3] for k in todo], elasticity, mass, j_min, j_guard, n,
+                                                     iters)):
                 _LIMITS[k] = lim
         finally:
             torch.set_num_threads(threads)
     return [_LIMITS[k] for k in keys]
 
 
-def _power_iteration(dx: float, betas: list[float], eps: list[float], elasticity: str, mass: str, j_min: float,
-                     j_guard: float, n: int, iters: int) -> list[float]:
+def _power_iteration(dx: float, betas: list[float], eps: list[float], eps_x: list[float], elasticity: str,
+                     mass: str, j_min: float, j_guard: float, n: int, iters: int) -> list[float]:
     """2 / omega_max per member of a batch of stretched patches (members never interact)."""
     B = len(betas)
     grid = Grid(nx=n, ny=n, dx=dx)
@@ -59,9 +71,10 @@ def _power_iteration(dx: float, betas: list[float], eps: list[float], elasticity
     phi = torch.ones(B, 1, n, n, dtype=torch.float64)
     _, g_c, _ = cell_weights(model, phi)
     M = nodal_mass(model, g_c)
-    y = (torch.arange(n, dtype=torch.float64) - (n - 1) / 2) * dx
+    r = (torch.arange(n, dtype=torch.float64) - (n - 1) / 2) * dx  # node coordinate from the patch centre, x and y
     u0 = torch.zeros(B, 2, n, n, dtype=torch.float64)
-    u0[:, 1] = torch.tensor(eps, dtype=torch.float64).view(B, 1, 1) * y.view(1, -1, 1)
+    u0[:, 0] = torch.tensor(eps_x, dtype=torch.float64).view(B, 1, 1) * r.view(1, 1, -1)
+    u0[:, 1] = torch.tensor(eps, dtype=torch.float64).view(B, 1, 1) * r.view(1, -1, 1)
     gen = torch.Generator().manual_seed(1)
     v = torch.randn(1, 2, n, n, dtype=torch.float64, generator=gen).expand(B, -1, -1, -1).clone()
     h = 1e-6
@@ -95,6 +108,15 @@ def compressed_dt_limit(dx: float, beta: float, elasticity: str, mass: str, j_mi
     The neo-Hookean tangent grows as det F falls; the guard caps it below J_guard.
     """
     cases = [(beta, d - 1.0) for d in _compressed_dets(elasticity, j_min, j_guard)]
+    return min(elastic_dt_limits(dx, cases, elasticity, mass, j_min, j_guard, n=16, iters=150))
+
+
+def wake_dt_limit(dx: float, betas, elasticity: str, mass: str, j_min: float = 0.2, j_guard: float = 0.1,
+                  stretch: float = WAKE_STRETCH) -> float:
+    """Smallest elastic limit (tau) over cells squeezed to det F in [J_guard/2, 1] along x while stretched by
+    ``stretch`` across (advisory: such cells occur, briefly, in a fast crack's broken wake)."""
+    cases = [(b, stretch - 1.0, d / stretch - 1.0) for b in sorted(set(map(float, betas)))
+             for d in _compressed_dets(elasticity, j_min, j_guard)]
     return min(elastic_dt_limits(dx, cases, elasticity, mass, j_min, j_guard, n=16, iters=150))
 
 
