@@ -67,3 +67,25 @@ def test_energy_budget_counts_the_dissipation_as_the_stepper_does_and_prints_the
     assert png.stat().st_size > 10_000
     out = capsys.readouterr().out
     assert out.count("per unit advance: G0 = ") == 2 and "J rectangle L =  4.0 xi" in out and "void quench 0.000" in out
+
+
+def test_compare_runs_tabulates_each_member_on_the_common_range_and_plots(tmp_path, capsys):
+    """scripts/compare_runs.py: two runs of one member (another dt) judged over the same time range."""
+    from torchfrac.config import to_config
+    from torchfrac.simulation import Simulation
+
+    for name, dt, t_end in (("a", 0.005, 3.0), ("b", 0.0025, 2.0)):
+        cfg = to_config({"geometry": {"H": 8.19, "W": 12.6, "end_margin": 1.0}, "time": {"t_end": t_end, "dt": dt},
+                         "load": {"G0_over_Gamma0": [1.5, 2.0]},
+                         "output": {"interval": 0.5, "progress": False, "plot": False,
+                                    "path": str(tmp_path / name / "run.nc")}})
+        Simulation.from_config(cfg).run()
+    compare = load_script("compare_runs")
+    png = tmp_path / "c.png"
+    assert compare.main([f"A={tmp_path / 'a'}:1", f"B={tmp_path / 'b' / 'run.nc'}:1", "--t0", "0.5", "-o", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "regime over t <= 2 tau" in out
+    rows = [line for line in out.splitlines() if line.startswith(("| A |", "| B |"))]
+    assert len(rows) == 2 and all(len(r.split("|")) == 10 for r in rows)
+    assert png.stat().st_size > 1000
+    assert compare.main(["no-label"]) == 2
