@@ -84,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         import matplotlib.pyplot as plt
 
         fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+        members = [(label, one.sel(time=slice(a.t0, t1))) for label, one in members]  # autoscale on the window
         for label, one in members:
             t = one.time.values
             axes[0].plot(t, one.tip_y.values[0], label=label, lw=1)
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
         axes[2].set_xlabel("t [tau]")
         axes[0].legend()
         for ax in axes:
-            ax.set_xlim(left=a.t0)
+            ax.set_xlim(a.t0, t1)
             ax.grid(alpha=0.3)
         fig.tight_layout()
         fig.savefig(a.output, dpi=120)

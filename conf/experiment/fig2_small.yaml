@@ -7,7 +7,9 @@
 # t = 1156 tau (d = 305 xi) oscillates irregularly (A_sat = 0.46 +- 0.19 xi, lambda_sat = 23 +- 17 xi); 1.8 stays
 # straight (0.94 c_s, |y| of 2e-3 xi). The strong noise relaxes ahead of the tip (0.14 Gamma_0 per unit advance);
 # as in every steady crack of these strips the broken band widens again 10-15 xi behind the tip, about 0.5 Gamma_0
-# more fracture energy (docs/numerics.md, "Energy budget ..."). What it shows and what it cannot: README, "Presets".
+# more fracture energy (docs/numerics.md, "Energy budget ..."). Not robust: at dt/4 without the breaking-rate limit
+# the 2.2 crack split at 1254 tau instead; path perturbations of 0.01-0.02 xi decide between oscillating and
+# splitting here (docs/numerics.md, "Numerics check of the onset itself"). What it shows: README, "Presets".
 defaults:
   - fig2
   - override /init: relaxed
