@@ -32,7 +32,7 @@ def phi_dt_limit(dx: float) -> float:
 
 WAKE_STRETCH = 2.0
 """Stretch across (lambda_y) of the squeezed cells of the wake limit. Measured (docs/numerics.md, "The wake
-limit"): with J_min = 0.1 a steady crack blew up at dt = 0.005 from crack-line cells 5 xi behind the tip at
+limit"): with J_min = 0.1 a steady crack blew up at dt = 0.005 from crack-line cells 3-6 xi behind the tip at
 det F 0.26, |F|^2 5.8; at this stretch the limit is 0.0031 tau there (dt = 0.0025 ran on), and 0.0094 tau for
 the default J_min = 0.2 (dt = 0.01 spoilt members of the dt scan, 0.005 none)."""
 
@@ -85,7 +85,8 @@ def _power_iteration(dx: float, betas: list[float], eps: list[float], eps_x: lis
         w = kv / M
         lam = (v * w).sum(dim=(1, 2, 3))
         v = w
-    return [2.0 / (b**2 * float(lv)) ** 0.5 for b, lv in zip(betas, lam)]
+    # |lambda|: a squeezed patch's tangent may be indefinite; the largest |eigenvalue| sets the explicit limit
+    return [2.0 / (b**2 * abs(float(lv))) ** 0.5 for b, lv in zip(betas, lam)]
 
 
 def elastic_dt_limit(dx: float, beta: float, eps: float, elasticity: str, mass: str, j_min: float = 0.2,
