@@ -102,23 +102,30 @@ def _compressed_dets(elasticity: str, j_min: float, j_guard: float) -> list[floa
             if d > 0]
 
 
+def _squeezed_limit(dx: float, betas, elasticity: str, mass: str, j_min: float, j_guard: float,
+                    stretch: float) -> float:
+    """Smallest elastic limit (tau) over cells squeezed to det F in [J_guard/2, 1] while stretched by ``stretch``
+    in the other direction (squeezed along y, stretched along x on the patch; the square patch is symmetric, so
+    the other orientation gives the same limit to 1e-4)."""
+    cases = [(b, d / stretch - 1.0, stretch - 1.0) for b in sorted(set(map(float, betas)))
+             for d in _compressed_dets(elasticity, j_min, j_guard)]
+    return min(elastic_dt_limits(dx, cases, elasticity, mass, j_min, j_guard, n=16, iters=150))
+
+
 def compressed_dt_limit(dx: float, beta: float, elasticity: str, mass: str, j_min: float = 0.2,
                         j_guard: float = 0.1) -> float:
     """Smallest elastic limit (tau) over cells squeezed uniaxially to det F in [J_guard/2, 1].
 
     The neo-Hookean tangent grows as det F falls; the guard caps it below J_guard.
     """
-    cases = [(beta, d - 1.0) for d in _compressed_dets(elasticity, j_min, j_guard)]
-    return min(elastic_dt_limits(dx, cases, elasticity, mass, j_min, j_guard, n=16, iters=150))
+    return _squeezed_limit(dx, [beta], elasticity, mass, j_min, j_guard, stretch=1.0)
 
 
 def wake_dt_limit(dx: float, betas, elasticity: str, mass: str, j_min: float = 0.2, j_guard: float = 0.1,
                   stretch: float = WAKE_STRETCH) -> float:
-    """Smallest elastic limit (tau) over cells squeezed to det F in [J_guard/2, 1] along x while stretched by
-    ``stretch`` across (advisory: such cells occur, briefly, in a fast crack's broken wake)."""
-    cases = [(b, stretch - 1.0, d / stretch - 1.0) for b in sorted(set(map(float, betas)))
-             for d in _compressed_dets(elasticity, j_min, j_guard)]
-    return min(elastic_dt_limits(dx, cases, elasticity, mass, j_min, j_guard, n=16, iters=150))
+    """The compressed limit of cells also stretched by ``stretch`` across (advisory: such cells occur, briefly,
+    in a fast crack's broken wake)."""
+    return _squeezed_limit(dx, betas, elasticity, mass, j_min, j_guard, stretch)
 
 
 def dt_limits(dx: float, betas, eps_list, elasticity: str, mass: str, j_min: float = 0.2,
@@ -126,9 +133,7 @@ def dt_limits(dx: float, betas, eps_list, elasticity: str, mass: str, j_min: flo
     """All limits (tau): elastic (stretched intact strip), compressed (worst squeezed cell), phi."""
     el = min(elastic_dt_limits(dx, [(float(b), float(e)) for b, e in zip(betas, eps_list)], elasticity, mass,
                                j_min, j_guard))
-    dets = _compressed_dets(elasticity, j_min, j_guard)
-    comp = min(elastic_dt_limits(dx, [(b, d - 1.0) for b in sorted(set(map(float, betas))) for d in dets],
-                                 elasticity, mass, j_min, j_guard, n=16, iters=150))
+    comp = _squeezed_limit(dx, betas, elasticity, mass, j_min, j_guard, stretch=1.0)
     return {"elastic": el, "compressed": comp, "phi": phi_dt_limit(dx)}
 
 
