@@ -1,9 +1,10 @@
 """torchfrac.analysis.oscillations and .regime on synthetic tip tracks shaped like a solver's run.nc."""
 
 import numpy as np
+import pytest
 import xarray as xr
 
-from torchfrac.analysis import REGIMES, analyse_run, oscillations, regime
+from torchfrac.analysis import REGIMES, analyse_run, ensemble, oscillations, regime
 from torchfrac.output.netcdf import write_netcdf
 
 N = 1600
@@ -232,3 +233,50 @@ def check_round_trip(out, new, path):
         assert [n.decode() if isinstance(n, bytes) else n for n in back.regime_name.values] == \
             ["oscillating"] * 3 + ["straight"]
         assert back.attrs["oscillations_n_sat"] == 3 and back.attrs["regime_min_travel"] == 1.0
+
+
+def test_ensemble_counts_regimes_per_load_over_seeds_with_wilson_intervals_and_where_they_were_decided():
+    """Six members: load 1.0 over seeds 0-2 (two oscillate, one runs straight), load 2.0 over seeds 0-2 (one
+    forks, two oscillate). The groups are the loads; eps_yy differs per member but is derived, not a key."""
+    x = x_of_t(T)
+    fork = 1200
+    tracks = [track(x, path_y(x, x_start=s), seed=20 + i) for i, s in enumerate((50.0, 90.0, 0.0, 70.0, 60.0, 80.0))]
+    tracks[2] = track(x, path_y(x, a_sat=1e-9, a0=1e-12), seed=22)
+    branches = np.ones((6, N))
+    branches[3, fork:] = 2.0
+    ds = dataset(tracks, branches=branches)
+    ds = ds.assign_coords(G0_over_Gamma0=("member", [1.0, 1.0, 1.0, 2.0, 2.0, 2.0]),
+                          seed=("member", [0, 1, 2, 0, 1, 2]), eps_yy=("member", np.linspace(3, 4, 6)),
+                          run_file=("member", np.array([f"run{i}.nc" for i in range(6)], dtype=object)),
+                          time_t_end=("member", [1600.0, 1800.0] * 3), ell0_over_xi=("member", [np.nan] * 6))
+    ens = ensemble(ds)  # merge bookkeeping (run_file, t_end) and a null key (NaN) split no group
+    assert ens.G0_over_Gamma0.values.tolist() == [1.0, 2.0] and ens.n_members.values.tolist() == [3, 3]
+    count = ens["count"].sel(regime=["straight", "oscillating", "tip_split"]).values
+    assert count.tolist() == [[1, 2, 0], [0, 2, 1]]
+    assert ens["count"].sum("regime").values.tolist() == [3, 3]
+    frac = ens.fraction.sel(regime="oscillating").values
+    low, high = ens.fraction_low.sel(regime="oscillating").values, ens.fraction_high.sel(regime="oscillating").values
+    assert np.allclose(frac, 2 / 3) and (low < frac).all() and (frac < high).all()
+    # Wilson at z = 1, k = 2 of n = 3: centre (2/3 + 1/6) / (4/3) = 0.625, half sqrt(2/27 + 1/36) / (4/3)
+    half = np.sqrt(2 / 27 + 1 / 36) / (4 / 3)
+    assert np.allclose(low, 0.625 - half) and np.allclose(high, 0.625 + half)
+    none = ens.sel(regime="arrested")
+    assert (none["count"] == 0).all() and (none.fraction_low == 0).all() and (none.fraction_high > 0.2).all()
+    reg = regime(ds)
+    osc1 = (reg.regime.values == REGIMES.index("oscillating")) & (ds.G0_over_Gamma0.values == 1.0)
+    assert np.isclose(float(ens.d_mean.sel(group=0, regime="oscillating")), reg.regime_d.values[osc1].mean())
+    assert np.isclose(float(ens.v_std.sel(group=0, regime="oscillating")), reg.regime_v.values[osc1].std(ddof=1))
+    assert np.isclose(float(ens.time_mean.sel(group=1, regime="tip_split")), reg.regime_time.values[3])
+    assert np.isnan(float(ens.time_std.sel(group=1, regime="tip_split")))  # one member: no spread
+    by_seed = ensemble(ds, over="G0_over_Gamma0", by=["seed"])  # the same members grouped the other way
+    assert by_seed.seed.values.tolist() == [0, 1, 2] and by_seed["count"].sum().item() == 6
+    assert by_seed["count"].sel(group=2, regime=["straight", "oscillating"]).values.tolist() == [1, 1]
+    stored = analyse_run(ds)  # a finished run's stored regime is used as it is
+    assert ensemble(stored)["count"].equals(ens["count"])
+    assert ens.fraction.attrs["units"] == "1" and ens.d_mean.attrs["units"] == "xi"
+
+
+def test_ensemble_over_a_key_the_run_lacks_says_which_keys_it_has():
+    ds = dataset([track(x_of_t(T), np.zeros(N))])
+    with pytest.raises(ValueError, match=r"'seed'.*G0_over_Gamma0"):
+        ensemble(ds, over="seed")

@@ -1,6 +1,7 @@
 """Smoke tests of the study scripts (scripts/dt_scan.py) on a tiny strip."""
 
 import numpy as np
+import xarray as xr
 from helpers import load_script
 from omegaconf import OmegaConf
 
@@ -89,3 +90,27 @@ def test_compare_runs_tabulates_each_member_on_the_common_range_and_plots(tmp_pa
     assert len(rows) == 2 and all(len(r.split("|")) == 10 for r in rows)
     assert png.stat().st_size > 1000
     assert compare.main(["no-label"]) == 2
+
+
+def test_ensemble_counts_regimes_of_a_seed_batch_and_a_merged_solo_run(tmp_path, capsys):
+    """scripts/ensemble.py: a batch over noise seeds 0, 1 and a solo run with seed 2 form one group of three."""
+    from torchfrac.config import to_config
+    from torchfrac.simulation import Simulation
+
+    for name, seeds in (("batch", [0, 1]), ("solo", 2)):
+        cfg = to_config({"geometry": {"H": 8.19, "W": 12.6, "end_margin": 1.0}, "time": {"t_end": 2.0},
+                         "load": {"G0_over_Gamma0": 2.0}, "noise": {"seed": seeds},
+                         "output": {"interval": 0.5, "progress": False, "plot": False,
+                                    "path": str(tmp_path / name / "run.nc")}})
+        Simulation.from_config(cfg).run()
+    script = load_script("ensemble")
+    nc = tmp_path / "ens.nc"
+    assert script.main([str(tmp_path / "batch"), str(tmp_path / "solo" / "run.nc"), "--t1", "1.5",
+                        "-o", str(nc)]) == 0
+    out = capsys.readouterr().out
+    assert "3 members, 1 group(s) over seed, judged on t <= 1.5 tau" in out
+    rows = [line.split(" | ") for line in out.splitlines() if " | 3 | " in line]
+    assert rows and sum(int(r[5]) for r in rows) == 3
+    ens = xr.open_dataset(nc)
+    assert int(ens.n_members[0]) == 3 and int(ens["count"].sum()) == 3
+    assert script.main([str(tmp_path / "batch"), "--over", "nothing"]) == 2

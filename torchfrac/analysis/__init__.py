@@ -5,11 +5,14 @@
 - :func:`oscillations`: onset, amplitude and wavelength of the path oscillations y(x), per sample and per member
   (onset path length, time and speed v_c, saturated amplitude and wavelength with their spread);
 - :func:`regime`: per member arrested, straight, oscillating, tip_split or diverged, and where it was decided;
+- :func:`ensemble`: per group of members differing only in one key (the noise seed), how often each regime
+  occurs (with a Wilson interval) and where it was decided;
 - :func:`analyse_run`: the run's Dataset with the variables of both added, ready to be written to NetCDF.
 """
 
+from torchfrac.analysis.ensemble import ensemble
 from torchfrac.analysis.fracture_energy import fracture_energy, steady_fracture_energy
 from torchfrac.analysis.oscillations import oscillations
 from torchfrac.analysis.regime import REGIMES, analyse_run, regime
 
-__all__ = ["REGIMES", "analyse_run", "fracture_energy", "oscillations", "regime", "steady_fracture_energy"]
+__all__ = ["REGIMES", "analyse_run", "ensemble", "fracture_energy", "oscillations", "regime", "steady_fracture_energy"]
