@@ -154,28 +154,37 @@ def test_a_forking_path_is_tip_split_at_the_fork_and_not_oscillating():
     assert np.isnan(osc.amplitude.values[0, fork:]).all()
 
 
-def test_an_arrested_crack_a_crack_that_never_moved_and_a_diverged_member():
-    """Status without flag attributes (the default order is assumed)."""
+def test_an_arrested_crack_a_crack_that_never_moved_and_diverged_members():
+    """Status without flag attributes (the default order is assumed). Members 2-4 diverge at sample 1300: 2 after
+    an oscillation onset, 3 on a straight path, 4 after its tip split at 1000 (the branch later runs off)."""
     x_stop = x_of_t(T, v0=0.3, dv=-0.3, t_acc=300.0)  # decelerates to rest, about 90 xi
     still = np.zeros(N)
     x = x_of_t(T)
-    tracks = [track(x_stop, 0.01 * x_stop, seed=3), track(still, still, seed=4), track(x, path_y(x), seed=5)]
-    status = np.zeros((3, N))
+    tracks = [track(x_stop, 0.01 * x_stop, seed=3), track(still, still, seed=4), track(x, path_y(x), seed=5),
+              track(x, path_y(x, a_sat=1e-9, a0=1e-12), seed=6), track(x, path_y(x, a_sat=1e-9, a0=1e-12), seed=7)]
+    status = np.zeros((5, N))
     status[0, 1400:] = 1  # arrested
     k = 1300
-    status[2, k:] = 3  # diverged
-    for name in tracks[2]:
-        tracks[2][name][k:] = np.nan
-    ds = dataset(tracks, status=status, meanings=None, diverged_time=[np.nan, np.nan, k - 0.5])
+    status[2:, k:] = 3  # diverged
+    for m in (2, 3, 4):
+        for name in tracks[m]:
+            tracks[m][name][k:] = np.nan
+    branches = np.ones((5, N))
+    branches[4, 1000:] = 2.0
+    ds = dataset(tracks, status=status, meanings=None, branches=branches,
+                 diverged_time=[np.nan, np.nan, k - 0.5, k - 0.5, k - 0.5])
     reg = regime(ds)
-    assert [REGIMES[c] for c in reg.regime.values] == ["arrested", "arrested", "diverged"]
+    assert [REGIMES[c] for c in reg.regime.values] == ["arrested", "arrested", "oscillating", "diverged", "tip_split"]
+    assert reg.diverged_later.values.tolist() == [0, 0, 1, 0, 1]
     stop = int(reg.regime_time[0])
     assert 0.25 < np.hypot(*(ds[c].values[0, -1] - ds[c].values[0, stop] for c in ("tip_x", "tip_y"))) < 1.0
     assert float(reg.regime_v[0]) < 0.05  # at rest: the noise of the tracked speed
     assert float(reg.regime_time[1]) == 0
-    assert float(reg.regime_time[2]) == k - 0.5 and float(reg.regime_d[2]) == ds.d.values[2, k - 1]
+    assert float(reg.regime_time[3]) == k - 0.5 and float(reg.regime_d[3]) == ds.d.values[3, k - 1]
+    assert float(reg.regime_time[4]) == 1000
     osc = oscillations(ds)  # the diverged member oscillated before: measured on its finite samples
     assert int(osc.n_cycles[2]) >= 5 and int(osc.n_cycles[0]) == 0
+    assert float(reg.regime_time[2]) == float(osc.onset_time[2]) < k
 
 
 def members_case():
@@ -214,7 +223,7 @@ def test_analyse_run_round_trips_through_netcdf(tmp_path):
     new = sorted(set(out.data_vars) - set(ds.data_vars))
     assert {"amplitude", "wavelength", "onset_d", "onset_d_err", "onset_time", "v_c", "amplitude_sat",
             "wavelength_sat", "amplitude_sat_std", "wavelength_sat_std", "n_cycles", "regime", "regime_d",
-            "regime_time", "regime_v", "oscillated_before_split"} <= set(new)
+            "regime_time", "regime_v", "oscillated_before_split", "diverged_later"} <= set(new)
     assert all(out[n].dtype != object for n in out.variables)
     out.to_netcdf(tmp_path / "plain.nc")
     write_netcdf(out, tmp_path / "torchfrac.nc")  # the solver's writer: zlib, no fill value on integers

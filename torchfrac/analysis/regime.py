@@ -1,11 +1,14 @@
 """The regime of each member's crack: arrested, straight, oscillating, tip_split or diverged.
 
-:func:`regime` decides it per member with the precedence diverged > tip_split > oscillating > arrested >
-straight, and says where it was decided (``regime_d`` in xi, ``regime_time`` in tau, ``regime_v`` in c_s, v
-averaged over ``v_samples`` samples):
+:func:`regime` decides it per member with the precedence tip_split > oscillating > diverged > arrested >
+straight, where a split or an onset counts only if it came before the divergence, and says where it was decided
+(``regime_d`` in xi, ``regime_time`` in tau, ``regime_v`` in c_s, v averaged over ``v_samples`` samples):
 
-- **diverged**: some sample has ``status`` diverged, or ``diverged_time`` is finite; decided at the
-  divergence: its time, and d and v of the last finite sample before it.
+- **diverged**: some sample has ``status`` diverged, or ``diverged_time`` is finite, and the crack had neither
+  split nor started to oscillate before; decided at the divergence: its time, and d and v of the last finite
+  sample before it. A member that split or oscillated first keeps that regime (the physics was decided before
+  the numerics failed, as when a branch later runs into the strip's edge) and has ``diverged_later`` = 1; look
+  at its ``energy_error`` up to ``regime_time`` before trusting it.
 - **tip_split**: ``status`` tip_split (value 4 of the solver's flags, read from ``flag_meanings``), or
   ``branches`` (broken branches crossing a column behind the tip) >= 2 on ``split_samples`` (2)
   consecutive samples, so that a one-sample glitch is no split; decided at the first such sample, with v
@@ -70,7 +73,7 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
 
     ``osc``: the result of :func:`oscillations` on ds (computed with its defaults when not given). Returns a
     Dataset with per member ``regime`` (int8 flags, REGIMES), ``regime_name`` (the word, fixed-width bytes),
-    ``regime_d`` (xi), ``regime_time`` (tau), ``regime_v`` (c_s) and ``oscillated_before_split`` (int8, 0/1).
+    ``regime_d`` (xi), ``regime_time`` (tau), ``regime_v`` (c_s), ``oscillated_before_split`` and ``diverged_later`` (int8, 0/1).
     """
     osc = oscillations(ds, split_samples=split_samples) if osc is None else osc
     t = np.asarray(ds["time"].values, dtype=np.float64)
@@ -84,6 +87,7 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
     code = np.full(nm, STRAIGHT, dtype=np.int8)
     where_d, where_t, where_v = (np.full(nm, np.nan) for _ in range(3))
     before = np.zeros(nm, dtype=np.int8)
+    later = np.zeros(nm, dtype=np.int8)
 
     def at(m: int, i: int | None) -> tuple[float, float, float]:
         if i is None:
@@ -94,27 +98,32 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
         onset = float(osc["onset_d"].values[m])
         stop, still = arrest_sample(x[m], y[m], min_travel)
         final_arrested = t.size > 0 and arrested_code is not None and status[m, -1] == arrested_code
-        if div[m] >= 0:
-            code[m] = DIVERGED
-            where_d[m], _, where_v[m] = at(m, _last_finite(d[m], int(div[m])))
-            where_t[m] = div_t[m] if np.isfinite(div_t[m]) else (t[div[m]] if div[m] < t.size else np.nan)
-        elif split[m] >= 0:
+        div_time = div_t[m] if np.isfinite(div_t[m]) else (t[div[m]] if 0 <= div[m] < t.size else np.nan)
+        split_first = split[m] >= 0 and (div[m] < 0 or split[m] < div[m])
+        onset_first = np.isfinite(onset) and (div[m] < 0 or float(osc["onset_time"].values[m]) < div_time)
+        if split_first:
             code[m] = TIP_SPLIT
             where_d[m], where_t[m], _ = at(m, int(split[m]))
             where_v[m] = trailing_mean(v[m], int(split[m]), v_samples)
-        elif np.isfinite(onset):
+        elif onset_first:
             code[m] = OSCILLATING
             where_d[m], where_t[m], where_v[m] = onset, float(osc["onset_time"].values[m]), float(osc["v_c"].values[m])
+        elif div[m] >= 0:
+            code[m] = DIVERGED
+            where_d[m], _, where_v[m] = at(m, _last_finite(d[m], int(div[m])))
+            where_t[m] = div_time
         elif final_arrested or still:
             code[m] = ARRESTED
             where_d[m], where_t[m], where_v[m] = at(m, stop)
         else:
             where_d[m], where_t[m], where_v[m] = at(m, _last_finite(d[m], t.size))
         before[m] = split[m] >= 0 and np.isfinite(onset)
+        later[m] = div[m] >= 0 and code[m] != DIVERGED
     names = np.array([REGIMES[c] for c in code], dtype=f"S{max(map(len, REGIMES))}")
     data = {
         "regime": ("member", code, flag_attrs(
-            "crack regime (precedence diverged > tip_split > oscillating > arrested > straight)", REGIMES)),
+            "crack regime (precedence tip_split > oscillating > diverged > arrested > straight; a split or onset "
+            "counts if it came before the divergence)", REGIMES)),
         "regime_name": ("member", names, attrs("1", "crack regime, the word of regime")),
         "regime_d": ("member", where_d, attrs(
             "xi", "path length d where the regime was decided (onset, split, divergence, arrest, last sample)")),
@@ -123,6 +132,8 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
             "c_s", f"crack speed where the regime was decided (mean of v over {v_samples} samples)")),
         "oscillated_before_split": ("member", before, flag_attrs(
             "the path had an oscillation onset before its tip split (0 where it did not split)", ("no", "yes"))),
+        "diverged_later": ("member", later, flag_attrs(
+            "the member diverged after its regime (tip_split or oscillating) was decided", ("no", "yes"))),
     }
     coords = {name: c for name, c in ds.coords.items() if c.dims == ("member",)}
     return xr.Dataset(data, coords=coords, attrs={
