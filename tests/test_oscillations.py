@@ -257,8 +257,9 @@ def test_ensemble_counts_regimes_per_load_over_seeds_with_wilson_intervals_and_w
     ds = ds.assign_coords(G0_over_Gamma0=("member", [1.0, 1.0, 1.0, 2.0, 2.0, 2.0]),
                           seed=("member", [0, 1, 2, 0, 1, 2]), eps_yy=("member", np.linspace(3, 4, 6)),
                           run_file=("member", np.array([f"run{i}.nc" for i in range(6)], dtype=object)),
-                          time_t_end=("member", [1600.0, 1800.0] * 3), ell0_over_xi=("member", [np.nan] * 6))
-    ens = ensemble(ds)  # merge bookkeeping (run_file, t_end) and a null key (NaN) split no group
+                          time_t_end=("member", [1600.0, 1800.0] * 3), ell0_over_xi=("member", [np.nan] * 6),
+                          solver_threads=("member", [np.nan, 1.0] * 3))
+    ens = ensemble(ds)  # merge bookkeeping (run_file, t_end, solver keys) and a null key (NaN) split no group
     assert ens.G0_over_Gamma0.values.tolist() == [1.0, 2.0] and ens.n_members.values.tolist() == [3, 3]
     count = ens["count"].sel(regime=["straight", "oscillating", "tip_split"]).values
     assert count.tolist() == [[1, 2, 0], [0, 2, 1]]

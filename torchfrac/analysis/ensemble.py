@@ -3,7 +3,8 @@
 :func:`ensemble` groups the members of a run (or of runs merged by ``scripts/collect.py``) by the member
 coordinates ``by`` (default: all of them except ``over``, default ``seed``, and the ones that are no parameter
 of the crack, NOT_KEYS: the derived ``eps_yy`` and ``ec_over_mu``, the merge's ``run_file``, ``run_member`` and
-``time_t_end``), and returns per group and regime:
+``time_t_end``, and the merge's config keys of how a run was executed and watched, ``solver_*``,
+``diagnostics_*``, ``output_*``), and returns per group and regime:
 
 - ``count``: members in that regime, ``fraction`` = count / ``n_members``;
 - ``fraction_low``, ``fraction_high``: the Wilson score interval of the fraction at ``z`` standard deviations
@@ -32,6 +33,10 @@ from torchfrac.analysis.regime import REGIMES, regime
 NOT_KEYS: tuple[str, ...] = ("member", "eps_yy", "ec_over_mu", "run_file", "run_member", "time_t_end")
 """Member coordinates that are no parameter of the crack (derived from the others, or bookkeeping of a merge):
 never default grouping keys."""
+
+NOT_KEY_PREFIXES: tuple[str, ...] = ("solver_", "diagnostics_", "output_")
+"""Coordinates that ``scripts/collect.py`` makes of config keys that change how a run executes or is watched,
+not the crack (threads, kernels, the energy watchdog, output intervals): never default grouping keys."""
 
 _WHERE: tuple[tuple[str, str, str], ...] = (
     ("d", "regime_d", "xi"), ("time", "regime_time", "tau"), ("v", "regime_v", "c_s"))
@@ -68,7 +73,7 @@ def ensemble(ds: xr.Dataset, over: str = "seed", by: Sequence[str] | None = None
         if name not in have:
             raise ValueError(f"ensemble: {name!r} is not a member coordinate of this dataset (it has {have})")
     reg = ds if "regime" in ds else regime(ds)
-    keys = list(by) if by is not None else [n for n in have if n not in (over, *NOT_KEYS)]
+    keys = list(by) if by is not None else [n for n in have if n not in (over, *NOT_KEYS) and not n.startswith(NOT_KEY_PREFIXES)]
     values = [[_plain(ds[k].values[m]) for k in keys] for m in range(ds.sizes["member"])]
     table = [tuple(map(repr, row)) for row in values]  # repr: NaN (a null key) equals NaN
     groups = list(dict.fromkeys(table))  # in the order of first appearance (a batch's load order)
