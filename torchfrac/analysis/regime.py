@@ -7,7 +7,7 @@ straight, where a split or an onset counts only if it came before the divergence
 - **diverged**: some sample has ``status`` diverged, or ``diverged_time`` is finite, and the crack had neither
   split nor started to oscillate before; decided at the divergence: its time, and d and v of the last finite
   sample before it. A member that split or oscillated first keeps that regime (the physics was decided before
-  the numerics failed, as when a branch later runs into the strip's edge) and has ``diverged_later`` = 1; look
+  the numerics failed, as when a branch later runs into the strip's grip) and has ``diverged_later`` = 1; look
   at its ``energy_error`` up to ``regime_time`` before trusting it.
 - **tip_split**: ``status`` tip_split (value 4 of the solver's flags, read from ``flag_meanings``), or
   ``branches`` (broken branches crossing a column behind the tip) >= 2 on ``split_samples`` (2)
