@@ -19,21 +19,8 @@ import numpy as np
 import xarray as xr
 
 from torchfrac.analysis import REGIMES, ensemble, regime
-from torchfrac.output.collect import MergeError, find_runs, merge_runs
+from torchfrac.output.collect import MergeError, load_runs
 from torchfrac.output.netcdf import write_netcdf
-
-
-def load(paths: list[str]) -> xr.Dataset:
-    """The runs named by paths as one Dataset along member (a single run as it is)."""
-    files = find_runs(paths)
-    datasets = []
-    for f in files:
-        with xr.open_dataset(f) as ds:
-            loaded = ds.load()
-        for var in loaded.variables.values():
-            var.encoding = {}
-        datasets.append(loaded)
-    return datasets[0] if len(datasets) == 1 else merge_runs(datasets, [str(f) for f in files])
 
 
 def rows(ens: xr.Dataset) -> list[str]:
@@ -63,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-o", "--output", default=None, help="write the ensemble Dataset to this NetCDF file")
     a = ap.parse_args(argv)
     try:
-        ds = load(a.paths)
+        ds = load_runs(a.paths, merge_single=False)
     except MergeError as e:
         print(f"ensemble: {e}", file=sys.stderr)
         return 2

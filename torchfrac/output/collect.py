@@ -164,11 +164,9 @@ def merge_runs(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> xr.Dat
     return merged
 
 
-def collect(paths: Iterable[str | os.PathLike[str]], out: str | os.PathLike[str]) -> xr.Dataset:
-    """Merge the runs named by ``paths`` (files, run directories, multirun directories) and write ``out``
-    (netCDF4, zlib); return the merged Dataset."""
-    from torchfrac.output.netcdf import write_netcdf
-
+def load_runs(paths: Iterable[str | os.PathLike[str]], merge_single: bool = True) -> xr.Dataset:
+    """The runs named by ``paths`` (files, run directories, multirun directories), loaded and merged along
+    member (:func:`merge_runs`); with ``merge_single`` False a single run comes back as it is."""
     files = find_runs(paths)
     datasets = []
     for f in files:
@@ -177,6 +175,16 @@ def collect(paths: Iterable[str | os.PathLike[str]], out: str | os.PathLike[str]
         for var in loaded.variables.values():
             var.encoding = {}
         datasets.append(loaded)
-    merged = merge_runs(datasets, [str(f) for f in files])
+    if len(datasets) == 1 and not merge_single:
+        return datasets[0]
+    return merge_runs(datasets, [str(f) for f in files])
+
+
+def collect(paths: Iterable[str | os.PathLike[str]], out: str | os.PathLike[str]) -> xr.Dataset:
+    """Merge the runs named by ``paths`` (files, run directories, multirun directories) and write ``out``
+    (netCDF4, zlib); return the merged Dataset."""
+    from torchfrac.output.netcdf import write_netcdf
+
+    merged = load_runs(paths)
     write_netcdf(merged, out)
     return merged
