@@ -9,7 +9,8 @@
 # as in every steady crack of these strips the broken band widens again 10-15 xi behind the tip, about 0.5 Gamma_0
 # more fracture energy (docs/numerics.md, "Energy budget ..."). Not robust: at dt/4 without the breaking-rate limit
 # the 2.2 crack split at 1254 tau instead; path perturbations of 0.01-0.02 xi decide between oscillating and
-# splitting here (docs/numerics.md, "Numerics check of the onset itself"). What it shows: README, "Presets".
+# splitting here (docs/numerics.md, "Numerics check of the onset itself"), and with noise seeds 1 and 2 it splits
+# at 1262 and 1255 tau (1 of 3 seeds oscillates: docs/numerics.md, "Seed ensemble"). What it shows: README.
 defaults:
   - fig2
   - override /init: relaxed
