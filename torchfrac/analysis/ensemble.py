@@ -73,24 +73,25 @@ def ensemble(ds: xr.Dataset, over: str = "seed", by: Sequence[str] | None = None
         if name not in have:
             raise ValueError(f"ensemble: {name!r} is not a member coordinate of this dataset (it has {have})")
     reg = ds if "regime" in ds else regime(ds)
-    keys = list(by) if by is not None else [n for n in have if n not in (over, *NOT_KEYS) and not n.startswith(NOT_KEY_PREFIXES)]
+    keys = list(by) if by is not None else [
+        n for n in have if n not in (over, *NOT_KEYS) and not n.startswith(NOT_KEY_PREFIXES)]
     values = [[_plain(ds[k].values[m]) for k in keys] for m in range(ds.sizes["member"])]
     table = [tuple(map(repr, row)) for row in values]  # repr: NaN (a null key) equals NaN
-    groups = list(dict.fromkeys(table))  # in the order of first appearance (a batch's load order)
-    first = [values[table.index(key)] for key in groups]
+    index = {key: g for g, key in enumerate(dict.fromkeys(table))}  # first appearance: a batch's load order
+    group = np.array([index[key] for key in table], dtype=np.int64)
+    first = [values[table.index(key)] for key in index]
     code = np.asarray(reg["regime"].values, dtype=np.int64)
-    ng, nr = len(groups), len(REGIMES)
+    where = {name: np.asarray(reg[var].values, dtype=np.float64) for name, var, _ in _WHERE}
+    ng, nr = len(index), len(REGIMES)
     count = np.zeros((ng, nr), dtype=np.int64)
-    members = np.zeros(ng, dtype=np.int64)
-    spread = {name: np.full((2, ng, nr), np.nan) for name, _, _ in _WHERE}
-    for g, key in enumerate(groups):
-        in_group = np.array([row == key for row in table])
-        members[g] = in_group.sum()
+    members = np.bincount(group, minlength=ng)
+    spread = {name: np.full((2, ng, nr), np.nan) for name in where}
+    for g in range(ng):
         for r in range(nr):
-            sel = in_group & (code == r)
+            sel = (group == g) & (code == r)
             count[g, r] = sel.sum()
-            for name, var, _ in _WHERE:
-                spread[name][:, g, r] = _stats(np.asarray(reg[var].values, dtype=np.float64)[sel])
+            for name, series in where.items():
+                spread[name][:, g, r] = _stats(series[sel])
     low, high = wilson_interval(count, members[:, None], z)
     dims = ("group", "regime")
     data: dict[str, tuple] = {

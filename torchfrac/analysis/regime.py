@@ -73,7 +73,8 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
 
     ``osc``: the result of :func:`oscillations` on ds (computed with its defaults when not given). Returns a
     Dataset with per member ``regime`` (int8 flags, REGIMES), ``regime_name`` (the word, fixed-width bytes),
-    ``regime_d`` (xi), ``regime_time`` (tau), ``regime_v`` (c_s), ``oscillated_before_split`` and ``diverged_later`` (int8, 0/1).
+    ``regime_d`` (xi), ``regime_time`` (tau), ``regime_v`` (c_s), ``oscillated_before_split`` and
+    ``diverged_later`` (int8, 0/1).
     """
     osc = oscillations(ds, split_samples=split_samples) if osc is None else osc
     t = np.asarray(ds["time"].values, dtype=np.float64)
