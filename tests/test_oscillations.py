@@ -84,6 +84,9 @@ def test_growing_then_saturated_oscillation_gives_its_amplitude_wavelength_and_o
     assert 10 < float(o.onset_d_err) < 20  # half a wavelength
     assert abs(float(o.onset_time) - t_on) < 30 / speed(t_on)
     assert abs(float(o.v_c) - float(speed(o.onset_time.values))) < 0.01 and abs(float(o.v_c) - v_on) < 0.01
+    assert 40 < float(o.onset_time_err) < 75  # half a period: 15 xi at 0.27 xi/tau
+    assert abs(float(o.onset_d_err) / float(o.onset_time_err) - float(speed(o.onset_time.values))) < 0.02
+    assert 0 < float(o.v_c_err) < 0.012  # the tracker's sample noise only: the speed is smooth here
     assert int(o.n_cycles) >= 8
     amp = o.amplitude.values
     before = T < float(o.onset_time)
@@ -92,6 +95,18 @@ def test_growing_then_saturated_oscillation_gives_its_amplitude_wavelength_and_o
     assert late.sum() > 400 and np.abs(amp[late] / 2.5 - 1).max() < 0.03
     for name, var in out.data_vars.items():
         assert var.attrs["units"] and var.attrs["long_name"], name
+
+
+def test_v_c_err_measures_a_speed_that_swings_around_the_onset():
+    """v swinging by 0.03 (period 60 tau, about the path's) on top of the accelerating speed: v_c_err is the
+    swing's standard deviation over the onset half-cycle, 0.03/sqrt(2) with the sample noise added, and covers
+    the distance of v_c from the speed at the onset sample."""
+    v = speed(T) + 0.03 * np.sin(2 * np.pi * T / 60.0)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(T))])
+    o = oscillations(dataset([track(x, path_y(x))])).isel(member=0)
+    assert abs(float(o.v_c_err) - np.hypot(0.03 / np.sqrt(2), 0.008)) < 0.004
+    i0 = int(np.searchsorted(T, float(o.onset_time)))
+    assert abs(float(o.v_c) - v[i0]) <= float(o.v_c_err)
 
 
 def test_a_slowly_varying_wavelength_is_followed():
@@ -120,7 +135,7 @@ def test_a_straight_noisy_drifting_path_is_straight_with_nan_oscillation_outputs
     osc = oscillations(ds)
     assert (osc.n_cycles.values == 0).all()
     for name in ("onset_d", "onset_time", "v_c", "amplitude_sat", "wavelength_sat", "amplitude_sat_std",
-                 "wavelength_sat_std", "onset_d_err", "amplitude", "wavelength"):
+                 "wavelength_sat_std", "onset_d_err", "onset_time_err", "v_c_err", "amplitude", "wavelength"):
         assert np.isnan(osc[name].values).all(), name
     reg = regime(ds, osc)
     assert [REGIMES[c] for c in reg.regime.values] == ["straight"] * 3
@@ -221,7 +236,8 @@ def test_analyse_run_round_trips_through_netcdf(tmp_path):
     ds, _, _ = members_case()
     out = analyse_run(ds)
     new = sorted(set(out.data_vars) - set(ds.data_vars))
-    assert {"amplitude", "wavelength", "onset_d", "onset_d_err", "onset_time", "v_c", "amplitude_sat",
+    assert {"amplitude", "wavelength", "onset_d", "onset_d_err", "onset_time", "onset_time_err", "v_c", "v_c_err",
+            "amplitude_sat",
             "wavelength_sat", "amplitude_sat_std", "wavelength_sat_std", "n_cycles", "regime", "regime_d",
             "regime_time", "regime_v", "oscillated_before_split", "diverged_later"} <= set(new)
     assert all(out[n].dtype != object for n in out.variables)

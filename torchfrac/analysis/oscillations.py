@@ -34,8 +34,10 @@ from the tracker's noise and then saturates (amplitude A a few xi, about a tenth
    ``min_amplitude`` = 0.2 xi (well above tracker noise, 0.01-0.05 xi), ``onset_fraction`` = 0.1 and A_ref
    the median amplitude of the last 2 ``n_sat`` half-cycles. The growing envelope therefore crosses the
    threshold within about a half-cycle of the onset; ``onset_d`` = d at extremum k0, ``onset_time`` its
-   time, ``onset_d_err`` = the path length to the next extremum (half a wavelength), ``v_c`` = v averaged
-   over ``v_samples`` (5) samples centred there.
+   time, ``onset_d_err`` and ``onset_time_err`` = the path length and the time to the next extremum (half a
+   wavelength, half a period), ``v_c`` = v averaged over ``v_samples`` (5) samples centred there and
+   ``v_c_err`` = the standard deviation of v over the samples of that half-cycle (the onset extremum to the
+   next, both included): how much the speed varies within the onset's uncertainty.
 7. **Saturation**: ``amplitude_sat`` and ``wavelength_sat`` are means over the last ``n_sat`` (3) full cycles
    (non-overlapping, from extrema k to k+2, ending at the last extremum, after the onset), with the
    standard deviations over those cycles (``*_sat_std``); a cycle's amplitude is the mean of its two
@@ -177,7 +179,9 @@ class MemberOscillation:
     onset_d: float = float("nan")
     onset_d_err: float = float("nan")
     onset_time: float = float("nan")
+    onset_time_err: float = float("nan")
     v_c: float = float("nan")
+    v_c_err: float = float("nan")
     amplitude_sat: float = float("nan")
     amplitude_sat_std: float = float("nan")
     wavelength_sat: float = float("nan")
@@ -223,8 +227,11 @@ def member_oscillation(t: np.ndarray, x: np.ndarray, y: np.ndarray, d: np.ndarra
         out.wavelength[samples[k]:samples[k + 1]] = lam[k]
     i0 = samples[k0]
     out.onset_d, out.onset_time = float(d[i0]), float(t[i0])
-    out.onset_d_err = float(d[samples[k0 + 1]] - d[i0])
+    i1 = samples[k0 + 1]
+    out.onset_d_err, out.onset_time_err = float(d[i1] - d[i0]), float(t[i1] - t[i0])
     out.v_c = smoothed_at(v, int(i0), v_samples)
+    v_half = v[i0:i1 + 1]
+    out.v_c_err = _std(v_half[np.isfinite(v_half)])
     out.n_cycles = (ext.size - 1 - k0) // 2
     starts = ext.size - 3 - 2 * np.arange(min(n_sat, out.n_cycles))
     cyc_amp = 0.5 * (half[starts] + half[starts + 1])
@@ -260,8 +267,9 @@ def oscillations(ds: xr.Dataset, smooth: float = 1.0, prominence: float | None =
     """Onset, amplitude and wavelength of the path oscillations of every member (module doc).
 
     Returns a Dataset with, per member and sample, ``amplitude`` and ``wavelength`` (xi), and per member
-    ``onset_d``, ``onset_d_err`` (xi), ``onset_time`` (tau), ``v_c`` (c_s), ``onset_threshold``,
-    ``amplitude_sat``, ``amplitude_sat_std``, ``wavelength_sat``, ``wavelength_sat_std`` (xi) and ``n_cycles``.
+    ``onset_d``, ``onset_d_err`` (xi), ``onset_time``, ``onset_time_err`` (tau), ``v_c``, ``v_c_err`` (c_s),
+    ``onset_threshold``, ``amplitude_sat``, ``amplitude_sat_std``, ``wavelength_sat``, ``wavelength_sat_std``
+    (xi) and ``n_cycles``.
     """
     t = np.asarray(ds["time"].values, dtype=np.float64)
     x, y, d, v = (member_series(ds, name) for name in ("tip_x", "tip_y", "d", "v"))
@@ -288,11 +296,16 @@ def oscillations(ds: xr.Dataset, smooth: float = 1.0, prominence: float | None =
         "onset_d_err": ("member", per_member("onset_d_err"), attrs(
             "xi", "uncertainty of onset_d: path length from the onset extremum to the next (half a wavelength)")),
         "onset_time": ("member", per_member("onset_time"), attrs("tau", "time of the oscillation onset")),
+        "onset_time_err": ("member", per_member("onset_time_err"), attrs(
+            "tau", "uncertainty of onset_time: time from the onset extremum to the next (half a period)")),
         "onset_threshold": ("member", per_member("onset_threshold"), attrs(
             "xi", f"amplitude threshold of the onset, {thr}, A_ref the median of the last {2 * n_sat} "
                   "half-cycle amplitudes")),
         "v_c": ("member", per_member("v_c"), attrs(
             "c_s", f"crack speed at the oscillation onset (mean of v over {v_samples} samples)")),
+        "v_c_err": ("member", per_member("v_c_err"), attrs(
+            "c_s", "uncertainty of v_c: standard deviation of v over the onset half-cycle (the onset extremum "
+                   "to the next)")),
         "amplitude_sat": ("member", per_member("amplitude_sat"), attrs(
             "xi", f"saturated oscillation amplitude: mean over the last {n_sat} full cycles")),
         "amplitude_sat_std": ("member", per_member("amplitude_sat_std"), attrs(
