@@ -248,3 +248,25 @@ def test_figures_imports_no_torch():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False,
                        env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 0, r.stderr
+
+
+def test_phase_diagram_until_analyses_every_run_on_the_same_time_span(data, tmp_path, capsys):
+    """--until 1100 tau: the member that forks at t = 1200 tau is oscillating there (its onset comes first), the
+    others keep their regimes; --until past the end changes nothing."""
+    write_netcdf(data["a.nc"], tmp_path / "a.nc")
+    pd = load_script("phase_diagram")
+
+    def rows(*args: str) -> dict[float, str]:
+        assert pd.main([str(tmp_path / "a.nc"), "-o", str(tmp_path / "map.png"), *args]) == 0
+        out = capsys.readouterr().out
+        table = [line.split() for line in out.splitlines()[2:] if line.startswith(" ")]
+        return {float(r[1]): r[3] for r in table}
+
+    whole = rows()
+    assert whole[3.0] == "tip_split"
+    cut = rows("--until", "1100")
+    assert cut[3.0] == "oscillating"
+    assert {g: w for g, w in cut.items() if g != 3.0} == {g: w for g, w in whole.items() if g != 3.0}
+    assert rows("--until", "5000") == whole
+    cut_ds = pd.until(data["a.nc"], 1100.0)
+    assert float(cut_ds.time[-1]) == 1100.0 and cut_ds.attrs["analysed_until"] == "1100 tau"
