@@ -18,7 +18,7 @@ import sys
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis import REGIMES, ensemble, regime
+from torchfrac.analysis import REGIMES, analyse_until, ensemble
 from torchfrac.output.collect import MergeError, load_runs
 from torchfrac.output.netcdf import write_netcdf
 
@@ -55,9 +55,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ensemble: {e}", file=sys.stderr)
         return 2
     if a.t1 is not None:
-        ds = ds.sel(time=slice(None, a.t1))
-        ds = ds.drop_vars([v for v in ds.data_vars if ds[v].dims == ("member",)])
-        ds = ds.assign(regime(ds).data_vars)
+        ds = analyse_until(ds, a.t1)
     try:
         ens = ensemble(ds, over=a.over)
     except ValueError as e:

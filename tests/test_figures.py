@@ -250,9 +250,9 @@ def test_figures_imports_no_torch():
     assert r.returncode == 0, r.stderr
 
 
-def test_phase_diagram_until_analyses_every_run_on_the_same_time_span(data, tmp_path, capsys):
-    """--until 1100 tau: the member that forks at t = 1200 tau is oscillating there (its onset comes first), the
-    others keep their regimes; --until past the end changes nothing."""
+def test_phase_diagram_t1_judges_every_run_on_the_same_time_span(data, tmp_path, capsys):
+    """--t1 1100 tau: the member that forks at t = 1200 tau is oscillating there (its onset comes first), the
+    others keep their regimes; --t1 past the end changes nothing."""
     write_netcdf(data["a.nc"], tmp_path / "a.nc")
     pd = load_script("phase_diagram")
 
@@ -264,9 +264,7 @@ def test_phase_diagram_until_analyses_every_run_on_the_same_time_span(data, tmp_
 
     whole = rows()
     assert whole[3.0] == "tip_split"
-    cut = rows("--until", "1100")
+    cut = rows("--t1", "1100")
     assert cut[3.0] == "oscillating"
     assert {g: w for g, w in cut.items() if g != 3.0} == {g: w for g, w in whole.items() if g != 3.0}
-    assert rows("--until", "5000") == whole
-    cut_ds = pd.until(data["a.nc"], 1100.0)
-    assert float(cut_ds.time[-1]) == 1100.0 and cut_ds.attrs["analysed_until"] == "1100 tau"
+    assert rows("--t1", "5000") == whole

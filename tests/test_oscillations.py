@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from torchfrac.analysis import REGIMES, analyse_run, ensemble, oscillations, regime
+from torchfrac.analysis import REGIMES, analyse_run, analyse_until, ensemble, oscillations, regime
 from torchfrac.output.netcdf import write_netcdf
 
 N = 1600
@@ -230,6 +230,28 @@ def test_several_members_at_once_each_as_alone():
     assert [REGIMES[c] for c in reg.regime.values] == ["oscillating"] * 3 + ["straight"]
     assert np.array_equal(reg.regime_d.values[:3], osc.onset_d.values[:3])
     assert np.allclose(reg.G0_over_Gamma0.values, ds.G0_over_Gamma0.values)
+
+
+def test_analyse_until_judges_the_members_on_the_window_only():
+    """Cut at 1000 of 1600 samples: member 3 diverges at 1300 (status and diverged_time) and is straight in the
+    window, while the oscillating members keep their onsets (each within the window), the stored analysis of the
+    whole run is replaced and final_status is the status at the last sample kept."""
+    ds, _, _ = members_case()
+    status = np.zeros((4, N), dtype=np.int8)
+    status[3, 1300:] = 3
+    ds["status"] = (("member", "time"), status, ds.status.attrs)
+    ds["diverged_time"] = ("member", np.array([np.nan, np.nan, np.nan, 1299.5]))
+    ds["final_status"] = ("member", status[:, -1])
+    whole = analyse_run(ds)
+    assert REGIMES[int(whole.regime[3])] == "diverged"
+    cut = analyse_until(whole, 1000.0)
+    assert cut.sizes["time"] == 1001 and cut.attrs["analysed_until"] == "1000 tau"
+    assert [REGIMES[c] for c in cut.regime.values] == ["oscillating"] * 3 + ["straight"]
+    assert np.isnan(cut.diverged_time.values).all() and (cut.final_status.values == 0).all()
+    assert np.array_equal(cut.onset_d.values[:3], whole.onset_d.values[:3])
+    assert np.allclose(cut.regime_time.values[3], 1000.0)
+    early = analyse_until(whole, 1400.0)
+    assert REGIMES[int(early.regime[3])] == "diverged" and float(early.diverged_time[3]) == 1299.5
 
 
 def test_analyse_run_round_trips_through_netcdf(tmp_path):

@@ -7,12 +7,13 @@
 - :func:`regime`: per member arrested, straight, oscillating, tip_split or diverged, and where it was decided;
 - :func:`ensemble`: per group of members differing only in one key (the noise seed), how often each regime
   occurs (with a Wilson interval) and where it was decided;
-- :func:`analyse_run`: the run's Dataset with the variables of both added, ready to be written to NetCDF.
+- :func:`analyse_run`: the run's Dataset with the variables of both added, ready to be written to NetCDF;
+- :func:`analyse_until`: the same on the run's samples up to a time only (runs of different lengths on one window).
 """
 
 from torchfrac.analysis.ensemble import ensemble
 from torchfrac.analysis.fracture_energy import fracture_energy, steady_fracture_energy
 from torchfrac.analysis.oscillations import oscillations
-from torchfrac.analysis.regime import REGIMES, analyse_run, regime
+from torchfrac.analysis.regime import REGIMES, analyse_run, analyse_until, regime
 
-__all__ = ["REGIMES", "analyse_run", "ensemble", "fracture_energy", "oscillations", "regime", "steady_fracture_energy"]
+__all__ = ["REGIMES", "analyse_run", "analyse_until", "ensemble", "fracture_energy", "oscillations", "regime", "steady_fracture_energy"]

@@ -155,3 +155,19 @@ def analyse_run(ds: xr.Dataset, min_travel: float = 1.0, split_samples: int = 2,
     for prefix, part in (("oscillations", osc), ("regime", reg)):
         out.attrs.update({f"{prefix}_{k}": val for k, val in part.attrs.items() if k != "title"})
     return out
+
+
+def analyse_until(ds: xr.Dataset, t_max: float, **analysis_kw: Any) -> xr.Dataset:
+    """ds cut to its samples at t <= t_max (tau) and analysed again (:func:`analyse_run`), so that runs of
+    different lengths are judged on one window: the stored analysis variables are replaced, a divergence after
+    t_max is forgotten (``diverged_time`` NaN) and ``final_status`` is the status at the last sample kept.
+    A dataset that ends by t_max is returned analysed as it is."""
+    cut = ds.isel(time=np.asarray(ds["time"].values) <= t_max + 1e-9)
+    if "diverged_time" in cut:
+        late = np.asarray(cut["diverged_time"].values, dtype=np.float64) > t_max + 1e-9
+        cut["diverged_time"] = cut["diverged_time"].copy(data=np.where(late, np.nan, cut["diverged_time"].values))
+    if "final_status" in cut and "status" in cut and cut.sizes["time"]:
+        cut["final_status"] = cut["final_status"].copy(data=cut["status"].isel(time=-1).values)
+    out = analyse_run(cut, **analysis_kw)
+    out.attrs["analysed_until"] = f"{t_max:g} tau"
+    return out
