@@ -18,6 +18,7 @@ from torchfrac.analysis import REGIMES, analyse_run
 from torchfrac.output import RunRecord, build_dataset, write_netcdf
 from torchfrac.output.figures import (
     FIGURES,
+    WANDERED_LABEL,
     MissingData,
     draw_figures,
     figure_regime_map,
@@ -207,12 +208,20 @@ def test_regime_map_has_a_panel_per_H_and_the_table_every_member(data):
     fig = figure_regime_map(data)
     titles = [ax.get_title() for ax in fig.axes]
     assert titles == ["H = 50 ξ (treadmill, 2 members)", "H = 100 ξ (treadmill, 5 members)"]
-    assert [t.get_text() for t in fig.legends[0].get_texts()] == list(REGIMES)
+    # the synthetic straight paths drift (0.003 xi per xi and a 0.5 xi meander): hollow, "path wandered"
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [*REGIMES, WANDERED_LABEL]
     rows = regime_table(data).splitlines()[2:]
     assert len(rows) == 7  # the centred cracks are left out
     words = {(float(r.split()[0]), float(r.split()[1])): r.split()[3] for r in rows}
     assert words[(100.0, 3.0)] == "tip_split" and words[(100.0, 1.4)] == "straight"
     assert words[(100.0, 2.6)] == "oscillating" and words[(50.0, 2.0)] == "oscillating"
+    wander = {(float(r.split()[0]), float(r.split()[1])): float(r.split()[7]) for r in rows}
+    assert wander[(100.0, 1.4)] == pytest.approx(float(data["a.nc"].path_wander[3]), rel=1e-2)
+    assert wander[(100.0, 1.4)] > 0.2 and "wander [xi]" in regime_table(data).splitlines()[0]
+    on_line = {name: ds.copy() for name, ds in data.items() if name == "a.nc"}
+    on_line["a.nc"]["wandered"] = on_line["a.nc"]["wandered"] * 0
+    legend = figure_regime_map(on_line).legends[0].get_texts()
+    assert [t.get_text() for t in legend] == list(REGIMES)
 
 
 def script(name: str, *args: str | Path) -> subprocess.CompletedProcess[str]:

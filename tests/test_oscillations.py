@@ -142,6 +142,31 @@ def test_a_straight_noisy_drifting_path_is_straight_with_nan_oscillation_outputs
     assert np.allclose(reg.regime_time.values, T[-1]) and np.allclose(reg.regime_d.values, ds.d.values[:, -1])
 
 
+def test_a_path_that_wanders_without_oscillating_is_straight_and_says_how_far_it_wandered():
+    """Member 0: one sideways bump of 0.9 xi at x = 300 xi (no 4 half-cycles in a row: no onset); member 1: a
+    straight noisy path; member 2: the bump too, but it reached the strip's end (status 2) at sample 1450 and the
+    tip then jumps by 5 xi (the end, not the path); member 3 oscillates (its wander is its amplitude)."""
+    x = x_of_t(T)
+    bump = 0.9 * np.exp(-((x - 300.0) / 30.0) ** 2)
+    tracks = [track(x, 0.02 + bump, seed=1), track(x, np.full(N, 0.02), seed=2), track(x, bump, seed=3),
+              track(x, path_y(x, drift=0.0), seed=4)]
+    tracks[2]["tip_y"][1450:] += 5.0
+    status = np.zeros((4, N))
+    status[2, 1450:] = 2
+    ds = dataset(tracks, status=status)
+    reg = regime(ds)
+    assert [REGIMES[c] for c in reg.regime.values] == ["straight", "straight", "straight", "oscillating"]
+    w = reg.path_wander.values
+    assert abs(w[0] - 0.9) < 0.05 and w[1] < 0.1 and 2.5 < w[3] < 3.1  # noise floor 0.07; A 2.5 + meander 0.5
+    at_bump = float(np.interp(300.0, x, ds.d.values[0]))
+    assert abs(float(reg.path_wander_d[0]) - at_bump) < 5.0
+    i_end = int(np.argmax(x > 300.0 + 60.0))
+    assert i_end < 1450 and abs(w[2] - 0.9) < 0.05  # the jumps after reaching the end are not counted
+    assert reg.wandered.values.tolist() == [1, 0, 1, 0]
+    assert reg.path_wander.attrs["units"] == "xi" and reg.wandered.attrs["flag_meanings"] == "no yes"
+    assert regime(ds, wander_threshold=1.0).wandered.values.tolist() == [0, 0, 0, 0]
+
+
 def test_a_forking_path_is_tip_split_at_the_fork_and_not_oscillating():
     """Member 0 oscillates, then forks at sample 1200: branches 1 -> 2 (after a one-sample glitch at 900) and
     tip_y jumps between the branches; member 1 runs straight until the solver flags tip_split (4) at 1000."""
@@ -261,7 +286,8 @@ def test_analyse_run_round_trips_through_netcdf(tmp_path):
     assert {"amplitude", "wavelength", "onset_d", "onset_d_err", "onset_time", "onset_time_err", "v_c", "v_c_err",
             "amplitude_sat",
             "wavelength_sat", "amplitude_sat_std", "wavelength_sat_std", "n_cycles", "regime", "regime_d",
-            "regime_time", "regime_v", "oscillated_before_split", "diverged_later"} <= set(new)
+            "regime_time", "regime_v", "oscillated_before_split", "diverged_later", "path_wander", "path_wander_d",
+            "wandered"} <= set(new)
     assert all(out[n].dtype != object for n in out.variables)
     out.to_netcdf(tmp_path / "plain.nc")
     write_netcdf(out, tmp_path / "torchfrac.nc")  # the solver's writer: zlib, no fill value on integers

@@ -20,6 +20,7 @@ from torchfrac.output import (
     write_netcdf,
 )
 from torchfrac.output.netcdf import SERIES_ATTRS
+from torchfrac.output.summary import COLUMNS, release_samples
 
 B, T, S, NY, NX = 2, 20, 3, 12, 20
 DIVERGE_AT = T // 2
@@ -208,6 +209,32 @@ def test_summary_v_max_is_the_free_crack_s_largest_speed() -> None:
     assert float(summary_table(ds).splitlines()[2].split()[7]) == 0.5
     status[0, 7:] = 0
     assert float(summary_table(ds).splitlines()[2].split()[7]) == 3.9
+
+
+def test_summary_v_max_leaves_out_the_start_s_release_transient() -> None:
+    """A relaxed start's tip first moves at 1.5-2.4 c_s as the phase field settles, then the crack accelerates
+    from about 0.7 c_s: v_max is the crack's, not the transient's; a crack from rest keeps all its samples."""
+    ds = build_dataset(make_record())
+    v = ds["v"].values
+    n = v.shape[1]
+    ramp = np.linspace(0.0, 0.6, n)
+    v[0] = ramp
+    v[0, :4] = [1.8, 1.5, 1.2, 0.9]
+    assert release_samples(v[0]) >= 1
+    assert float(summary_table(ds).splitlines()[2].split()[7]) == pytest.approx(0.6, abs=5e-5)
+    v[0] = ramp
+    assert release_samples(v[0]) == 0 and release_samples(np.full(n, np.nan)) == 0
+    v[0, :2] = np.nan  # no speed before the second sample
+    assert release_samples(v[0]) == 0
+
+
+def test_summary_wander_column_is_the_path_s_largest_distance_from_its_line() -> None:
+    ds = analyse_run(build_dataset(make_record()))
+    lines = summary_table(ds).splitlines()
+    col = [name for name, _ in COLUMNS].index("wander [xi]")
+    assert "wander [xi]" in lines[0]
+    assert float(lines[2].split()[col]) == pytest.approx(float(ds.path_wander[0]), rel=1e-2)
+    assert summary_table(build_dataset(make_record())).splitlines()[2].split()[col] == "-"
 
 
 def test_a_deformed_frame_folded_in_broken_material_plots_without_a_warning() -> None:

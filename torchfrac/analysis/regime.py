@@ -22,6 +22,15 @@ straight, where a split or an onset counts only if it came before the divergence
   position (where it stopped; the solver flags arrest only ``time.arrest_time`` later).
 - **straight**: anything else; decided at the last finite sample.
 
+"straight" means only that the path had no oscillation onset: a path may wander sideways without 4 half-cycles
+of 0.2 xi in a row. Every member therefore also gets ``path_wander`` (xi), the largest distance of its path from
+its starting line, and ``path_wander_d`` (xi), the path length d where it was reached: tip_y smoothed over
+``smooth`` (1 xi) of d as for the extrema (:func:`torchfrac.analysis.oscillations`), minus its value at the first
+sample, over the samples the oscillation analysis uses (before a split or divergence) in which the crack ran
+free (before it reached the strip's end). ``wandered`` = 1 marks a straight member whose ``path_wander`` reached
+``wander_threshold`` (0.2 xi, the onset's smallest amplitude): its path left the line although it did not
+oscillate regularly.
+
 Only numpy and xarray.
 """
 
@@ -35,13 +44,14 @@ import xarray as xr
 from torchfrac.analysis._flags import (
     attrs,
     flag_attrs,
+    free_samples,
     member_series,
     smoothed_at,
     status_array,
     status_codes,
     trailing_mean,
 )
-from torchfrac.analysis.oscillations import analysis_end, oscillations
+from torchfrac.analysis.oscillations import analysis_end, oscillations, smooth_along
 
 REGIMES: tuple[str, ...] = ("arrested", "straight", "oscillating", "tip_split", "diverged")
 """Regime words by their int8 code in ``regime``."""
@@ -62,19 +72,31 @@ def arrest_sample(x: np.ndarray, y: np.ndarray, min_travel: float) -> tuple[int 
     return stop, not moved
 
 
+def path_wander(y: np.ndarray, d: np.ndarray, end: int, smooth: float = 1.0) -> tuple[float, int | None]:
+    """(largest |s - s_0| (xi) of the path's tip_y smoothed over ``smooth`` xi of path length d, s_0 its first
+    value, over the finite samples before ``end``; the sample where it is reached), (NaN, None) without any."""
+    idx = np.flatnonzero(np.isfinite(y) & np.isfinite(d) & (np.arange(y.size) < end))
+    if idx.size == 0:
+        return float("nan"), None
+    s = smooth_along(y[idx], d[idx], smooth)
+    dev = np.abs(s - s[0])
+    k = int(np.argmax(dev))
+    return float(dev[k]), int(idx[k])
+
+
 def _last_finite(values: np.ndarray, before: int) -> int | None:
     ok = np.flatnonzero(np.isfinite(values[:before]))
     return int(ok[-1]) if ok.size else None
 
 
 def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.0, split_samples: int = 2,
-           v_samples: int = 5) -> xr.Dataset:
+           v_samples: int = 5, smooth: float = 1.0, wander_threshold: float = 0.2) -> xr.Dataset:
     """Regime of every member and where it was decided (module doc).
 
     ``osc``: the result of :func:`oscillations` on ds (computed with its defaults when not given). Returns a
     Dataset with per member ``regime`` (int8 flags, REGIMES), ``regime_name`` (the word, fixed-width bytes),
-    ``regime_d`` (xi), ``regime_time`` (tau), ``regime_v`` (c_s), ``oscillated_before_split`` and
-    ``diverged_later`` (int8, 0/1).
+    ``regime_d`` (xi), ``regime_time`` (tau), ``regime_v`` (c_s), ``path_wander``, ``path_wander_d`` (xi),
+    ``oscillated_before_split``, ``diverged_later`` and ``wandered`` (int8, 0/1).
     """
     osc = oscillations(ds, split_samples=split_samples) if osc is None else osc
     t = np.asarray(ds["time"].values, dtype=np.float64)
@@ -83,12 +105,14 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
     arrested_code = status_codes(ds).get("arrested")
     div_t = np.asarray(ds["diverged_time"].values, dtype=np.float64) if "diverged_time" in ds \
         else np.full(ds.sizes["member"], np.nan)
-    _, split, div = analysis_end(ds, split_samples)
+    end, split, div = analysis_end(ds, split_samples)
+    end = np.minimum(end, free_samples(ds))
     nm = ds.sizes["member"]
     code = np.full(nm, STRAIGHT, dtype=np.int8)
     where_d, where_t, where_v = (np.full(nm, np.nan) for _ in range(3))
     before = np.zeros(nm, dtype=np.int8)
     later = np.zeros(nm, dtype=np.int8)
+    wander, wander_d = np.full(nm, np.nan), np.full(nm, np.nan)
 
     def at(m: int, i: int | None) -> tuple[float, float, float]:
         if i is None:
@@ -120,6 +144,9 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
             where_d[m], where_t[m], where_v[m] = at(m, _last_finite(d[m], t.size))
         before[m] = split[m] >= 0 and np.isfinite(onset)
         later[m] = div[m] >= 0 and code[m] != DIVERGED
+        wander[m], i_w = path_wander(y[m], d[m], int(end[m]), smooth)
+        wander_d[m] = np.nan if i_w is None else d[m, i_w]
+    wandered = ((code == STRAIGHT) & (np.nan_to_num(wander) >= wander_threshold)).astype(np.int8)
     names = np.array([REGIMES[c] for c in code], dtype=f"S{max(map(len, REGIMES))}")
     data = {
         "regime": ("member", code, flag_attrs(
@@ -131,6 +158,13 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
         "regime_time": ("member", where_t, attrs("tau", "time at which the regime was decided")),
         "regime_v": ("member", where_v, attrs(
             "c_s", f"crack speed where the regime was decided (mean of v over {v_samples} samples)")),
+        "path_wander": ("member", wander, attrs(
+            "xi", f"largest distance of the path (tip_y smoothed over {smooth} xi of d) from its starting line, "
+                  "before a split, divergence or the strip's end")),
+        "path_wander_d": ("member", wander_d, attrs("xi", "path length d where path_wander was reached")),
+        "wandered": ("member", wandered, flag_attrs(
+            f"a straight member whose path_wander reached {wander_threshold} xi (the path left its line without "
+            "a regular oscillation)", ("no", "yes"))),
         "oscillated_before_split": ("member", before, flag_attrs(
             "the path had an oscillation onset before its tip split (0 where it did not split)", ("no", "yes"))),
         "diverged_later": ("member", later, flag_attrs(
@@ -139,7 +173,8 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
     coords = {name: c for name, c in ds.coords.items() if c.dims == ("member",)}
     return xr.Dataset(data, coords=coords, attrs={
         "title": "crack regime (torchfrac.analysis.regime)", "min_travel": min_travel,
-        "split_samples": split_samples, "v_samples": v_samples})
+        "split_samples": split_samples, "v_samples": v_samples, "smooth": smooth,
+        "wander_threshold": wander_threshold})
 
 
 def analyse_run(ds: xr.Dataset, min_travel: float = 1.0, split_samples: int = 2,
@@ -150,7 +185,8 @@ def analyse_run(ds: xr.Dataset, min_travel: float = 1.0, split_samples: int = 2,
     ``oscillations_*`` and ``regime_*``.
     """
     osc = oscillations(ds, split_samples=split_samples, **oscillation_kw)
-    reg = regime(ds, osc, min_travel=min_travel, split_samples=split_samples)
+    reg = regime(ds, osc, min_travel=min_travel, split_samples=split_samples,
+                 smooth=oscillation_kw.get("smooth", 1.0))
     out = ds.assign({name: osc[name] for name in osc.data_vars}).assign({name: reg[name] for name in reg.data_vars})
     for prefix, part in (("oscillations", osc), ("regime", reg)):
         out.attrs.update({f"{prefix}_{k}": val for k, val in part.attrs.items() if k != "title"})

@@ -20,7 +20,8 @@ Gamma / mu = (Gamma / Gamma_0) ell0 in xi. What each panel needs:
 - ``figS2`` (:func:`panel_s2`): strip or treadmill runs at >= 2 widths H (``tip_x``, ``tip_y``).
 - ``fig2a`` (:func:`figure_2a`): snapshots (``strain_energy``, ``phi``, ``ux``, ``uy``) and the tip track.
 - ``regime_map`` (:func:`figure_regime_map`): ``regime`` of strip or treadmill members against
-  ``G0_over_Gamma0`` and ``ell0_over_xi``, one panel per H (and geometry); centred cracks are left out.
+  ``G0_over_Gamma0`` and ``ell0_over_xi``, one panel per H (and geometry), hollow where a straight path
+  ``wandered``; centred cracks are left out.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ log = logging.getLogger(__name__)
 Datasets = Sequence[xr.Dataset] | Mapping[str, xr.Dataset]
 
 ANALYSIS_VARS = ("amplitude", "wavelength", "onset_d", "onset_time", "v_c", "wavelength_sat",
-                 "wavelength_sat_std", "regime")
+                 "wavelength_sat_std", "regime", "path_wander", "wandered")
 """Variables of :func:`torchfrac.analysis.analyse_run` the panels read."""
 
 MAX_BATCH = 4
@@ -547,15 +548,28 @@ def regime_groups(datasets: Datasets) -> dict[tuple[str, float], list[Member]]:
     return dict(sorted(groups.items()))
 
 
-def regime_handles() -> list[Line2D]:
-    """Legend entries of the five regimes."""
-    return [Line2D([], [], linestyle="none", marker=marker, markersize=8, markerfacecolor=colour,
-                   markeredgecolor="k", label=word) for word, (colour, marker) in REGIME_STYLE.items()]
+WANDERED_LABEL = "straight, path wandered"
+"""Legend entry of the straight members with ``wandered`` = 1 (hollow markers)."""
+
+
+def _wandered(m: Member) -> bool:
+    return m.regime == "straight" and m.value("wandered") == 1
+
+
+def regime_handles(wandered: bool = False) -> list[Line2D]:
+    """Legend entries of the five regimes, and of the straight members whose path wandered when there are any."""
+    handles = [Line2D([], [], linestyle="none", marker=marker, markersize=8, markerfacecolor=colour,
+                      markeredgecolor="k", label=word) for word, (colour, marker) in REGIME_STYLE.items()]
+    if wandered:
+        colour, marker = REGIME_STYLE["straight"]
+        handles.append(Line2D([], [], linestyle="none", marker=marker, markersize=8, markerfacecolor="white",
+                              markeredgecolor=colour, markeredgewidth=1.5, label=WANDERED_LABEL))
+    return handles
 
 
 def panel_regime_map(ax: Axes, ms: Sequence[Member], title: str) -> None:
-    """Regime of each member as a coloured marker at (G0_over_Gamma0, ell0_over_xi); members at the same point
-    (seeds) side by side."""
+    """Regime of each member as a coloured marker at (G0_over_Gamma0, ell0_over_xi), hollow for a straight member
+    whose path wandered (``wandered``); members at the same point (seeds) side by side."""
     g0 = np.array([m.G0 for m in ms])
     ell0 = np.array([m.ell0 for m in ms])
     dodge = 0.015 * (float(np.ptp(g0)) or 1.0)
@@ -564,10 +578,15 @@ def panel_regime_map(ax: Axes, ms: Sequence[Member], title: str) -> None:
         same = np.flatnonzero((g0 == point[0]) & (ell0 == point[1]))
         x[same] += dodge * (np.arange(same.size) - (same.size - 1) / 2)
     words = np.array([m.regime for m in ms])
+    hollow = np.array([_wandered(m) for m in ms])
     for word, (colour, marker) in REGIME_STYLE.items():
-        sel = words == word
+        sel = (words == word) & ~hollow
         if sel.any():
             ax.scatter(x[sel], ell0[sel], s=70, c=colour, marker=marker, edgecolors="k", linewidths=0.5, zorder=3)
+    if hollow.any():
+        colour, marker = REGIME_STYLE["straight"]
+        ax.scatter(x[hollow], ell0[hollow], s=70, facecolors="white", marker=marker, edgecolors=colour,
+                   linewidths=1.5, zorder=3)
     if ell0.min() > 0 and ell0.max() / ell0.min() > 4:
         ax.set_yscale("log")
     ax.set_yticks(sorted(set(ell0)), [f"{e:.3g}" for e in sorted(set(ell0))])
@@ -581,7 +600,7 @@ def panel_regime_map(ax: Axes, ms: Sequence[Member], title: str) -> None:
 
 def figure_regime_map(datasets: Datasets) -> Figure:
     """The regime map: one panel per H (and geometry) of the strip or treadmill members, a legend of the five
-    regimes."""
+    regimes (and of the straight members whose path wandered, where there are any)."""
     groups = regime_groups(datasets)
     n = len(groups)
     ncols = min(n, 3)
@@ -593,22 +612,24 @@ def figure_regime_map(datasets: Datasets) -> Figure:
         panel_regime_map(ax, ms, f"{where} ({geometry}, {len(ms)} members)")
     for ax in axes[n:]:
         ax.set_axis_off()
-    fig.legend(handles=regime_handles(), loc="outside right upper", title="regime")
+    wandered = any(_wandered(m) for g in groups.values() for m in g)
+    fig.legend(handles=regime_handles(wandered), loc="outside right upper", title="regime")
     fig.suptitle(_title("Regime map: crack regime against load and ℓ0", [m for g in groups.values() for m in g]))
     return fig
 
 
 def regime_table(datasets: Datasets) -> str:
     """Fixed-width table of the regime map's members: H, G0/Gamma0, ell0/xi, regime, regime_v (c_s),
-    regime_d (xi), wavelength_sat (xi), the dataset."""
+    regime_d (xi), wavelength_sat (xi), path_wander (xi), the dataset."""
     columns = (("H [xi]", 8), ("G0/Gamma0", 9), ("ell0/xi", 8), ("regime", 11), ("regime_v [c_s]", 14),
-               ("regime_d [xi]", 13), ("lambda_sat [xi]", 15), ("member", 6))
+               ("regime_d [xi]", 13), ("lambda_sat [xi]", 15), ("wander [xi]", 11), ("member", 6))
     header = " ".join(f"{name:>{width}}" for name, width in columns) + "  dataset"
     lines = [header, "-" * len(header)]
     for ms in regime_groups(datasets).values():
         for m in sorted(ms, key=lambda m: (m.G0, m.ell0)):
             cells = (f"{m.H:.4g}", f"{m.G0:.4g}", f"{m.ell0:.4g}", m.regime, f"{m.value('regime_v'):.4f}",
-                     f"{m.value('regime_d'):.2f}", f"{m.value('wavelength_sat'):.2f}", str(m.index))
+                     f"{m.value('regime_d'):.2f}", f"{m.value('wavelength_sat'):.2f}",
+                     f"{m.value('path_wander'):.3g}", str(m.index))
             lines.append(" ".join(f"{c:>{w}}" for c, (_, w) in zip(cells, columns, strict=True))
                          + f"  {m.source}")
     return "\n".join(lines)

@@ -19,6 +19,7 @@ COLUMNS: tuple[tuple[str, int], ...] = (
     ("v_final [c_s]", 13),
     ("v_max [c_s]", 11),
     ("d [xi]", 9),
+    ("wander [xi]", 11),
     ("E err [%]", 9),
     ("status", 11),
     ("regime", 11),
@@ -35,6 +36,19 @@ def _max_finite(values: np.ndarray) -> float:
     return float(finite.max()) if finite.size else float("nan")
 
 
+def release_samples(v: np.ndarray, window: int = 5) -> int:
+    """Number of leading samples of the start's release transient: those over which v (``window``-sample running
+    mean, c_s) falls. A relaxed or preloaded start's tip first moves as the phase field at the tip settles
+    (1.5-2.4 c_s at the first sample), which is no crack speed; a crack starting from rest has none."""
+    ok = np.isfinite(v)
+    if ok.sum() < window + 1:
+        return 0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.convolve(np.where(ok, v, 0.0), np.ones(window), "valid") / np.convolve(ok, np.ones(window), "valid")
+        rises = np.flatnonzero(np.diff(s) >= 0)
+    return int(rises[0]) if rises.size else 0
+
+
 def _status_words(ds: xr.Dataset) -> list[str]:
     meanings = ds["final_status"].attrs.get("flag_meanings")
     return str(meanings).split() if meanings else list(STATUS_MEANINGS)
@@ -49,6 +63,13 @@ def _regime_word(ds: xr.Dataset, m: int) -> str:
     return words[code] if 0 <= code < len(words) else f"code {code}"
 
 
+def _wander(ds: xr.Dataset, m: int) -> str:
+    """The member's path_wander (xi, torchfrac.analysis.regime); '-' where the dataset has none."""
+    if "path_wander" not in ds or not np.isfinite(float(ds["path_wander"][m])):
+        return "-"
+    return f"{float(ds['path_wander'][m]):.3g}"
+
+
 def _energy_error(ds: xr.Dataset, m: int) -> str:
     """The member's largest |energy_error| (the energy identity's relative error) in %; '-' where none."""
     if "energy_error" not in ds:
@@ -59,11 +80,13 @@ def _energy_error(ds: xr.Dataset, m: int) -> str:
 
 
 def summary_table(ds: xr.Dataset) -> str:
-    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), the energy identity's
-    largest relative error (%, ``energy_error``), status, regime.
+    """Return a fixed-width table: parameters, final/max speed (c_s), distance (xi), the path's largest distance
+    from its starting line (xi, ``path_wander``), the energy identity's largest relative error (%,
+    ``energy_error``), status, regime.
 
-    ``v_max`` is the largest sampled speed while the crack ran as one free tip: before a tip split (the
-    tracker may then jump between branches), a divergence or reaching the end (torchfrac.analysis).
+    ``v_max`` is the largest sampled speed while the crack ran as one free tip: after the start's release
+    transient (:func:`release_samples`) and before a tip split (the tracker may then jump between branches), a
+    divergence or reaching the end (torchfrac.analysis).
     """
     words = _status_words(ds)
     end = np.minimum(analysis_end(ds)[0], free_samples(ds))
@@ -81,8 +104,9 @@ def summary_table(ds: xr.Dataset) -> str:
             f"{int(ds['seed'][m])}",
             f"{100.0 * float(ds['eps_yy'][m]):.4g}",
             f"{_last_finite(v):.4f}",
-            f"{_max_finite(v[:end[m]]):.4f}",
+            f"{_max_finite(v[release_samples(v[:end[m]]):end[m]]):.4f}",
             f"{_last_finite(ds['d'][m].values):.2f}",
+            _wander(ds, m),
             _energy_error(ds, m),
             status,
             _regime_word(ds, m),
