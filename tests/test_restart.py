@@ -290,6 +290,19 @@ def test_resume_with_another_dt_keeps_counting_time_from_the_checkpoint(tmp_path
     assert np.allclose(np.diff(ds.time.values), 0.5)
 
 
+def test_resume_may_switch_the_regularisations_off(tmp_path):
+    """A numerics check from a checkpoint: time.phi_keep and material.void_quench may change on resume, and the
+    resumed run steps without them."""
+    Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0, output__snapshot_times=[])).run()
+    cfg = _cfg(tmp_path / "b/run.nc", time__t_end=1.5, time__phi_keep=0.0, output__snapshot_times=[],
+               resume=str(tmp_path / "a"))
+    cfg.material.void_quench = False
+    sim = Simulation.from_config(cfg)
+    assert not sim.model.void_quench and sim.model.phi_keep == 0.0
+    ds = sim.run()
+    assert sim.t == pytest.approx(1.5) and ds.attrs["void_quench"] == 0
+
+
 def test_resume_accepts_changed_and_missing_diagnostics_keys(tmp_path):
     """diagnostics.* only measure and flag: a checkpoint from before a diagnostics key existed still resumes."""
     Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0, output__snapshot_times=[])).run()

@@ -121,8 +121,10 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
 # Keys that may differ between a checkpoint's config and the config that resumes it. solver.* only picks
 # how the same step is evaluated (eager, fused kernel, torch.compile: results agree to round-off);
 # diagnostics.* only what is measured and flagged (J contour, branch columns, energy watchdog levels), so a
-# checkpoint written before a diagnostics key existed still resumes.
-RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "diagnostics.", "resume")
+# checkpoint written before a diagnostics key existed still resumes. material.void_quench is a regularisation
+# of the scheme like time.phi_keep (it zeroes the momentum of void nodes after each step), so that a numerics
+# check can switch both off from a checkpoint instead of from t = 0.
+RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "diagnostics.", "material.void_quench", "resume")
 
 
 def config_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:

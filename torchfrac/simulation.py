@@ -486,7 +486,8 @@ class Simulation:
             detail = "; ".join(f"{k}: checkpoint {flat_old.get(k, '<absent>')!r}, now {flat_new.get(k, '<absent>')!r}"
                                for k in diff)
             raise ConfigError(f"resume={self.cfg.resume!r}: the checkpoint was written with a different config "
-                              f"({detail}); only output.*, time.*, solver.* and diagnostics.* keys may change on resume")
+                              f"({detail}); only output.*, time.*, solver.*, diagnostics.* keys and "
+                              "material.void_quench may change on resume")
         st = ck["state"]
         self.state = State(**{k: st[k].to(device=self.device, dtype=self.dtype) for k in STATE_FIELDS})
         self.step = int(ck["step"])
