@@ -8,7 +8,9 @@
 # At dt = 0.005 with the limit (0.9 of this grid's phi limit, energy identity off by 10 %, 3 times this run's
 # 3.5 %: hence dt/2 here) noise seeds 0, 1, 2 all oscillate the same way (onset d = 192-209 xi, lambda 15.5-17.4 xi).
 # On the paper's grid the same crack splits in 2 of 3 seeds (fig2_small): the regime moves with the grid. At
-# H = 60.15 on this grid 2.2 tip-splits (d = 245 xi) without oscillating. What it shows: README.
+# H = 60.15 on this grid 2.2 tip-splits (d = 245 xi) without oscillating. On a third grid, Delta = 0.105 xi
+# (dt = 0.00175), the same crack tip-splits at d = 189 xi without oscillating: the oscillation is this grid's, not
+# converged (docs/numerics.md, "A third grid"). What it shows: README.
 defaults:
   - fig2_small
   - _self_

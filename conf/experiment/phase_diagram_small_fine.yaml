@@ -9,7 +9,9 @@
 # grid's regime map"): straight at 2.0 (at H = 20 only by the analysis: its path wanders up to 0.9 xi);
 # oscillating at 2.2 (H = 20: onset d = 132 xi, lambda 12 xi, the member diverges at 963 tau; H = 30: onset
 # d = 194 xi, lambda 14.7 xi by 1000 tau); tip_split at 2.6 (d = 67 xi). The onsets, splits and the H = 30
-# straight crack are the same at dt/4. H = 20.1 is an even number of cells (the run warns). What it shows: README.
+# straight crack are the same at dt/4. H = 20.1 is an even number of cells (the run warns). Not converged in Delta:
+# on Delta = 0.105 xi the H = 20 crack at 2.2 tip-splits at d = 119 xi (docs/numerics.md, "A third grid"), on 0.21
+# and 0.15 it oscillates from d = 155 and 138 xi. What it shows: README.
 defaults:
   - fig2_small_fine
   - _self_
