@@ -218,7 +218,7 @@ def test_regime_map_has_a_panel_per_H_and_the_table_every_member(data):
     wander = {(float(r.split()[0]), float(r.split()[1])): float(r.split()[7]) for r in rows}
     assert wander[(100.0, 1.4)] == pytest.approx(float(data["a.nc"].path_wander[3]), rel=1e-2)
     assert wander[(100.0, 1.4)] > 0.2 and "wander [xi]" in regime_table(data).splitlines()[0]
-    on_line = {name: ds.copy() for name, ds in data.items() if name == "a.nc"}
+    on_line = {"a.nc": data["a.nc"].copy()}
     on_line["a.nc"]["wandered"] = on_line["a.nc"]["wandered"] * 0
     legend = figure_regime_map(on_line).legends[0].get_texts()
     assert [t.get_text() for t in legend] == list(REGIMES)

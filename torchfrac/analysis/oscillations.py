@@ -59,6 +59,7 @@ from torchfrac.analysis._flags import (
     attrs,
     diverged_index,
     first_run,
+    free_samples,
     member_series,
     smoothed_at,
     split_index,
@@ -259,6 +260,12 @@ def analysis_end(ds: xr.Dataset, split_samples: int = 2) -> tuple[np.ndarray, np
         div[m] = -1 if dv is None else dv
         end[m] = min(n if sp is None else sp, n if dv is None else dv)
     return end, split, div
+
+
+def free_end(ds: xr.Dataset, split_samples: int = 2) -> np.ndarray:
+    """Per member the first sample in which its crack no longer ran as one free tip: the split or divergence
+    (:func:`analysis_end`) or the first ``reached_end`` sample, whichever comes first."""
+    return np.minimum(analysis_end(ds, split_samples)[0], free_samples(ds))
 
 
 def oscillations(ds: xr.Dataset, smooth: float = 1.0, prominence: float | None = None, min_amplitude: float = 0.2,

@@ -44,14 +44,13 @@ import xarray as xr
 from torchfrac.analysis._flags import (
     attrs,
     flag_attrs,
-    free_samples,
     member_series,
     smoothed_at,
     status_array,
     status_codes,
     trailing_mean,
 )
-from torchfrac.analysis.oscillations import analysis_end, oscillations, smooth_along
+from torchfrac.analysis.oscillations import analysis_end, free_end, oscillations, smooth_along
 
 REGIMES: tuple[str, ...] = ("arrested", "straight", "oscillating", "tip_split", "diverged")
 """Regime words by their int8 code in ``regime``."""
@@ -105,8 +104,8 @@ def regime(ds: xr.Dataset, osc: xr.Dataset | None = None, min_travel: float = 1.
     arrested_code = status_codes(ds).get("arrested")
     div_t = np.asarray(ds["diverged_time"].values, dtype=np.float64) if "diverged_time" in ds \
         else np.full(ds.sizes["member"], np.nan)
-    end, split, div = analysis_end(ds, split_samples)
-    end = np.minimum(end, free_samples(ds))
+    _, split, div = analysis_end(ds, split_samples)
+    end = free_end(ds, split_samples)
     nm = ds.sizes["member"]
     code = np.full(nm, STRAIGHT, dtype=np.int8)
     where_d, where_t, where_v = (np.full(nm, np.nan) for _ in range(3))

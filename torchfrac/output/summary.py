@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis._flags import free_samples
-from torchfrac.analysis.oscillations import analysis_end
+from torchfrac.analysis.oscillations import free_end
 from torchfrac.output.netcdf import STATUS_MEANINGS
 
 COLUMNS: tuple[tuple[str, int], ...] = (
@@ -89,7 +88,7 @@ def summary_table(ds: xr.Dataset) -> str:
     divergence or reaching the end (torchfrac.analysis).
     """
     words = _status_words(ds)
-    end = np.minimum(analysis_end(ds)[0], free_samples(ds))
+    end = free_end(ds)
     header = " ".join(f"{name:>{width}}" for name, width in COLUMNS)
     lines = [header, "-" * len(header)]
     for m in range(ds.sizes["member"]):
