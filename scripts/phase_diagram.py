@@ -7,7 +7,8 @@
 
 Each argument is a run file, a run directory or a multirun directory (every job's run.nc). The runs are
 opened one by one (a sweep over H cannot be merged along member); a table of H, G0/Gamma0, ell0/xi, regime,
-regime_v (c_s), regime_d (xi), wavelength_sat (xi) and path_wander (xi) is printed and the map drawn
+regime_v (c_s), regime_d (xi), wavelength_sat (xi), path_wander (xi) and a straight member's sub-threshold
+mode (mode_wavelength, mode_amplitude, xi) is printed and the map drawn
 (torchfrac.output.figures.figure_regime_map, as scripts/figures.py does).
 
 ``--t1 T`` analyses every run only on its samples at t <= T tau (torchfrac.analysis.analyse_until: the regime

@@ -218,6 +218,13 @@ def test_regime_map_has_a_panel_per_H_and_the_table_every_member(data):
     wander = {(float(r.split()[0]), float(r.split()[1])): float(r.split()[7]) for r in rows}
     assert wander[(100.0, 1.4)] == pytest.approx(float(data["a.nc"].path_wander[3]), rel=1e-2)
     assert wander[(100.0, 1.4)] > 0.2 and "wander [xi]" in regime_table(data).splitlines()[0]
+    straight_row = next(r for r in rows if r.split()[3] == "straight")
+    assert straight_row.split()[8:10] == ["nan", "nan"]  # a drift and a meander are no regular mode
+    moded = {"a.nc": data["a.nc"].copy()}
+    moded["a.nc"]["mode_wavelength"] = moded["a.nc"]["mode_wavelength"].fillna(13.4)
+    moded["a.nc"]["mode_amplitude"] = moded["a.nc"]["mode_amplitude"].fillna(0.006)
+    row = next(r for r in regime_table(moded).splitlines()[2:] if r.split()[3] == "straight")
+    assert row.split()[8:10] == ["13.40", "0.006"]
     on_line = {"a.nc": data["a.nc"].copy()}
     on_line["a.nc"]["wandered"] = on_line["a.nc"]["wandered"] * 0
     legend = figure_regime_map(on_line).legends[0].get_texts()

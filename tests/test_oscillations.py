@@ -135,11 +135,34 @@ def test_a_straight_noisy_drifting_path_is_straight_with_nan_oscillation_outputs
     osc = oscillations(ds)
     assert (osc.n_cycles.values == 0).all()
     for name in ("onset_d", "onset_time", "v_c", "amplitude_sat", "wavelength_sat", "amplitude_sat_std",
-                 "wavelength_sat_std", "onset_d_err", "onset_time_err", "v_c_err", "amplitude", "wavelength"):
+                 "wavelength_sat_std", "onset_d_err", "onset_time_err", "v_c_err", "amplitude", "wavelength",
+                 "mode_amplitude", "mode_wavelength"):  # noise makes no regular sub-threshold mode either
         assert np.isnan(osc[name].values).all(), name
     reg = regime(ds, osc)
     assert [REGIMES[c] for c in reg.regime.values] == ["straight"] * 3
     assert np.allclose(reg.regime_time.values, T[-1]) and np.allclose(reg.regime_d.values, ds.d.values[:, -1])
+
+
+def test_a_steady_oscillation_below_the_onset_threshold_is_reported_as_the_straight_cracks_mode():
+    """A straight crack with a steady 0.006 xi path oscillation of wavelength 13.4 xi under 1e-3 xi sample noise
+    (fig4a_small_fine's ell0/xi = 0.58 member): mode_amplitude within 10 %, mode_wavelength within 3 % (signal/noise 6), over 10
+    noise seeds; white noise alone (1e-3 to 0.03 xi, 20 seeds each) gives no mode; an oscillating member's
+    mode is NaN (its saturation measures say it)."""
+    x = x_of_t(T)
+    steady = [track(x, 0.006 * np.sin(2 * np.pi * x / 13.4), seed=s, noise=1e-3) for s in range(10)]
+    noise = [track(x, np.zeros(N), seed=s, noise=n) for n in (1e-3, 1e-2, 3e-2) for s in range(20)]
+    ds = dataset(steady + noise + [track(x, path_y(x))])
+    osc = oscillations(ds)
+    reg = regime(ds, osc)
+    assert all(REGIMES[c] == "straight" for c in reg.regime.values[:-1])
+    assert np.abs(osc.mode_amplitude.values[:10] / 0.006 - 1).max() < 0.1
+    assert np.abs(osc.mode_wavelength.values[:10] / 13.4 - 1).max() < 0.03
+    assert (0 < osc.mode_wavelength_std.values[:10]).all() and (osc.mode_wavelength_std.values[:10] < 0.15 * 13.4).all()
+    assert (osc.mode_amplitude_std.values[:10] < 1e-3).all()
+    assert np.isnan(osc.mode_wavelength.values[10:]).all() and np.isnan(osc.mode_amplitude.values[10:]).all()
+    assert float(osc.amplitude_sat[-1]) > 2.0
+    assert osc.mode_wavelength.attrs["units"] == "xi" and "onset threshold" in osc.mode_amplitude.attrs["long_name"]
+    assert np.isnan(oscillations(ds, mode_coherence=0.0).mode_wavelength.values).all()
 
 
 def test_a_path_that_wanders_without_oscillating_is_straight_and_says_how_far_it_wandered():
@@ -287,7 +310,7 @@ def test_analyse_run_round_trips_through_netcdf(tmp_path):
             "amplitude_sat",
             "wavelength_sat", "amplitude_sat_std", "wavelength_sat_std", "n_cycles", "regime", "regime_d",
             "regime_time", "regime_v", "oscillated_before_split", "diverged_later", "path_wander", "path_wander_d",
-            "wandered"} <= set(new)
+            "wandered", "mode_amplitude", "mode_amplitude_std", "mode_wavelength", "mode_wavelength_std"} <= set(new)
     assert all(out[n].dtype != object for n in out.variables)
     out.to_netcdf(tmp_path / "plain.nc")
     write_netcdf(out, tmp_path / "torchfrac.nc")  # the solver's writer: zlib, no fill value on integers

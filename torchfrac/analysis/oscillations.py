@@ -43,6 +43,15 @@ from the tracker's noise and then saturates (amplitude A a few xi, about a tenth
    standard deviations over those cycles (``*_sat_std``); a cycle's amplitude is the mean of its two
    half-cycles'. ``n_cycles`` counts the full cycles from the onset to the last extremum.
 
+8. **Sub-threshold mode** (members without an onset only): a straight crack may carry a steady, regular path
+   oscillation far below the onset's 0.2 xi (a strip mode, the linear instability's precursor). The extrema
+   are found again with the prominence of the noise alone, ``mode_prominence`` = max(4 sigma,
+   ``MODE_PROMINENCE_FLOOR`` = 1e-3 xi), and the last ``n_sat`` full cycles give ``mode_amplitude`` and
+   ``mode_wavelength`` (with ``*_std``) as in 7, reported only where there are ``n_sat`` such cycles and
+   they are regular: the crest-to-crest distances' relative standard deviation is at most
+   ``mode_coherence`` (0.15). Noise alone gives extrema at irregular distances (relative spread about 0.5)
+   and so NaN.
+
 Per sample, ``amplitude`` and ``wavelength`` hold their half-cycle's values on the samples from each
 extremum (included) to the next (excluded), from the onset on; NaN before the onset and after the last
 extremum. A member without an onset gets NaN everywhere and ``n_cycles`` = 0.
@@ -69,6 +78,10 @@ from torchfrac.analysis._flags import (
 
 PROMINENCE_FLOOR = 0.05
 """Smallest default prominence of an extremum (xi)."""
+
+MODE_PROMINENCE_FLOOR = 1e-3
+"""Smallest prominence of an extremum of the sub-threshold mode (xi): a symmetric path (tip_y = 0 to round-off)
+makes none."""
 
 
 def noise_std(y: np.ndarray) -> float:
@@ -188,6 +201,10 @@ class MemberOscillation:
     wavelength_sat: float = float("nan")
     wavelength_sat_std: float = float("nan")
     n_cycles: int = 0
+    mode_amplitude: float = float("nan")
+    mode_amplitude_std: float = float("nan")
+    mode_wavelength: float = float("nan")
+    mode_wavelength_std: float = float("nan")
     extrema: np.ndarray = field(default_factory=lambda: np.array([], dtype=np.int64))
 
 
@@ -195,10 +212,35 @@ def _std(values: np.ndarray) -> float:
     return float(np.std(values, ddof=1)) if values.size >= 2 else float("nan")
 
 
+def last_cycles(xe: np.ndarray, half: np.ndarray, n_cycles: int) -> tuple[np.ndarray, np.ndarray]:
+    """Amplitudes and crest-to-crest wavelengths (xi) of the last ``n_cycles`` full, non-overlapping cycles
+    (extrema k to k+2, ending at the last extremum), from the half-cycle amplitudes ``half``."""
+    starts = xe.size - 3 - 2 * np.arange(n_cycles)
+    return 0.5 * (half[starts] + half[starts + 1]), xe[starts + 2] - xe[starts]
+
+
+def sub_threshold_mode(xs: np.ndarray, ys: np.ndarray, s: np.ndarray, sigma: float, n_sat: int,
+                       coherence: float, fit_fraction: float) -> tuple[float, float, float, float]:
+    """(amplitude, its std, wavelength, its std) in xi of a regular path oscillation below the onset threshold
+    (module doc, 8): the last ``n_sat`` full cycles of the extrema at the noise's prominence, NaN unless
+    there are that many and their crest-to-crest distances spread by at most ``coherence`` (relative)."""
+    nan = (float("nan"),) * 4
+    ext = find_extrema(s, max(MODE_PROMINENCE_FLOOR, 4.0 * sigma))
+    if ext.size < 2 * n_sat + 1:
+        return nan
+    xe, ye = refine_extrema(xs, ys, s, ext, fit_fraction)
+    a = extremum_amplitudes(xe, ye)
+    amp, lam = last_cycles(xe, 0.5 * (a[:-1] + a[1:]), n_sat)
+    if not (np.all(lam > 0) and _std(lam) <= coherence * float(lam.mean())):
+        return nan
+    return float(amp.mean()), _std(amp), float(lam.mean()), _std(lam)
+
+
 def member_oscillation(t: np.ndarray, x: np.ndarray, y: np.ndarray, d: np.ndarray, v: np.ndarray, end: int,
                        smooth: float = 1.0, prominence: float | None = None, min_amplitude: float = 0.2,
                        onset_fraction: float = 0.1, min_half_cycles: int = 4, n_sat: int = 3,
-                       v_samples: int = 5, fit_fraction: float = 0.25) -> MemberOscillation:
+                       v_samples: int = 5, fit_fraction: float = 0.25,
+                       mode_coherence: float = 0.15) -> MemberOscillation:
     """Oscillation measures of one member from its samples before ``end`` (module doc; lengths xi, v c_s)."""
     n = t.size
     out = MemberOscillation(np.full(n, np.nan), np.full(n, np.nan))
@@ -207,11 +249,25 @@ def member_oscillation(t: np.ndarray, x: np.ndarray, y: np.ndarray, d: np.ndarra
         return out
     xs, ys, ds_ = x[idx], y[idx], d[idx]
     s = smooth_along(ys, ds_, smooth)
-    h = max(PROMINENCE_FLOOR, 4.0 * noise_std(ys)) if prominence is None else prominence
+    sigma = noise_std(ys)
+    h = max(PROMINENCE_FLOOR, 4.0 * sigma) if prominence is None else prominence
     ext = find_extrema(s, h)
     out.extrema = idx[ext]
+    onset = _onset_and_saturation(out, t, d, v, idx, xs, ys, s, ext, min_amplitude, onset_fraction,
+                                  min_half_cycles, n_sat, v_samples, fit_fraction)
+    if not onset:
+        (out.mode_amplitude, out.mode_amplitude_std, out.mode_wavelength,
+         out.mode_wavelength_std) = sub_threshold_mode(xs, ys, s, sigma, n_sat, mode_coherence, fit_fraction)
+    return out
+
+
+def _onset_and_saturation(out: MemberOscillation, t: np.ndarray, d: np.ndarray, v: np.ndarray, idx: np.ndarray,
+                          xs: np.ndarray, ys: np.ndarray, s: np.ndarray, ext: np.ndarray, min_amplitude: float,
+                          onset_fraction: float, min_half_cycles: int, n_sat: int, v_samples: int,
+                          fit_fraction: float) -> bool:
+    """Fill ``out``'s onset, per-sample and saturation measures (module doc, 4-7); False where no onset."""
     if ext.size < min_half_cycles + 1:
-        return out
+        return False
     xe, ye = refine_extrema(xs, ys, s, ext, fit_fraction)
     a = extremum_amplitudes(xe, ye)
     half = 0.5 * (a[:-1] + a[1:])
@@ -220,7 +276,7 @@ def member_oscillation(t: np.ndarray, x: np.ndarray, y: np.ndarray, d: np.ndarra
     out.onset_threshold = thr
     k0 = first_run(half >= thr, min_half_cycles)
     if k0 is None:
-        return out
+        return False
     lam = half_cycle_wavelengths(xe, k0)
     samples = idx[ext]
     for k in range(k0, ext.size - 1):
@@ -234,12 +290,10 @@ def member_oscillation(t: np.ndarray, x: np.ndarray, y: np.ndarray, d: np.ndarra
     v_half = v[i0:i1 + 1]
     out.v_c_err = _std(v_half[np.isfinite(v_half)])
     out.n_cycles = (ext.size - 1 - k0) // 2
-    starts = ext.size - 3 - 2 * np.arange(min(n_sat, out.n_cycles))
-    cyc_amp = 0.5 * (half[starts] + half[starts + 1])
-    cyc_lam = xe[starts + 2] - xe[starts]
+    cyc_amp, cyc_lam = last_cycles(xe, half, min(n_sat, out.n_cycles))
     out.amplitude_sat, out.amplitude_sat_std = float(cyc_amp.mean()), _std(cyc_amp)
     out.wavelength_sat, out.wavelength_sat_std = float(cyc_lam.mean()), _std(cyc_lam)
-    return out
+    return True
 
 
 def analysis_end(ds: xr.Dataset, split_samples: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -270,19 +324,20 @@ def free_end(ds: xr.Dataset, split_samples: int = 2) -> np.ndarray:
 
 def oscillations(ds: xr.Dataset, smooth: float = 1.0, prominence: float | None = None, min_amplitude: float = 0.2,
                  onset_fraction: float = 0.1, min_half_cycles: int = 4, n_sat: int = 3, v_samples: int = 5,
-                 fit_fraction: float = 0.25, split_samples: int = 2) -> xr.Dataset:
+                 fit_fraction: float = 0.25, split_samples: int = 2, mode_coherence: float = 0.15) -> xr.Dataset:
     """Onset, amplitude and wavelength of the path oscillations of every member (module doc).
 
     Returns a Dataset with, per member and sample, ``amplitude`` and ``wavelength`` (xi), and per member
     ``onset_d``, ``onset_d_err`` (xi), ``onset_time``, ``onset_time_err`` (tau), ``v_c``, ``v_c_err`` (c_s),
     ``onset_threshold``, ``amplitude_sat``, ``amplitude_sat_std``, ``wavelength_sat``, ``wavelength_sat_std``
-    (xi) and ``n_cycles``.
+    (xi) and ``n_cycles``; for members without an onset the sub-threshold mode ``mode_amplitude``,
+    ``mode_amplitude_std``, ``mode_wavelength``, ``mode_wavelength_std`` (xi; NaN where none is regular).
     """
     t = np.asarray(ds["time"].values, dtype=np.float64)
     x, y, d, v = (member_series(ds, name) for name in ("tip_x", "tip_y", "d", "v"))
     end, _, _ = analysis_end(ds, split_samples)
     members = [member_oscillation(t, x[m], y[m], d[m], v[m], int(end[m]), smooth, prominence, min_amplitude,
-                                  onset_fraction, min_half_cycles, n_sat, v_samples, fit_fraction)
+                                  onset_fraction, min_half_cycles, n_sat, v_samples, fit_fraction, mode_coherence)
                for m in range(ds.sizes["member"])]
 
     def per_member(name: str) -> np.ndarray:
@@ -323,10 +378,23 @@ def oscillations(ds: xr.Dataset, smooth: float = 1.0, prominence: float | None =
             "xi", "standard deviation of the wavelength over those cycles")),
         "n_cycles": ("member", per_member("n_cycles"), attrs(
             "1", "full oscillation cycles from the onset to the last extremum (0: no oscillation)")),
+        "mode_amplitude": ("member", per_member("mode_amplitude"), attrs(
+            "xi", f"amplitude of a regular path oscillation below the onset threshold (members without an onset): "
+                  f"mean over the last {n_sat} full cycles of the extrema at the noise's prominence, "
+                  f"max(4 sigma, {MODE_PROMINENCE_FLOOR} xi); NaN where their crest-to-crest distances spread "
+                  f"by more than {mode_coherence} (relative) or there are fewer cycles")),
+        "mode_amplitude_std": ("member", per_member("mode_amplitude_std"), attrs(
+            "xi", "standard deviation of mode_amplitude over those cycles")),
+        "mode_wavelength": ("member", per_member("mode_wavelength"), attrs(
+            "xi", f"wavelength of that sub-threshold oscillation: mean crest-to-crest distance over the last "
+                  f"{n_sat} full cycles")),
+        "mode_wavelength_std": ("member", per_member("mode_wavelength_std"), attrs(
+            "xi", "standard deviation of mode_wavelength over those cycles")),
     }
     coords = {name: c for name, c in ds.coords.items() if c.dims in (("member",), ("time",))}
     return xr.Dataset(data, coords=coords, attrs={
         "title": "path oscillations (torchfrac.analysis.oscillations)", "smooth": smooth,
         "prominence": "auto" if prominence is None else prominence, "min_amplitude": min_amplitude,
         "onset_fraction": onset_fraction, "min_half_cycles": min_half_cycles, "n_sat": n_sat,
-        "v_samples": v_samples, "fit_fraction": fit_fraction, "split_samples": split_samples})
+        "v_samples": v_samples, "fit_fraction": fit_fraction, "split_samples": split_samples,
+        "mode_coherence": mode_coherence})

@@ -51,7 +51,7 @@ log = logging.getLogger(__name__)
 Datasets = Sequence[xr.Dataset] | Mapping[str, xr.Dataset]
 
 ANALYSIS_VARS = ("amplitude", "wavelength", "onset_d", "onset_time", "v_c", "wavelength_sat",
-                 "wavelength_sat_std", "regime", "path_wander", "wandered")
+                 "wavelength_sat_std", "regime", "path_wander", "wandered", "mode_wavelength", "mode_amplitude")
 """Variables of :func:`torchfrac.analysis.analyse_run` the panels read."""
 
 MAX_BATCH = 4
@@ -620,16 +620,19 @@ def figure_regime_map(datasets: Datasets) -> Figure:
 
 def regime_table(datasets: Datasets) -> str:
     """Fixed-width table of the regime map's members: H, G0/Gamma0, ell0/xi, regime, regime_v (c_s),
-    regime_d (xi), wavelength_sat (xi), path_wander (xi), the dataset."""
+    regime_d (xi), wavelength_sat (xi), path_wander (xi), the sub-threshold mode's wavelength and amplitude
+    of a straight member (xi, ``mode_wavelength``, ``mode_amplitude``), the dataset."""
     columns = (("H [xi]", 8), ("G0/Gamma0", 9), ("ell0/xi", 8), ("regime", 11), ("regime_v [c_s]", 14),
-               ("regime_d [xi]", 13), ("lambda_sat [xi]", 15), ("wander [xi]", 11), ("member", 6))
+               ("regime_d [xi]", 13), ("lambda_sat [xi]", 15), ("wander [xi]", 11), ("mode lambda [xi]", 16),
+               ("mode A [xi]", 11), ("member", 6))
     header = " ".join(f"{name:>{width}}" for name, width in columns) + "  dataset"
     lines = [header, "-" * len(header)]
     for ms in regime_groups(datasets).values():
         for m in sorted(ms, key=lambda m: (m.G0, m.ell0)):
             cells = (f"{m.H:.4g}", f"{m.G0:.4g}", f"{m.ell0:.4g}", m.regime, f"{m.value('regime_v'):.4f}",
                      f"{m.value('regime_d'):.2f}", f"{m.value('wavelength_sat'):.2f}",
-                     f"{m.value('path_wander'):.3g}", str(m.index))
+                     f"{m.value('path_wander'):.3g}", f"{m.value('mode_wavelength'):.2f}",
+                     f"{m.value('mode_amplitude'):.2g}", str(m.index))
             lines.append(" ".join(f"{c:>{w}}" for c, (_, w) in zip(cells, columns, strict=True))
                          + f"  {m.source}")
     return "\n".join(lines)
