@@ -41,6 +41,21 @@ def _same_data(a: xr.Dataset, b: xr.Dataset) -> None:
         assert a[name].equals(b[name]), name
 
 
+def test_resume_keeps_snapshots_taken_off_their_scheduled_times(tmp_path):
+    """dt = 0.0035 makes an output interval of 143 steps (0.5005 tau), so the snapshots scheduled at 1.0 and 1.5
+    tau are taken at the samples 1.001 and 1.5015 tau: a resume from 2 tau keeps them (it lost them when it
+    looked for the scheduled times themselves) and writes the snapshots of the uninterrupted run."""
+    over = {"time__dt": 0.0035, "output__snapshot_times": [1.0, 1.5, 3.0]}
+    Simulation.from_config(_cfg(tmp_path / "full/run.nc", **over)).run()
+    Simulation.from_config(_cfg(tmp_path / "first/run.nc", time__t_end=2.0, **over)).run()
+    Simulation.from_config(_cfg(tmp_path / "second/run.nc", resume=str(tmp_path / "first"), **over)).run()
+    a = xr.open_dataset(tmp_path / "full/run.nc")
+    b = xr.open_dataset(tmp_path / "second/run.nc")
+    assert b.snapshot_time.values[:2] == pytest.approx([1.001, 1.5015])
+    np.testing.assert_array_equal(a.snapshot_time.values, b.snapshot_time.values)
+    np.testing.assert_array_equal(a.phi.values, b.phi.values)
+
+
 def test_checkpoint_resume_is_bitwise_and_rewrites_the_same_series(tmp_path):
     full = Simulation.from_config(_cfg(tmp_path / "full/run.nc"))
     full.run()

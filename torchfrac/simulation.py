@@ -77,6 +77,24 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def _served_snapshots(snaps: list[tuple[float, dict[str, np.ndarray]]], wanted: list[float],
+                      spacing: float) -> list[tuple[float, dict[str, np.ndarray]]] | None:
+    """The snapshots that served the scheduled times ``wanted`` (tau), in order, each once; None if one is missing.
+
+    A run takes a scheduled snapshot at the first sample at or after its time (:meth:`Simulation.run`), and
+    samples lie ``spacing`` apart (whole steps: 0.99925 tau for a 1 tau interval at dt = 0.00175), so a
+    snapshot served time w if it lies in [w, w + spacing]; snapshots nothing scheduled (the end of a run) are
+    left out."""
+    served: list[tuple[float, dict[str, np.ndarray]]] = []
+    for w in wanted:
+        hit = next((s for s in snaps if w - 1e-9 <= s[0] <= w + spacing + 1e-9), None)
+        if hit is None:
+            return None
+        if not served or served[-1] is not hit:
+            served.append(hit)
+    return served
+
+
 class Simulation:
     """A batch of strips advanced together.
 
@@ -523,11 +541,12 @@ class Simulation:
         if not final.is_absolute() and not final.exists():
             final = Path(ck_path).parent / final.name
         candidates = [final, partial_paths(final)[1]]
+        spacing = max(1, round(float(out["interval"]) / float(old_cfg["time"]["dt"]))) * float(old_cfg["time"]["dt"])
         for c in candidates:
             if c.exists():
-                snaps = [s for s in read_snapshots(c, self.t) if any(abs(s[0] - w) < 1e-9 for w in wanted)]
-                if len(snaps) == len(wanted):
-                    return snaps
+                served = _served_snapshots(read_snapshots(c, self.t), wanted, spacing)
+                if served is not None:
+                    return served
         log.warning("resume: snapshots at t = %s tau were not found beside the checkpoint (%s); they are lost",
                     wanted, ", ".join(str(c) for c in candidates))
         return []
