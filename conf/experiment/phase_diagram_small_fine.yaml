@@ -11,7 +11,8 @@
 # d = 194 xi, lambda 14.7 xi by 1000 tau); tip_split at 2.6 (d = 67 xi). The onsets, splits and the H = 30
 # straight crack are the same at dt/4. H = 20.1 is an even number of cells (the run warns). Not converged in Delta:
 # on Delta = 0.105 xi the H = 20 crack at 2.2 tip-splits at d = 119 xi (docs/numerics.md, "A third grid"), on 0.21
-# and 0.15 it oscillates from d = 155 and 138 xi. What it shows: README.
+# and 0.15 it oscillates from d = 155 and 138 xi; there the band lies lower: 2.0 straight, 2.1 oscillating (onset
+# d = 193 xi, lambda 11.8 xi), 2.2 tip_split. What it shows: README.
 defaults:
   - fig2_small_fine
   - _self_
