@@ -77,6 +77,11 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def steps_per_sample(interval: float, dt: float) -> int:
+    """Steps between two samples: the output interval (tau) in whole steps of dt (tau), at least one."""
+    return max(1, round(interval / dt))
+
+
 def _served_snapshots(snaps: list[tuple[float, dict[str, np.ndarray]]], wanted: list[float],
                       spacing: float) -> list[tuple[float, dict[str, np.ndarray]]] | None:
     """The snapshots that served the scheduled times ``wanted`` (tau), in order, each once; None if one is missing.
@@ -541,7 +546,8 @@ class Simulation:
         if not final.is_absolute() and not final.exists():
             final = Path(ck_path).parent / final.name
         candidates = [final, partial_paths(final)[1]]
-        spacing = max(1, round(float(out["interval"]) / float(old_cfg["time"]["dt"]))) * float(old_cfg["time"]["dt"])
+        old_dt = float(old_cfg["time"]["dt"])
+        spacing = steps_per_sample(float(out["interval"]), old_dt) * old_dt
         for c in candidates:
             if c.exists():
                 served = _served_snapshots(read_snapshots(c, self.t), wanted, spacing)
@@ -566,7 +572,7 @@ class Simulation:
         """
         cfg = self.cfg
         rec = self.recorder
-        steps_per_out = max(1, round(cfg.output.interval / self.dt))
+        steps_per_out = steps_per_sample(cfg.output.interval, self.dt)
         ramp_block = max(1, round(RAMP_BLOCK / self.dt))
         sponge_block = max(1, round(SPONGE_BLOCK / self.dt))
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
