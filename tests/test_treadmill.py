@@ -9,7 +9,8 @@ import torchfrac
 from torchfrac.diagnostics import tip_position
 from torchfrac.geometry import GAMMA0_OVER_ECXI, shift_fields, stretched_u
 from torchfrac.materials import uniaxial_energy
-from torchfrac.model import cell_weights, nodal_mass, strain_energy
+from torchfrac.geometry.treadmill import Treadmill
+from torchfrac.model import cell_weights, nodal_mass, phi_rate, strain_energy
 from torchfrac.simulation import Simulation
 
 QUIET = ["output.progress=false", "output.checkpoint_interval=null"]
@@ -122,6 +123,63 @@ def test_a_treadmill_crack_runs_ten_windows():
     assert travelled > 10 * 10.29, travelled
     assert int(ds.final_status.values[0]) == 0 and np.isfinite(ds.G.values[0, 10:]).any()
     assert float(ds.G_steady.values[0, -50:].mean()) * GAMMA0_OVER_ECXI > 0
+
+
+def test_the_sponge_blocks_cover_the_damped_columns_and_the_nodes_their_rate_reaches():
+    rate = np.zeros((2, 40))
+    rate[0, :5] = 1.0
+    rate[1, 30:] = 2.0
+    rate[0, 33] = 0.5  # a member's layer may be narrower: the blocks are the union over members
+    assert Treadmill.sponge_blocks(rate) == [(0, 9, 0, 6), (26, 40, 29, 40)]
+    assert Treadmill.sponge_blocks(rate[:, :20] * 0) == []
+    assert Treadmill.sponge_blocks(np.ones((1, 12))) == [(0, 12, 0, 12)]
+    near = np.zeros((1, 40))
+    near[0, [3, 12]] = 1.0  # slices 8 columns apart would overlap: one block
+    assert Treadmill.sponge_blocks(near) == [(0, 17, 2, 14)]
+
+
+def _whole_field_absorb(m, s, gamma, dt_block):
+    """The end layers' damping recomputed on the whole field: the momentum damped, the phi-rate of the new
+    momentum at every node, the kinetic energy removed (e_c xi^2, [B])."""
+    f = torch.exp(-gamma * dt_block)
+    _, _, dg_c = cell_weights(m, s.phi)
+    M = nodal_mass(m, cell_weights(m, s.phi)[1])
+    ke = (s.p * s.p).sum(dim=1, keepdim=True) / M
+    removed = ((1.0 - f * f) * ke).sum(dim=(1, 2, 3)) / (2.0 * m.ec.view(-1) * m.beta.view(-1) ** 2)
+    p = s.p * f
+    return p, phi_rate(m, s.phi, p / M, s.strain, dg_c), removed
+
+
+def test_the_sponge_damps_only_its_columns_and_matches_the_whole_field_recomputation():
+    """The absorb works on column slices around the end layers: there it gives the whole field's momentum and
+    phi-rate (float64 round-off), everywhere else it leaves the state as the step left it, and it removes the
+    same kinetic energy. Two members with different beta (so different damping rates), a running crack."""
+    sim = Simulation.from_config(torchfrac.compose([*QUIET, *NARROW, "geometry=treadmill", "geometry.W=41.16",
+                                                    "dtype=float64", "time.t_end=12", "material.beta=[0.28,0.4]"]))
+    sim.run()
+    m, s = sim.model, sim.state
+    gamma = torch.as_tensor(sim.geometry.sponge_rate(sim.grid, sim.beta)).view(2, 1, 1, -1)
+    n = 50
+    p_ref, rate_ref, removed_ref = _whole_field_absorb(m, s, gamma, n * sim.dt)
+    e_tm = sim.treadmill_energy.copy()
+    sim._absorb(n)
+    new = sim.state
+    blocks = sim.geometry.sponge_blocks(sim.geometry.sponge_rate(sim.grid, sim.beta))
+    assert len(blocks) == 2 and blocks[0][0] == 0 and blocks[1][1] == sim.grid.nx
+    touched = torch.zeros(sim.grid.nx, dtype=torch.bool)
+    for _, _, w0, w1 in blocks:
+        touched[w0:w1] = True
+    assert float(s.p[..., touched].abs().max()) > 1e-4  # the layers hold momentum to damp
+    assert torch.equal(new.p, p_ref)
+    scale = float(rate_ref.abs().max())
+    assert torch.allclose(new.rate[..., touched], rate_ref[..., touched], rtol=0, atol=1e-12 * scale)
+    assert torch.equal(new.rate[..., ~touched], s.rate[..., ~touched])  # the step's own rate, untouched
+    # ... which is what the whole field's recomputation gives there (the momentum did not change)
+    assert torch.allclose(s.rate[..., ~touched], rate_ref[..., ~touched], rtol=0, atol=1e-9 * scale)
+    for f in ("u", "phi", "force", "strain", "dissipated"):
+        assert torch.equal(getattr(new, f), getattr(s, f)), f
+    removed = e_tm - sim.treadmill_energy
+    assert removed.min() > 0 and np.allclose(removed, removed_ref.numpy(), rtol=1e-12, atol=0)
 
 
 @pytest.mark.heavy

@@ -97,7 +97,7 @@ class DiagnosticsConfig:
 @dataclass
 class GridConfig:
     dx: float = 0.21
-    stencil: str = "conv"
+    stencil: str = "shift"
 
 
 @dataclass

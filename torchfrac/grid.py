@@ -8,10 +8,12 @@ xi.
 Every spatial derivative is a 2x2 convolution from nodes to cells, and every
 divergence is its exact transpose with the same kernel, so forces computed
 with them are exact gradients of the discrete energy. Two interchangeable
-evaluations of the same kernels (``grid.stencil``): ``conv`` (``conv2d`` /
-``conv_transpose2d``, the default) and ``shift`` (the kernel's non-zero taps
-applied as shifted slices, which torch.compile can fuse with the pointwise
-work around them). Tests check both agree and are exact transposes.
+evaluations of the same kernels (``grid.stencil``): ``shift`` (the default:
+the kernel's non-zero taps applied as shifted slices, which torch.compile can
+also fuse with the pointwise work around them) and ``conv`` (``conv2d`` /
+``conv_transpose2d``, whose transposed convolution is 5-50 times slower on
+CPU with torch 2.13, docs/numerics.md). Tests check both agree and are
+exact transposes.
 """
 
 from __future__ import annotations
@@ -81,10 +83,10 @@ class Stencils:
     edge2: torch.Tensor
     avg: torch.Tensor
     dx: float = 1.0
-    backend: str = "conv"
+    backend: str = "shift"
 
     @staticmethod
-    def build(dx: float, dtype: torch.dtype, device: str | torch.device, backend: str = "conv") -> Stencils:
+    def build(dx: float, dtype: torch.dtype, device: str | torch.device, backend: str = "shift") -> Stencils:
         if backend not in STENCIL_BACKENDS:
             raise ConfigError(f"grid.stencil={backend!r} is unknown; allowed: {list(STENCIL_BACKENDS)}")
         k = torch.tensor(_EDGE_KERNELS, dtype=torch.float64).unsqueeze(1) / dx

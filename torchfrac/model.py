@@ -258,7 +258,7 @@ def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: s
                j_guard: float = 0.1,
                residual: float = 1e-6, void_quench: bool = True, phi_keep: float = 0.5,
                free: torch.Tensor | None = None,
-               stencil: str = "conv",
+               stencil: str = "shift",
                dtype: torch.dtype = torch.float64, device: str | torch.device = "cpu") -> Model:
     """Build a Model; ``ec`` and ``beta`` are per-member sequences (length B)."""
     get_material(elasticity)

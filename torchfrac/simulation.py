@@ -8,6 +8,7 @@ window. Recording (series, status, snapshots, streams) lives in :mod:`torchfrac.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -424,19 +425,34 @@ class Simulation:
 
     def _absorb(self, n_steps: int) -> None:
         """Treadmill: damp the momentum in the absorbing end layers over ``n_steps`` steps; count the kinetic
-        energy removed in ``treadmill_energy`` (torchfrac.geometry.treadmill)."""
+        energy removed in ``treadmill_energy`` (torchfrac.geometry.treadmill).
+
+        Only the layers' columns are touched: the momentum and the phi-rate are recomputed on column slices
+        around them (``Treadmill.sponge_blocks``), which gives what the whole field's recomputation gives there
+        and leaves every other node as the step left it."""
         if getattr(self, "_sponge", None) is None:
             rate = self.geometry.sponge_rate(self.grid, self.beta)
-            self._sponge = torch.as_tensor(rate, dtype=self.dtype, device=self.device).view(len(self.members), 1, 1, -1)
+            B = len(self.members)
+            self._sponge = [(c0, c1, w0, w1, torch.as_tensor(rate[:, c0:c1], dtype=self.dtype,
+                                                             device=self.device).view(B, 1, 1, -1))
+                            for c0, c1, w0, w1 in self.geometry.sponge_blocks(rate)]
         s, model = self.state, self.model
-        f = torch.exp(-self._sponge * (n_steps * self.dt))
-        _, g_c, dg_c = cell_weights(model, s.phi)
-        M = nodal_mass(model, g_c)
-        ke = (s.p * s.p).sum(dim=1, keepdim=True) / M
-        removed = ((1.0 - f * f) * ke).sum(dim=(1, 2, 3)) / (2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
-        p = s.p * f
-        rate = phi_rate(model, s.phi, p / M, s.strain, dg_c)
+        p, rate = s.p.clone(), s.rate.clone()
+        removed = torch.zeros(len(self.members), dtype=self.dtype, device=self.device)
+        for c0, c1, w0, w1, gamma in self._sponge:
+            f = torch.exp(-gamma * (n_steps * self.dt))
+            phi, pb = s.phi[..., c0:c1], s.p[..., c0:c1]
+            _, g_c, dg_c = cell_weights(model, phi)
+            M = nodal_mass(model, g_c)
+            ke = (pb * pb).sum(dim=1, keepdim=True) / M
+            removed = removed + ((1.0 - f * f) * ke).sum(dim=(1, 2, 3))
+            pb = pb * f
+            r = phi_rate(dataclasses.replace(model, area=model.area[..., c0:c1]), phi, pb / M,
+                         s.strain[..., c0 : c1 - 1], dg_c)
+            p[..., w0:w1] = pb[..., w0 - c0 : w1 - c0]
+            rate[..., w0:w1] = r[..., w0 - c0 : w1 - c0]
         self.state = s.replace(p=p, rate=rate)
+        removed = removed / (2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
         self.treadmill_energy = self.treadmill_energy - removed.double().cpu().numpy()
 
     def _freeze(self, members: np.ndarray) -> None:

@@ -43,6 +43,9 @@ import torch
 from torchfrac.geometry.strip import Strip
 from torchfrac.grid import Grid
 
+SPONGE_HALO = 4
+"""Columns a sponge block's slice extends beyond the damped columns (:meth:`Treadmill.sponge_blocks`)."""
+
 
 @dataclass(frozen=True)
 class Treadmill(Strip):
@@ -60,6 +63,27 @@ class Treadmill(Strip):
         x = np.arange(grid.nx) * grid.dx
         ramp = np.clip(1.0 - x / L, 0.0, None) ** 2 + np.clip(1.0 - (grid.W - x) / L, 0.0, None) ** 2
         return self.sponge_strength * np.asarray(beta, dtype=np.float64)[:, None] / L * ramp[None, :]
+
+    @staticmethod
+    def sponge_blocks(rate: np.ndarray, halo: int = SPONGE_HALO) -> list[tuple[int, int, int, int]]:
+        """Column blocks of the damped layers for ``rate`` ``[B, nx]``: ``(c0, c1, w0, w1)`` per block.
+
+        Damping the momentum of the columns where ``rate > 0`` changes the phi-rate at those nodes and one
+        node beyond (the rate reads the velocity of the neighbouring nodes). So ``[w0, w1)`` is a run of
+        damped columns widened by one on each side, and ``[c0, c1)`` that widened by ``halo - 1`` more: the
+        phi-rate of a column slice ``[c0, c1)`` is exact on ``[w0, w1)`` (its stencil, through the lumped mass
+        of the cells around the velocity's nodes, reaches 3 columns out). Runs whose slices would touch are
+        merged. Empty when nothing is damped.
+        """
+        nx = rate.shape[-1]
+        cols = np.flatnonzero((np.asarray(rate) > 0).any(axis=0))
+        runs: list[list[int]] = []
+        for c in cols:
+            if runs and c - runs[-1][1] <= 2 * halo + 1:
+                runs[-1][1] = int(c)
+            else:
+                runs.append([int(c), int(c)])
+        return [(max(0, a - halo), min(nx, b + 1 + halo), max(0, a - 1), min(nx, b + 2)) for a, b in runs]
 
     def window_x(self, grid: Grid) -> float:
         """x (xi, window frame) where the tip is kept."""
