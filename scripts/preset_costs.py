@@ -2,6 +2,7 @@
 
     python scripts/preset_costs.py                          # every *_small preset, all cores
     python scripts/preset_costs.py fig3b_small figS2_small --threads 1 --probe 20
+    python scripts/preset_costs.py fig2_small --override time.dt=0.0025   # an override on every job
 
 For each preset, and for each job of its sweep (``hydra.sweeper.params``, comma lists), the script builds the
 run as ``torchfrac-run experiment=NAME`` would (the in-process start memo off, so the static relaxation is
@@ -88,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: all cores)")
     ap.add_argument("--warm", type=float, default=8.0, help="tau run before the clock (the ramp, first samples)")
     ap.add_argument("--probe", type=float, default=10.0, help="tau timed")
+    ap.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                    help="a config override added to every job (repeatable)")
     args = ap.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -99,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         jobs = sweep_jobs(name)
-        rows = [(job, time_job(name, job, args.warm, args.probe)) for job in jobs]
+        rows = [(job, time_job(name, [*job, *args.override], args.warm, args.probe)) for job in jobs]
         total = sum(r["wall"] for _, r in rows) / 60
         for i, (job, r) in enumerate(rows):
             print(f"| {name} | {' '.join(job) or '-'} | {r['members']} x {r['nodes'] / 1e3:.0f}k | {r['dt']:g} "

@@ -8,8 +8,8 @@ from helpers import kernels_required
 import torchfrac
 from torchfrac.diagnostics import tip_position
 from torchfrac.geometry import GAMMA0_OVER_ECXI, shift_fields, stretched_u
-from torchfrac.materials import uniaxial_energy
 from torchfrac.geometry.treadmill import Treadmill
+from torchfrac.materials import uniaxial_energy
 from torchfrac.model import cell_weights, nodal_mass, phi_rate, strain_energy
 from torchfrac.simulation import Simulation
 
