@@ -27,8 +27,6 @@ import sys
 import time
 from pathlib import Path
 
-os.environ["TORCHFRAC_START_CACHE"] = "0"  # pay each relaxation as a fresh run does
-
 import torch
 from hydra import compose as h_compose
 from hydra import initialize_config_dir
@@ -92,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
                     help="a config override added to every job (repeatable)")
     args = ap.parse_args(argv)
+    os.environ["TORCHFRAC_START_CACHE"] = "0"  # pay each relaxation as a fresh run does
     if args.threads:
         torch.set_num_threads(args.threads)
     names = args.presets or sorted(p.stem for p in (Path(CONF_DIR) / "experiment").glob("*_small*.yaml"))

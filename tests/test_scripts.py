@@ -116,7 +116,7 @@ def test_ensemble_counts_regimes_of_a_seed_batch_and_a_merged_solo_run(tmp_path,
     assert script.main([str(tmp_path / "batch"), "--over", "nothing"]) == 2
 
 
-def test_preset_costs_lists_a_presets_sweep_jobs_and_predicts_a_jobs_wall_time(capsys):
+def test_preset_costs_lists_a_presets_sweep_jobs_and_predicts_a_jobs_wall_time(capsys, monkeypatch):
     costs = load_script("preset_costs")
     assert costs.sweep_jobs("phase_diagram_small_fine") == [["geometry.H=20.1"], ["geometry.H=30.15"]]
     assert costs.sweep_jobs("fig2_small") == [[]]
@@ -126,6 +126,7 @@ def test_preset_costs_lists_a_presets_sweep_jobs_and_predicts_a_jobs_wall_time(c
     assert r["members"] == 2 and r["steps"] == 8000 and r["t_end"] == 40.0
     # start + 0.5 tau warm + 1 tau timed, and the 38.5 tau left at the timed rate
     assert r["wall"] > r["start"] + 38.5 * r["s_per_tau"] and r["cups"] > 0
+    monkeypatch.setenv("TORCHFRAC_START_CACHE", "1")  # main turns the start memo off: undone after the test
     assert costs.main(["f_one_small", "--warm", "0.5", "--probe", "1", *[f"--override={o}" for o in tiny]]) == 0
     out = capsys.readouterr().out
     row = [line for line in out.splitlines() if line.startswith("| f_one_small |")]
