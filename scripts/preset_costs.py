@@ -28,14 +28,11 @@ import time
 from pathlib import Path
 
 import torch
-from hydra import compose as h_compose
-from hydra import initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from torchfrac.config import CONF_DIR, register_configs, resolve
+from torchfrac.config import CONF_DIR, compose, resolve
 from torchfrac.simulation import Simulation
 
 QUIET = ["output.progress=false", "output.summary=false", "output.path=null", "output.plot=false"]
@@ -43,11 +40,7 @@ QUIET = ["output.progress=false", "output.summary=false", "output.path=null", "o
 
 def sweep_jobs(name: str) -> list[list[str]]:
     """The override lists of a preset's sweep (the cartesian product of its comma lists), [[]] without one."""
-    register_configs()
-    if GlobalHydra.instance().is_initialized():
-        GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = h_compose(config_name="config", overrides=[f"experiment={name}"], return_hydra_config=True)
+    cfg = compose([f"experiment={name}"], return_hydra_config=True)
     params = cfg.hydra.sweeper.get("params")
     params = OmegaConf.to_container(params) if params is not None else {}
     jobs: list[list[str]] = [[]]
@@ -58,9 +51,7 @@ def sweep_jobs(name: str) -> list[list[str]]:
 
 def time_job(name: str, job: list[str], warm: float, probe: float) -> dict[str, float]:
     """Build and run one job to warm + probe tau; return its timings and the predicted wall time (s)."""
-    import torchfrac
-
-    cfg = torchfrac.compose([f"experiment={name}", *job, *QUIET])
+    cfg = compose([f"experiment={name}", *job, *QUIET])
     t0 = time.perf_counter()
     sim = Simulation(resolve(cfg))
     start = time.perf_counter() - t0
@@ -85,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("presets", nargs="*", help="preset names (default: every *_small preset)")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: all cores)")
-    ap.add_argument("--warm", type=float, default=8.0, help="tau run before the clock (the ramp, first samples)")
+    ap.add_argument("--warm", type=float, default=6.0, help="tau run before the clock (the ramp, first samples)")
     ap.add_argument("--probe", type=float, default=10.0, help="tau timed")
     ap.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
                     help="a config override added to every job (repeatable)")

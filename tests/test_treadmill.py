@@ -142,8 +142,8 @@ def _whole_field_absorb(m, s, gamma, dt_block):
     """The end layers' damping recomputed on the whole field: the momentum damped, the phi-rate of the new
     momentum at every node, the kinetic energy removed (e_c xi^2, [B])."""
     f = torch.exp(-gamma * dt_block)
-    _, _, dg_c = cell_weights(m, s.phi)
-    M = nodal_mass(m, cell_weights(m, s.phi)[1])
+    _, g_c, dg_c = cell_weights(m, s.phi)
+    M = nodal_mass(m, g_c)
     ke = (s.p * s.p).sum(dim=1, keepdim=True) / M
     removed = ((1.0 - f * f) * ke).sum(dim=(1, 2, 3)) / (2.0 * m.ec.view(-1) * m.beta.view(-1) ** 2)
     p = s.p * f

@@ -403,8 +403,10 @@ def resolve(cfg: Any) -> Resolved:
     return Resolved(cfg=cfg, members=members)
 
 
-def compose(overrides: list[str] | None = None, config_name: str = "config") -> DictConfig:
-    """Compose the packaged Hydra config with command-line style overrides (no Hydra runtime)."""
+def compose(overrides: list[str] | None = None, config_name: str = "config",
+            return_hydra_config: bool = False) -> DictConfig:
+    """Compose the packaged Hydra config with command-line style overrides (no Hydra runtime); with
+    ``return_hydra_config`` the ``hydra`` node (launcher, sweeper params) is kept in the result."""
     from hydra import compose as h_compose
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
@@ -413,5 +415,6 @@ def compose(overrides: list[str] | None = None, config_name: str = "config") -> 
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = h_compose(config_name=config_name, overrides=list(overrides or []))
+        cfg = h_compose(config_name=config_name, overrides=list(overrides or []),
+                        return_hydra_config=return_hydra_config)
     return cfg
