@@ -3,7 +3,8 @@
     python scripts/compare_runs.py base=outputs/explore/H40n2:1 dt4=outputs/explore/f2dt4 -o compare.png \
         [--t0 600] [--t1 1350]
 
-Each argument is ``LABEL=PATH[:MEMBER]`` (PATH a run.nc or a run directory, MEMBER the batch index, default 0).
+Each argument is ``LABEL=PATH[:MEMBER]`` (PATH a run.nc, a run.partial.nc or a run directory, MEMBER the batch
+index, default 0).
 Prints, per run, the regime (torchfrac.analysis over the common time range, so that every run is judged on the
 same stretch), the split or onset time, distance (xi) and speed (c_s), the mean v (c_s) and max |tip_y| (xi) over
 [t0, t1] tau, and the largest |energy_error|; draws tip_y, v and energy_error against t (tau) for all runs.
@@ -19,7 +20,8 @@ import numpy as np
 import xarray as xr
 
 from torchfrac.analysis import oscillations, regime
-from torchfrac.diagnostics.energies import energy_balance, energy_error
+from torchfrac.derived import energy_balance, energy_error
+from torchfrac.output.collect import open_run, run_file
 
 
 def parse_run(arg: str) -> tuple[str, Path, int]:
@@ -29,7 +31,7 @@ def parse_run(arg: str) -> tuple[str, Path, int]:
     label, rest = arg.split("=", 1)
     path, member = (rest.rsplit(":", 1) if ":" in rest and rest.rsplit(":", 1)[1].isdigit() else (rest, "0"))
     p = Path(path)
-    return label, (p / "run.nc" if p.is_dir() else p), int(member)
+    return label, ((run_file(p) or p / "run.nc") if p.is_dir() else p), int(member)
 
 
 def member_series(ds: xr.Dataset, member: int) -> xr.Dataset:
@@ -68,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"compare_runs: {e}", file=sys.stderr)
         return 2
-    members = [(label, member_series(xr.open_dataset(p), m)) for label, p, m in runs]
+    members = [(label, member_series(open_run(p), m)) for label, p, m in runs]
     t1 = a.t1 if a.t1 is not None else min(float(one.time[-1]) for _, one in members)
     members = [(label, one.sel(time=slice(None, t1))) for label, one in members]
     print(f"regime over t <= {t1:g} tau; mean v and max |tip_y| over t = {a.t0:g}-{t1:g} tau")

@@ -3,8 +3,8 @@
     python scripts/figures.py outputs/2026-12-16/10-00-00/run.nc -o figures
     python scripts/figures.py sweep.nc centred/run.nc multirun/*/run.nc -o figures
 
-Each argument is a NetCDF file of a run, a merged sweep (scripts/collect.py) or a run of a sweep; runs at
-different H go to different panels. Every figure the data allow is written to OUT_DIR (fig2c.png, fig2d.png,
+Each argument is a NetCDF file of a run (run.nc, or the run.partial.nc of a run in progress), a merged sweep
+(scripts/collect.py) or a run of a sweep; runs at different H go to different panels. Every figure the data allow is written to OUT_DIR (fig2c.png, fig2d.png,
 fig3.png, fig4a.png, figS4.png, figS2.png, fig2a.png, regime_map.png); the others are listed with what they
 lack. Datasets without the oscillation and regime variables get them from torchfrac.analysis.analyse_run.
 """
@@ -16,8 +16,7 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
-import xarray as xr
-
+from torchfrac.output.collect import open_run
 from torchfrac.output.figures import draw_figures
 
 
@@ -33,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     skipped: dict[str, str] = {}
     with ExitStack() as stack:
-        datasets = {str(p): stack.enter_context(xr.open_dataset(p)) for p in a.datasets}
+        datasets = {str(p): stack.enter_context(open_run(p, load=False)) for p in a.datasets}
         written = draw_figures(datasets, a.out_dir, skipped)
     for path in written:
         print(f"wrote {path}")

@@ -5,7 +5,8 @@
     python scripts/phase_diagram.py runA runB/run.nc sweep.nc
     python scripts/phase_diagram.py runA runB --t1 900 -o regime_map.png
 
-Each argument is a run file, a run directory or a multirun directory (every job's run.nc). The runs are
+Each argument is a run file, a run directory or a multirun directory (every job's run.nc, or its
+run.partial.nc while the job runs or after it died: torchfrac.output.collect.open_run). The runs are
 opened one by one (a sweep over H cannot be merged along member); a table of H, G0/Gamma0, ell0/xi, regime,
 regime_v (c_s), regime_d (xi), wavelength_sat (xi), path_wander (xi) and a straight member's sub-threshold
 mode (mode_wavelength, mode_amplitude, xi) is printed and the map drawn
@@ -23,10 +24,8 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
-import xarray as xr
-
 from torchfrac.analysis import analyse_until
-from torchfrac.output.collect import MergeError, find_runs
+from torchfrac.output.collect import MergeError, find_runs, open_run
 from torchfrac.output.figures import DPI, MissingData, figure_regime_map, prepare, regime_table
 
 
@@ -44,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"phase_diagram: {e}", file=sys.stderr)
         return 2
     with ExitStack() as stack:
-        opened = {str(f): stack.enter_context(xr.open_dataset(f)) for f in files}
+        opened = {str(f): stack.enter_context(open_run(f, load=False)) for f in files}
         if a.t1 is not None:
             opened = {name: analyse_until(ds, a.t1) for name, ds in opened.items()}
         datasets = prepare(opened)

@@ -132,8 +132,8 @@ def test_mass_is_lumped_from_the_stiffness_weights():
 def test_seed_profile_solves_its_ode():
     import numpy as np
 
+    from torchfrac.derived import _profile_slope
     from torchfrac.geometry import crack_profile, profile_distance
-    from torchfrac.geometry.loading import _profile_slope
 
     r = np.linspace(0.0, 8.0, 8001)
     phi = crack_profile(r)

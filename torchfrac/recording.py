@@ -14,9 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from torchfrac.diagnostics.energies import energy_balance, energy_error
-from torchfrac.diagnostics.jintegral import energy_release_rate
-from torchfrac.geometry.loading import GAMMA0_OVER_ECXI
+from torchfrac.derived import derive_series
 
 RUNNING, ARRESTED, REACHED_END, DIVERGED, TIP_SPLIT = 0, 1, 2, 3, 4
 STATUS_NAMES = ("running", "arrested", "reached_end", "diverged", "tip_split")
@@ -108,8 +106,14 @@ class Recorder:
         self.last_tip = (tx, ty)
         self.series.add(t, vals, self.status)
         if self.streams is not None:
-            self.streams.sample(t, vals, self.status)
+            self.streams.sample(t, vals, self.status, self.member_state())
         return vals
+
+    def member_state(self) -> dict[str, np.ndarray]:
+        """Per member [B]: ``diverged_time`` and the split record (``split_time``, ``split_d``, ``split_y``,
+        ``split_side``) as known now; NaN (0 for split_side) where it has not happened."""
+        return {"diverged_time": self.diverged_time, "split_time": self.split_time, "split_d": self.split_d,
+                "split_y": self.split_y, "split_side": self.split_side}
 
     def _update_split(self, t: float, values: dict[str, np.ndarray]) -> None:
         """Count consecutive samples with two or more branches; confirm a split after ``split_samples``."""
@@ -171,15 +175,17 @@ class Recorder:
 
     # streams ------------------------------------------------------------------------
     def open_streams(self, path: str, members: dict[str, np.ndarray], x: np.ndarray, y: np.ndarray,
-                     config_yaml: str, names: tuple[str, ...]) -> None:
+                     config_yaml: str, names: tuple[str, ...], run_attrs: dict[str, object] | None = None) -> None:
         """Stream every record (and snapshot) to ``*.partial.nc`` files beside ``path``, starting with those
-        recorded so far."""
+        recorded so far (with the member state as known now), the run's global attributes ``run_attrs``
+        in the series stream."""
         from torchfrac.output.netcdf import SERIES_ATTRS
         from torchfrac.output.stream import RunStreams
 
-        self.streams = RunStreams(path, members, x, y, config_yaml, SERIES_ATTRS, names)
+        self.streams = RunStreams(path, members, x, y, config_yaml, SERIES_ATTRS, names, run_attrs)
+        state = self.member_state()
         for i, (t, st) in enumerate(zip(self.series.time, self.series.status)):
-            self.streams.sample(t, {k: v[i] for k, v in self.series.rows.items()}, st)
+            self.streams.sample(t, {k: v[i] for k, v in self.series.rows.items()}, st, state)
         for t, fields in self.snapshots:
             self.streams.snapshot(t, fields)
 
@@ -228,22 +234,8 @@ class Recorder:
     # arrays for the dataset ---------------------------------------------------------
     def arrays(self, beta: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
         """``(time [T], series {name: [B, T]}, status [B, T])`` with the derived series: speeds (c_s, central
-        differences in time, one-sided at the ends) and G, G_steady (Gamma_0) from the contour parts."""
+        differences in time, one-sided at the ends), G, G_steady (Gamma_0) and the rest of
+        :func:`torchfrac.derived.derive_series`."""
         t = np.asarray(self.series.time)
-        s = {k: np.stack(v, axis=1) for k, v in self.series.rows.items()}
-        cs = np.asarray(beta, dtype=np.float64)[:, None]
-
-        def rate(x):
-            return np.gradient(x, t, axis=1) if len(t) >= 2 else np.zeros_like(x)
-
-        vx, vy = rate(s["tip_x"]), rate(s["tip_y"])  # xi/tau
-        s.update(vx=vx / cs, vy=vy / cs, v=np.hypot(vx, vy) / cs)
-        G, Gs = energy_release_rate(s, vx, vy, v_min=1e-3 * float(np.min(cs)))
-        s.update(G=G / GAMMA0_OVER_ECXI, G_steady=Gs / GAMMA0_OVER_ECXI)
-        if {"total_energy", "ramp_work", "treadmill_energy"} <= s.keys():
-            E = energy_balance(s["total_energy"], s["ramp_work"], s["treadmill_energy"])
-            s["energy_error"] = energy_error(E, E[:, :1])
-        if "left_tip_x" in s:
-            s["left_v"] = np.hypot(rate(s["left_tip_x"]), rate(s["left_tip_y"])) / cs
-            s["crack_length"] = s["tip_x"] - s["left_tip_x"]
+        s = derive_series(t, {k: np.stack(v, axis=1) for k, v in self.series.rows.items()}, beta)
         return t, s, np.stack(self.series.status, axis=1)

@@ -24,6 +24,7 @@ from omegaconf import OmegaConf
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
+from torchfrac.derived import split_speed
 from torchfrac.diagnostics import energies, energy_balance, energy_error, finite_members
 from torchfrac.diagnostics.probe import probe
 from torchfrac.diagnostics.tip import tip_position
@@ -48,9 +49,6 @@ from torchfrac.stability import WAKE_STRETCH, check_dt, dt_limits, wake_dt_limit
 from torchfrac.start_cache import cached
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import init_fn
-
-SPLIT_V_SAMPLES = 5
-"""split_v: the mean speed over this many samples ending at split_time (the tracker may jump after it)."""
 
 __all__ = ["DIVERGED", "REACHED_END", "RUNNING", "STATE_FIELDS", "STATUS_NAMES", "TIP_SPLIT", "Simulation", "save",
            "simulate"]
@@ -668,7 +666,7 @@ class Simulation:
             return
         x, y = self.grid.coords()
         self.recorder.open_streams(self.cfg.output.path, self._member_coords(), x.numpy(), y.numpy(),
-                                   OmegaConf.to_yaml(self.cfg, resolve=True), self._sampled_names())
+                                   OmegaConf.to_yaml(self.cfg, resolve=True), self._sampled_names(), self.run_attrs())
 
     def _finish(self):
         """Build the Dataset; with an output path write the complete file (and PNG), then drop the streams."""
@@ -690,21 +688,9 @@ class Simulation:
             "eps_yy": self.eps,
         }
 
-    def dataset(self):
-        """The run so far as an xarray Dataset (see README for the schema), with its oscillations and regime
-        (:func:`torchfrac.analysis.analyse_run`)."""
-        from torchfrac.analysis import analyse_run
-        from torchfrac.analysis._flags import trailing_mean
-        from torchfrac.output import RunRecord, build_dataset
-
-        t, series, status = self.recorder.arrays(self.beta)
-        snaps = None
-        shots = self.recorder.snapshots
-        if shots:
-            x, y = self.grid.coords()
-            snaps = {"time": np.array([s[0] for s in shots]), "x": x.numpy(), "y": y.numpy()}
-            for k in ("phi", "strain_energy", "ux", "uy", "window_offset"):
-                snaps[k] = np.stack([s[1][k] for s in shots])
+    def run_attrs(self) -> dict[str, object]:
+        """The run's global attributes apart from its status (grid, scheme, numerics, start, command), as written
+        into run.nc and into the partial stream."""
         cfg = self.cfg
         attrs = {
             "geometry": self.geometry.kind,
@@ -719,23 +705,36 @@ class Simulation:
             "init_start": cfg.init.start, "init_preload": cfg.init.preload, "init_ramp_time": cfg.init.ramp_time,
             "relax_iterations": int(self.relax_info["iterations"]),
             "command": " ".join(sys.argv),
-            "run_status": self.run_status,
-            "steps": int(self.step),
         }
         if self.geometry.moving_window:
             attrs["tip_window"] = self.geometry.tip_window
         if self.resumed_from:
             attrs["resumed_from"] = self.resumed_from
+        return attrs
+
+    def dataset(self):
+        """The run so far as an xarray Dataset (see README for the schema), with its oscillations and regime
+        (:func:`torchfrac.analysis.analyse_run`)."""
+        from torchfrac.analysis import analyse_run
+        from torchfrac.output import RunRecord, build_dataset
+
+        t, series, status = self.recorder.arrays(self.beta)
+        snaps = None
+        shots = self.recorder.snapshots
+        if shots:
+            x, y = self.grid.coords()
+            snaps = {"time": np.array([s[0] for s in shots]), "x": x.numpy(), "y": y.numpy()}
+            for k in ("phi", "strain_energy", "ux", "uy", "window_offset"):
+                snaps[k] = np.stack([s[1][k] for s in shots])
         r = self.recorder
-        split_v = np.full(len(self.members), np.nan)
-        for b in np.flatnonzero(np.isfinite(r.split_time)):
-            split_v[b] = trailing_mean(series["v"][b], int(np.searchsorted(t, r.split_time[b])), SPLIT_V_SAMPLES)
-        split = {"split_time": r.split_time, "split_d": r.split_d, "split_v": split_v, "split_y": r.split_y,
+        split = {"split_time": r.split_time, "split_d": r.split_d,
+                 "split_v": split_speed(t, series["v"], r.split_time), "split_y": r.split_y,
                  "split_side": r.split_side}
+        attrs = {**self.run_attrs(), "run_status": self.run_status, "steps": int(self.step)}
         rec = RunRecord(time=t, members=self._member_coords(), series=series, status=status,
                         diverged_time=r.diverged_time, split=split, snapshots=snaps,
                         config_yaml=OmegaConf.to_yaml(self.cfg, resolve=True), attrs=attrs)
-        return analyse_run(build_dataset(rec), split_samples=int(cfg.diagnostics.split_samples))
+        return analyse_run(build_dataset(rec), split_samples=int(self.cfg.diagnostics.split_samples))
 
 
 def save(ds, path: str | Path, plot: bool = True) -> Path:

@@ -56,13 +56,6 @@ def first_run(mask: np.ndarray, length: int) -> int | None:
     return int(full[0]) if full.size else None
 
 
-def trailing_mean(values: np.ndarray, i: int, samples: int) -> float:
-    """Mean of the finite ``values`` over the ``samples`` samples ending at sample i (NaN if none)."""
-    window = values[max(0, i - samples + 1):i + 1]
-    window = window[np.isfinite(window)]
-    return float(window.mean()) if window.size else float("nan")
-
-
 def split_index(branches: np.ndarray, status: np.ndarray, split_code: int | None, persist: int) -> int | None:
     """First sample of one member where the tip split, None if it did not.
 

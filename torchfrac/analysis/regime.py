@@ -48,9 +48,9 @@ from torchfrac.analysis._flags import (
     smoothed_at,
     status_array,
     status_codes,
-    trailing_mean,
 )
 from torchfrac.analysis.oscillations import analysis_end, free_end, oscillations, smooth_along
+from torchfrac.derived import trailing_mean
 
 REGIMES: tuple[str, ...] = ("arrested", "straight", "oscillating", "tip_split", "diverged")
 """Regime words by their int8 code in ``regime``."""

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
+from torchfrac.derived import energy_balance, energy_error
 from torchfrac.model import Model, elastic_energy, kinetic_energy, surface_energy
 from torchfrac.state import State
+
+__all__ = ["energies", "energy_balance", "energy_error", "finite_members"]
 
 
 def energies(model: Model, s: State) -> dict[str, torch.Tensor]:
@@ -31,14 +33,3 @@ def finite_members(s: State) -> torch.Tensor:
     ok &= torch.isfinite(s.phi).flatten(1).all(dim=1)
     return ok
 
-
-def energy_balance(total, ramp_work, treadmill_energy) -> np.ndarray:
-    """E = total_energy - ramp_work - treadmill_energy (e_c xi^2): conserved by the scheme up to its time error."""
-    return np.asarray(total, dtype=np.float64) - np.asarray(ramp_work) - np.asarray(treadmill_energy)
-
-
-def energy_error(E, E_ref) -> np.ndarray:
-    """Relative error of the energy identity (E - E_ref) / |E_ref|, E from :func:`energy_balance` and E_ref its
-    value at the first sample (broadcast against E); 0 where E_ref = 0 (an unloaded strip)."""
-    ref = np.asarray(E_ref, dtype=np.float64)
-    return (np.asarray(E, dtype=np.float64) - ref) / np.where(ref != 0.0, np.abs(ref), np.inf)

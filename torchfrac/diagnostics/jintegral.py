@@ -31,12 +31,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from torchfrac.derived import energy_release_rate
 from torchfrac.grid import cell_avg, edge_diff
 from torchfrac.model import Model, _triangle_F, cell_weights, nodal_mass
 from torchfrac.state import State
-
-PARTS = ("J_Ax", "J_Ay", "J_B", "J_Cx", "J_Cy")
-"""The contour parts: A = oint (U+T) n, B = oint s_ij (du_i/dt) n_j, C = -oint s_ij n_j grad u_i."""
 
 
 def cell_fields(model: Model, s: State) -> dict[str, torch.Tensor]:
@@ -64,7 +62,7 @@ def cell_fields(model: Model, s: State) -> dict[str, torch.Tensor]:
 
 def contour_parts(model: Model, s: State, tip_x: torch.Tensor, tip_y: torch.Tensor, half_length: float,
                   half_height: float, cells: dict[str, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
-    """The contour parts ``[B]`` (see :data:`PARTS`) on the rectangle of half sizes ``half_length`` (in x)
+    """The contour parts ``[B]`` (see :data:`torchfrac.derived.PARTS`) on the rectangle of half sizes ``half_length`` (in x)
     and ``half_height`` (in y, xi) centred on each member's tip (window frame, xi); NaN where the
     tip is NaN or the rectangle does not keep one cell off every edge of the grid. ``cells``: the state's
     :func:`cell_fields`, when already computed."""
@@ -107,25 +105,6 @@ def contour_parts(model: Model, s: State, tip_x: torch.Tensor, tip_y: torch.Tens
     }
     nan = torch.full((B,), float("nan"), device=dev, dtype=dt)
     return {k: torch.where(ok, x, nan) for k, x in parts.items()}
-
-
-def energy_release_rate(parts: dict, vx, vy, v_min: float = 1e-6):
-    """``(G, G_steady)`` (e_c xi) from the contour parts and the tip velocity (vx, vy in xi/tau).
-
-    Works on numpy arrays or tensors of matching shapes. G is NaN where |V| < v_min (xi/tau); G_steady
-    takes e = (1, 0) there (a crack at rest: Rice's J).
-    """
-    vx = np.asarray(vx, dtype=np.float64)
-    vy = np.asarray(vy, dtype=np.float64)
-    speed = np.hypot(vx, vy)
-    moving = speed >= v_min
-    safe = np.where(moving, speed, 1.0)
-    ex = np.where(moving, vx / safe, 1.0)
-    ey = np.where(moving, vy / safe, 0.0)
-    Ax, Ay, Bp, Cx, Cy = (np.asarray(parts[k], dtype=np.float64) for k in PARTS)
-    G = np.where(moving, (Ax * vx + Ay * vy + Bp) / safe, np.nan)
-    G_steady = Ax * ex + Ay * ey + Cx * ex + Cy * ey
-    return G, G_steady
 
 
 def G_on_rectangles(model: Model, s: State, tip_x, tip_y, vx, vy,

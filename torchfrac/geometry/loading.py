@@ -8,25 +8,10 @@
 
 from __future__ import annotations
 
-import numpy as np
-
+from torchfrac.derived import GAMMA0_OVER_ECXI, I_GAMMA
 from torchfrac.materials import uniaxial_energy
 
-
-def _profile_slope(p: np.ndarray) -> np.ndarray:
-    g = 4 * p**3 - 3 * p**4
-    return np.sqrt(np.clip(1.0 - g, 0.0, None))
-
-
-def fracture_energy_integral() -> float:
-    """``I = int_0^1 sqrt(1 - g(phi)) dphi`` (Gamma_0 = 4 I e_c xi)."""
-    x, w = np.polynomial.legendre.leggauss(64)
-    p = 0.5 * (x + 1.0)
-    return float(0.5 * np.sum(w * _profile_slope(p)))
-
-
-I_GAMMA = fracture_energy_integral()
-GAMMA0_OVER_ECXI = 4.0 * I_GAMMA  # 2.8663
+__all__ = ["GAMMA0_OVER_ECXI", "I_GAMMA", "background_strain", "ec_over_mu"]
 
 
 def ec_over_mu(ell0_over_xi: float) -> float:

@@ -4,7 +4,8 @@ Every run's members are kept with their parameter coordinates (``G0_over_Gamma0`
 config key whose value differs between the runs (``noise.amplitude=0,0.01`` in a Hydra sweep) becomes a
 member coordinate too, named with ``_`` for ``.`` (``noise_amplitude``). ``run_file`` names each
 member's file and ``run_member`` its index there. Runs that differ in grid or time step are refused.
-xarray, numpy and PyYAML only (no torch, no Hydra).
+A run still in progress (or one that stopped before writing run.nc) is read from its ``run.partial.nc``
+(:func:`open_run`). xarray, numpy, netCDF4 and PyYAML only (no torch, no Hydra).
 """
 
 from __future__ import annotations
@@ -43,25 +44,52 @@ class MergeError(ValueError):
     """Runs that cannot be merged; the message names the key in which they differ."""
 
 
+def run_file(directory: Path) -> Path | None:
+    """A run directory's ``run.nc``, else its ``run.partial.nc`` (a run in progress or stopped), else None."""
+    for name in ("run.nc", "run.partial.nc"):
+        if (directory / name).is_file():
+            return directory / name
+    return None
+
+
 def find_runs(paths: Iterable[str | os.PathLike[str]]) -> list[Path]:
-    """The run files named by ``paths``: a ``.nc`` file itself, a run directory's ``run.nc``, or every
-    ``*/run.nc`` of a multirun directory (in job order)."""
+    """The run files named by ``paths``: a ``.nc`` file itself, a run directory's ``run.nc`` (its
+    ``run.partial.nc`` while it has none), or that file of every job directory of a multirun directory
+    (in job order)."""
     runs: list[Path] = []
     for p in map(Path, paths):
         if p.is_file():
             runs.append(p)
-        elif (p / "run.nc").is_file():
-            runs.append(p / "run.nc")
+        elif p.is_dir() and run_file(p) is not None:
+            runs.append(run_file(p))
         elif p.is_dir():
-            jobs = sorted(p.glob("*/run.nc"), key=lambda f: (not f.parent.name.isdigit(),
-                                                             int(f.parent.name) if f.parent.name.isdigit() else 0,
-                                                             f.parent.name))
+            jobs = sorted((d for d in p.iterdir() if d.is_dir() and run_file(d) is not None),
+                          key=lambda d: (not d.name.isdigit(), int(d.name) if d.name.isdigit() else 0, d.name))
             if not jobs:
-                raise MergeError(f"{p}: no run.nc in it nor in its job directories")
-            runs.extend(jobs)
+                raise MergeError(f"{p}: no run.nc (or run.partial.nc) in it nor in its job directories")
+            runs.extend(run_file(d) for d in jobs)
         else:
             raise MergeError(f"{p}: no such file or directory")
     return runs
+
+
+def open_run(path: str | os.PathLike[str], load: bool = True) -> xr.Dataset:
+    """One run file: a complete file (run.nc, a merged sweep) as it is, loaded into memory (with ``load``
+    False opened lazily: close it, or use it in a ``with``), or a series stream (``*.partial.nc`` of a run in
+    progress or stopped) through :func:`torchfrac.output.stream.read_partial`, which derives the series
+    run.nc would hold and analyses them."""
+    path = Path(path)
+    if path.name.endswith(".partial.nc"):
+        from torchfrac.output.stream import read_partial
+
+        return read_partial(path)
+    if not load:
+        return xr.open_dataset(path)
+    with xr.open_dataset(path) as ds:
+        loaded = ds.load()
+    for var in loaded.variables.values():
+        var.encoding = {}
+    return loaded
 
 
 def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
@@ -130,10 +158,15 @@ def _history(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> str:
 
 def merge_runs(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> xr.Dataset:
     """Concatenate runs along ``member`` (renumbered 0..N-1) with every parameter as a member coordinate;
-    raise :class:`MergeError` naming the key when they do not share grid and time step."""
+    raise :class:`MergeError` naming the key when they do not share grid and time step. When only some runs
+    hold snapshots (a run read from its partial stream holds none) the snapshots are dropped
+    (``snapshots_note`` says so)."""
     if not datasets:
         raise MergeError("no runs to merge")
     _check_same_grid(datasets, sources)
+    with_snaps = ["snapshot_time" in ds.dims for ds in datasets]
+    if any(with_snaps) and not all(with_snaps):  # a run read from its partial stream holds none
+        datasets = [ds.drop_dims(["snapshot_time", "x", "y"], errors="ignore") for ds in datasets]
     configs = [run_config(ds) for ds in datasets]
     swept = _swept_keys(configs)
     times = np.unique(np.concatenate([ds["time"].values for ds in datasets]))
@@ -161,6 +194,9 @@ def merge_runs(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> xr.Dat
         "swept_keys": " ".join(swept),
         "merged_runs": len(datasets),
     })
+    if any(with_snaps) and not all(with_snaps):
+        merged.attrs["snapshots_note"] = ("snapshots dropped: not every merged run holds them (" + ", ".join(
+            src for src, has in zip(sources, with_snaps, strict=True) if not has) + " do not)")
     return merged
 
 
@@ -168,13 +204,7 @@ def load_runs(paths: Iterable[str | os.PathLike[str]], merge_single: bool = True
     """The runs named by ``paths`` (files, run directories, multirun directories), loaded and merged along
     member (:func:`merge_runs`); with ``merge_single`` False a single run comes back as it is."""
     files = find_runs(paths)
-    datasets = []
-    for f in files:
-        with xr.open_dataset(f) as ds:
-            loaded = ds.load()
-        for var in loaded.variables.values():
-            var.encoding = {}
-        datasets.append(loaded)
+    datasets = [open_run(f) for f in files]
     if len(datasets) == 1 and not merge_single:
         return datasets[0]
     return merge_runs(datasets, [str(f) for f in files])

@@ -92,6 +92,8 @@ SPLIT_ATTRS: dict[str, tuple[str, str]] = {
 }
 """Per-member tip-splitting variables of a run (:class:`torchfrac.recording.Recorder`)."""
 
+DIVERGED_ATTRS: tuple[str, str] = ("tau", "time at which the member diverged")
+
 SNAPSHOT_ATTRS: dict[str, tuple[str, str]] = {
     "phi": ("1", "phase field phi (1 intact, 0 broken)"),
     "strain_energy": ("mu", "strain-energy density e_strain / mu (undegraded, node average of cells)"),
@@ -177,8 +179,10 @@ def global_attrs(config_yaml: str, extra: dict[str, object] | None = None) -> di
     return attrs
 
 
-def build_dataset(record: RunRecord) -> xr.Dataset:
-    """Build the CF-annotated xarray Dataset of a run (dims member, time[, snapshot_time, y, x])."""
+def build_dataset(record: RunRecord, attrs: dict[str, object] | None = None) -> xr.Dataset:
+    """Build the CF-annotated xarray Dataset of a run (dims member, time[, snapshot_time, y, x]).
+
+    Its global attributes are ``attrs`` as given, else :func:`global_attrs` of the record's config and attrs."""
     time = np.asarray(record.time, dtype=np.float64)
     status = np.asarray(record.status, dtype=np.int8)
     if time.ndim != 1 or status.ndim != 2:
@@ -221,9 +225,7 @@ def build_dataset(record: RunRecord) -> xr.Dataset:
     )
     diverged_time = np.asarray(record.diverged_time, dtype=np.float64)
     _check_shape("diverged_time", diverged_time, (n_member,))
-    data_vars["diverged_time"] = xr.Variable(
-        "member", diverged_time, _var_attrs("tau", "time at which the member diverged")
-    )
+    data_vars["diverged_time"] = xr.Variable("member", diverged_time, _var_attrs(*DIVERGED_ATTRS))
     for name, (units, long_name) in SPLIT_ATTRS.items():
         if name not in record.split:
             continue
@@ -263,7 +265,9 @@ def build_dataset(record: RunRecord) -> xr.Dataset:
                 SNAPSHOT_DIMS, values, _var_attrs(units, long_name)
             )
 
-    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=global_attrs(record.config_yaml, record.attrs))
+    if attrs is None:
+        attrs = global_attrs(record.config_yaml, record.attrs)
+    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
 
 
 def _encoding(ds: xr.Dataset) -> dict[str, dict[str, object]]:

@@ -12,28 +12,52 @@ file is written separately at the end of the run.
 Layout of the two streams of a run ``run.nc``:
 
 - ``run.partial.nc``: dims (time, member); every time series sampled at the
-  output interval, the member coordinates and ``status`` (int8 flags).
+  output interval, the member coordinates, ``status`` (int8 flags) and, per
+  sample, the members' divergence and tip-splitting record as known then
+  (``diverged_time``, ``split_time``, ``split_d``, ``split_y``,
+  ``split_side``); the run's global attributes (grid, dt, config).
 - ``run.snapshots.partial.nc``: dims (snapshot_time, member, y, x); the
   float32 snapshot fields and each member's treadmill window offset.
 
-Series derived from the sampled ones (speeds, G) are computed when the final
-file is written; the streams hold what they are computed from.
+Series derived from the sampled ones (speeds, G, the energy error) are
+computed when the final file is written; the streams hold what they are
+computed from. :func:`read_partial` computes them from a series stream in the
+same way (:func:`torchfrac.derived.derive_series`) and analyses the result, so
+a run in progress, or one that crashed, reads like a finished one.
 """
 
 from __future__ import annotations
 
 import os
+from datetime import UTC, datetime
 from pathlib import Path
 
 import netCDF4
 import numpy as np
+import xarray as xr
+import yaml
 
+from torchfrac.derived import derive_series, split_speed
 from torchfrac.output.netcdf import (
+    DIVERGED_ATTRS,
     MEMBER_ATTRS,
     SNAPSHOT_ATTRS,
+    SPLIT_ATTRS,
     STATUS_MEANINGS,
+    RunRecord,
+    build_dataset,
     global_attrs,
 )
+
+MEMBER_STATE: dict[str, tuple[str, str, str]] = {
+    "diverged_time": ("f8", DIVERGED_ATTRS[0], DIVERGED_ATTRS[1] + " (NaN: not yet), as known at the sample"),
+    **{k: ("i1" if k == "split_side" else "f8", SPLIT_ATTRS[k][0], SPLIT_ATTRS[k][1] + ", as known at the sample")
+       for k in ("split_time", "split_d", "split_y", "split_side")},
+}
+"""The members' divergence and split record, streamed with every sample: {name: (dtype, units, long_name)}."""
+
+SERIES_STREAM_STATUS = "in progress: partial stream (the complete file is written at the end of the run)"
+"""The ``run_status`` attribute of a series stream (how :func:`read_partial` knows one)."""
 
 
 def partial_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
@@ -93,15 +117,17 @@ class RecordStream:
 
 
 def series_stream(path: Path, members: dict[str, np.ndarray], config_yaml: str,
-                  series_attrs: dict[str, tuple[str, str]], names: tuple[str, ...]) -> RecordStream:
-    """The stream of the sampled time series ``names`` (``*.partial.nc``) of a batch."""
+                  series_attrs: dict[str, tuple[str, str]], names: tuple[str, ...],
+                  run_attrs: dict[str, object] | None = None) -> RecordStream:
+    """The stream of the sampled time series ``names`` (``*.partial.nc``) of a batch, with the members' state
+    (:data:`MEMBER_STATE`) per sample and the run's global attributes ``run_attrs``."""
     n = len(next(iter(members.values())))
     fixed = {name: (("member",), np.asarray(members[name], dtype=np.int64 if name == "seed" else np.float64), *ua)
              for name, ua in MEMBER_ATTRS.items()}
     records = {name: (("member",), "f8", *series_attrs[name]) for name in names}
     records["status"] = (("member",), "i1", "1", "member run status")
-    attrs = global_attrs(config_yaml, {"run_status": "in progress: partial stream (the complete file is written at "
-                                                     "the end of the run)"})
+    records.update({name: (("member",), *dul) for name, dul in MEMBER_STATE.items()})
+    attrs = global_attrs(config_yaml, {**(run_attrs or {}), "run_status": SERIES_STREAM_STATUS})
     return RecordStream(path, "time", ("tau", "simulated time"), {"member": n}, fixed, records, attrs)
 
 
@@ -144,15 +170,20 @@ class RunStreams:
     """The two streams of a run (series and snapshots), opened together and removed once the final file exists."""
 
     def __init__(self, final_path: str | os.PathLike[str], members: dict[str, np.ndarray], x: np.ndarray,
-                 y: np.ndarray, config_yaml: str, series_attrs: dict[str, tuple[str, str]], names: tuple[str, ...]):
+                 y: np.ndarray, config_yaml: str, series_attrs: dict[str, tuple[str, str]], names: tuple[str, ...],
+                 run_attrs: dict[str, object] | None = None):
         self.series_path, self.snap_path = partial_paths(final_path)
         n = len(next(iter(members.values())))
         self.names = tuple(names)
-        self.series = series_stream(self.series_path, members, config_yaml, series_attrs, self.names)
+        self.series = series_stream(self.series_path, members, config_yaml, series_attrs, self.names, run_attrs)
         self.snaps = snapshot_stream(self.snap_path, n, x, y, config_yaml)
 
-    def sample(self, t: float, values: dict[str, np.ndarray], status: np.ndarray) -> None:
-        self.series.append(t, {**{k: values[k] for k in self.names}, "status": status.astype(np.int8)})
+    def sample(self, t: float, values: dict[str, np.ndarray], status: np.ndarray,
+               state: dict[str, np.ndarray]) -> None:
+        """One sample: ``values`` of the streamed series, ``status`` and the members' ``state``
+        (:data:`MEMBER_STATE`), each [B]."""
+        self.series.append(t, {**{k: values[k] for k in self.names}, "status": status.astype(np.int8),
+                               **{k: np.asarray(state[k]).astype(MEMBER_STATE[k][0]) for k in MEMBER_STATE}})
 
     def snapshot(self, t: float, fields: dict[str, np.ndarray]) -> None:
         self.snaps.append(t, fields)
@@ -166,3 +197,46 @@ class RunStreams:
         self.close()
         self.series_path.unlink(missing_ok=True)
         self.snap_path.unlink(missing_ok=True)
+
+
+def read_partial(path: str | os.PathLike[str]) -> xr.Dataset:
+    """The Dataset of a run from its series stream ``run.partial.nc`` (a run in progress, or one that stopped
+    before it wrote run.nc), shaped as run.nc is: the sampled series, the series derived from them
+    (:func:`torchfrac.derived.derive_series`), ``status`` and ``final_status`` (at the last sample), the
+    members' divergence and split record as of the last sample, the run's global attributes, and the
+    oscillation and regime analysis (:func:`torchfrac.analysis.analyse_run`). No snapshots. ``run_status``
+    says that it is partial and to which time. Raises ValueError for a file that is not a series stream of
+    this version, or that holds no sample yet."""
+    from torchfrac.analysis import analyse_run
+
+    path = Path(path)
+    with xr.open_dataset(path) as opened:
+        ds = opened.load()
+    missing = [k for k in ("status", *MEMBER_STATE) if k not in ds]
+    if ds.attrs.get("run_status") != SERIES_STREAM_STATUS or missing:
+        why = f"lacks {', '.join(missing)}" if missing else f"run_status is {ds.attrs.get('run_status')!r}"
+        raise ValueError(f"{path}: not a series stream of this torchfrac ({why}); only run.partial.nc files "
+                         "written by this version can be read (run.snapshots.partial.nc holds no series)")
+    n_time = ds.sizes["time"]
+    if n_time == 0:
+        raise ValueError(f"{path}: the run has recorded no sample yet")
+    time = np.asarray(ds["time"].values, dtype=np.float64)
+    members = {name: np.asarray(ds[name].values) for name in MEMBER_ATTRS}
+    sampled = {str(k): np.asarray(v.values, dtype=np.float64).T for k, v in ds.data_vars.items()
+               if v.dims == ("time", "member") and k not in ("status", *MEMBER_STATE)}
+    series = derive_series(time, sampled, members["beta"])
+    last = {k: np.asarray(ds[k].values[-1]) for k in MEMBER_STATE}
+    split = {k: last[k] for k in ("split_time", "split_d", "split_y", "split_side")}
+    split["split_v"] = split_speed(time, series["v"], last["split_time"])
+    record = RunRecord(time=time, members=members, series=series,
+                       status=np.asarray(ds["status"].values, dtype=np.int8).T,
+                       diverged_time=last["diverged_time"], split=split, config_yaml=str(ds.attrs.get("config", "")))
+    stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    attrs = {**ds.attrs,
+             "run_status": f"partial: {n_time} samples to t = {time[-1]:g} tau, read from the stream {path.name} "
+                           "(the run was in progress, or stopped before it wrote its complete file)",
+             "history": f"{ds.attrs.get('history', '')}\n{stamp} derived series and analysis added by "
+                        "torchfrac.output.stream.read_partial".strip()}
+    cfg = yaml.safe_load(record.config_yaml) if record.config_yaml else None
+    split_samples = int(((cfg or {}).get("diagnostics") or {}).get("split_samples", 2))
+    return analyse_run(build_dataset(record, attrs), split_samples=split_samples)
