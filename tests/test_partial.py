@@ -82,6 +82,16 @@ def test_phase_diagram_script_maps_a_run_in_progress(kept, tmp_path, capsys):
     assert (tmp_path / "map.png").is_file() and "1 run(s)" in capsys.readouterr().out
 
 
+def test_replot_draws_a_run_in_progress(kept, tmp_path, capsys):
+    _, partial_path = kept
+    job = tmp_path / "job"
+    job.mkdir()
+    (job / "run.partial.nc").write_bytes(partial_path.read_bytes())
+    assert load_script("replot").main([str(job)]) == 0
+    out = capsys.readouterr().out
+    assert (job / "run.partial.png").is_file() and "partial: 13 samples to t = 3 tau" in out and "regime" in out
+
+
 def _synthetic_stream(path, n_time: int, split_at: int | None) -> None:
     """A stream of 1 member running straight at 1 xi/tau (beta 1) whose split is recorded at sample split_at."""
     members = {"G0_over_Gamma0": np.array([2.0]), "ell0_over_xi": np.array([0.29]), "ec_over_mu": np.array([0.1]),
