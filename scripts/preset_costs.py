@@ -12,8 +12,9 @@ paid as on a fresh machine), runs it to ``--warm`` tau (the load ramp and the fi
     start + warm + (t_end - t_warm - t_probe) / t_probe * probe
 
 with start the construction (relaxation), warm and probe the two timed segments. It prints a Markdown table
-(members, nodes per member, dt, steps, start, s per tau, cell-updates/s, predicted minutes per job and for the
-preset: a sweep's jobs run one after another on these cores). The prediction assumes the step's cost stays as
+(members, nodes per member, dt, steps, start, s per tau, cell-updates/s, the hypervisor's steal during the probe,
+predicted minutes per job and for the preset: a sweep's jobs run one after another on these cores). On a shared
+VM the steal (progress.StealMeter: CPU time given to other guests) slows the probe by about its share. The prediction assumes the step's cost stays as
 it was in the probe; writing the NetCDF at the end and snapshots are in it only as far as the probe sampled
 them. A run that stops early (every member arrested or at the end of its strip) costs less. Nothing is written
 to disk. This is a benchmark, not a test: run it alone on the machine.
@@ -33,6 +34,7 @@ from omegaconf import OmegaConf
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from torchfrac.config import CONF_DIR, compose, resolve
+from torchfrac.progress import StealMeter
 from torchfrac.simulation import Simulation
 
 QUIET = ["output.progress=false", "output.summary=false", "output.path=null", "output.plot=false"]
@@ -59,7 +61,7 @@ def time_job(name: str, job: list[str], warm: float, probe: float) -> dict[str, 
     t1 = time.perf_counter()
     sim.run(t_end=warm)
     t_warm, s_warm = sim.t, time.perf_counter() - t1
-    steps0, t2 = sim.step, time.perf_counter()
+    steps0, t2, steal = sim.step, time.perf_counter(), StealMeter()
     sim.run(t_end=warm + probe)
     s_probe, t_probe = time.perf_counter() - t2, sim.t - t_warm
     nodes = sim.grid.nx * sim.grid.ny
@@ -68,7 +70,7 @@ def time_job(name: str, job: list[str], warm: float, probe: float) -> dict[str, 
     rate = s_probe / t_probe
     return {"members": members, "nodes": nodes, "dt": sim.dt, "t_end": t_end,
             "steps": round(t_end / sim.dt), "start": start, "s_per_tau": rate,
-            "cups": members * nodes * (sim.step - steps0) / s_probe,
+            "cups": members * nodes * (sim.step - steps0) / s_probe, "steal": steal.fraction(),
             "wall": start + s_warm + max(0.0, t_end - t_warm - t_probe) * rate + s_probe}
 
 
@@ -88,16 +90,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), warm {args.warm:g} tau, "
           f"probe {args.probe:g} tau\n")
     print("| preset | job | members x nodes | dt [tau] | t_end [tau] | steps | start [s] | s per tau "
-          "| cell-updates/s | job [min] | preset [min] |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "| cell-updates/s | steal [%] | job [min] | preset [min] |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         jobs = sweep_jobs(name)
         rows = [(job, time_job(name, [*job, *args.override], args.warm, args.probe)) for job in jobs]
         total = sum(r["wall"] for _, r in rows) / 60
         for i, (job, r) in enumerate(rows):
+            steal = "-" if r["steal"] is None else f"{100 * r['steal']:.0f}"
             print(f"| {name} | {' '.join(job) or '-'} | {r['members']} x {r['nodes'] / 1e3:.0f}k | {r['dt']:g} "
                   f"| {r['t_end']:g} | {r['steps']} | {r['start']:.0f} | {r['s_per_tau']:.2f} "
-                  f"| {r['cups']:.2e} | {r['wall'] / 60:.0f} | {f'{total:.0f}' if i == len(rows) - 1 else ''} |",
+                  f"| {r['cups']:.2e} | {steal} "
+                  f"| {r['wall'] / 60:.0f} | {f'{total:.0f}' if i == len(rows) - 1 else ''} |",
                   flush=True)
     return 0
 

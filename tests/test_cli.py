@@ -1,7 +1,9 @@
-"""The command line: a tiny run writes run.nc and the PNG; -m sweeps; bad input exits non-zero."""
+"""The command line: a tiny run writes run.nc, the PNG and status.json (wall time, steal); -m sweeps; bad input exits non-zero."""
 
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import xarray as xr
@@ -24,6 +26,10 @@ def test_tiny_run_writes_netcdf_png_and_summary(tmp_path):
     ds = xr.open_dataset(out / "run.nc")
     assert ds.sizes["member"] == 1 and ds.sizes["time"] >= 4
     assert ds["tip_x"].attrs["units"] == "xi"
+    status = json.loads((out / "status.json").read_text())
+    assert status["wall_s"] > 0 and "steps" in (out / "cli.log").read_text()
+    if Path("/proc/stat").exists():  # Linux: the hypervisor's share of the CPU time, in the log too
+        assert 0.0 <= status["cpu_steal"] <= 1.0 and "hypervisor steal" in (out / "cli.log").read_text()
 
 
 def test_batch_override_runs_members_in_one_file(tmp_path):
@@ -62,3 +68,17 @@ def test_unknown_key_exits_non_zero(tmp_path):
     r = _run([*TINY, "material.youngs_modulus=3", f"hydra.run.dir={tmp_path / 'bad'}"], cwd=tmp_path)
     assert r.returncode != 0
     assert "youngs_modulus" in r.stderr + r.stdout
+
+
+def test_steal_meter_reads_the_hypervisors_share_of_cpu_time(tmp_path):
+    from torchfrac.progress import StealMeter, cpu_jiffies
+
+    stat = tmp_path / "stat"
+    stat.write_text("cpu  100 0 50 800 10 0 5 35 0 0\ncpu0 1 2 3 4 5 6 7 8 0 0\n")
+    assert cpu_jiffies(stat) == (35, 1000)
+    meter = StealMeter(stat)
+    stat.write_text("cpu  160 0 70 820 10 0 5 135 0 0\n")  # 200 ticks more, 100 of them stolen
+    assert meter.fraction() == 0.5
+    assert StealMeter(tmp_path / "missing").fraction() is None
+    stat.write_text("intr 1 2 3\n")
+    assert cpu_jiffies(stat) is None

@@ -126,6 +126,7 @@ def test_preset_costs_lists_a_presets_sweep_jobs_and_predicts_a_jobs_wall_time(c
     assert r["members"] == 2 and r["steps"] == 8000 and r["t_end"] == 40.0
     # start + 0.5 tau warm + 1 tau timed, and the 38.5 tau left at the timed rate
     assert r["wall"] > r["start"] + 38.5 * r["s_per_tau"] and r["cups"] > 0
+    assert r["steal"] is None or 0.0 <= r["steal"] <= 1.0
     monkeypatch.setenv("TORCHFRAC_START_CACHE", "1")  # main turns the start memo off: undone after the test
     assert costs.main(["f_one_small", "--warm", "0.5", "--probe", "1", *[f"--override={o}" for o in tiny]]) == 0
     out = capsys.readouterr().out

@@ -55,10 +55,12 @@ def _run(cfg: DictConfig, out_dir: Path, status: dict, multirun: bool = False, l
         ds = sim.run()
     finally:
         status.update(run_status=sim.run_status, t=sim.t, step=sim.step,
-                      member_status=[STATUS_NAMES[int(x)] for x in sim.status])
+                      member_status=[STATUS_NAMES[int(x)] for x in sim.status], wall_s=round(sim.wall_time, 1),
+                      cpu_steal=None if sim.cpu_steal is None else round(sim.cpu_steal, 4))
     done = sim.step - sim.run_start_step
-    log.info("%d steps (%d in this process), %.1f s wall, %.3g cell-updates/s", sim.step, done, sim.wall_time,
-             done * g.n_cells * len(sim.members) / max(sim.wall_time, 1e-9))
+    steal = "" if sim.cpu_steal is None else f", hypervisor steal {100 * sim.cpu_steal:.0f} % of the CPU time"
+    log.info("%d steps (%d in this process), %.1f s wall, %.3g cell-updates/s%s", sim.step, done, sim.wall_time,
+             done * g.n_cells * len(sim.members) / max(sim.wall_time, 1e-9), steal)
     if cfg.output.summary:
         print(summary_table(ds))
     if sim.run_status.startswith("interrupted"):

@@ -1,10 +1,11 @@
-"""Progress feedback of a run: a tqdm bar on a terminal, log lines every 10 s otherwise."""
+"""Progress feedback of a run: a tqdm bar on a terminal, log lines every 10 s otherwise; the hypervisor's steal."""
 
 from __future__ import annotations
 
 import logging
 import sys
 import time as _time
+from pathlib import Path
 
 import numpy as np
 
@@ -42,3 +43,35 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def cpu_jiffies(stat: str | Path = "/proc/stat") -> tuple[int, int] | None:
+    """(steal, total) CPU time of all CPUs since boot, in clock ticks, from the ``cpu`` line of ``stat``
+    (Linux); None where it cannot be read."""
+    try:
+        with open(stat) as f:
+            fields = f.readline().split()
+    except OSError:
+        return None
+    if not fields or fields[0] != "cpu" or len(fields) < 9:
+        return None
+    ticks = [int(x) for x in fields[1:9]]  # user nice system idle iowait irq softirq steal (guest is in user)
+    return ticks[7], sum(ticks)
+
+
+class StealMeter:
+    """The share of the machine's CPU time a hypervisor took for other guests (steal) since construction.
+
+    On a shared VM it slows a run by about that share: wall times measured with 20 % steal are not those of
+    the same machine without it. :meth:`fraction` is None off Linux (no ``/proc/stat``).
+    """
+
+    def __init__(self, stat: str | Path = "/proc/stat"):
+        self.stat = stat
+        self.start = cpu_jiffies(stat)
+
+    def fraction(self) -> float | None:
+        now = cpu_jiffies(self.stat)
+        if self.start is None or now is None or now[1] <= self.start[1]:
+            return None
+        return (now[0] - self.start[0]) / (now[1] - self.start[1])

@@ -42,7 +42,7 @@ from torchfrac.grid import cell_avg_T
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.kernels.fast import make_advance
 from torchfrac.model import Model, cell_weights, make_model, nodal_mass, phi_rate, strain_energy
-from torchfrac.progress import Progress
+from torchfrac.progress import Progress, StealMeter
 from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
 from torchfrac.relax import relax, relax_joint
 from torchfrac.stability import WAKE_STRETCH, check_dt, dt_limits, wake_dt_limit
@@ -171,6 +171,8 @@ class Simulation:
         self.eps_applied = self.eps.copy()
         self.ramp_work = np.zeros(B)
         self.run_status = "not started"
+        self.wall_time = 0.0
+        self.cpu_steal: float | None = None  # the hypervisor's share of the CPU time during run() (progress.StealMeter)
         self.checkpoints: list[dict[str, float]] = []
         self.resumed_from: str | None = None
         self.relax_info = {"iterations": 0, "residual": float("nan")}
@@ -601,7 +603,7 @@ class Simulation:
         show = cfg.output.progress if progress is None else progress
         self._stepper()  # before the clock: may build the fused CPU kernel (once per machine)
         bar = Progress(cfg.time.t_end, enabled=show, members=len(self.members), t0=self.t)
-        wall0 = _time.perf_counter()
+        wall0, steal = _time.perf_counter(), StealMeter()
         self.run_start_step = self.step  # steps before this call (a resumed run's checkpoint) are not timed
         self.run_status = "running"
         self._open_streams()
@@ -642,13 +644,13 @@ class Simulation:
         except BaseException as e:
             bar.close()
             self.run_status = f"failed: {type(e).__name__}: {e}"
-            self.wall_time = _time.perf_counter() - wall0
+            self.wall_time, self.cpu_steal = _time.perf_counter() - wall0, steal.fraction()
             try:
                 self._finish()
             except Exception as e2:  # noqa: BLE001 - the original error is re-raised below
                 log.error("could not write the output of the failed run: %s", e2)
             raise
-        self.wall_time = _time.perf_counter() - wall0
+        self.wall_time, self.cpu_steal = _time.perf_counter() - wall0, steal.fraction()
         return self._finish()
 
     def _sampled_names(self) -> tuple[str, ...]:
