@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from torchfrac.output.collect import MergeError, collect
+from torchfrac.output.collect import MergeError, StreamError, collect
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,7 +22,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     try:
         ds = collect(a.paths, a.output)
-    except MergeError as e:
+    except (MergeError, StreamError) as e:
         print(f"collect: {e}", file=sys.stderr)
         return 2
     swept = ds.attrs["swept_keys"] or "none"

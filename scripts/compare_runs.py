@@ -21,7 +21,7 @@ import xarray as xr
 
 from torchfrac.analysis import oscillations, regime
 from torchfrac.derived import energy_balance, energy_error
-from torchfrac.output.collect import open_run, run_file
+from torchfrac.output.collect import StreamError, open_run, run_file
 
 
 def parse_run(arg: str) -> tuple[str, Path, int]:
@@ -70,7 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"compare_runs: {e}", file=sys.stderr)
         return 2
-    members = [(label, member_series(open_run(p), m)) for label, p, m in runs]
+    try:
+        members = [(label, member_series(open_run(p), m)) for label, p, m in runs]
+    except StreamError as e:
+        print(f"compare_runs: {e}", file=sys.stderr)
+        return 2
     t1 = a.t1 if a.t1 is not None else min(float(one.time[-1]) for _, one in members)
     members = [(label, one.sel(time=slice(None, t1))) for label, one in members]
     print(f"regime over t <= {t1:g} tau; mean v and max |tip_y| over t = {a.t0:g}-{t1:g} tau")

@@ -19,7 +19,7 @@ import numpy as np
 import xarray as xr
 
 from torchfrac.analysis import REGIMES, analyse_until, ensemble
-from torchfrac.output.collect import MergeError, load_runs
+from torchfrac.output.collect import MergeError, StreamError, load_runs
 from torchfrac.output.netcdf import write_netcdf
 
 
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     try:
         ds = load_runs(a.paths, merge_single=False)
-    except MergeError as e:
+    except (MergeError, StreamError) as e:
         print(f"ensemble: {e}", file=sys.stderr)
         return 2
     if a.t1 is not None:

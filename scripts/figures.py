@@ -16,7 +16,7 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
-from torchfrac.output.collect import open_run
+from torchfrac.output.collect import StreamError, open_run
 from torchfrac.output.figures import draw_figures
 
 
@@ -32,7 +32,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     skipped: dict[str, str] = {}
     with ExitStack() as stack:
-        datasets = {str(p): stack.enter_context(open_run(p, load=False)) for p in a.datasets}
+        try:
+            datasets = {str(p): stack.enter_context(open_run(p, load=False)) for p in a.datasets}
+        except StreamError as e:
+            print(f"figures: {e}", file=sys.stderr)
+            return 2
         written = draw_figures(datasets, a.out_dir, skipped)
     for path in written:
         print(f"wrote {path}")

@@ -25,7 +25,7 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from torchfrac.analysis import analyse_until
-from torchfrac.output.collect import MergeError, find_runs, open_run
+from torchfrac.output.collect import MergeError, StreamError, find_runs, open_run
 from torchfrac.output.figures import DPI, MissingData, figure_regime_map, prepare, regime_table
 
 
@@ -43,7 +43,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"phase_diagram: {e}", file=sys.stderr)
         return 2
     with ExitStack() as stack:
-        opened = {str(f): stack.enter_context(open_run(f, load=False)) for f in files}
+        try:
+            opened = {str(f): stack.enter_context(open_run(f, load=False)) for f in files}
+        except StreamError as e:
+            print(f"phase_diagram: {e}", file=sys.stderr)
+            return 2
         if a.t1 is not None:
             opened = {name: analyse_until(ds, a.t1) for name, ds in opened.items()}
         datasets = prepare(opened)

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from torchfrac.output import plot_run, summary_table
-from torchfrac.output.collect import MergeError, find_runs, open_run
+from torchfrac.output.collect import MergeError, StreamError, find_runs, open_run
 
 
 def main(argv: list[str]) -> int:
@@ -18,10 +18,10 @@ def main(argv: list[str]) -> int:
         return 2
     try:
         path = find_runs([argv[0]])[0]
-    except MergeError as e:
+        ds = open_run(path)
+    except (MergeError, StreamError) as e:
         print(f"replot: {e}", file=sys.stderr)
         return 2
-    ds = open_run(path)
     out = Path(argv[1]) if len(argv) > 1 else path.with_suffix(".png")
     print(f"{path}: {ds.attrs.get('run_status', '')}")
     print(summary_table(ds))

@@ -92,6 +92,19 @@ def test_replot_draws_a_run_in_progress(kept, tmp_path, capsys):
     assert (job / "run.partial.png").is_file() and "partial: 13 samples to t = 3 tau" in out and "regime" in out
 
 
+def test_scripts_refuse_a_stream_of_an_older_version_with_the_reason(kept, tmp_path, capsys):
+    _, partial_path = kept
+    job = tmp_path / "old"
+    job.mkdir()
+    with xr.open_dataset(partial_path) as ds:  # a stream as written before the member record was streamed
+        ds.load().drop_vars(["diverged_time", "split_time", "split_d", "split_y", "split_side"]).to_netcdf(
+            job / "run.partial.nc")
+    assert load_script("replot").main([str(job)]) == 2
+    assert "lacks diverged_time" in capsys.readouterr().err
+    assert load_script("phase_diagram").main([str(job), "-o", str(tmp_path / "m.png")]) == 2
+    assert "not a series stream" in capsys.readouterr().err and not (tmp_path / "m.png").exists()
+
+
 def _synthetic_stream(path, n_time: int, split_at: int | None) -> None:
     """A stream of 1 member running straight at 1 xi/tau (beta 1) whose split is recorded at sample split_at."""
     members = {"G0_over_Gamma0": np.array([2.0]), "ell0_over_xi": np.array([0.29]), "ec_over_mu": np.array([0.1]),

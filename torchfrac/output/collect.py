@@ -20,6 +20,11 @@ import numpy as np
 import xarray as xr
 import yaml
 
+from torchfrac.output.stream import StreamError, read_partial
+
+__all__ = ["MergeError", "StreamError", "collect", "find_runs", "load_runs", "merge_runs", "open_run", "run_config",
+           "run_file"]
+
 MUST_MATCH: dict[str, str] = {
     "geometry": "geometry.kind", "dx": "grid.dx", "dt": "time.dt", "H": "geometry.H", "W": "geometry.W",
     "nx": "nx (grid nodes along x)", "ny": "ny (grid nodes along y)",
@@ -80,8 +85,6 @@ def open_run(path: str | os.PathLike[str], load: bool = True) -> xr.Dataset:
     run.nc would hold and analyses them."""
     path = Path(path)
     if path.name.endswith(".partial.nc"):
-        from torchfrac.output.stream import read_partial
-
         return read_partial(path)
     if not load:
         return xr.open_dataset(path)

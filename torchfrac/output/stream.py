@@ -56,6 +56,10 @@ MEMBER_STATE: dict[str, tuple[str, str, str]] = {
 }
 """The members' divergence and split record, streamed with every sample: {name: (dtype, units, long_name)}."""
 
+class StreamError(ValueError):
+    """A file :func:`read_partial` cannot read: not a series stream of this version, or one without a sample."""
+
+
 SERIES_STREAM_STATUS = "in progress: partial stream (the complete file is written at the end of the run)"
 """The ``run_status`` attribute of a series stream (how :func:`read_partial` knows one)."""
 
@@ -205,7 +209,7 @@ def read_partial(path: str | os.PathLike[str]) -> xr.Dataset:
     (:func:`torchfrac.derived.derive_series`), ``status`` and ``final_status`` (at the last sample), the
     members' divergence and split record as of the last sample, the run's global attributes, and the
     oscillation and regime analysis (:func:`torchfrac.analysis.analyse_run`). No snapshots. ``run_status``
-    says that it is partial and to which time. Raises ValueError for a file that is not a series stream of
+    says that it is partial and to which time. Raises :class:`StreamError` for a file that is not a series stream of
     this version, or that holds no sample yet."""
     from torchfrac.analysis import analyse_run
 
@@ -215,11 +219,11 @@ def read_partial(path: str | os.PathLike[str]) -> xr.Dataset:
     missing = [k for k in ("status", *MEMBER_STATE) if k not in ds]
     if ds.attrs.get("run_status") != SERIES_STREAM_STATUS or missing:
         why = f"lacks {', '.join(missing)}" if missing else f"run_status is {ds.attrs.get('run_status')!r}"
-        raise ValueError(f"{path}: not a series stream of this torchfrac ({why}); only run.partial.nc files "
+        raise StreamError(f"{path}: not a series stream of this torchfrac ({why}); only run.partial.nc files "
                          "written by this version can be read (run.snapshots.partial.nc holds no series)")
     n_time = ds.sizes["time"]
     if n_time == 0:
-        raise ValueError(f"{path}: the run has recorded no sample yet")
+        raise StreamError(f"{path}: the run has recorded no sample yet")
     time = np.asarray(ds["time"].values, dtype=np.float64)
     members = {name: np.asarray(ds[name].values) for name in MEMBER_ATTRS}
     sampled = {str(k): np.asarray(v.values, dtype=np.float64).T for k, v in ds.data_vars.items()
