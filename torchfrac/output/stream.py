@@ -56,6 +56,7 @@ MEMBER_STATE: dict[str, tuple[str, str, str]] = {
 }
 """The members' divergence and split record, streamed with every sample: {name: (dtype, units, long_name)}."""
 
+
 class StreamError(ValueError):
     """A file :func:`read_partial` cannot read: not a series stream of this version, or one without a sample."""
 
@@ -209,8 +210,8 @@ def read_partial(path: str | os.PathLike[str]) -> xr.Dataset:
     (:func:`torchfrac.derived.derive_series`), ``status`` and ``final_status`` (at the last sample), the
     members' divergence and split record as of the last sample, the run's global attributes, and the
     oscillation and regime analysis (:func:`torchfrac.analysis.analyse_run`). No snapshots. ``run_status``
-    says that it is partial and to which time. Raises :class:`StreamError` for a file that is not a series stream of
-    this version, or that holds no sample yet."""
+    says that it is partial and to which time. Raises :class:`StreamError` for a file that is not a series
+    stream of this version, or that holds no sample yet."""
     from torchfrac.analysis import analyse_run
 
     path = Path(path)
