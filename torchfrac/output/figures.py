@@ -609,7 +609,7 @@ def figure_regime_map(datasets: Datasets) -> Figure:
     axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
     for ax, ((geometry, h), ms) in zip(axes, groups.items(), strict=False):
         where = f"H = {h:.4g} ξ" if math.isfinite(h) else "H unknown"
-        panel_regime_map(ax, ms, f"{where} ({geometry}, {len(ms)} members)")
+        panel_regime_map(ax, ms, f"{where} ({geometry}, {len(ms)} member{'' if len(ms) == 1 else 's'})")
     for ax in axes[n:]:
         ax.set_axis_off()
     wandered = any(_wandered(m) for g in groups.values() for m in g)
