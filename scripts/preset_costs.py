@@ -14,9 +14,9 @@ paid as on a fresh machine), runs it to ``--warm`` tau (the load ramp and the fi
 with start the construction (relaxation), warm and probe the two timed segments. It prints a Markdown table
 (members, nodes per member, dt, steps, start, s per tau, cell-updates/s, the hypervisor's steal during the probe,
 predicted minutes per job and for the preset: a sweep's jobs run one after another on these cores). On a shared
-VM the steal (progress.StealMeter: CPU time given to other guests) slows the probe by about its share. The prediction assumes the step's cost stays as
-it was in the probe; writing the NetCDF at the end and snapshots are in it only as far as the probe sampled
-them. A run that stops early (every member arrested or at the end of its strip) costs less. Nothing is written
+VM the steal (progress.StealMeter: CPU time given to other guests) slows the probe by about its share. The
+prediction assumes the step's cost stays as it was in the probe; writing the NetCDF at the end and snapshots
+are in it only as far as the probe sampled them. A run that stops early (every member arrested or at the end of its strip) costs less. Nothing is written
 to disk. This is a benchmark, not a test: run it alone on the machine.
 """
 

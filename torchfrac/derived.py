@@ -105,6 +105,14 @@ def derive_series(time: np.ndarray, series: dict[str, np.ndarray], beta: np.ndar
     return s
 
 
+def split_record(time: np.ndarray, v: np.ndarray, state: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The per-member split variables of a run (split_time, split_d, split_v, split_y, split_side) from the
+    recorder's member ``state`` (:meth:`torchfrac.recording.Recorder.member_state`) and the speed ``v`` [B, T]."""
+    split = {k: state[k] for k in ("split_time", "split_d", "split_y", "split_side")}
+    split["split_v"] = split_speed(time, v, state["split_time"])
+    return split
+
+
 def split_speed(time: np.ndarray, v: np.ndarray, split_time: np.ndarray) -> np.ndarray:
     """``split_v`` [B] (c_s): the mean of ``v`` [B, T] over the :data:`SPLIT_V_SAMPLES` samples ending at each
     member's ``split_time`` [B] (tau); NaN for a member that did not split."""

@@ -24,7 +24,7 @@ from omegaconf import OmegaConf
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
-from torchfrac.derived import split_speed
+from torchfrac.derived import split_record
 from torchfrac.diagnostics import energies, energy_balance, energy_error, finite_members
 from torchfrac.diagnostics.probe import probe
 from torchfrac.diagnostics.tip import tip_position
@@ -729,9 +729,7 @@ class Simulation:
             for k in ("phi", "strain_energy", "ux", "uy", "window_offset"):
                 snaps[k] = np.stack([s[1][k] for s in shots])
         r = self.recorder
-        split = {"split_time": r.split_time, "split_d": r.split_d,
-                 "split_v": split_speed(t, series["v"], r.split_time), "split_y": r.split_y,
-                 "split_side": r.split_side}
+        split = split_record(t, series["v"], r.member_state())
         attrs = {**self.run_attrs(), "run_status": self.run_status, "steps": int(self.step)}
         rec = RunRecord(time=t, members=self._member_coords(), series=series, status=status,
                         diverged_time=r.diverged_time, split=split, snapshots=snaps,

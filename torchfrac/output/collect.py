@@ -65,8 +65,8 @@ def find_runs(paths: Iterable[str | os.PathLike[str]]) -> list[Path]:
     for p in map(Path, paths):
         if p.is_file():
             runs.append(p)
-        elif p.is_dir() and run_file(p) is not None:
-            runs.append(run_file(p))
+        elif p.is_dir() and (own := run_file(p)) is not None:
+            runs.append(own)
         elif p.is_dir():
             jobs = sorted((d for d in p.iterdir() if d.is_dir() and run_file(d) is not None),
                           key=lambda d: (not d.name.isdigit(), int(d.name) if d.name.isdigit() else 0, d.name))
@@ -168,7 +168,8 @@ def merge_runs(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> xr.Dat
         raise MergeError("no runs to merge")
     _check_same_grid(datasets, sources)
     with_snaps = ["snapshot_time" in ds.dims for ds in datasets]
-    if any(with_snaps) and not all(with_snaps):  # a run read from its partial stream holds none
+    drop_snaps = any(with_snaps) and not all(with_snaps)  # a run read from its partial stream holds none
+    if drop_snaps:
         datasets = [ds.drop_dims(["snapshot_time", "x", "y"], errors="ignore") for ds in datasets]
     configs = [run_config(ds) for ds in datasets]
     swept = _swept_keys(configs)
@@ -197,7 +198,7 @@ def merge_runs(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> xr.Dat
         "swept_keys": " ".join(swept),
         "merged_runs": len(datasets),
     })
-    if any(with_snaps) and not all(with_snaps):
+    if drop_snaps:
         merged.attrs["snapshots_note"] = ("snapshots dropped: not every merged run holds them (" + ", ".join(
             src for src, has in zip(sources, with_snaps, strict=True) if not has) + " do not)")
     return merged

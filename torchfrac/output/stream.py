@@ -37,7 +37,7 @@ import numpy as np
 import xarray as xr
 import yaml
 
-from torchfrac.derived import derive_series, split_speed
+from torchfrac.derived import derive_series, split_record
 from torchfrac.output.netcdf import (
     DIVERGED_ATTRS,
     MEMBER_ATTRS,
@@ -231,8 +231,7 @@ def read_partial(path: str | os.PathLike[str]) -> xr.Dataset:
                if v.dims == ("time", "member") and k not in ("status", *MEMBER_STATE)}
     series = derive_series(time, sampled, members["beta"])
     last = {k: np.asarray(ds[k].values[-1]) for k in MEMBER_STATE}
-    split = {k: last[k] for k in ("split_time", "split_d", "split_y", "split_side")}
-    split["split_v"] = split_speed(time, series["v"], last["split_time"])
+    split = split_record(time, series["v"], last)
     record = RunRecord(time=time, members=members, series=series,
                        status=np.asarray(ds["status"].values, dtype=np.int8).T,
                        diverged_time=last["diverged_time"], split=split, config_yaml=str(ds.attrs.get("config", "")))
