@@ -16,8 +16,9 @@ with start the construction (relaxation), warm and probe the two timed segments.
 predicted minutes per job and for the preset: a sweep's jobs run one after another on these cores). On a shared
 VM the steal (progress.StealMeter: CPU time given to other guests) slows the probe by about its share. The
 prediction assumes the step's cost stays as it was in the probe; writing the NetCDF at the end and snapshots
-are in it only as far as the probe sampled them. A run that stops early (every member arrested or at the end of its strip) costs less. Nothing is written
-to disk. This is a benchmark, not a test: run it alone on the machine.
+are in it only as far as the probe sampled them. A run that stops early (every member arrested or at the end
+of its strip) costs less. Nothing is written to disk. This is a benchmark, not a test: run it alone on the
+machine.
 """
 
 from __future__ import annotations
