@@ -30,26 +30,14 @@ import time
 from pathlib import Path
 
 import torch
-from omegaconf import OmegaConf
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from torchfrac.config import CONF_DIR, compose, resolve
+from torchfrac.config import CONF_DIR, compose, resolve, sweep_jobs
 from torchfrac.progress import StealMeter
 from torchfrac.simulation import Simulation
 
 QUIET = ["output.progress=false", "output.summary=false", "output.path=null", "output.plot=false"]
-
-
-def sweep_jobs(name: str) -> list[list[str]]:
-    """The override lists of a preset's sweep (the cartesian product of its comma lists), [[]] without one."""
-    cfg = compose([f"experiment={name}"], return_hydra_config=True)
-    params = cfg.hydra.sweeper.get("params")
-    params = OmegaConf.to_container(params) if params is not None else {}
-    jobs: list[list[str]] = [[]]
-    for key, values in params.items():
-        jobs = [job + [f"{key}={v.strip()}"] for job in jobs for v in str(values).split(",")]
-    return jobs
 
 
 def time_job(name: str, job: list[str], warm: float, probe: float) -> dict[str, float]:

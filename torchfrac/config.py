@@ -418,3 +418,15 @@ def compose(overrides: list[str] | None = None, config_name: str = "config",
         cfg = h_compose(config_name=config_name, overrides=list(overrides or []),
                         return_hydra_config=return_hydra_config)
     return cfg
+
+
+def sweep_jobs(name: str) -> list[list[str]]:
+    """The override lists of experiment preset ``name``'s sweep (``hydra.sweeper.params``: the cartesian product
+    of its comma lists), ``[[]]`` for a preset without one."""
+    cfg = compose([f"experiment={name}"], return_hydra_config=True)
+    params = cfg.hydra.sweeper.get("params")
+    params = OmegaConf.to_container(params) if params is not None else {}
+    jobs: list[list[str]] = [[]]
+    for key, values in params.items():
+        jobs = [job + [f"{key}={v.strip()}"] for job in jobs for v in str(values).split(",")]
+    return jobs

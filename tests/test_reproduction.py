@@ -1,0 +1,187 @@
+"""torchfrac.output.reproduction's claims on synthetic runs, and scripts/reproduce.py writing the document."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from helpers import load_script
+from test_figures import N, forked, oscillating, run, straight, treadmill_a
+
+from torchfrac.analysis import analyse_run
+from torchfrac.output import write_netcdf
+from torchfrac.output.figures import members
+from torchfrac.output.reproduction import (
+    VARIANTS,
+    Measurement,
+    measure_amplitude_ratio,
+    measure_gamma,
+    measure_lambda_gamma,
+    measure_lambda_H,
+    measure_splits,
+    measure_vc,
+    moved,
+    paper_claims,
+    split_speed,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def centred_cracks(gamma, loads=(2.0, 3.0, 4.0, 6.0), v_end=0.97) -> xr.Dataset:
+    """Centred cracks accelerating towards ``v_end`` c_s, G = gamma(v, G0) on the way (Gamma_0)."""
+    t = np.linspace(0.0, 100.0, 401)
+    tracks = []
+    for g0 in loads:
+        v = v_end * (1.0 - np.exp(-t / (10.0 + g0)))
+        a = 4.0 + 2.0 * np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+        tracks.append({"tip_x": 100.0 + a / 2, "tip_y": np.zeros_like(t), "d": a / 2 - 2.0, "v": v, "vx": v,
+                       "vy": np.zeros_like(t), "G": gamma(v, g0), "crack_length": a, "branches": np.ones_like(t)})
+    return run(tracks, list(loads), [1.45] * len(loads), {"geometry": "centered", "H": 40.0, "W": 200.0, "dx": 0.5},
+               time=t)
+
+
+def split_straight(G: float, seed: int, fork: int = 1000) -> dict[str, np.ndarray]:
+    """A straight crack that forks at sample ``fork`` without oscillating first."""
+    tr = straight(G, seed)
+    rng = np.random.default_rng(seed)
+    tr["tip_y"][fork:] += np.where(rng.random(N - fork) < 0.5, 3.0, -3.0)
+    tr["branches"][fork:] = 2.0
+    return tr
+
+
+def strip(tracks, G0, ell0, H=100.0) -> xr.Dataset:
+    return analyse_run(run(tracks, G0, ell0, {"geometry": "treadmill", "H": H, "W": 150.0, "dx": 2.0}))
+
+
+@pytest.fixture(scope="module")
+def osc() -> xr.Dataset:
+    return treadmill_a()
+
+
+def test_gamma_claim_collapse_agrees_and_a_load_dependent_curve_disagrees():
+    flat = measure_gamma(members([centred_cracks(lambda v, g0: 1.2 + 0.0 * v)]))
+    assert flat.verdict == "agrees" and abs(flat.number - 1.2) < 1e-6 and flat.members == 4
+    by_load = measure_gamma(members([centred_cracks(lambda v, g0: 1.0 + 0.1 * g0 + 0.0 * v)]))
+    assert by_load.verdict == "disagrees" and "largest spread" in by_load.value
+    rising = measure_gamma(members([centred_cracks(lambda v, g0: 1.0 + 2.0 * v**2)]))
+    assert rising.verdict == "disagrees" and abs(rising.number - (1 + 2 * 0.92**2)) < 0.03
+    slow = measure_gamma(members([centred_cracks(lambda v, g0: 1.2 + 0.0 * v, v_end=0.8)]))
+    assert slow.verdict == "not shown" and "does not reach" in slow.value
+    assert measure_gamma(members([strip([straight(1.4, 1)], [1.4], [0.29])])).verdict == "not shown"
+
+
+def test_vc_claim_averages_the_onsets_at_one_ell0_and_a_straight_run_shows_none(osc):
+    ms = members([osc])
+    at = [m for m in ms if math.isclose(m.ell0, 0.29) and math.isfinite(m.value("v_c"))]
+    assert at, "the synthetic oscillating member at ell0 0.29 has an onset"
+    vc = np.mean([m.value("v_c") for m in at])
+    got = measure_vc(ms, 0.29, lambda v, e: v > 0.0)
+    assert got.verdict == "agrees" and got.number == pytest.approx(vc) and got.members == 3
+    assert measure_vc(ms, 0.29, lambda v, e: v > 10.0).verdict == "disagrees"
+    none = measure_vc(members([strip([straight(1.4, 1), straight(1.8, 2)], [1.4, 1.8], [0.29, 0.29])]), 0.29,
+                      lambda v, e: True)
+    assert none.verdict == "not shown" and "straight 2" in none.value and math.isnan(none.number)
+    assert measure_vc(ms, 0.5, lambda v, e: True).verdict == "not shown"
+
+
+def test_amplitude_and_wavelength_claims_on_known_paths(osc):
+    ms = members([osc])
+    ratio = measure_amplitude_ratio(ms)
+    sat = [m for m in ms if math.isfinite(m.value("amplitude_sat")) and math.isfinite(m.value("wavelength_sat"))]
+    assert ratio.number == pytest.approx(np.mean([m.value("wavelength_sat") / m.value("amplitude_sat") for m in sat]))
+    assert ratio.verdict == ("agrees" if 5 <= ratio.number <= 20 else "disagrees")
+    line = measure_lambda_gamma(ms)  # lambda = 6 Gamma/mu + 20 xi (test_figures)
+    assert line.verdict == "agrees" and abs(line.number - 20.0) < 2.0
+    same = [strip([oscillating(2.6, 0.29, seed=s)], [2.6], [0.29], H=h) for s, h in ((1, 100.0), (2, 50.0))]
+    assert measure_lambda_H(members(same)).verdict == "agrees"
+    other = [strip([oscillating(2.6, 0.29, seed=1)], [2.6], [0.29]),
+             strip([oscillating(2.6, 1.45, seed=2)], [2.6], [1.45], H=50.0)]
+    assert measure_lambda_H(members(other)).verdict == "disagrees"
+    assert measure_lambda_H(members([osc])).verdict == "not shown"
+
+
+def test_split_claims_need_every_member_to_split_in_the_band_without_oscillating(osc):
+    ds = strip([split_straight(1.8, 1), split_straight(2.2, 2, fork=800)], [1.8, 2.2], [0.29, 0.29])
+    ms = members([ds])
+    v = [split_speed(m) for m in ms]
+    assert all(math.isfinite(x) for x in v) and [m.regime for m in ms] == ["tip_split", "tip_split"]
+    assert measure_splits(ms, min(v) - 0.01, max(v) + 0.01, "f = 1").verdict == "agrees"
+    assert measure_splits(ms, min(v) - 0.01, min(v) + 0.001, "f = 1").verdict == "partly"
+    assert measure_splits(ms, max(v) + 0.1, max(v) + 0.2, "f = 1").verdict == "disagrees"
+    oscillated = members([strip([forked(3.0, 8)], [3.0], [0.29])])
+    assert measure_splits(oscillated, 0.0, 2.0, "x").verdict != "agrees"
+    assert measure_splits(members([strip([straight(1.4, 1)], [1.4], [0.29])]), 0, 2, "x").verdict == "not shown"
+
+
+def test_moved_compares_verdicts_and_numbers_beyond_tolerance_and_errors():
+    claim = next(c for c in paper_claims() if c.key == "vc_029")
+    base = Measurement("agrees", "", 0.92, 0.005)
+    assert moved(claim, base, Measurement("agrees", "", 0.925, 0.005)) is False
+    assert moved(claim, base, Measurement("agrees", "", 0.95, 0.005)) is True
+    assert moved(claim, base, Measurement("not shown", "")) is True
+    assert moved(claim, base, Measurement("not run", "")) is None
+
+
+def test_variants_refine_the_grid_ladder_and_respect_the_wake_limit():
+    fine = VARIANTS["fine"].overrides
+    assert fine(40.11, 100.17, 0.21, 0.005) == ["grid.dx=0.15", "geometry.H=40.05", "geometry.W=100.2",
+                                                 "time.dt=0.0025", "time.phi_keep=0"]
+    assert fine(40.05, 100.2, 0.15, 0.0025) == ["grid.dx=0.105", "geometry.H=40.005", "geometry.W=100.17",
+                                                 "time.dt=0.00175", "time.phi_keep=0"]
+    assert VARIANTS["dt4"].overrides(40.0, 100.0, 0.21, 0.005) == ["time.dt=0.00125", "time.phi_keep=0"]
+    assert VARIANTS["jmin"].overrides(40.0, 100.0, 0.21, 0.005) == ["material.J_min=0.1", "time.dt=0.0025"]
+    assert VARIANTS["jmin"].overrides(40.0, 100.0, 0.15, 0.0025) == ["material.J_min=0.1", "time.dt=0.0025"]
+
+
+def test_every_small_preset_job_composes_under_every_variant():
+    from torchfrac.config import compose, resolve
+
+    rep = load_script("reproduce")
+    presets = {p for c in paper_claims() for p in c.small}
+    for preset in sorted(presets):
+        for v in VARIANTS:
+            job = rep.Job(preset, 0, tuple(rep.sweep_jobs(preset)[0]), v)
+            resolve(compose([f"experiment={preset}", *rep.overrides(job)]))
+
+
+def test_reproduction_imports_no_torch():
+    code = "import sys, torchfrac.output.reproduction\nassert 'torch' not in sys.modules\n"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0, r.stderr
+
+
+def test_report_writes_the_document_from_the_runs_there(tmp_path):
+    runs, doc = tmp_path / "runs", tmp_path / "docs" / "reproduction.md"
+    job = runs / "f_one_small" / "base" / "job0"
+    job.mkdir(parents=True)
+    attrs = {"geometry": "treadmill", "H": 40.11, "W": 100.17, "dx": 0.21, "dt": 0.005, "nx": 478, "ny": 192,
+             "steps": 120000}
+    ds = analyse_run(run([split_straight(1.8, 1), split_straight(2.2, 2)], [1.8, 2.2], [0.29, 0.29], attrs))
+    write_netcdf(ds, job / "run.nc")
+    (job / "status.json").write_text(json.dumps({"run_status": "completed"}))
+    (job / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac experiment=f_one_small",
+                                                    "wall_s": 400.0, "machine": "test CPU, 2 cores"}))
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--small", "--report", "--claims",
+                        "strain", "f_one", "lefm", "--checks", "dt4", "--runs", str(runs), "--doc", str(doc)],
+                       capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    text = doc.read_text()
+    assert "3.607 % at G0/Gamma0 = 2.6" in text and "8.875 % at G0/Gamma0 = 3" in text  # H = 300.09 xi
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines() if line.startswith("| ")}
+    assert rows["background strain for G0/Gamma0 = 2.6 (ell0/xi 0.29) and 3.0 (1.45)"].split(" | ")[3] == "agrees"
+    f_one = rows["f = 1 model"].split(" | ")
+    assert f_one[2].startswith("f = 1: split_v G0/Gamma0 1.8") and f_one[4].strip(" |") == "not run"
+    assert rows["linear-elastic control"].split(" | ")[3] == "not run"
+    assert "test CPU, 2 cores" in text and "400 s wall" in text and "Not run yet: f_one_small/dt4/job0" in text
+    assert "`f_one`: 1 x 6.1M nodes" in text and "Measured (dt4): no run of f_one_small -> **not run**" in text
+    assert "H = 40.11, W = 100.17 xi, Delta = 0.21 xi, dt = 0.005 tau, 2 member(s) of 92k nodes" in text
+    assert (doc.parent / "reproduction" / "f_one.png").is_file()

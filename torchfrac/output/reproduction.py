@@ -1,0 +1,343 @@
+"""The paper's claims measured from run datasets: the rows of docs/reproduction.md (numpy, xarray; no torch).
+
+Chen, Bouchbinder & Karma, Nature Physics 13, 1186 (2017). Each :class:`Claim` names the experiment presets it
+reads (``small``: the 2-core presets, ``full``: the paper's grids) and a function of those runs' members
+(:class:`torchfrac.output.figures.Member`) that returns a :class:`Measurement`: the value as text, one key number
+with its uncertainty, and a verdict:
+
+- ``agrees`` / ``disagrees``: the runs show the claim, and the measured number is inside / outside the band the
+  claim's ``test`` states (the band is printed beside it);
+- ``partly``: some members agree, some not (the text says which);
+- ``not shown``: the runs ran but cannot show the claim (a crack that never oscillates has no v_c);
+- ``not run``: no run of the presets is there.
+
+Numerics checks (issue 16): every run is repeated under the :data:`VARIANTS` (dt/4 without the breaking-rate
+limit, the next finer grid, J_min = 0.1). :func:`moved` says whether a claim's answer changes between
+the base run and a variant: another verdict, or a key number that differs by more than the uncertainties and the
+claim's ``tolerance``. A claim that moves is reported as moving, not as agreement.
+
+Units: lengths xi, speeds c_s, G and Gamma in Gamma_0 (so Gamma/mu = (Gamma/Gamma_0) ell0 in xi).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from torchfrac.analysis import fracture_energy
+from torchfrac.output.figures import Member, MissingData, linear_fit, members, wavelength_points
+
+Runs = Mapping[str, Sequence[xr.Dataset]]
+"""Opened runs by preset name (one Dataset per job of its sweep)."""
+
+VERDICTS = ("agrees", "disagrees", "partly", "not shown", "not run")
+
+RAYLEIGH = 0.933
+"""c_R / c_s of the incompressible solid (paper: v_c at ell0/xi = 1.45 lies above it)."""
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A numerics check: how a run's overrides change (from its H, W, dx, dt) and what it switches off."""
+
+    name: str
+    description: str
+    overrides: Callable[[float, float, float, float], list[str]]
+
+
+def _cells(length: float, dx: float) -> str:
+    """The length rounded to whole cells of dx (xi), as an override value."""
+    return f"{round(length / dx) * dx:.6g}"
+
+
+FINER_GRIDS = (0.15, 0.105)
+"""The grid ladder of docs/numerics.md ("Finer grid", "A third grid"): Delta 0.21 -> 0.15 -> 0.105 xi."""
+
+FINE_DT_PER_DX = 0.0025 / 0.15
+"""The largest dt/Delta (tau/xi) of the finer grids' runs (fig2_small_fine: dt = 0.0025 tau on Delta = 0.15 xi)."""
+
+
+def _fine(H: float, W: float, dx: float, dt: float) -> list[str]:
+    """The next finer grid of :data:`FINER_GRIDS` (0.7 of Delta below it), H and W to whole cells, dt scaled
+    with Delta and at most FINE_DT_PER_DX Delta (at dt = 0.005 the finer grid's phi-field limit is 0.9 of that
+    step and the energy identity off by 10 %, docs/numerics.md "Finer grid"), the breaking-rate limit off."""
+    fine = next((g for g in FINER_GRIDS if g < dx - 1e-9), round(0.7 * dx, 6))
+    step = min(dt * fine / dx, FINE_DT_PER_DX * fine)
+    return [f"grid.dx={fine:g}", f"geometry.H={_cells(H, fine)}", f"geometry.W={_cells(W, fine)}",
+            f"time.dt={step:.6g}", "time.phi_keep=0"]
+
+
+JMIN_DT_MAX = 0.003
+"""The largest dt (tau) at J_min = 0.1 (docs/numerics.md, "The wake limit")."""
+
+
+def _jmin(H: float, W: float, dx: float, dt: float) -> list[str]:
+    """J_min = 0.1 and dt halved until it is at most JMIN_DT_MAX (the wake's stability limit at that cutoff)."""
+    while dt > JMIN_DT_MAX:
+        dt /= 2
+    return ["material.J_min=0.1", f"time.dt={dt:.6g}"]
+
+
+VARIANTS: dict[str, Variant] = {
+    "base": Variant("base", "the preset as it is", lambda H, W, dx, dt: []),
+    "jmin": Variant("jmin", f"J_min = 0.1 (the 1/J^2 regularisation's cutoff halved), dt halved to <= "
+                    f"{JMIN_DT_MAX} tau", _jmin),
+    "dt4": Variant("dt4", "dt/4, breaking-rate limit off (time.phi_keep=0)",
+                   lambda H, W, dx, dt: [f"time.dt={dt / 4:.6g}", "time.phi_keep=0"]),
+    "fine": Variant("fine", "the next finer grid (Delta 0.21 -> 0.15 -> 0.105 xi), dt with Delta and <= Delta/60 "
+                    "tau/xi, breaking-rate limit off", _fine),
+}
+"""The numerics checks of issue 16, by name; ``base`` is the preset itself."""
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One claim measured on one set of runs: ``value`` (text with units), the key ``number`` and its ``error``
+    (NaN where there is none), the ``verdict`` (one of :data:`VERDICTS`) and the ``members`` it read."""
+
+    verdict: str
+    value: str
+    number: float = float("nan")
+    error: float = float("nan")
+    members: int = 0
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A row of the paper's table: ``key``, the ``claim`` and the ``paper``'s value, the presets that measure it
+    (``small``, ``full``), the ``test`` (the band that counts as agreement, in words), the ``figure`` panel of
+    torchfrac.output.figures that shows it, the ``tolerance`` of its key number between numerics variants and
+    ``measure`` (the members of those presets' runs -> Measurement)."""
+
+    key: str
+    claim: str
+    paper: str
+    small: tuple[str, ...]
+    full: tuple[str, ...]
+    test: str
+    figure: str
+    tolerance: float
+    measure: Callable[[list[Member]], Measurement]
+
+
+def claim_members(runs: Runs, presets: Sequence[str]) -> list[Member]:
+    """The members of the runs of ``presets`` (each dataset analysed where it lacks the regime variables)."""
+    named = {f"{p}[{i}]": ds for p in presets for i, ds in enumerate(runs.get(p, ()))}
+    return members(named) if named else []
+
+
+def measure(claim: Claim, runs: Runs, small: bool = True) -> Measurement:
+    """The claim measured on the runs of its small (or full) presets; ``not run`` where there are none. A claim
+    without presets (a number computed from the load) is measured on no members."""
+    presets = claim.small if small else claim.full
+    if not presets:
+        return claim.measure([])
+    ms = claim_members(runs, presets)
+    if not ms:
+        return Measurement("not run", "no run of " + ", ".join(presets))
+    return claim.measure(ms)
+
+
+def moved(claim: Claim, base: Measurement, other: Measurement) -> bool | None:
+    """Whether the answer changes from ``base`` to ``other`` (a numerics variant): another verdict, or key numbers
+    further apart than the claim's tolerance plus both uncertainties. None where either was not run."""
+    if "not run" in (base.verdict, other.verdict):
+        return None
+    if base.verdict != other.verdict:
+        return True
+    if not (math.isfinite(base.number) and math.isfinite(other.number)):
+        return False
+    err = sum(e for e in (base.error, other.error) if math.isfinite(e))
+    return abs(base.number - other.number) > claim.tolerance + err
+
+
+def _regimes(ms: Sequence[Member]) -> str:
+    """'straight 3, tip_split 1': the members' regimes counted."""
+    words = [m.regime for m in ms]
+    return ", ".join(f"{w} {words.count(w)}" for w in dict.fromkeys(words))
+
+
+def _finite(ms: Sequence[Member], name: str) -> list[Member]:
+    return [m for m in ms if math.isfinite(m.value(name))]
+
+
+def _mean_spread(values: Sequence[float], errors: Sequence[float]) -> tuple[float, float]:
+    """Mean and uncertainty: the spread between the values (standard deviation) or, for one value, its error."""
+    v = np.asarray(values, dtype=np.float64)
+    if v.size > 1:
+        return float(v.mean()), float(v.std(ddof=1))
+    e = float(errors[0]) if errors else float("nan")
+    return float(v[0]), e
+
+
+def _straight_speeds(ms: Sequence[Member]) -> str:
+    """The speeds where the regimes were decided (regime_v), as a range in c_s."""
+    v = [m.value("regime_v") for m in ms if math.isfinite(m.value("regime_v"))]
+    return f"regime_v {min(v):.3f}-{max(v):.3f} c_s" if v else "no speed"
+
+
+def measure_gamma(ms: list[Member], v_at: float = 0.92) -> Measurement:
+    """Gamma(v) of centred cracks at several loads (torchfrac.analysis.fracture_energy, per dataset): Gamma(v_at)
+    and the largest relative spread between the loads' curves over 0.5 <= v <= v_at + 0.03 c_s."""
+    datasets = {id(m.ds): m.ds for m in ms if m.centred}
+    best: tuple[float, float, float, int] | None = None
+    for ds in datasets.values():
+        if len(np.unique(ds["G0_over_Gamma0"].values)) < 2 or "G" not in ds:
+            continue
+        fe = fracture_energy(ds, v_at=v_at)
+        at = float(fe["Gamma_vc_over_Gamma0"])
+        v = fe["v"].values
+        both = (fe["n_members"].values >= 2) & (v >= 0.5) & (v <= v_at + 0.03)
+        if not both.any():
+            continue
+        spread = float(np.nanmax((fe["Gamma_max"].values - fe["Gamma_min"].values)[both] / fe["Gamma"].values[both]))
+        err = float(np.interp(v_at, v[np.isfinite(fe["Gamma_std"].values)],
+                              fe["Gamma_std"].values[np.isfinite(fe["Gamma_std"].values)]))
+        best = (at, err, spread, ds.sizes["member"])
+        break
+    if best is None:
+        return Measurement("not shown", "no batch of centred cracks at >= 2 loads with G and speeds >= 0.5 c_s",
+                           members=len(ms))
+    at, err, spread, n = best
+    if not math.isfinite(at):
+        return Measurement("not shown", f"the binned Gamma(v) of {n} loads does not reach {v_at} c_s (largest "
+                           f"spread between the loads' curves {spread:.0%} of Gamma above 0.5 c_s)", members=n)
+    ok = abs(at - 1.2) <= 0.12 and spread <= 0.1
+    return Measurement("agrees" if ok else "disagrees",
+                       f"Gamma({v_at} c_s) = {at:.2f} +- {err:.2f} Gamma_0 over {n} loads; largest spread between "
+                       f"the loads' curves {spread:.0%} of Gamma at 0.5-{v_at + 0.03:.2f} c_s", at, err, n)
+
+
+def measure_vc(ms: list[Member], ell0: float, test: Callable[[float, float], bool]) -> Measurement:
+    """v_c of the members at ell0/xi = ``ell0`` whose path has an oscillation onset: their mean and spread, and
+    whether it depends on the load; ``test(mean, uncertainty)`` gives the verdict."""
+    sel = [m for m in ms if not m.centred and math.isclose(m.ell0, ell0, rel_tol=1e-6)]
+    if not sel:
+        return Measurement("not shown", f"no strip member at ell0/xi = {ell0:g}", members=len(ms))
+    osc = _finite(sel, "v_c")
+    if not osc:
+        return Measurement("not shown", f"no onset in {len(sel)} member(s) ({_regimes(sel)}; "
+                           f"{_straight_speeds(sel)})", members=len(sel))
+    vc, err = _mean_spread([m.value("v_c") for m in osc], [m.value("v_c_err") for m in osc])
+    loads = ", ".join(f"{m.G0:g}: {m.value('v_c'):.3f}" for m in osc)
+    return Measurement("agrees" if test(vc, err) else "disagrees",
+                       f"v_c = {vc:.3f} +- {err:.3f} c_s from {len(osc)} onset(s) (G0/Gamma0 {loads}); "
+                       f"{_regimes(sel)}", vc, err, len(sel))
+
+
+def measure_amplitude_ratio(ms: list[Member]) -> Measurement:
+    """lambda_sat / A_sat of the members with a saturated oscillation (paper: about 10)."""
+    osc = [m for m in _finite(ms, "amplitude_sat") if math.isfinite(m.value("wavelength_sat"))
+           and m.value("amplitude_sat") > 0]
+    if not osc:
+        return Measurement("not shown", f"no saturated oscillation ({_regimes(ms)})", members=len(ms))
+    ratios = [m.value("wavelength_sat") / m.value("amplitude_sat") for m in osc]
+    errs = [r * math.hypot(m.value("wavelength_sat_std") / m.value("wavelength_sat"),
+                           m.value("amplitude_sat_std") / m.value("amplitude_sat")) for r, m in zip(ratios, osc)]
+    r, err = _mean_spread(ratios, errs)
+    parts = "; ".join(f"A = {m.value('amplitude_sat'):.2f} +- {m.value('amplitude_sat_std'):.2f} xi, lambda = "
+                      f"{m.value('wavelength_sat'):.1f} +- {m.value('wavelength_sat_std'):.1f} xi" for m in osc)
+    return Measurement("agrees" if 5.0 <= r <= 20.0 else "disagrees", f"lambda/A = {r:.1f} +- {err:.1f} ({parts})",
+                       r, err, len(ms))
+
+
+def measure_lambda_gamma(ms: list[Member]) -> Measurement:
+    """Fig. 4a's line: lambda_sat against Gamma(v_c)/mu over oscillating members at >= 3 ell0/xi; the intercept
+    (xi) is the key number, finite (positive beyond its fit error) for agreement."""
+    try:
+        pts = wavelength_points({m.source: m.ds for m in ms})
+    except MissingData as e:
+        return Measurement("not shown", f"{e} ({_regimes(ms)})", members=len(ms))
+    if len(pts.gamma_over_mu) < 3:
+        return Measurement("not shown", f"{len(pts.gamma_over_mu)} oscillating ell0/xi: a line needs >= 3",
+                           members=len(ms))
+    slope, intercept = linear_fit(pts.gamma_over_mu, pts.wavelength)
+    fit = np.polyfit(pts.gamma_over_mu, pts.wavelength, 1, cov=True)[1]
+    err = float(math.sqrt(fit[1, 1]))
+    return Measurement("agrees" if slope > 0 and intercept > err else "disagrees",
+                       f"lambda = {slope:.2f} Gamma/mu + ({intercept:.1f} +- {err:.1f}) xi over "
+                       f"{len(pts.gamma_over_mu)} members", intercept, err, len(ms))
+
+
+def measure_lambda_H(ms: list[Member]) -> Measurement:
+    """lambda_sat against H: the relative spread between the widths' wavelengths (agreement below 10 %)."""
+    osc = _finite([m for m in ms if not m.centred], "wavelength_sat")
+    widths = sorted({round(m.H, 3) for m in osc})
+    if len(widths) < 2:
+        return Measurement("not shown", f"oscillating at {len(widths)} width(s) H; needs >= 2 ({_regimes(ms)}, "
+                           f"{_straight_speeds(ms)})", members=len(ms))
+    lam = np.array([m.value("wavelength_sat") for m in osc])
+    spread = float((lam.max() - lam.min()) / lam.mean())
+    text = ", ".join(f"H = {m.H:.4g}: {m.value('wavelength_sat'):.1f} xi" for m in osc)
+    return Measurement("agrees" if spread <= 0.1 else "disagrees", f"lambda_sat spread {spread:.0%} ({text})",
+                       spread, float("nan"), len(ms))
+
+
+def split_speed(m: Member) -> float:
+    """The speed (c_s) at which a member tip-split: the solver's ``split_v``, else the analysis' ``regime_v``
+    (both the mean of v over the 5 samples up to the split); NaN for a member that did not split."""
+    if m.regime != "tip_split":
+        return float("nan")
+    v = m.value("split_v")
+    return v if math.isfinite(v) else m.value("regime_v")
+
+
+def measure_splits(ms: list[Member], lo: float, hi: float, label: str) -> Measurement:
+    """Tip-splitting controls: every member should split at a speed in [lo, hi] c_s and none oscillate; the
+    key number is the mean split speed."""
+    split = [m for m in ms if math.isfinite(split_speed(m))]
+    oscillating = [m for m in ms if m.regime == "oscillating" or m.value("oscillated_before_split") > 0]
+    if not split:
+        return Measurement("not shown", f"no member tip-splits ({_regimes(ms)}, {_straight_speeds(ms)})",
+                           members=len(ms))
+    v = [split_speed(m) for m in split]
+    inside = [lo <= x <= hi for x in v]
+    text = ", ".join(f"G0/Gamma0 {m.G0:g}: {split_speed(m):.3f}" for m in split)
+    verdict = "agrees" if all(inside) and len(split) == len(ms) and not oscillating else \
+        "disagrees" if not any(inside) else "partly"
+    mean, err = _mean_spread(v, [float("nan")])
+    extra = f"; {len(oscillating)} oscillated" if oscillating else "; none oscillated"
+    return Measurement(verdict, f"{label}: split_v {text} c_s ({sum(inside)} of {len(ms)} in {lo}-{hi}){extra}; "
+                       f"{_regimes(ms)}", mean, err, len(ms))
+
+
+def _vc_029(vc: float, err: float) -> bool:
+    return abs(vc - 0.92) <= 0.02 + (err if math.isfinite(err) else 0.0)
+
+
+def _vc_145(vc: float, err: float) -> bool:
+    return vc - (err if math.isfinite(err) else 0.0) > RAYLEIGH
+
+
+def paper_claims() -> list[Claim]:
+    """The rows of issue 16 that runs measure (the background strain, computed from the load, is the script's)."""
+    return [
+        Claim("gamma_v", "Gamma(v) from accelerating centred cracks, loads 2, 3, 4, 6, on one curve",
+              "collapse; Gamma(v_c)/Gamma_0 ~ 1.2", ("figS4_small",), ("figS4",),
+              "Gamma(0.92) within 10 % of 1.2 Gamma_0 and the loads' curves within 10 %", "figS4", 0.05,
+              measure_gamma),
+        Claim("vc_029", "v_c for ell0/xi = 0.29, independent of load", "~ 0.92 c_s",
+              ("fig3a_small", "fig2_small_fine"), ("fig3a", "fig2"), "|v_c - 0.92| <= 0.02 c_s + its spread",
+              "fig3", 0.01, lambda ms: measure_vc(ms, 0.29, _vc_029)),
+        Claim("vc_145", "v_c for ell0/xi = 1.45", f"a few % higher, above c_R = {RAYLEIGH} c_s",
+              ("fig3b_small",), ("fig3b",), f"v_c minus its spread above {RAYLEIGH} c_s", "fig3", 0.01,
+              lambda ms: measure_vc(ms, 1.45, _vc_145)),
+        Claim("a_lambda", "saturated amplitude against wavelength", "A about 10 x smaller than lambda",
+              ("fig2_small_fine",), ("fig2",), "lambda_sat / A_sat between 5 and 20", "fig2d", 2.0,
+              measure_amplitude_ratio),
+        Claim("lambda_gamma", "lambda against Gamma(v_c)/mu", "linear with finite intercept",
+              ("fig4a_small",), ("fig4a",), "slope > 0, intercept above its fit error (>= 3 members)", "fig4a", 2.0,
+              measure_lambda_gamma),
+        Claim("lambda_H", "lambda independent of H (fourfold change)", "negligible variation",
+              ("figS2_small",), ("figS2",), "lambda_sat within 10 % across H", "figS2", 0.05, measure_lambda_H),
+        Claim("lefm", "linear-elastic control", "straight, tip-splits above ~ 0.9 c_s, no oscillation",
+              ("lefm_control_small",), ("lefm_control",), "every member splits at 0.85-0.95 c_s, none oscillates",
+              "fig3", 0.02, lambda ms: measure_splits(ms, 0.85, 0.95, "linear elasticity")),
+        Claim("f_one", "f = 1 model", "tip-splitting at 0.40-0.55 c_s", ("f_one_small",), ("f_one",),
+              "every member splits at 0.40-0.55 c_s, none oscillates", "fig3", 0.02,
+              lambda ms: measure_splits(ms, 0.40, 0.55, "f = 1")),
+    ]
