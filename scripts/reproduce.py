@@ -109,8 +109,8 @@ def overrides(job: Job) -> tuple[str, ...]:
 
 def command(job: Job, runs: Path, resume: Path | None = None) -> list[str]:
     cmd = [sys.executable, "-m", "torchfrac", f"experiment={job.preset}", *overrides(job),
-           f"hydra.run.dir={job.directory(runs)}"]
-    return [*cmd, f"resume={resume}"] if resume else cmd
+           f"hydra.run.dir={shown(job.directory(runs))}"]
+    return [*cmd, f"resume={shown(resume)}"] if resume else cmd
 
 
 def completed(directory: Path) -> bool:
