@@ -17,7 +17,10 @@ selected claim reads (a sweep's jobs one by one) runs under each selected numeri
 one after another, the base runs first and each group cheapest first (members x nodes x steps). A job whose ``status.json`` says completed is not run again; one that stopped early (its
 checkpoint there) is moved to ``jobN.part`` and resumed from it. ``--deadline MIN`` starts no job after MIN
 minutes and stops a running one then with SIGTERM (it checkpoints; the next call resumes it). Each job's
-``reproduce.json`` keeps its command, wall time (s, summed over resumes) and the machine.
+``reproduce.json`` keeps its command, wall time (s, summed over resumes) and the machine. A completed job is
+archived under ``--archive`` (default ``docs/reproduction/runs``, kept in git) as ``PRESET/VARIANT/jobN/``
+``series.nc`` (its run.nc without the field snapshots) and ``reproduce.json``; an archived job is not run again,
+so the runs of several sessions (and machines) add up, and the document is written from the archive.
 
 The document: a summary table (claim, paper, measured, verdict, whether the answer moves under each numerics
 check), then per claim the test, each run's command, grid (H, W, Delta, dt), wall time and machine, the measured
@@ -51,6 +54,7 @@ from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.geometry import background_strain
 from torchfrac.output.collect import open_run
 from torchfrac.output.figures import DPI, FIGURES, MissingData, prepare
+from torchfrac.output.netcdf import write_netcdf
 from torchfrac.output.reproduction import VARIANTS, Claim, Measurement, measure, moved, paper_claims
 
 STRAIN_LOADS = (("fig3a", 2.6, 3.62), ("fig3b", 3.0, 8.90))
@@ -113,6 +117,31 @@ def command(job: Job, runs: Path, resume: Path | None = None) -> list[str]:
     return [*cmd, f"resume={shown(resume)}"] if resume else cmd
 
 
+def archive_job(job: Job, runs: Path, archive: Path) -> bool:
+    """Copy a completed run's series (run.nc less the snapshots) and manifest to the archive; True if archived."""
+    src, dst = job.directory(runs), job.directory(archive)
+    if not completed(src):
+        return (dst / "series.nc").is_file()
+    if (dst / "series.nc").is_file() and (dst / "series.nc").stat().st_mtime >= (src / "run.nc").stat().st_mtime:
+        return True
+    with open_run(src / "run.nc") as ds:
+        series = ds.drop_dims(["snapshot_time", "x", "y"], errors="ignore")
+        series.attrs["history"] = (str(ds.attrs.get("history", "")).rstrip("\n") + "\n"
+                                   f"{datetime.now(UTC):%Y-%m-%dT%H:%M:%SZ} scripts/reproduce.py: archived the series "
+                                   "of run.nc (snapshots dropped)").lstrip("\n")
+        dst.mkdir(parents=True, exist_ok=True)
+        write_netcdf(series, dst / "series.nc")
+    manifest = _manifest(src)
+    (dst / "reproduce.json").write_text(json.dumps(manifest, indent=1))
+    return True
+
+
+def record(job: Job, archive: Path) -> tuple[Path, dict] | None:
+    """The archived series file of a job and its manifest; None where the job has not been archived."""
+    d = job.directory(archive)
+    return (d / "series.nc", _manifest(d)) if (d / "series.nc").is_file() else None
+
+
 def completed(directory: Path) -> bool:
     try:
         status = json.loads((directory / "status.json").read_text())
@@ -121,10 +150,10 @@ def completed(directory: Path) -> bool:
     return status.get("run_status") == "completed" and (directory / "run.nc").is_file()
 
 
-def run_job(job: Job, runs: Path, stop_at: float | None) -> str:
-    """Run (or resume) one job; returns what happened."""
+def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None) -> str:
+    """Run (or resume) one job and archive it once completed; returns what happened."""
     d = job.directory(runs)
-    if completed(d):
+    if archive_job(job, runs, archive):
         return "done before"
     if stop_at is not None and time.time() >= stop_at:
         return "not started (deadline)"
@@ -153,6 +182,7 @@ def run_job(job: Job, runs: Path, stop_at: float | None) -> str:
     (d / "reproduce.json").write_text(json.dumps(
         {"command": "python " + " ".join(cmd[1:]), "wall_s": round(wall, 1), "machine": machine(), "exit_code": rc,
          "finished": datetime.now(UTC).isoformat(timespec="seconds")}, indent=1))
+    archive_job(job, runs, archive)
     return f"exit {rc} after {wall:.0f} s"
 
 
@@ -185,13 +215,13 @@ def strain_claim() -> Claim:
                  (), (), "both within 1 % (relative) of the paper's", "", 0.0, measure_strain)
 
 
-def open_runs(jobs: Sequence[Job], runs: Path, variant: str) -> dict[str, list]:
-    """The completed runs of ``variant`` by preset."""
+def open_runs(jobs: Sequence[Job], archive: Path, variant: str) -> dict[str, list]:
+    """The archived runs of ``variant`` by preset."""
     out: dict[str, list] = {}
     for job in jobs:
-        d = job.directory(runs)
-        if job.variant == variant and completed(d):
-            out.setdefault(job.preset, []).append(open_run(d / "run.nc"))
+        rec = record(job, archive)
+        if job.variant == variant and rec is not None:
+            out.setdefault(job.preset, []).append(open_run(rec[0]))
     return out
 
 
@@ -210,16 +240,16 @@ def grid_text(ds) -> str:
             f"nodes")
 
 
-def cell_rate(jobs: Sequence[Job], runs: Path) -> float:
-    """Cell-updates/s of the completed runs here (median): members x nodes x steps / wall."""
+def cell_rate(jobs: Sequence[Job], archive: Path) -> float:
+    """Cell-updates/s of the archived runs (median): members x nodes x steps / wall."""
     rates = []
     for job in jobs:
-        d = job.directory(runs)
-        if completed(d) and _manifest(d).get("wall_s"):
-            with open_run(d / "run.nc", load=False) as ds:
+        rec = record(job, archive)
+        if rec is not None and rec[1].get("wall_s"):
+            with open_run(rec[0], load=False) as ds:
                 a = ds.attrs
                 rates.append(ds.sizes["member"] * int(a["nx"]) * int(a["ny"]) * int(a["steps"])
-                             / float(_manifest(d)["wall_s"]))
+                             / float(rec[1]["wall_s"]))
     return float(sorted(rates)[len(rates) // 2]) if rates else float("nan")
 
 
@@ -256,15 +286,15 @@ def figure_for(claim: Claim, runs: dict[str, list], out: Path) -> Path | None:
     return path
 
 
-def write_document(claims: Sequence[Claim], jobs: Sequence[Job], runs: Path, doc: Path, variants: Sequence[str],
+def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, doc: Path, variants: Sequence[str],
                    small: bool) -> None:
-    opened = {v: open_runs(jobs, runs, v) for v in variants}
+    opened = {v: open_runs(jobs, archive, v) for v in variants}
     results = {c.key: {v: measure(c, opened[v], small) for v in variants} for c in claims}
-    rate = cell_rate(jobs, runs)
+    rate = cell_rate(jobs, archive)
     checks = [v for v in variants if v != "base"]
     lines = ["# Reproducing Chen, Bouchbinder & Karma, Nature Physics 13, 1186 (2017)", "",
              (f"Generated by `python scripts/reproduce.py{' --small' if small else ''}` (torchfrac {__version__}) on "
-             f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC from the runs under `{shown(runs)}`; do not edit by hand "
+             f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC from the runs archived under `{shown(archive)}`; do not edit by hand "
              "(the text around the numbers is in the script and `torchfrac/output/reproduction.py`)."), "",
              ("Verdicts: *agrees* / *disagrees* with the band in the claim's test, *partly* (some members), "
              "*not shown* (the runs ran but cannot show it), *not run*. A numerics check "
@@ -287,16 +317,18 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], runs: Path, doc
         for v in variants if presets else ["base"]:
             lines.append(f"- Measured ({v}): {results[c.key][v].value} -> **{results[c.key][v].verdict}**")
         for job in jobs:
-            d = job.directory(runs)
-            if job.preset not in presets or not completed(d):
+            rec = record(job, archive)
+            if job.preset not in presets or rec is None:
                 continue
-            info = _manifest(d)
-            with open_run(d / "run.nc", load=False) as ds:
+            path, info = rec
+            with open_run(path, load=False) as ds:
                 grid = grid_text(ds)
-            lines.append(f"- Run `{d.relative_to(runs)}`: `{info.get('command', '?')}`; {grid}; "
-                         f"{float(info.get('wall_s') or 'nan'):.0f} s wall on {info.get('machine', '?')}")
-        missing = sorted({j.directory(runs).relative_to(runs).as_posix() for j in jobs
-                          if j.preset in presets and not completed(j.directory(runs))})
+            lines.append(f"- Run `{job.directory(archive).relative_to(archive).as_posix()}`: "
+                         f"`{info.get('command', '?')}`; {grid}; "
+                         f"{float(info.get('wall_s') or 'nan'):.0f} s wall on {info.get('machine', '?')}"
+                         + (f", finished {info['finished'][:10]}" if info.get("finished") else ""))
+        missing = sorted({j.directory(archive).relative_to(archive).as_posix() for j in jobs
+                          if j.preset in presets and record(j, archive) is None})
         if missing:
             lines.append(f"- Not run yet: {', '.join(missing)}")
         fig = figure_for(c, opened.get("base", {}), doc.parent / "reproduction")
@@ -320,12 +352,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checks", nargs="*", default=checks, choices=checks,
                     help=f"numerics checks run beside each base run (default: all of {', '.join(checks)})")
     ap.add_argument("--runs", type=Path, default=ROOT / "outputs" / "reproduce", help="run directory root")
+    ap.add_argument("--archive", type=Path, default=ROOT / "docs" / "reproduction" / "runs",
+                    help="where completed runs' series are kept (in git) and the document is written from")
     ap.add_argument("--doc", type=Path, default=ROOT / "docs" / "reproduction.md", help="document to write")
     ap.add_argument("--deadline", type=float, default=None, help="minutes after which no job is started and a "
                     "running one is stopped (it checkpoints; the next call resumes it)")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--dry-run", action="store_true", help="list the runs and commands; run and write nothing")
-    mode.add_argument("--report", action="store_true", help="write the document from the runs there; run nothing")
+    mode.add_argument("--report", action="store_true", help="archive the completed runs there and write the document; run nothing")
     a = ap.parse_args(argv)
     claims = [strain_claim(), *paper_claims()]
     known = [c.key for c in claims]
@@ -341,17 +375,21 @@ def main(argv: list[str] | None = None) -> int:
             for v in variants]
     jobs.sort(key=lambda j: (variants.index(j.variant), math.prod(node_steps([f"experiment={j.preset}",
                                                                               *overrides(j)]))))
-    runs = a.runs.resolve()
+    runs, archive = a.runs.resolve(), a.archive.resolve()
     if a.dry_run:
         for job in jobs:
-            state = "completed" if completed(job.directory(runs)) else "to run"
+            state = ("archived" if record(job, archive) else "completed" if completed(job.directory(runs))
+                     else "to run")
             print(f"{state:9s} {' '.join(command(job, runs)[1:])}")
         return 0
     if not a.report:
         stop_at = None if a.deadline is None else time.time() + 60 * a.deadline
         for job in jobs:
-            print(f"{job.directory(runs).relative_to(runs)}: {run_job(job, runs, stop_at)}", flush=True)
-    write_document(claims, jobs, runs, a.doc, variants, a.small)
+            print(f"{job.directory(runs).relative_to(runs)}: {run_job(job, runs, archive, stop_at)}", flush=True)
+    else:
+        for job in jobs:
+            archive_job(job, runs, archive)
+    write_document(claims, jobs, archive, a.doc, variants, a.small)
     return 0
 
 

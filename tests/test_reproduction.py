@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -159,8 +160,8 @@ def test_reproduction_imports_no_torch():
     assert r.returncode == 0, r.stderr
 
 
-def test_report_writes_the_document_from_the_runs_there(tmp_path):
-    runs, doc = tmp_path / "runs", tmp_path / "docs" / "reproduction.md"
+def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive(tmp_path):
+    runs, doc, archive = tmp_path / "runs", tmp_path / "docs" / "reproduction.md", tmp_path / "archive"
     job = runs / "f_one_small" / "base" / "job0"
     job.mkdir(parents=True)
     attrs = {"geometry": "treadmill", "H": 40.11, "W": 100.17, "dx": 0.21, "dt": 0.005, "nx": 478, "ny": 192,
@@ -170,11 +171,21 @@ def test_report_writes_the_document_from_the_runs_there(tmp_path):
     (job / "status.json").write_text(json.dumps({"run_status": "completed"}))
     (job / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac experiment=f_one_small",
                                                     "wall_s": 400.0, "machine": "test CPU, 2 cores"}))
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--small", "--report", "--claims",
-                        "strain", "f_one", "lefm", "--checks", "dt4", "--runs", str(runs), "--doc", str(doc)],
-                       capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)
+    cmd = [sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--small", "--report", "--claims", "strain",
+           "f_one", "lefm", "--checks", "dt4", "--runs", str(runs), "--archive", str(archive), "--doc", str(doc)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    first = doc.read_text()
+    series = archive / "f_one_small" / "base" / "job0" / "series.nc"
+    with xr.open_dataset(series) as kept:
+        assert "snapshot_time" not in kept.dims and "x" not in kept.dims
+        assert "archived the series" in kept.attrs["history"]
+    assert json.loads((series.parent / "reproduce.json").read_text())["wall_s"] == 400.0
+    shutil.rmtree(runs)  # a later session on a new checkout: only the archive (kept in git) is left
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     text = doc.read_text()
+    assert text.splitlines()[4:] == first.splitlines()[4:]
     assert "3.607 % at G0/Gamma0 = 2.6" in text and "8.875 % at G0/Gamma0 = 3" in text  # H = 300.09 xi
     rows = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines() if line.startswith("| ")}
     assert rows["background strain for G0/Gamma0 = 2.6 (ell0/xi 0.29) and 3.0 (1.45)"].split(" | ")[3] == "agrees"
