@@ -16,6 +16,11 @@ import numpy as np
 PARTS = ("J_Ax", "J_Ay", "J_B", "J_Cx", "J_Cy")
 """The J-integral's contour parts: A = oint (U+T) n, B = oint s_ij (du_i/dt) n_j, C = -oint s_ij n_j grad u_i."""
 
+TIP_JUMP_SPEED = 2.0
+"""c_s: a tip displacement between two samples faster than this is the tracker moving to another tip (to a
+branch's at a split, whose tip lies a few xi off the parent's path), not a crack's motion; the speeds (and G)
+whose central difference spans such a step are NaN (docs/numerics.md, "Speeds across a tracker jump")."""
+
 SPLIT_V_SAMPLES = 5
 """split_v: the mean speed over this many samples ending at split_time (the tracker may jump after it)."""
 
@@ -75,11 +80,26 @@ def trailing_mean(values: np.ndarray, i: int, samples: int) -> float:
     return float(window.mean()) if window.size else float("nan")
 
 
+def jump_mask(time: np.ndarray, x: np.ndarray, y: np.ndarray, cs: np.ndarray) -> np.ndarray:
+    """[B, T] True at the samples whose central difference (one-sided at the ends) spans a step of the tip
+    (x, y [B, T] in xi, ``time`` [T] in tau) faster than :data:`TIP_JUMP_SPEED` c_s (``cs`` [B, 1] in xi/tau)."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    mask = np.zeros(x.shape, dtype=bool)
+    if x.shape[-1] < 2:
+        return mask
+    step = np.hypot(np.diff(x, axis=-1), np.diff(y, axis=-1)) / np.diff(time)
+    fast = step > TIP_JUMP_SPEED * cs
+    mask[..., 1:] |= fast
+    mask[..., :-1] |= fast
+    return mask
+
+
 def derive_series(time: np.ndarray, series: dict[str, np.ndarray], beta: np.ndarray) -> dict[str, np.ndarray]:
     """``series`` ({name: [B, T]}, the sampled ones) with the derived ones added.
 
     - ``vx``, ``vy``, ``v`` (c_s): central differences of tip_x, tip_y in ``time`` (tau), one-sided at the ends,
-      divided by each member's ``beta`` [B] (c_s in xi/tau);
+      divided by each member's ``beta`` [B] (c_s in xi/tau); NaN at the samples whose difference spans a
+      tracker jump (:func:`jump_mask`);
     - ``G``, ``G_steady`` (Gamma_0) from the contour parts (:func:`energy_release_rate`; G NaN below
       1e-3 c_s);
     - ``energy_error`` (1) when the energies, the ramp's work and the treadmill's exchange are there;
@@ -92,7 +112,8 @@ def derive_series(time: np.ndarray, series: dict[str, np.ndarray], beta: np.ndar
     def rate(x):
         return np.gradient(x, t, axis=1) if len(t) >= 2 else np.zeros_like(x)
 
-    vx, vy = rate(s["tip_x"]), rate(s["tip_y"])  # xi/tau
+    jumped = jump_mask(t, s["tip_x"], s["tip_y"], cs)
+    vx, vy = (np.where(jumped, np.nan, rate(s[k])) for k in ("tip_x", "tip_y"))  # xi/tau
     s.update(vx=vx / cs, vy=vy / cs, v=np.hypot(vx, vy) / cs)
     G, Gs = energy_release_rate(s, vx, vy, v_min=1e-3 * float(np.min(cs)))
     s.update(G=G / GAMMA0_OVER_ECXI, G_steady=Gs / GAMMA0_OVER_ECXI)
@@ -100,7 +121,8 @@ def derive_series(time: np.ndarray, series: dict[str, np.ndarray], beta: np.ndar
         E = energy_balance(s["total_energy"], s["ramp_work"], s["treadmill_energy"])
         s["energy_error"] = energy_error(E, E[:, :1])
     if "left_tip_x" in s:
-        s["left_v"] = np.hypot(rate(s["left_tip_x"]), rate(s["left_tip_y"])) / cs
+        left_jumped = jump_mask(t, s["left_tip_x"], s["left_tip_y"], cs)
+        s["left_v"] = np.where(left_jumped, np.nan, np.hypot(rate(s["left_tip_x"]), rate(s["left_tip_y"])) / cs)
         s["crack_length"] = s["tip_x"] - s["left_tip_x"]
     return s
 
