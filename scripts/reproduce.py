@@ -331,6 +331,8 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, 
                           if j.preset in presets and record(j, archive) is None})
         if missing:
             lines.append(f"- Not run yet: {', '.join(missing)}")
+        if small and c.needs and results[c.key]["base"].verdict in ("not shown", "not run"):
+            lines.append(f"- What it needs: {c.needs}.")
         fig = figure_for(c, opened.get("base", {}), doc.parent / "reproduction")
         if fig is not None:
             lines.append(f"- Figure: ![{c.key}]({fig.relative_to(doc.parent).as_posix()})")

@@ -172,7 +172,7 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     (job / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac experiment=f_one_small",
                                                     "wall_s": 400.0, "machine": "test CPU, 2 cores"}))
     cmd = [sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--small", "--report", "--claims", "strain",
-           "f_one", "lefm", "--checks", "dt4", "--runs", str(runs), "--archive", str(archive), "--doc", str(doc)]
+           "f_one", "lefm", "lambda_H", "--checks", "dt4", "--runs", str(runs), "--archive", str(archive), "--doc", str(doc)]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     first = doc.read_text()
@@ -196,3 +196,11 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     assert "`f_one`: 1 x 6.1M nodes" in text and "Measured (dt4): no run of f_one_small -> **not run**" in text
     assert "H = 40.11, W = 100.17 xi, Delta = 0.21 xi, dt = 0.005 tau, 2 member(s) of 92k nodes" in text
     assert (doc.parent / "reproduction" / "f_one.png").is_file()
+    assert "- What it needs: oscillations at H a factor 4 apart" in text  # lambda_H: not run here
+    assert text.count("- What it needs:") == 1  # f_one and lefm are measured by their small presets
+
+
+def test_a_claim_the_small_presets_cannot_show_says_what_would():
+    for c in paper_claims():
+        if c.key in ("vc_029", "vc_145", "lambda_gamma", "lambda_H"):
+            assert c.full[0] in c.needs and "H = 300 xi" in c.needs or "figS2" in c.needs, c.key

@@ -110,8 +110,10 @@ class Measurement:
 class Claim:
     """A row of the paper's table: ``key``, the ``claim`` and the ``paper``'s value, the presets that measure it
     (``small``, ``full``), the ``test`` (the band that counts as agreement, in words), the ``figure`` panel of
-    torchfrac.output.figures that shows it, the ``tolerance`` of its key number between numerics variants and
-    ``measure`` (the members of those presets' runs -> Measurement)."""
+    torchfrac.output.figures that shows it, the ``tolerance`` of its key number between numerics variants,
+    ``measure`` (the members of those presets' runs -> Measurement) and ``needs``: what the small presets lack
+    to show it and the runs that would (from the regimes measured in README "Presets"), printed where the small
+    runs' verdict is ``not shown``."""
 
     key: str
     claim: str
@@ -122,6 +124,7 @@ class Claim:
     figure: str
     tolerance: float
     measure: Callable[[list[Member]], Measurement]
+    needs: str = ""
 
 
 def claim_members(runs: Runs, presets: Sequence[str]) -> list[Member]:
@@ -322,18 +325,33 @@ def paper_claims() -> list[Claim]:
               measure_gamma),
         Claim("vc_029", "v_c for ell0/xi = 0.29, independent of load", "~ 0.92 c_s",
               ("fig3a_small", "fig2_small_fine"), ("fig3a", "fig2"), "|v_c - 0.92| <= 0.02 c_s + its spread",
-              "fig3", 0.01, lambda ms: measure_vc(ms, 0.29, _vc_029)),
+              "fig3", 0.01, lambda ms: measure_vc(ms, 0.29, _vc_029),
+              "oscillating cracks at several loads. On Delta = 0.21 xi no small preset oscillated (H <= 80 xi, "
+              "G0/Gamma0 1.4-2.6: straight, or tip_split at 2.6); on Delta = 0.15 xi strips of H = 20-40 xi "
+              "oscillate at G0/Gamma0 = 2.2 only (fig2_small_fine, phase_diagram_small_fine: v_c 0.96-0.99 c_s), "
+              "so the load-independence needs the paper's H = 300 xi (fig3a)"),
         Claim("vc_145", "v_c for ell0/xi = 1.45", f"a few % higher, above c_R = {RAYLEIGH} c_s",
               ("fig3b_small",), ("fig3b",), f"v_c minus its spread above {RAYLEIGH} c_s", "fig3", 0.01,
-              lambda ms: measure_vc(ms, 1.45, _vc_145)),
+              lambda ms: measure_vc(ms, 1.45, _vc_145),
+              "an oscillating crack at ell0/xi = 1.45: no small preset oscillated there (fig3b_small, "
+              "H = 60 xi: straight at G0/Gamma0 1.4-2.6; phase_diagram_small, H = 20-40 xi: straight or tip_split "
+              "up to 3.5); the paper's H = 300 xi (fig3b)"),
         Claim("a_lambda", "saturated amplitude against wavelength", "A about 10 x smaller than lambda",
               ("fig2_small_fine",), ("fig2",), "lambda_sat / A_sat between 5 and 20", "fig2d", 2.0,
               measure_amplitude_ratio),
         Claim("lambda_gamma", "lambda against Gamma(v_c)/mu", "linear with finite intercept",
               ("fig4a_small",), ("fig4a",), "slope > 0, intercept above its fit error (>= 3 members)", "fig4a", 2.0,
-              measure_lambda_gamma),
+              measure_lambda_gamma,
+              "oscillations at several ell0/xi with lambda set by Gamma/mu: fig4a_small (Delta = 0.21 xi, "
+              "H = 60 xi) runs straight at all five; fig4a_small_fine (Delta = 0.15 xi, H = 40 xi, about an hour) "
+              "oscillates at ell0/xi = 0.15 and 0.29 with lambda 13.5 and 15.7 xi, set by the strip rather than by "
+              "Gamma/mu, and runs straight at 0.58; the paper's H = 300 xi (fig4a)"),
         Claim("lambda_H", "lambda independent of H (fourfold change)", "negligible variation",
-              ("figS2_small",), ("figS2",), "lambda_sat within 10 % across H", "figS2", 0.05, measure_lambda_H),
+              ("figS2_small",), ("figS2",), "lambda_sat within 10 % across H", "figS2", 0.05, measure_lambda_H,
+              "oscillations at H a factor 4 apart: figS2_small (H = 40-80 xi at G0/Gamma0 = 1.8, Delta = 0.21 xi) "
+              "runs straight; the oscillating small strips (Delta = 0.15 xi, G0/Gamma0 = 2.2) give lambda = "
+              "16.8 +- 5.2 xi at H = 20.1 and 15.5 +- 0.9 xi at H = 40 (a twofold change, the same within the "
+              "spread); the fourfold change at the paper's load needs figS2 (H/ell0 = 365-1460)"),
         Claim("lefm", "linear-elastic control", "straight, tip-splits above ~ 0.9 c_s, no oscillation",
               ("lefm_control_small",), ("lefm_control",), "every member splits at 0.85-0.95 c_s, none oscillates",
               "fig3", 0.02, lambda ms: measure_splits(ms, 0.85, 0.95, "linear elasticity")),
