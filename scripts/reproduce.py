@@ -301,7 +301,7 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, 
              f"({', '.join(f'{v}: {VARIANTS[v].description}' for v in checks) or 'none selected'}) says *same* or "
              "**moves** (another verdict, or the key number further apart than its tolerance and uncertainties); "
              "a claim that moves is not counted as agreement."), "",
-             "| claim | paper | measured | verdict | " + " | ".join(checks) + " |",
+             "| " + " | ".join(["claim", "paper", "measured", "verdict", *checks]) + " |",
              "|---|---|---|---|" + "---|" * len(checks)]
     for c in claims:
         r = results[c.key]
@@ -309,7 +309,7 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, 
         for v in checks:
             m = moved(c, r["base"], r[v]) if c.small or c.full else None
             marks.append("-" if not (c.small or c.full) else "not run" if m is None else "**moves**" if m else "same")
-        lines.append(f"| {c.claim} | {c.paper} | {r['base'].value} | {r['base'].verdict} | " + " | ".join(marks) + " |")
+        lines.append("| " + " | ".join([c.claim, c.paper, r["base"].value, r["base"].verdict, *marks]) + " |")
     lines.append("")
     for c in claims:
         presets = c.small if small else c.full
