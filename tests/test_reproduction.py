@@ -106,7 +106,10 @@ def test_amplitude_and_wavelength_claims_on_known_paths(osc):
     other = [strip([oscillating(2.6, 0.29, seed=1)], [2.6], [0.29]),
              strip([oscillating(2.6, 1.45, seed=2)], [2.6], [1.45], H=50.0)]
     assert measure_lambda_H(members(other)).verdict == "disagrees"
-    assert measure_lambda_H(members([osc])).verdict == "not shown"
+    one = measure_lambda_H(members([osc]))
+    assert one.verdict == "not shown" and "a crack oscillates only at H = " in one.value
+    flat = measure_lambda_H(members([strip([straight(1.8, 1)], [1.8], [0.29], H=h) for h in (40.0, 80.0)]))
+    assert flat.verdict == "not shown" and "oscillates at none of H = 40, 80 xi" in flat.value
 
 
 def test_split_claims_need_every_member_to_split_in_the_band_without_oscillating(osc):

@@ -271,8 +271,10 @@ def measure_lambda_H(ms: list[Member]) -> Measurement:
     osc = _finite([m for m in ms if not m.centred], "wavelength_sat")
     widths = sorted({round(m.H, 3) for m in osc})
     if len(widths) < 2:
-        return Measurement("not shown", f"oscillating at {len(widths)} width(s) H; needs >= 2 ({_regimes(ms)}, "
-                           f"{_straight_speeds(ms)})", members=len(ms))
+        where = f"only at H = {widths[0]:g} xi" if widths else "at none"
+        every = ", ".join(f"{h:g}" for h in sorted({round(m.H, 2) for m in ms}))
+        return Measurement("not shown", f"a crack oscillates {where} of H = {every} xi; lambda against H needs two "
+                           f"or more ({_regimes(ms)}, {_straight_speeds(ms)})", members=len(ms))
     lam = np.array([m.value("wavelength_sat") for m in osc])
     spread = float((lam.max() - lam.min()) / lam.mean())
     text = ", ".join(f"H = {m.H:.4g}: {m.value('wavelength_sat'):.1f} xi" for m in osc)
