@@ -32,12 +32,17 @@ def test_gif_has_one_frame_per_snapshot(run_file, tmp_path, capsys):
 
 
 def test_frame_text_has_the_time_speed_and_status_of_the_member(run_file):
+    """Member 0 runs at a crack's speed; member 1's tip crosses the 8.4 xi strip at 2-17 c_s (the released
+    contour breaking through, not a crack's motion), so its v is NaN (torchfrac.derived.jump_mask) and so is
+    the frame's."""
     ds = xr.open_dataset(run_file)
-    _, info = movie_frames(ds, 1)
-    assert [f["t"] for f in info] == list(ds.snapshot_time.values)
-    last = ds.isel(member=1, time=-1)
-    assert info[-1]["v"] == pytest.approx(float(last.v)) and np.isfinite(info[-1]["v"])
-    assert info[-1]["status"] in ("running", "arrested", "reached_end", "diverged")
+    for member in (0, 1):
+        _, info = movie_frames(ds, member)
+        assert [f["t"] for f in info] == list(ds.snapshot_time.values)
+        last = ds.isel(member=member, time=-1)
+        assert info[-1]["v"] == pytest.approx(float(last.v), nan_ok=True)
+        assert info[-1]["status"] in ("running", "arrested", "reached_end", "diverged")
+    assert np.isfinite(movie_frames(ds, 0)[1][-1]["v"]) and np.isnan(movie_frames(ds, 1)[1][-1]["v"])
     assert info[-1]["status"] == ("running", "arrested", "reached_end", "diverged")[int(last.status)]
 
 
