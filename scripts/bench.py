@@ -33,7 +33,6 @@ import argparse
 import dataclasses
 import functools
 import os
-import platform
 import re
 import sys
 import time
@@ -47,6 +46,7 @@ from torchfrac.geometry import ec_over_mu, free_mask, seed_crack_phi
 from torchfrac.grid import Grid
 from torchfrac.kernels.fast import compile_available, compiled_step, fused_usable, make_advance, staged_step, step_loop
 from torchfrac.model import make_model
+from torchfrac.progress import cpu_model
 from torchfrac.state import State
 from torchfrac.stepper import init_fn, step_fn
 
@@ -237,15 +237,8 @@ def run_case(ny, nx, B, dtype, device, paths, bw, args, out_rows):
 
 
 def machine(device) -> str:
-    cpu = platform.processor() or "?"
-    try:
-        txt = Path("/proc/cpuinfo").read_text()
-        mm = re.search(r"model name\s*:\s*(.*)", txt)
-        cpu = mm.group(1).strip() if mm else cpu
-        ncpu = txt.count("processor\t:")
-    except OSError:
-        ncpu = os.cpu_count()
-    s = f"CPU {cpu} ({ncpu} logical CPUs), torch {torch.__version__}, {torch.get_num_threads()} threads"
+    s = (f"CPU {cpu_model()} ({os.cpu_count()} logical CPUs), torch {torch.__version__}, "
+         f"{torch.get_num_threads()} threads")
     if torch.device(device).type == "cuda":
         s += f", GPU {torch.cuda.get_device_name()}"
     try:

@@ -82,3 +82,14 @@ def test_steal_meter_reads_the_hypervisors_share_of_cpu_time(tmp_path):
     assert StealMeter(tmp_path / "missing").fraction() is None
     stat.write_text("intr 1 2 3\n")
     assert cpu_jiffies(stat) is None
+
+
+def test_cpu_model_reads_cpuinfo_and_falls_back_to_platform(tmp_path):
+    import platform
+
+    from torchfrac.progress import cpu_model
+
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nmodel name\t: Test CPU @ 2.60GHz\nflags\t\t: fpu\n")
+    assert cpu_model(info) == "Test CPU @ 2.60GHz"
+    assert cpu_model(tmp_path / "missing") == (platform.processor() or platform.machine())

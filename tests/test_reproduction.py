@@ -175,7 +175,8 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     (job / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac experiment=f_one_small",
                                                     "wall_s": 400.0, "machine": "test CPU, 2 cores"}))
     cmd = [sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--small", "--report", "--claims", "strain",
-           "f_one", "lefm", "lambda_H", "--checks", "dt4", "--runs", str(runs), "--archive", str(archive), "--doc", str(doc)]
+           "f_one", "lefm", "lambda_H", "--checks", "dt4", "--runs", str(runs), "--archive", str(archive),
+           "--doc", str(doc)]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     first = doc.read_text()

@@ -1,8 +1,10 @@
-"""Progress feedback of a run: a tqdm bar on a terminal, log lines every 10 s otherwise; the hypervisor's steal."""
+"""Progress feedback of a run: a tqdm bar on a terminal, log lines every 10 s otherwise; the hypervisor's steal
+and the CPU model (the host facts a timing is reported with)."""
 
 from __future__ import annotations
 
 import logging
+import platform
 import sys
 import time as _time
 from pathlib import Path
@@ -43,6 +45,18 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def cpu_model(cpuinfo: str | Path = "/proc/cpuinfo") -> str:
+    """The CPU's model name from ``cpuinfo`` (Linux), else ``platform.processor()`` or ``platform.machine()``."""
+    try:
+        with open(cpuinfo) as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def cpu_jiffies(stat: str | Path = "/proc/stat") -> tuple[int, int] | None:

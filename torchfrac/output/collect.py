@@ -159,6 +159,15 @@ def _history(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
+SNAPSHOT_DIMS = ("snapshot_time", "x", "y")
+"""The dimensions of a run's field snapshots; the series (time, member) are what is left without them."""
+
+
+def without_snapshots(ds: xr.Dataset) -> xr.Dataset:
+    """The run's series: ``ds`` without its field snapshots (a no-op for a run that holds none)."""
+    return ds.drop_dims(list(SNAPSHOT_DIMS), errors="ignore")
+
+
 def merge_runs(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> xr.Dataset:
     """Concatenate runs along ``member`` (renumbered 0..N-1) with every parameter as a member coordinate;
     raise :class:`MergeError` naming the key when they do not share grid and time step. When only some runs
@@ -170,7 +179,7 @@ def merge_runs(datasets: Sequence[xr.Dataset], sources: Sequence[str]) -> xr.Dat
     with_snaps = ["snapshot_time" in ds.dims for ds in datasets]
     drop_snaps = any(with_snaps) and not all(with_snaps)  # a run read from its partial stream holds none
     if drop_snaps:
-        datasets = [ds.drop_dims(["snapshot_time", "x", "y"], errors="ignore") for ds in datasets]
+        datasets = [without_snapshots(ds) for ds in datasets]
     configs = [run_config(ds) for ds in datasets]
     swept = _swept_keys(configs)
     times = np.unique(np.concatenate([ds["time"].values for ds in datasets]))
