@@ -10,7 +10,8 @@ The claims and their tests are torchfrac.output.reproduction's (``paper_claims``
 computed here from the paper's loads (``torchfrac.geometry.background_strain``). Every job of every preset a
 selected claim reads (a sweep's jobs one by one) runs under each selected numerics variant
 (``reproduction.VARIANTS``: base; dt4 = dt/4 and time.phi_keep=0; fine = the next finer grid, Delta 0.21 ->
-0.15 -> 0.105 xi, dt <= Delta/60 tau/xi, phi_keep=0; jmin = material.J_min=0.1) as
+0.15 -> 0.105 xi, dt <= Delta/60 tau/xi, phi_keep=0; jmin = material.J_min=0.1; seeds = noise.seed=[0,1,2] as
+one batch, only for the presets whose crack oscillates, ``reproduction.ENSEMBLE_PRESETS``) as
 
     python -m torchfrac experiment=PRESET [job overrides] [variant overrides] hydra.run.dir=RUNS/PRESET/VARIANT/jobN
 
@@ -279,6 +280,12 @@ def figure_for(claim: Claim, runs: dict[str, list], out: Path) -> Path | None:
     return path
 
 
+def applies(claim: Claim, variant: str, small: bool) -> bool:
+    """Whether the check ``variant`` is run for any of the claim's presets (a claim computed from the load has
+    none)."""
+    return any(VARIANTS[variant].applies(p) for p in (claim.small if small else claim.full))
+
+
 def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, doc: Path, variants: Sequence[str],
                    small: bool) -> None:
     opened = {v: open_runs(jobs, archive, v) for v in variants}
@@ -300,14 +307,17 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, 
         r = results[c.key]
         marks = []
         for v in checks:
-            m = moved(c, r["base"], r[v]) if c.small or c.full else None
-            marks.append("-" if not (c.small or c.full) else "not run" if m is None else "**moves**" if m else "same")
+            if not applies(c, v, small):
+                marks.append("-")
+                continue
+            m = moved(c, r["base"], r[v])
+            marks.append("not run" if m is None else "**moves**" if m else "same")
         lines.append("| " + " | ".join([c.claim, c.paper, r["base"].value, r["base"].verdict, *marks]) + " |")
     lines.append("")
     for c in claims:
         presets = c.small if small else c.full
         lines += [f"## {c.claim}", "", f"- Paper: {c.paper}. Test: {c.test}."]
-        for v in variants if presets else ["base"]:
+        for v in [v for v in variants if applies(c, v, small)] if presets else ["base"]:
             lines.append(f"- Measured ({v}): {results[c.key][v].value} -> **{results[c.key][v].verdict}**")
         for job in jobs:
             rec = record(job, archive)
@@ -368,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     variants = ["base", *a.checks]
     presets = list(dict.fromkeys(p for c in claims for p in (c.small if a.small else c.full)))
     jobs = [Job(p, i, tuple(job), v) for p in presets for i, job in enumerate(sweep_jobs(p))
-            for v in variants]
+            for v in variants if VARIANTS[v].applies(p)]
     jobs.sort(key=lambda j: (variants.index(j.variant), math.prod(node_steps([f"experiment={j.preset}",
                                                                               *overrides(j)]))))
     runs, archive = a.runs.resolve(), a.archive.resolve()

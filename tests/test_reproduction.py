@@ -142,7 +142,41 @@ def test_variants_refine_the_grid_ladder_and_respect_the_wake_limit():
                                                  "time.dt=0.00175", "time.phi_keep=0"]
     assert VARIANTS["dt4"].overrides(40.0, 100.0, 0.21, 0.005) == ["time.dt=0.00125", "time.phi_keep=0"]
     assert VARIANTS["jmin"].overrides(40.0, 100.0, 0.21, 0.005) == ["material.J_min=0.1", "time.dt=0.0025"]
-    assert VARIANTS["jmin"].overrides(40.0, 100.0, 0.15, 0.0025) == ["material.J_min=0.1", "time.dt=0.0025"]
+    assert VARIANTS["jmin"].overrides(40.0, 100.0, 0.15, 0.0025) == ["material.J_min=0.1", "time.dt=0.00125"]
+    assert VARIANTS["jmin"].overrides(40.0, 100.0, 0.105, 0.00175) == ["material.J_min=0.1", "time.dt=0.000875"]
+    from torchfrac.stability import wake_dt_limit
+
+    for dx, dt in ((0.21, 0.005), (0.15, 0.0025), (0.105, 0.00175)):
+        step = float(VARIANTS["jmin"].overrides(40.0, 100.0, dx, dt)[1].split("=")[1])
+        assert step <= wake_dt_limit(dx, [0.28], "neo_hookean", "degraded", 0.1, 0.1) < 2 * step
+
+
+def test_seed_ensemble_is_one_batch_of_the_oscillating_presets_member_per_seed():
+    from torchfrac.config import compose, resolve
+
+    seeds = VARIANTS["seeds"]
+    assert seeds.overrides(40.05, 100.2, 0.15, 0.0025) == ["noise.seed=[0,1,2]"]
+    assert seeds.applies("fig2_small_fine") and seeds.applies("fig2") and not seeds.applies("lefm_control_small")
+    assert all(VARIANTS[v].applies("lefm_control_small") for v in ("base", "jmin", "dt4", "fine"))
+    base = resolve(compose(["experiment=fig2_small_fine"])).members
+    batch = resolve(compose(["experiment=fig2_small_fine", *seeds.overrides(0, 0, 0, 0)])).members
+    assert [m.seed for m in batch] == [0, 1, 2] and batch[0] == base[0]
+    assert {(m.G0_over_Gamma0, m.ell0_over_xi, m.beta) for m in batch} == {(base[0].G0_over_Gamma0,
+                                                                            base[0].ell0_over_xi, base[0].beta)}
+
+
+def test_an_ensemble_over_seeds_gives_the_spread_between_them():
+    ms = members([strip([oscillating(2.2, 0.29, seed=k) for k in range(3)], [2.2] * 3, [0.29] * 3)])
+    vcs = [m.value("v_c") for m in ms]
+    assert all(math.isfinite(v) for v in vcs)
+    got = measure_vc(ms, 0.29, lambda v, e: True)
+    assert got.number == pytest.approx(np.mean(vcs)) and got.error == pytest.approx(np.std(vcs, ddof=1))
+    assert "2.2 seed 0: " in got.value and "2.2 seed 2: " in got.value
+    ratio = measure_amplitude_ratio(ms)
+    r = [m.value("wavelength_sat") / m.value("amplitude_sat") for m in ms]
+    assert ratio.number == pytest.approx(np.mean(r)) and ratio.error == pytest.approx(np.std(r, ddof=1))
+    one = measure_vc(ms[:1], 0.29, lambda v, e: True)
+    assert "seed" not in one.value and one.error == pytest.approx(ms[0].value("v_c_err"))
 
 
 def test_every_small_preset_job_composes_under_every_variant():
@@ -175,7 +209,7 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     (job / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac experiment=f_one_small",
                                                     "wall_s": 400.0, "machine": "test CPU, 2 cores"}))
     cmd = [sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--small", "--report", "--claims", "strain",
-           "f_one", "lefm", "lambda_H", "--checks", "dt4", "--runs", str(runs), "--archive", str(archive),
+           "f_one", "lefm", "lambda_H", "a_lambda", "--checks", "dt4", "seeds", "--runs", str(runs), "--archive", str(archive),
            "--doc", str(doc)]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -196,6 +230,10 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     f_one = rows["f = 1 model"].split(" | ")
     assert f_one[2].startswith("f = 1: split_v G0/Gamma0 1.8") and f_one[4].strip(" |") == "not run"
     assert rows["linear-elastic control"].split(" | ")[3] == "not run"
+    assert f_one[5].strip(" |") == "-"  # the seed ensemble is run only for presets that oscillate
+    assert [x.strip(" |") for x in rows["saturated amplitude against wavelength"].split(" | ")[3:]] == ["not run"] * 3
+    assert text.count("- Measured (seeds):") == 1 and "Not run yet: fig2_small_fine/base/job0, " \
+        "fig2_small_fine/dt4/job0, fig2_small_fine/seeds/job0" in text
     assert "test CPU, 2 cores" in text and "400 s wall" in text and "Not run yet: f_one_small/dt4/job0" in text
     assert "`f_one`: 1 x 6.1M nodes" in text and "Measured (dt4): no run of f_one_small -> **not run**" in text
     assert "H = 40.11, W = 100.17 xi, Delta = 0.21 xi, dt = 0.005 tau, 2 member(s) of 92k nodes" in text

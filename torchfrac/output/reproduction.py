@@ -12,7 +12,8 @@ with its uncertainty, and a verdict:
 - ``not run``: no run of the presets is there.
 
 Numerics checks (issue 16): every run is repeated under the :data:`VARIANTS` (dt/4 without the breaking-rate
-limit, the next finer grid, J_min = 0.1). :func:`moved` says whether a claim's answer changes between
+limit, the next finer grid, J_min = 0.1; and, for the presets whose crack oscillates, a batch of noise seeds whose
+spread is the ensemble's uncertainty). :func:`moved` says whether a claim's answer changes between
 the base run and a variant: another verdict, or a key number that differs by more than the uncertainties and the
 claim's ``tolerance``. A claim that moves is reported as moving, not as agreement.
 
@@ -42,11 +43,17 @@ RAYLEIGH = 0.933
 
 @dataclass(frozen=True)
 class Variant:
-    """A numerics check: how a run's overrides change (from its H, W, dx, dt) and what it switches off."""
+    """A numerics check: how a run's overrides change (from its H, W, dx, dt) and what it switches off;
+    ``presets``: the presets it is run for (empty: every preset)."""
 
     name: str
     description: str
     overrides: Callable[[float, float, float, float], list[str]]
+    presets: tuple[str, ...] = ()
+
+    def applies(self, preset: str) -> bool:
+        """Whether this check is run for ``preset``."""
+        return not self.presets or preset in self.presets
 
 
 def _cells(length: float, dx: float) -> str:
@@ -71,25 +78,43 @@ def _fine(H: float, W: float, dx: float, dt: float) -> list[str]:
             f"time.dt={step:.6g}", "time.phi_keep=0"]
 
 
-JMIN_DT_MAX = 0.003
-"""The largest dt (tau) at J_min = 0.1 (docs/numerics.md, "The wake limit")."""
+JMIN_DT_PER_DX = 0.003 / 0.21
+"""The largest dt/Delta (tau/xi) at J_min = 0.1: 0.003 tau on Delta = 0.21 xi, just under the wake limit there
+(docs/numerics.md, "The wake limit"), which falls in proportion to Delta (0.0022 tau on 0.15, 0.0015 on 0.105)."""
 
 
 def _jmin(H: float, W: float, dx: float, dt: float) -> list[str]:
-    """J_min = 0.1 and dt halved until it is at most JMIN_DT_MAX (the wake's stability limit at that cutoff)."""
-    while dt > JMIN_DT_MAX:
+    """J_min = 0.1 and dt halved until it is at most JMIN_DT_PER_DX Delta (the wake's stability limit at that
+    cutoff: fig2_small_fine's jmin run at dt = 0.0025 tau on Delta = 0.15 xi, above that grid's 0.0022, diverged)."""
+    while dt > JMIN_DT_PER_DX * dx:
         dt /= 2
     return ["material.J_min=0.1", f"time.dt={dt:.6g}"]
 
 
+ENSEMBLE_SEEDS = (0, 1, 2)
+"""The noise seeds of the ``seeds`` check, run as one batch."""
+
+ENSEMBLE_PRESETS = ("fig2_small_fine", "fig2")
+"""The presets the ``seeds`` check runs: those with an oscillating member (README "Presets"), whose v_c, lambda and A
+an ensemble over the quenched noise gives an uncertainty to; a straight or splitting preset's seeds cost as much
+and add no number."""
+
+
+def _seeds(H: float, W: float, dx: float, dt: float) -> list[str]:
+    """The preset's members once per seed of :data:`ENSEMBLE_SEEDS` (the batch is their product)."""
+    return [f"noise.seed=[{','.join(map(str, ENSEMBLE_SEEDS))}]"]
+
+
 VARIANTS: dict[str, Variant] = {
     "base": Variant("base", "the preset as it is", lambda H, W, dx, dt: []),
-    "jmin": Variant("jmin", f"J_min = 0.1 (the 1/J^2 regularisation's cutoff halved), dt halved to <= "
-                    f"{JMIN_DT_MAX} tau", _jmin),
+    "jmin": Variant("jmin", "J_min = 0.1 (the 1/J^2 regularisation's cutoff halved), dt halved to <= Delta/70 "
+                    "tau/xi (the wake limit at that cutoff)", _jmin),
     "dt4": Variant("dt4", "dt/4, breaking-rate limit off (time.phi_keep=0)",
                    lambda H, W, dx, dt: [f"time.dt={dt / 4:.6g}", "time.phi_keep=0"]),
     "fine": Variant("fine", "the next finer grid (Delta 0.21 -> 0.15 -> 0.105 xi), dt with Delta and <= Delta/60 "
                     "tau/xi, breaking-rate limit off", _fine),
+    "seeds": Variant("seeds", f"noise seeds {', '.join(map(str, ENSEMBLE_SEEDS))} as one batch (seed 0 is the base "
+                     "run's member), for the presets whose crack oscillates", _seeds, ENSEMBLE_PRESETS),
 }
 """The numerics checks of issue 16, by name; ``base`` is the preset itself."""
 
@@ -164,6 +189,12 @@ def _regimes(ms: Sequence[Member]) -> str:
     return ", ".join(f"{w} {words.count(w)}" for w in dict.fromkeys(words))
 
 
+def _seed_text(m: Member, ms: Sequence[Member]) -> str:
+    """' seed 1' where another of ``ms`` has the same load (an ensemble over noise seeds), else ''."""
+    same = [o for o in ms if o.G0 == m.G0]
+    return f" seed {int(m.value('seed'))}" if len(same) > 1 and math.isfinite(m.value("seed")) else ""
+
+
 def _finite(ms: Sequence[Member], name: str) -> list[Member]:
     return [m for m in ms if math.isfinite(m.value(name))]
 
@@ -226,7 +257,7 @@ def measure_vc(ms: list[Member], ell0: float, test: Callable[[float, float], boo
         return Measurement("not shown", f"no onset in {len(sel)} member(s) ({_regimes(sel)}; "
                            f"{_straight_speeds(sel)})", members=len(sel))
     vc, err = _mean_spread([m.value("v_c") for m in osc], [m.value("v_c_err") for m in osc])
-    loads = ", ".join(f"{m.G0:g}: {m.value('v_c'):.3f}" for m in osc)
+    loads = ", ".join(f"{m.G0:g}{_seed_text(m, osc)}: {m.value('v_c'):.3f}" for m in osc)
     return Measurement("agrees" if test(vc, err) else "disagrees",
                        f"v_c = {vc:.3f} +- {err:.3f} c_s from {len(osc)} onset(s) (G0/Gamma0 {loads}); "
                        f"{_regimes(sel)}", vc, err, len(sel))
