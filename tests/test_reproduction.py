@@ -140,6 +140,13 @@ def test_variants_refine_the_grid_ladder_and_respect_the_wake_limit():
                                                  "time.dt=0.0025", "time.phi_keep=0"]
     assert fine(40.05, 100.2, 0.15, 0.0025) == ["grid.dx=0.105", "geometry.H=40.005", "geometry.W=100.17",
                                                  "time.dt=0.00175", "time.phi_keep=0"]
+    # the crack line stays between node rows: 287 cells across at 0.21 xi -> 401 (not the nearer 402) at 0.15
+    assert fine(60.27, 60.27, 0.21, 0.005)[1:3] == ["geometry.H=60.15", "geometry.W=60.3"]
+    for H, dx in ((60.27, 0.21), (40.11, 0.21), (40.05, 0.15), (20.1, 0.21), (300.09, 0.21), (20.25, 0.15)):
+        finer = float(fine(H, 100.0, dx, 0.005)[0].split("=")[1])
+        cells = float(fine(H, 100.0, dx, 0.005)[1].split("=")[1]) / finer
+        assert abs(cells - round(cells)) < 1e-6 and round(cells) % 2 == round(H / dx) % 2
+        assert abs(cells - H / finer) <= 1 + 1e-6
     assert VARIANTS["dt4"].overrides(40.0, 100.0, 0.21, 0.005) == ["time.dt=0.00125", "time.phi_keep=0"]
     assert VARIANTS["jmin"].overrides(40.0, 100.0, 0.21, 0.005) == ["material.J_min=0.1", "time.dt=0.0025"]
     assert VARIANTS["jmin"].overrides(40.0, 100.0, 0.15, 0.0025) == ["material.J_min=0.1", "time.dt=0.00125"]

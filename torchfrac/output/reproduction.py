@@ -68,13 +68,23 @@ FINE_DT_PER_DX = 0.0025 / 0.15
 """The largest dt/Delta (tau/xi) of the finer grids' runs (fig2_small_fine: dt = 0.0025 tau on Delta = 0.15 xi)."""
 
 
+def _cells_across(H: float, dx: float, fine: float) -> str:
+    """H (xi) on the grid ``fine``, rounded to the whole number of cells nearest H/fine that has the parity of
+    the base grid's H/dx, so that the crack line stays where it was (between node rows for an odd number,
+    on a node row for an even one; docs/numerics.md "Geometry, loading, initial state")."""
+    n, parity = H / fine, round(H / dx) % 2
+    cells = min((c for c in (int(n) - 1, int(n), int(n) + 1, int(n) + 2) if c % 2 == parity), key=lambda c: abs(c - n))
+    return f"{cells * fine:.6g}"
+
+
 def _fine(H: float, W: float, dx: float, dt: float) -> list[str]:
-    """The next finer grid of :data:`FINER_GRIDS` (0.7 of Delta below it), H and W to whole cells, dt scaled
-    with Delta and at most FINE_DT_PER_DX Delta (at dt = 0.005 the finer grid's phi-field limit is 0.9 of that
-    step and the energy identity off by 10 %, docs/numerics.md "Finer grid"), the breaking-rate limit off."""
+    """The next finer grid of :data:`FINER_GRIDS` (0.7 of Delta below it), H to whole cells of the base's
+    parity (the crack line between rows stays between rows), W to whole cells, dt scaled with Delta and at most
+    FINE_DT_PER_DX Delta (at dt = 0.005 the finer grid's phi-field limit is 0.9 of that step and the energy
+    identity off by 10 %, docs/numerics.md "Finer grid"), the breaking-rate limit off."""
     fine = next((g for g in FINER_GRIDS if g < dx - 1e-9), round(0.7 * dx, 6))
     step = min(dt * fine / dx, FINE_DT_PER_DX * fine)
-    return [f"grid.dx={fine:g}", f"geometry.H={_cells(H, fine)}", f"geometry.W={_cells(W, fine)}",
+    return [f"grid.dx={fine:g}", f"geometry.H={_cells_across(H, dx, fine)}", f"geometry.W={_cells(W, fine)}",
             f"time.dt={step:.6g}", "time.phi_keep=0"]
 
 
