@@ -72,8 +72,10 @@ def _cells_across(H: float, dx: float, fine: float) -> str:
     """H (xi) on the grid ``fine``, rounded to the whole number of cells nearest H/fine that has the parity of
     the base grid's H/dx, so that the crack line stays where it was (between node rows for an odd number,
     on a node row for an even one; docs/numerics.md "Geometry, loading, initial state")."""
-    n, parity = H / fine, round(H / dx) % 2
-    cells = min((c for c in (int(n) - 1, int(n), int(n) + 1, int(n) + 2) if c % 2 == parity), key=lambda c: abs(c - n))
+    n = H / fine
+    cells = round(n)
+    if cells % 2 != round(H / dx) % 2:
+        cells += 1 if n > cells else -1
     return f"{cells * fine:.6g}"
 
 
