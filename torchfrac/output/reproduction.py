@@ -388,7 +388,8 @@ def paper_claims() -> list[Claim]:
               ("fig4a_small",), ("fig4a",), "slope > 0, intercept above its fit error (>= 3 members)", "fig4a", 2.0,
               measure_lambda_gamma,
               "oscillations at several ell0/xi with lambda set by Gamma/mu: fig4a_small (Delta = 0.21 xi, "
-              "H = 60 xi) runs straight at all five; fig4a_small_fine (Delta = 0.15 xi, H = 40 xi, about an hour) "
+              "H = 60 xi) runs straight at all five, and so it does on Delta = 0.15 xi (its fine check, H = 60.15 xi, "
+              "0.930-0.970 c_s); fig4a_small_fine (Delta = 0.15 xi, H = 40 xi, about an hour) "
               "oscillates at ell0/xi = 0.15 and 0.29 with lambda 13.5 and 15.7 xi, set by the strip rather than by "
               "Gamma/mu, and runs straight at 0.58; the paper's H = 300 xi (fig4a)"),
         Claim("lambda_H", "lambda independent of H (fourfold change)", "negligible variation",
