@@ -286,6 +286,15 @@ def applies(claim: Claim, variant: str, small: bool) -> bool:
     return any(VARIANTS[variant].applies(p) for p in (claim.small if small else claim.full))
 
 
+def share(claim: Claim, variant: str, jobs: Sequence[Job], archive: Path, small: bool) -> str:
+    """`` (k of n jobs)`` where only k of the n jobs of the claim's presets under ``variant`` are archived (a
+    measurement from part of a sweep), else ''."""
+    presets = claim.small if small else claim.full
+    mine = [j for j in jobs if j.variant == variant and j.preset in presets]
+    done = sum(record(j, archive) is not None for j in mine)
+    return f" ({done} of {len(mine)} jobs)" if 0 < done < len(mine) else ""
+
+
 def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, doc: Path, variants: Sequence[str],
                    small: bool) -> None:
     opened = {v: open_runs(jobs, archive, v) for v in variants}
@@ -300,7 +309,8 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, 
              "*not shown* (the runs ran but cannot show it), *not run*. A numerics check "
              f"({', '.join(f'{v}: {VARIANTS[v].description}' for v in checks) or 'none selected'}) says *same* or "
              "**moves** (another verdict, or the key number further apart than its tolerance and uncertainties); "
-             "a claim that moves is not counted as agreement."), "",
+             "a claim that moves is not counted as agreement; \"(k of n jobs)\" after a verdict: measured from "
+             "the k jobs of the sweep archived so far."), "",
              "| " + " | ".join(["claim", "paper", "measured", "verdict", *checks]) + " |",
              "|---|---|---|---|" + "---|" * len(checks)]
     for c in claims:
@@ -311,14 +321,16 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, 
                 marks.append("-")
                 continue
             m = moved(c, r["base"], r[v])
-            marks.append("not run" if m is None else "**moves**" if m else "same")
-        lines.append("| " + " | ".join([c.claim, c.paper, r["base"].value, r["base"].verdict, *marks]) + " |")
+            marks.append(("not run" if m is None else "**moves**" if m else "same") + share(c, v, jobs, archive, small))
+        lines.append("| " + " | ".join([c.claim, c.paper, r["base"].value,
+                                        r["base"].verdict + share(c, "base", jobs, archive, small), *marks]) + " |")
     lines.append("")
     for c in claims:
         presets = c.small if small else c.full
         lines += [f"## {c.claim}", "", f"- Paper: {c.paper}. Test: {c.test}."]
         for v in [v for v in variants if applies(c, v, small)] if presets else ["base"]:
-            lines.append(f"- Measured ({v}): {results[c.key][v].value} -> **{results[c.key][v].verdict}**")
+            lines.append(f"- Measured ({v}{share(c, v, jobs, archive, small)}): {results[c.key][v].value} -> "
+                         f"**{results[c.key][v].verdict}**")
         for job in jobs:
             rec = record(job, archive)
             if job.preset not in presets or rec is None:

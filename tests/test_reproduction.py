@@ -215,6 +215,10 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     (job / "status.json").write_text(json.dumps({"run_status": "completed"}))
     (job / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac experiment=f_one_small",
                                                     "wall_s": 400.0, "machine": "test CPU, 2 cores"}))
+    part = runs / "figS2_small" / "base" / "job0"  # one of the sweep's three heights
+    part.mkdir(parents=True)
+    write_netcdf(analyse_run(run([straight(1.8, 1)], [1.8], [0.29], {**attrs, "H": 40.11})), part / "run.nc")
+    (part / "status.json").write_text(json.dumps({"run_status": "completed"}))
     cmd = [sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--small", "--report", "--claims", "strain",
            "f_one", "lefm", "lambda_H", "a_lambda", "--checks", "dt4", "seeds", "--runs", str(runs), "--archive", str(archive),
            "--doc", str(doc)]
@@ -245,7 +249,11 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     assert "`f_one`: 1 x 6.1M nodes" in text and "Measured (dt4): no run of f_one_small -> **not run**" in text
     assert "H = 40.11, W = 100.17 xi, Delta = 0.21 xi, dt = 0.005 tau, 2 member(s) of 92k nodes" in text
     assert (doc.parent / "reproduction" / "f_one.png").is_file()
-    assert "- What it needs: oscillations at H a factor 4 apart" in text  # lambda_H: not run here
+    lambda_h = rows["lambda independent of H (fourfold change)"].split(" | ")
+    assert lambda_h[3] == "not shown (1 of 3 jobs)" and lambda_h[4].strip(" |") == "not run"
+    assert "- Measured (base (1 of 3 jobs)): a crack oscillates at none of H = 40.11 xi" in text
+    assert "Not run yet: figS2_small/base/job1, figS2_small/base/job2, figS2_small/dt4/job0" in text
+    assert "- What it needs: oscillations at H a factor 4 apart" in text  # lambda_H: not shown here
     assert text.count("- What it needs:") == 1  # f_one and lefm are measured by their small presets
 
 
