@@ -395,9 +395,10 @@ def paper_claims() -> list[Claim]:
         Claim("lambda_H", "lambda independent of H (fourfold change)", "negligible variation",
               ("figS2_small",), ("figS2",), "lambda_sat within 10 % across H", "figS2", 0.05, measure_lambda_H,
               "oscillations at H a factor 4 apart: figS2_small (H = 40-80 xi at G0/Gamma0 = 1.8, Delta = 0.21 xi) "
-              "runs straight; the oscillating small strips (Delta = 0.15 xi, G0/Gamma0 = 2.2) give lambda = "
-              "16.8 +- 5.2 xi at H = 20.1 and 15.5 +- 0.9 xi at H = 40 (a twofold change, the same within the "
-              "spread); the fourfold change at the paper's load needs figS2 (H/ell0 = 365-1460)"),
+              "runs straight, and so it does on Delta = 0.15 xi (its fine check: 0.939-0.946 c_s); the "
+              "oscillating small strips (Delta = 0.15 xi, G0/Gamma0 = 2.2) give lambda = 16.8 +- 5.2 xi at H = 20.1 "
+              "and 15.5 +- 0.9 xi at H = 40 (a twofold change, the same within the spread); the "
+              "fourfold change at the paper's load needs figS2 (H/ell0 = 365-1460)"),
         Claim("lefm", "linear-elastic control", "straight, tip-splits above ~ 0.9 c_s, no oscillation",
               ("lefm_control_small",), ("lefm_control",), "every member splits at 0.85-0.95 c_s, none oscillates",
               "fig3", 0.02, lambda ms: measure_splits(ms, 0.85, 0.95, "linear elasticity")),
