@@ -299,6 +299,7 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, 
                    small: bool) -> None:
     opened = {v: open_runs(jobs, archive, v) for v in variants}
     results = {c.key: {v: measure(c, opened[v], small) for v in variants} for c in claims}
+    shares = {(c.key, v): share(c, v, jobs, archive, small) for c in claims for v in variants}
     rate = cell_rate(jobs, archive)
     checks = [v for v in variants if v != "base"]
     lines = ["# Reproducing Chen, Bouchbinder & Karma, Nature Physics 13, 1186 (2017)", "",
@@ -321,15 +322,15 @@ def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, 
                 marks.append("-")
                 continue
             m = moved(c, r["base"], r[v])
-            marks.append(("not run" if m is None else "**moves**" if m else "same") + share(c, v, jobs, archive, small))
+            marks.append(("not run" if m is None else "**moves**" if m else "same") + shares[c.key, v])
         lines.append("| " + " | ".join([c.claim, c.paper, r["base"].value,
-                                        r["base"].verdict + share(c, "base", jobs, archive, small), *marks]) + " |")
+                                        r["base"].verdict + shares[c.key, "base"], *marks]) + " |")
     lines.append("")
     for c in claims:
         presets = c.small if small else c.full
         lines += [f"## {c.claim}", "", f"- Paper: {c.paper}. Test: {c.test}."]
         for v in [v for v in variants if applies(c, v, small)] if presets else ["base"]:
-            lines.append(f"- Measured ({v}{share(c, v, jobs, archive, small)}): {results[c.key][v].value} -> "
+            lines.append(f"- Measured ({v}{shares[c.key, v]}): {results[c.key][v].value} -> "
                          f"**{results[c.key][v].verdict}**")
         for job in jobs:
             rec = record(job, archive)
