@@ -117,6 +117,24 @@ def test_resume_refuses_a_different_config_and_names_the_keys(tmp_path):
         Simulation.from_config(_cfg(tmp_path / "c/run.nc", resume=str(tmp_path / "nowhere")))
 
 
+def test_wall_clock_cadence_checkpoints_at_the_first_sample_after_the_interval(tmp_path, monkeypatch):
+    """output.checkpoint_wall_interval: with the tau cadence off, a checkpoint at the first sample after each
+    interval of wall time (the clock here advances 1 s per reading) and at the end; off, only at the end."""
+    import torchfrac.simulation as simulation
+
+    clock = iter(range(10**6))
+    monkeypatch.setattr(simulation._time, "monotonic", lambda: float(next(clock)))
+    over = {"time__t_end": 2.0, "output__checkpoint_interval": None}
+    sim = Simulation.from_config(_cfg(tmp_path / "wall/run.nc", output__checkpoint_wall_interval=1.5, **over))
+    sim.run()
+    times = [c["t"] for c in sim.checkpoints]
+    assert len(times) >= 3 and times[-1] == pytest.approx(2.0) and times == sorted(times)
+    assert all(t == pytest.approx(round(t / 0.5) * 0.5) for t in times)  # at samples only
+    off = Simulation.from_config(_cfg(tmp_path / "off/run.nc", output__checkpoint_wall_interval=None, **over))
+    off.run()
+    assert [c["t"] for c in off.checkpoints] == [pytest.approx(2.0)]
+
+
 def test_checkpoint_holds_plain_data_only(tmp_path):
     sim = Simulation.from_config(_cfg(tmp_path / "run.nc", time__t_end=0.5))
     path = sim.save_checkpoint(tmp_path / "ck.pt")

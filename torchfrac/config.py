@@ -158,6 +158,7 @@ class OutputConfig:
     progress: bool = True
     summary: bool = True
     checkpoint_interval: float | None = 25.0
+    checkpoint_wall_interval: float | None = 600.0
     max_bytes: float | None = 2.0e10
 
 
@@ -363,6 +364,8 @@ def _validate_scalars(cfg: DictConfig) -> None:
                               f"output.interval={o.interval:g} (snapshots are taken at sampling times)")
     if o.checkpoint_interval is not None:
         _number("output.checkpoint_interval", o.checkpoint_interval, 0.0)
+    if o.checkpoint_wall_interval is not None:
+        _number("output.checkpoint_wall_interval", o.checkpoint_wall_interval, 0.0)
     if o.max_bytes is not None:
         _number("output.max_bytes", o.max_bytes, 0.0)
     if cfg.resume is not None and not Path(cfg.resume).exists():

@@ -582,7 +582,8 @@ class Simulation:
         (the final snapshot only at ``time.t_end``), and each Dataset returned holds every sample so far.
 
         With ``output.path`` set, the time series and snapshots stream to ``*.partial.nc`` files as the run
-        goes, checkpoints are written every ``output.checkpoint_interval`` tau and at the end, and the
+        goes, checkpoints are written every ``output.checkpoint_interval`` tau, at the first sample after each
+        ``output.checkpoint_wall_interval`` seconds of wall time since the last one, and at the end, and the
         complete NetCDF (and PNG) is written at the end, also when the run fails or is interrupted by
         SIGINT/SIGTERM (``run_status`` says which).
         """
@@ -600,6 +601,8 @@ class Simulation:
                                                    cfg.time.t_end) if self.t + 1e-9 < t <= stop_t + 1e-9]
         ck_every = cfg.output.checkpoint_interval
         next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
+        ck_wall = cfg.output.checkpoint_wall_interval
+        next_ck_wall = _time.monotonic() + ck_wall if ck_wall else math.inf
         show = cfg.output.progress if progress is None else progress
         self._stepper()  # before the clock: may build the fused CPU kernel (once per machine)
         bar = Progress(cfg.time.t_end, enabled=show, members=len(self.members), t0=self.t)
@@ -629,9 +632,13 @@ class Simulation:
                         while snap_times and self.t >= snap_times[0] - 1e-9:
                             snap_times.pop(0)
                         self._snapshot()
-                    if self.checkpoint_file is not None and self.t >= next_ck - 1e-9:
+                    if self.checkpoint_file is not None and (self.t >= next_ck - 1e-9
+                                                             or _time.monotonic() >= next_ck_wall):
                         self.save_checkpoint()
-                        next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every
+                        if ck_every:
+                            next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every
+                        if ck_wall:
+                            next_ck_wall = _time.monotonic() + ck_wall
                     bar.update(self.t, rec.series.rows["tip_x"][-1], rec.speeds(self.beta))
             bar.close()
             whole = stop_t >= cfg.time.t_end - 1e-9 or self.done()  # not a segment of a run
