@@ -2,37 +2,56 @@
 
     python scripts/reproduce.py --small                      # run what is missing, then write the document
     python scripts/reproduce.py --small --dry-run            # list the runs and their commands, run nothing
-    python scripts/reproduce.py --small --report             # the document from the runs already there
+    python scripts/reproduce.py --report                     # the document from the runs already there
     python scripts/reproduce.py --small --claims f_one lefm --checks dt4 --deadline 50
-    python scripts/reproduce.py                              # the paper's grids (GPU jobs)
+    python scripts/reproduce.py --campaign --background --deadline 170   # the full-size campaign (issue 43)
 
 The claims and their tests are torchfrac.output.reproduction's (``paper_claims``) plus the background strain,
 computed here from the paper's loads (``torchfrac.geometry.background_strain``). Every job of every preset a
-selected claim reads (a sweep's jobs one by one) runs under each selected numerics variant
-(``reproduction.VARIANTS``: base; dt4 = dt/4 and time.phi_keep=0; fine = the next finer grid, Delta 0.21 ->
-0.15 -> 0.105 xi, dt <= Delta/60 tau/xi, phi_keep=0; jmin = material.J_min=0.1; seeds = noise.seed=[0,1,2] as
-one batch, only for the presets whose crack oscillates, ``reproduction.ENSEMBLE_PRESETS``) as
+selected claim reads (a sweep's jobs one by one; ``--small``: the 2-core presets, else the paper's) runs under each
+selected numerics variant (``reproduction.VARIANTS``: base; dt4 = dt/4 and time.phi_keep=0; fine = the next finer
+grid, Delta 0.21 -> 0.15 -> 0.105 xi, dt <= Delta/60 tau/xi, phi_keep=0; jmin = material.J_min=0.1; seeds =
+noise.seed=[0,1,2] as one batch, only for the presets whose crack oscillates, ``reproduction.ENSEMBLE_PRESETS``;
+dt2 = dt/2 and phi_keep=0, only when named) as
 
-    python -m torchfrac experiment=PRESET [job overrides] [variant overrides] hydra.run.dir=RUNS/PRESET/VARIANT/jobN
+    python -m torchfrac experiment=PRESET [job overrides] [variant overrides] hydra.run.dir=RUNS/PRESET/VARIANT/JOB
 
-one after another, the base runs first and each group cheapest first (members x nodes x steps). A job whose
-``status.json`` says completed is not run again; one that stopped early (its checkpoint there) is moved to
-``jobN.part`` and resumed from it. ``--deadline MIN`` starts no job after MIN
-minutes and stops a running one then with SIGTERM (it checkpoints; the next call resumes it). Each job's
-``reproduce.json`` keeps its command, wall time (s, summed over resumes) and the machine. A completed job is
-archived under ``--archive`` (default ``docs/reproduction/runs``, kept in git) as ``PRESET/VARIANT/jobN/``
-``series.nc`` (its run.nc without the field snapshots) and ``reproduce.json``; an archived job is not run again,
-so the runs of several sessions (and machines) add up, and the document is written from the archive.
+one after another, the base runs first and each group cheapest first (members x nodes x steps). ``--campaign``
+runs instead the full-size campaign's jobs (:data:`CAMPAIGN`, issue 43's order: figS2 at H = 106 xi, fig3a's
+G0/Gamma0 = 2.6 member alone, figS2 at H = 212 xi, fig4a's members one by one, the dt/2 and finer-grid checks of
+the first, ...), in that order.
 
-The document: a summary table (claim, paper, measured, verdict, whether the answer moves under each numerics
-check), then per claim the test, each run's command, grid (H, W, Delta, dt), wall time and machine, the measured
-value under every variant, a figure (torchfrac.output.figures' panel, PNG beside the document) and, for the
-full-size presets, the node-steps and their cost at the cell-update rate the small runs measured here.
+Long jobs. RUNS (``--runs``) defaults to ``$TORCHFRAC_RUNS``, else ``~/torchfrac-runs``: outside the checkout, so
+that a job outlives it. A job whose ``status.json`` says completed is not run again; one that stopped early (its
+checkpoint there) is moved to ``JOB.part`` and resumed from it. A run checkpoints every
+``output.checkpoint_interval`` tau and every ``output.checkpoint_wall_interval`` s of wall time, so a stop
+without warning loses at most ~10 minutes. ``--deadline MIN`` starts no job after MIN minutes and stops a running
+one then with SIGTERM (it checkpoints; the next call resumes it); so does a SIGTERM or SIGINT to this script.
+``--background`` starts the same command detached (its log: RUNS/reproduce.log) and returns; one reproduce.py
+runs jobs in RUNS at a time (a lock file there). Each job's ``reproduce.json`` keeps its command, wall time (s,
+summed over resumes, updated every ``--archive-every`` s) and the machine.
+
+The archive (``--archive``, default ``docs/reproduction/runs``, kept in git): every ``--archive-every`` s while
+a job runs, at each stop and at completion, the job's series so far (its run.nc, or while it has none its
+``run.partial.nc`` stream, without the field snapshots; never the checkpoint) and manifest go to
+``PRESET/VARIANT/JOB/`` ``series.nc`` and ``reproduce.json``, the manifest saying whether the run is complete
+and how far it got (``t``, ``t_end``). A completed archived job is not run again, so the runs of several
+sessions (and machines) add up; a partial one is resumed (from its checkpoint where RUNS still has it, else
+from the start) and its archive replaced once the new run reaches further. The document is written from the
+archive.
+
+The document: a summary table (claim, paper; for the small presets and for the full-size ones: measured,
+verdict, whether the answer moves under each numerics check; "(to T of T_end tau)" where a run is partial), then
+per claim the test, each run's command, grid (H, W, Delta, dt), wall time and machine, the measured value under
+every variant, a full-size run's per-member summary (regime, v(d), onset, v_c, A_sat, lambda_sat, Gamma(v),
+largest energy error), a figure (torchfrac.output.figures' panel, PNG beside the document) and the full-size
+presets' node-steps and their cost at the cell-update rate the small runs measured here.
 """
 
 from __future__ import annotations
 
 import argparse
+import fcntl
 import functools
 import json
 import math
@@ -46,6 +65,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Self
+
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -56,24 +78,68 @@ from torchfrac.geometry import background_strain, grid_from_lengths
 from torchfrac.output.collect import open_run, without_snapshots
 from torchfrac.output.figures import DPI, FIGURES, MissingData, prepare
 from torchfrac.output.netcdf import write_netcdf
-from torchfrac.output.reproduction import VARIANTS, Claim, Measurement, measure, moved, paper_claims
+from torchfrac.output.reproduction import VARIANTS, Claim, Measurement, measure, moved, paper_claims, run_summary
 from torchfrac.progress import cpu_model
 
 STRAIN_LOADS = (("fig3a", 2.6, 3.62), ("fig3b", 3.0, 8.90))
 """(preset, G0/Gamma0, the paper's eps_yy in %) of the background-strain row."""
 
+RUNS_ENV = "TORCHFRAC_RUNS"
+"""The environment variable naming the default run directory root."""
+
+ARCHIVE_EVERY = 600.0
+"""Seconds between the archiving of a running job's series so far (``--archive-every``)."""
+
+
+def default_runs() -> Path:
+    """``$TORCHFRAC_RUNS``, else ``~/torchfrac-runs``: outside the checkout, which a later session lays anew."""
+    env = os.environ.get(RUNS_ENV)
+    return Path(env).expanduser() if env else Path.home() / "torchfrac-runs"
+
 
 @dataclass(frozen=True)
 class Job:
-    """One run: ``preset``'s sweep job ``index`` (its overrides ``job``) under numerics ``variant``."""
+    """One run: ``preset``'s sweep job ``index`` (its overrides ``job``) under numerics ``variant``; ``label``
+    names its directory (default ``job<index>``; a campaign job that runs one member of a batch preset names the
+    member, e.g. ``job0-G2.6``)."""
 
     preset: str
     index: int
     job: tuple[str, ...]
     variant: str
+    label: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.label or f"job{self.index}"
 
     def directory(self, runs: Path) -> Path:
-        return runs / self.preset / self.variant / f"job{self.index}"
+        return runs / self.preset / self.variant / self.name
+
+
+def _sweep_job(preset: str, index: int, variant: str = "base") -> Job:
+    return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant)
+
+
+def _member_job(preset: str, key: str, value: float, variant: str = "base") -> Job:
+    """One member of a batch preset as a job of its own (``key=value`` in place of the preset's list)."""
+    short = {"load.G0_over_Gamma0": "G", "material.ell0_over_xi": "ell"}[key]
+    return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}")
+
+
+@functools.cache
+def campaign() -> tuple[Job, ...]:
+    """The full-size campaign of issue 43, in its order: 1. figS2 at H = 106.05 xi; 2. fig3a's G0/Gamma0 = 2.6
+    member; 3. figS2 at H = 211.89 xi; 4. fig4a's members, ell0/xi = 0.15 and 2.9 first; 5. run 1 at dt/2 without
+    the breaking-rate limit, then on Delta = 0.15 xi; 6. fig3a's other loads, fig3b's; 7. figS4's loads (the
+    centred crack's Gamma(v)), G0/Gamma0 = 3 first. Batch presets run one member per job."""
+    G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
+    return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1),
+            *(_member_job("fig4a", ell, e) for e in (0.15, 2.9, 0.29, 0.58, 1.45)),
+            _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "fine"),
+            *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
+            *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
+            *(_member_job("figS4", G, g) for g in (3.0, 2.0, 4.0, 6.0)))
 
 
 def machine() -> str:
@@ -105,35 +171,100 @@ def overrides(job: Job) -> tuple[str, ...]:
     return tuple(merged.values())
 
 
-def command(job: Job, runs: Path, resume: Path | None = None) -> list[str]:
+def command(job: Job, runs: Path, resume: Path | None = None, threads: int | None = None) -> list[str]:
+    """The job's ``python -m torchfrac`` command; ``threads`` adds ``solver.threads`` (free to change on
+    resume)."""
     cmd = [sys.executable, "-m", "torchfrac", f"experiment={job.preset}", *overrides(job),
-           f"hydra.run.dir={shown(job.directory(runs))}"]
+           *([f"solver.threads={threads}"] if threads else []), f"hydra.run.dir={shown(job.directory(runs))}"]
     return [*cmd, f"resume={shown(resume)}"] if resume else cmd
 
 
-def archive_job(job: Job, runs: Path, archive: Path) -> bool:
-    """Copy a completed run's series (run.nc less the snapshots) and manifest to the archive; True if archived."""
+def _reach(ds) -> tuple[float, float]:
+    """(t reached, t_end) in tau of a run's dataset (t_end from its stored config; NaN where it has none)."""
+    t = float(ds["time"].values[-1]) if ds.sizes.get("time") else float("nan")
+    try:
+        t_end = float(yaml.safe_load(str(ds.attrs.get("config", ""))).get("time", {}).get("t_end"))
+    except (AttributeError, TypeError, ValueError, yaml.YAMLError):
+        t_end = float("nan")
+    return t, t_end
+
+
+def archive_job(job: Job, runs: Path, archive: Path) -> str | None:
+    """Copy the run's series so far (run.nc, else the run.partial.nc stream, of the job's directory or of its
+    ``.part`` predecessor, whichever reaches further; snapshots dropped) and its manifest to the archive, where
+    that is complete or reaches further than what is archived. Returns the archive's state: ``complete``,
+    ``partial`` or None (nothing archived)."""
     src, dst = job.directory(runs), job.directory(archive)
-    if not completed(src):
-        return (dst / "series.nc").is_file()
-    if (dst / "series.nc").is_file() and (dst / "series.nc").stat().st_mtime >= (src / "run.nc").stat().st_mtime:
-        return True
-    with open_run(src / "run.nc") as ds:
-        series = without_snapshots(ds)
-        series.attrs["history"] = (str(ds.attrs.get("history", "")).rstrip("\n") + "\n"
-                                   f"{datetime.now(UTC):%Y-%m-%dT%H:%M:%SZ} scripts/reproduce.py: archived the series "
-                                   "of run.nc (snapshots dropped)").lstrip("\n")
-        dst.mkdir(parents=True, exist_ok=True)
-        write_netcdf(series, dst / "series.nc")
-    manifest = _manifest(src)
+    series = dst / "series.nc"
+    have = _manifest(dst) if series.is_file() else None
+    if have is not None and have.get("complete", True) and (
+            not completed(src) or series.stat().st_mtime >= (src / "run.nc").stat().st_mtime):
+        if completed(src):
+            _refresh_manifest(src, dst)
+        return "complete"
+    part = src.with_name(src.name + ".part")
+    sources = [src / "run.nc"] if completed(src) else [
+        d / f for d in (src, part) for f in ("run.nc", "run.partial.nc") if (d / f).is_file()]
+    if have is not None:
+        sources = [p for p in sources if p.stat().st_mtime > series.stat().st_mtime]
+    best = None
+    for path in sources:
+        try:
+            ds = open_run(path)
+        except (OSError, ValueError, KeyError) as e:  # a stream with no sample yet, a file cut short
+            print(f"reproduce: {shown(path)} not archived ({type(e).__name__}: {e})", file=sys.stderr)
+            continue
+        t, t_end = _reach(ds)
+        if best is None or t > best[1]:
+            best = (path, t, t_end, ds)
+    if best is None:
+        if have is not None:
+            _refresh_manifest(src, dst)
+        return None if have is None else "partial"
+    path, t, t_end, ds = best
+    complete = completed(path.parent) and path.name == "run.nc"
+    if have is not None and not complete and t <= float(have.get("t", -math.inf)):
+        return "partial"
+    kept = without_snapshots(ds)
+    what = "the series" if complete else f"the series so far (to t = {t:g} of {t_end:g} tau)"
+    kept.attrs["history"] = (str(ds.attrs.get("history", "")).rstrip("\n") + "\n"
+                             f"{datetime.now(UTC):%Y-%m-%dT%H:%M:%SZ} scripts/reproduce.py: archived {what} of "
+                             f"{path.name} (snapshots dropped)").lstrip("\n")
+    dst.mkdir(parents=True, exist_ok=True)
+    write_netcdf(kept, series)  # atomically
+    manifest = {**_manifest(path.parent), "complete": complete, "t": t, "t_end": t_end,
+                "run_status": str(ds.attrs.get("run_status", ""))}
     (dst / "reproduce.json").write_text(json.dumps(manifest, indent=1))
-    return True
+    return "complete" if complete else "partial"
+
+
+def _refresh_manifest(src: Path, dst: Path) -> None:
+    """The run directory's newer reproduce.json (wall time, exit code) into the archived manifest, which keeps
+    what it says of the archived series (complete, t, t_end, run_status)."""
+    mine, kept = src / "reproduce.json", dst / "reproduce.json"
+    if mine.is_file() and (not kept.is_file() or mine.stat().st_mtime > kept.stat().st_mtime):
+        have = _manifest(dst)
+        series_keys = {k: have[k] for k in ("complete", "t", "t_end", "run_status") if k in have}
+        kept.write_text(json.dumps({**_manifest(src), **series_keys}, indent=1))
 
 
 def record(job: Job, archive: Path) -> tuple[Path, dict] | None:
-    """The archived series file of a job and its manifest; None where the job has not been archived."""
+    """The archived series file of a job and its manifest (complete or partial); None where the job has not been
+    archived."""
     d = job.directory(archive)
     return (d / "series.nc", _manifest(d)) if (d / "series.nc").is_file() else None
+
+
+def is_complete(info: dict) -> bool:
+    """Whether an archived manifest is of a complete run (manifests from before partial archives are)."""
+    return bool(info.get("complete", True))
+
+
+def reach_text(info: dict) -> str:
+    """'to 2400 of 4000 tau' for a partial archive's manifest, '' for a complete one."""
+    if is_complete(info):
+        return ""
+    return f"to {float(info.get('t', float('nan'))):.0f} of {float(info.get('t_end', float('nan'))):.0f} tau"
 
 
 def completed(directory: Path) -> bool:
@@ -144,13 +275,40 @@ def completed(directory: Path) -> bool:
     return status.get("run_status") == "completed" and (directory / "run.nc").is_file()
 
 
-def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None) -> str:
-    """Run (or resume) one job and archive it once completed; returns what happened."""
+class Stop:
+    """SIGTERM / SIGINT to this script while a job runs: passed on to the job (it checkpoints and writes its
+    file), and no further job is started."""
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self.proc: subprocess.Popen | None = None
+
+    def __enter__(self) -> Self:
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGTERM, signal.SIGINT)}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+    def _handle(self, signum, _frame) -> None:
+        self.received = signal.Signals(signum).name
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+
+
+def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: Stop | None = None,
+            threads: int | None = None, archive_every: float = ARCHIVE_EVERY) -> str:
+    """Run (or resume) one job, archiving its series every ``archive_every`` s, at its stop and at its end;
+    returns what happened."""
+    stop = stop or Stop()
     d = job.directory(runs)
-    if archive_job(job, runs, archive):
+    if archive_job(job, runs, archive) == "complete":
         return "done before"
     if stop_at is not None and time.time() >= stop_at:
         return "not started (deadline)"
+    if stop.received:
+        return f"not started ({stop.received})"
     resume, wall_before = None, 0.0
     if (d / "checkpoint.pt").is_file():
         part = d.with_name(d.name + ".part")
@@ -161,23 +319,54 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None) -> str:
         wall_before = float(_manifest(part).get("wall_s") or 0.0)
     elif d.exists():
         shutil.rmtree(d)
-    cmd = command(job, runs, resume)
+    cmd = command(job, runs, resume, threads)
     d.mkdir(parents=True, exist_ok=True)
     print(f"[{datetime.now():%H:%M:%S}] {' '.join(cmd[1:])}", flush=True)
     t0 = time.time()
+
+    def note(rc: int | None) -> float:
+        wall = wall_before + time.time() - t0
+        (d / "reproduce.json").write_text(json.dumps(
+            {"command": "python " + " ".join(cmd[1:]), "wall_s": round(wall, 1), "machine": machine(),
+             "exit_code": rc, ("finished" if rc is not None else "updated"): datetime.now(UTC).isoformat(
+                 timespec="seconds")}, indent=1))
+        return wall
+
     with open(d / "reproduce.log", "w") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
-        try:
-            rc = proc.wait(timeout=None if stop_at is None else max(1.0, stop_at - time.time()))
-        except subprocess.TimeoutExpired:
-            proc.send_signal(signal.SIGTERM)
-            rc = proc.wait()
-    wall = wall_before + time.time() - t0
-    (d / "reproduce.json").write_text(json.dumps(
-        {"command": "python " + " ".join(cmd[1:]), "wall_s": round(wall, 1), "machine": machine(), "exit_code": rc,
-         "finished": datetime.now(UTC).isoformat(timespec="seconds")}, indent=1))
-    archive_job(job, runs, archive)
-    return f"exit {rc} after {wall:.0f} s"
+        stop.proc = proc
+        while True:
+            wait = archive_every if stop_at is None else min(archive_every, max(1.0, stop_at - time.time()))
+            try:
+                rc = proc.wait(timeout=wait)
+                break
+            except subprocess.TimeoutExpired:
+                if stop_at is not None and time.time() >= stop_at:
+                    proc.send_signal(signal.SIGTERM)
+                    continue
+                note(None)
+                archive_job(job, runs, archive)
+        stop.proc = None
+    wall = note(rc)
+    state = archive_job(job, runs, archive)
+    return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
+
+
+def lock_runs(runs: Path):
+    """An exclusive lock on RUNS/.reproduce.lock (held while the returned file is open); exits where another
+    reproduce.py holds it."""
+    runs.mkdir(parents=True, exist_ok=True)
+    f = open(runs / ".reproduce.lock", "a+")  # noqa: SIM115 - held open for the lock's lifetime
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        raise SystemExit(f"reproduce: another reproduce.py runs jobs in {runs} ({f.read().strip() or 'pid ?'}); "
+                         "one at a time") from None
+    f.truncate(0)
+    f.write(f"pid {os.getpid()}, started {datetime.now(UTC):%Y-%m-%d %H:%M} UTC\n")
+    f.flush()
+    return f
 
 
 def _manifest(directory: Path) -> dict:
@@ -235,16 +424,24 @@ def grid_text(ds) -> str:
 
 
 def cell_rate(jobs: Sequence[Job], archive: Path) -> float:
-    """Cell-updates/s of the archived runs (median): members x nodes x steps / wall."""
+    """Cell-updates/s of the complete archived runs (median): members x nodes x steps / wall."""
     rates = []
     for job in jobs:
         rec = record(job, archive)
-        if rec is not None and rec[1].get("wall_s"):
+        if rec is not None and rec[1].get("wall_s") and is_complete(rec[1]):
             with open_run(rec[0], load=False) as ds:
                 a = ds.attrs
                 rates.append(ds.sizes["member"] * int(a["nx"]) * int(a["ny"]) * int(a["steps"])
                              / float(rec[1]["wall_s"]))
     return float(sorted(rates)[len(rates) // 2]) if rates else float("nan")
+
+
+def run_rate(ds, info: dict) -> float:
+    """Cell-updates/s of one archived run, complete or partial: members x nodes x (t / dt) / wall."""
+    wall = float(info.get("wall_s") or "nan")
+    t = float(ds["time"].values[-1]) if ds.sizes.get("time") else float("nan")
+    a = ds.attrs
+    return ds.sizes["member"] * int(a["nx"]) * int(a["ny"]) * t / float(a["dt"]) / wall
 
 
 def node_steps(overrides: list[str]) -> tuple[int, int, int]:
@@ -265,8 +462,9 @@ def full_cost(preset: str, rate: float) -> str:
     return f"`{preset}`: {' + '.join(parts)} = {total:.2g} cell-updates, {hours:.0f} h at this CPU's rate"
 
 
-def figure_for(claim: Claim, runs: dict[str, list], out: Path) -> Path | None:
-    """The claim's panel drawn from its base runs as ``out/<claim>.png``; None where the data cannot give it."""
+def figure_for(claim: Claim, runs: dict[str, list], out: Path, suffix: str = "") -> Path | None:
+    """The claim's panel drawn from its base runs as ``out/<claim><suffix>.png``; None where the data cannot
+    give it."""
     datasets = {f"{p}[{i}]": ds for p in claim.small + claim.full for i, ds in enumerate(runs.get(p, ()))}
     if not claim.figure or not datasets:
         return None
@@ -275,111 +473,240 @@ def figure_for(claim: Claim, runs: dict[str, list], out: Path) -> Path | None:
     except MissingData:
         return None
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"{claim.key}.png"
+    path = out / f"{claim.key}{suffix}.png"
     fig.savefig(path, dpi=DPI)
     return path
 
 
-def applies(claim: Claim, variant: str, small: bool) -> bool:
-    """Whether the check ``variant`` is run for any of the claim's presets (a claim computed from the load has
-    none)."""
-    return any(VARIANTS[variant].applies(p) for p in (claim.small if small else claim.full))
+@dataclass(frozen=True)
+class Side:
+    """One column group of the document: the small presets' runs (``small``) or the full-size ones, their
+    ``jobs`` and numerics ``variants`` (base first)."""
+
+    small: bool
+    jobs: tuple[Job, ...]
+    variants: tuple[str, ...]
+
+    @property
+    def checks(self) -> list[str]:
+        return [v for v in self.variants if v != "base"]
+
+    def presets(self, claim: Claim) -> tuple[str, ...]:
+        return claim.small if self.small else claim.full
+
+    def applies(self, claim: Claim, variant: str) -> bool:
+        """Whether the check ``variant`` is run for any of the claim's presets on this side (a claim computed
+        from the load has none)."""
+        return any(VARIANTS[variant].applies(p) and any(j.preset == p and j.variant == variant for j in self.jobs)
+                   for p in self.presets(claim))
+
+    def share(self, claim: Claim, variant: str, archive: Path) -> str:
+        """`` (k of n jobs)`` where only k of the n jobs of the claim's presets under ``variant`` are archived (a
+        measurement from part of a sweep), ``to T of T_end tau`` for each archived job that is partial; else
+        ''."""
+        presets = self.presets(claim)
+        mine = [j for j in self.jobs if j.variant == variant and j.preset in presets]
+        recs = [(j, record(j, archive)) for j in mine]
+        done = [(j, r) for j, r in recs if r is not None]
+        notes = [f"{len(done)} of {len(mine)} jobs"] if 0 < len(done) < len(mine) else []
+        partial = [(j, r[1]) for j, r in done if not is_complete(r[1])]
+        if len(partial) == 1 and len(done) == 1:
+            notes.append(reach_text(partial[0][1]))
+        else:
+            notes += [f"{j.preset}/{j.name} {reach_text(info)}" for j, info in partial]
+        return f" ({'; '.join(notes)})" if notes else ""
 
 
-def share(claim: Claim, variant: str, jobs: Sequence[Job], archive: Path, small: bool) -> str:
-    """`` (k of n jobs)`` where only k of the n jobs of the claim's presets under ``variant`` are archived (a
-    measurement from part of a sweep), else ''."""
-    presets = claim.small if small else claim.full
-    mine = [j for j in jobs if j.variant == variant and j.preset in presets]
-    done = sum(record(j, archive) is not None for j in mine)
-    return f" ({done} of {len(mine)} jobs)" if 0 < done < len(mine) else ""
+def side_results(claims: Sequence[Claim], side: Side, archive: Path):
+    """(opened runs by variant, measurements by claim and variant, share texts by claim and variant)."""
+    opened = {v: open_runs(side.jobs, archive, v) for v in side.variants}
+    results = {c.key: {v: measure(c, opened[v], side.small) for v in side.variants} for c in claims}
+    shares = {(c.key, v): side.share(c, v, archive) for c in claims for v in side.variants}
+    return opened, results, shares
 
 
-def write_document(claims: Sequence[Claim], jobs: Sequence[Job], archive: Path, doc: Path, variants: Sequence[str],
-                   small: bool) -> None:
-    opened = {v: open_runs(jobs, archive, v) for v in variants}
-    results = {c.key: {v: measure(c, opened[v], small) for v in variants} for c in claims}
-    shares = {(c.key, v): share(c, v, jobs, archive, small) for c in claims for v in variants}
-    rate = cell_rate(jobs, archive)
-    checks = [v for v in variants if v != "base"]
+def check_marks(claim: Claim, side: Side, results, shares) -> list[str]:
+    """Per check of the side: same / **moves** / not run (with its share), or - where it does not apply."""
+    r, marks = results[claim.key], []
+    for v in side.checks:
+        if not side.applies(claim, v):
+            marks.append("-")
+            continue
+        m = moved(claim, r["base"], r[v])
+        marks.append(("not run" if m is None else "**moves**" if m else "same") + shares[claim.key, v])
+    return marks
+
+
+def run_lines(claim: Claim, side: Side, archive: Path, label: str = "Run") -> list[str]:
+    """One line per archived run of the claim's presets on this side: its command, grid, wall time and machine;
+    a full-size run's how far it got, its rate and a line per member (``run_summary``)."""
+    lines = []
+    for job in side.jobs:
+        rec = record(job, archive)
+        if job.preset not in side.presets(claim) or rec is None:
+            continue
+        path, info = rec
+        with open_run(path, load=not side.small) as ds:
+            grid = grid_text(ds)
+            extra = []
+            if not side.small:
+                extra.append(f"{reach_text(info) or 'complete'}, {run_rate(ds, info):.3g} cell-updates/s")
+            summary = [] if side.small else run_summary(ds)
+        lines.append(f"- {label} `{job.directory(archive).relative_to(archive).as_posix()}`: "
+                     f"`{info.get('command', '?')}`; {grid}; "
+                     f"{float(info.get('wall_s') or 'nan'):.0f} s wall on {info.get('machine', '?')}"
+                     + (f", finished {info['finished'][:10]}" if info.get("finished") and is_complete(info) else "")
+                     + "".join(f"; {e}" for e in extra))
+        lines += [f"  - {m}" for m in summary]
+    return lines
+
+
+def write_document(claims: Sequence[Claim], small: Side, full: Side, archive: Path, doc: Path) -> None:
+    """docs/reproduction.md: the table (small presets' columns, then the full-size ones) and a section per
+    claim, from the archive."""
+    s_opened, s_results, s_shares = side_results(claims, small, archive)
+    f_opened, f_results, f_shares = side_results(claims, full, archive)
+    rate = cell_rate(small.jobs, archive)
+    checks = small.checks
+    described = list(dict.fromkeys([*checks, *full.checks]))
     lines = ["# Reproducing Chen, Bouchbinder & Karma, Nature Physics 13, 1186 (2017)", "",
-             (f"Generated by `python scripts/reproduce.py{' --small' if small else ''}` (torchfrac {__version__}) on "
+             (f"Generated by `python scripts/reproduce.py --report` (torchfrac {__version__}) on "
              f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC from the runs archived under `{shown(archive)}`; do not edit "
              "by hand (the text around the numbers is in the script and `torchfrac/output/reproduction.py`)."), "",
              ("Verdicts: *agrees* / *disagrees* with the band in the claim's test, *partly* (some members), "
              "*not shown* (the runs ran but cannot show it), *not run*. A numerics check "
-             f"({', '.join(f'{v}: {VARIANTS[v].description}' for v in checks) or 'none selected'}) says *same* or "
-             "**moves** (another verdict, or the key number further apart than its tolerance and uncertainties); "
+             f"({', '.join(f'{v}: {VARIANTS[v].description}' for v in described) or 'none selected'}) says *same* "
+             "or **moves** (another verdict, or the key number further apart than its tolerance and uncertainties); "
              "a claim that moves is not counted as agreement; \"(k of n jobs)\" after a verdict: measured from "
-             "the k jobs of the sweep archived so far."), "",
-             "| " + " | ".join(["claim", "paper", "measured", "verdict", *checks]) + " |",
-             "|---|---|---|---|" + "---|" * len(checks)]
+             "the k jobs of the sweep archived so far; \"(to T of T_end tau)\": from a run still in progress (or "
+             "stopped), as far as it got. The first columns are the small presets' (H <= 80 xi, 2-core CPU), the "
+             "last three the paper's sizes (H = 106-300 xi, the campaign of issue 43)."), "",
+             "| " + " | ".join(["claim", "paper", "measured", "verdict", *checks, "full size: measured",
+                                "full-size verdict", "full-size checks"]) + " |",
+             "|---|---|---|---|" + "---|" * (len(checks) + 3)]
     for c in claims:
-        r = results[c.key]
-        marks = []
-        for v in checks:
-            if not applies(c, v, small):
-                marks.append("-")
-                continue
-            m = moved(c, r["base"], r[v])
-            marks.append(("not run" if m is None else "**moves**" if m else "same") + shares[c.key, v])
-        lines.append("| " + " | ".join([c.claim, c.paper, r["base"].value,
-                                        r["base"].verdict + shares[c.key, "base"], *marks]) + " |")
+        r, fr = s_results[c.key], f_results[c.key]
+        f_marks = [f"{v}: {m}" for v, m in zip(full.checks, check_marks(c, full, f_results, f_shares), strict=True)
+                   if m != "-"]
+        f_value = fr["base"].value if c.full else "-"
+        f_verdict = fr["base"].verdict + f_shares[c.key, "base"] if c.full else "-"
+        lines.append("| " + " | ".join([c.claim, c.paper, r["base"].value, r["base"].verdict + s_shares[c.key, "base"],
+                                        *check_marks(c, small, s_results, s_shares), f_value, f_verdict,
+                                        "; ".join(f_marks) or "-"]) + " |")
     lines.append("")
     for c in claims:
-        presets = c.small if small else c.full
+        presets = small.presets(c)
         lines += [f"## {c.claim}", "", f"- Paper: {c.paper}. Test: {c.test}."]
-        for v in [v for v in variants if applies(c, v, small)] if presets else ["base"]:
-            lines.append(f"- Measured ({v}{shares[c.key, v]}): {results[c.key][v].value} -> "
-                         f"**{results[c.key][v].verdict}**")
-        for job in jobs:
-            rec = record(job, archive)
-            if job.preset not in presets or rec is None:
-                continue
-            path, info = rec
-            with open_run(path, load=False) as ds:
-                grid = grid_text(ds)
-            lines.append(f"- Run `{job.directory(archive).relative_to(archive).as_posix()}`: "
-                         f"`{info.get('command', '?')}`; {grid}; "
-                         f"{float(info.get('wall_s') or 'nan'):.0f} s wall on {info.get('machine', '?')}"
-                         + (f", finished {info['finished'][:10]}" if info.get("finished") else ""))
-        missing = sorted({j.directory(archive).relative_to(archive).as_posix() for j in jobs
+        for v in [v for v in small.variants if small.applies(c, v)] if presets else ["base"]:
+            lines.append(f"- Measured ({v}{s_shares[c.key, v]}): {s_results[c.key][v].value} -> "
+                         f"**{s_results[c.key][v].verdict}**")
+        lines += run_lines(c, small, archive)
+        missing = sorted({j.directory(archive).relative_to(archive).as_posix() for j in small.jobs
                           if j.preset in presets and record(j, archive) is None})
         if missing:
             lines.append(f"- Not run yet: {', '.join(missing)}")
-        if small and c.needs and results[c.key]["base"].verdict in ("not shown", "not run"):
+        if c.needs and s_results[c.key]["base"].verdict in ("not shown", "not run"):
             lines.append(f"- What it needs: {c.needs}.")
-        fig = figure_for(c, opened.get("base", {}), doc.parent / "reproduction")
+        fig = figure_for(c, s_opened.get("base", {}), doc.parent / "reproduction")
         if fig is not None:
             lines.append(f"- Figure: ![{c.key}]({fig.relative_to(doc.parent).as_posix()})")
-        if small and c.full:
+        if c.full:
+            ran = [v for v in full.variants if any(record(j, archive) for j in full.jobs
+                                                   if j.variant == v and j.preset in c.full)]
+            for v in ran:
+                lines.append(f"- Full size, measured ({v}{f_shares[c.key, v]}): {f_results[c.key][v].value} -> "
+                             f"**{f_results[c.key][v].verdict}**")
+            lines += run_lines(c, full, archive, "Full-size run")
+            todo = [j.directory(archive).relative_to(archive).as_posix() for j in full.jobs
+                    if j.preset in c.full and record(j, archive) is None]
+            if todo:
+                lines.append(f"- Full size, not run yet: {', '.join(todo)}")
+            fig = figure_for(c, f_opened.get("base", {}), doc.parent / "reproduction", "_full")
+            if fig is not None:
+                lines.append(f"- Full-size figure: ![{c.key}_full]({fig.relative_to(doc.parent).as_posix()})")
             lines.append("- Full size: " + "; ".join(full_cost(p, rate) for p in c.full)
-                         + f" ({rate:.2g} cell-updates/s, the median of the runs here); a GPU's rate is not "
-                         "measured yet.")
+                         + f" ({rate:.2g} cell-updates/s, the median of the small runs here).")
         lines.append("")
     doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text("\n".join(lines))
     print(f"wrote {doc}")
 
 
+def small_side(claims: Sequence[Claim], variants: Sequence[str], small: bool = True) -> Side:
+    """The jobs of every preset the claims read (small or full), each of its sweep's jobs under each variant
+    that applies to it, the base runs first and each group cheapest first."""
+    presets = list(dict.fromkeys(p for c in claims for p in (c.small if small else c.full)))
+    jobs = [Job(p, i, tuple(job), v) for p in presets for i, job in enumerate(sweep_jobs(p))
+            for v in variants if VARIANTS[v].applies(p)]
+    jobs.sort(key=lambda j: (list(variants).index(j.variant),
+                             math.prod(node_steps([f"experiment={j.preset}", *overrides(j)]))))
+    return Side(small, tuple(jobs), tuple(variants))
+
+
+def full_side(claims: Sequence[Claim], archive: Path) -> Side:
+    """The campaign's jobs, and any other full-size job of the claims' presets already archived (a sweep's
+    batch job run on a GPU, say)."""
+    jobs = list(campaign())
+    variants = list(dict.fromkeys(["base", *(j.variant for j in jobs)]))
+    presets = list(dict.fromkeys(p for c in claims for p in c.full))
+    for p in presets:
+        for i, job in enumerate(sweep_jobs(p)):
+            for v in VARIANTS:
+                j = Job(p, i, tuple(job), v)
+                if j not in jobs and VARIANTS[v].applies(p) and record(j, archive) is not None:
+                    jobs.append(j)
+                    variants += [v] if v not in variants else []
+    return Side(False, tuple(jobs), tuple(variants))
+
+
+def background(argv: Sequence[str], runs: Path) -> int:
+    """Start this script with ``argv`` (less ``--background``) detached from the terminal, its output appended
+    to RUNS/reproduce.log; print how to follow and stop it."""
+    runs.mkdir(parents=True, exist_ok=True)
+    log = runs / "reproduce.log"
+    args = [a for a in argv if a != "--background"]
+    with open(log, "a") as out:
+        out.write(f"\n[{datetime.now():%Y-%m-%d %H:%M:%S}] reproduce.py {' '.join(args)}\n")
+        out.flush()
+        proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), *args], stdout=out,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, cwd=ROOT, start_new_session=True)
+    print(f"reproduce.py runs in the background: pid {proc.pid}, log {log} (tail -f it); `kill {proc.pid}` stops "
+          "it, its job checkpointing first; the next call resumes the job")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--small", action="store_true", help="the 2-core presets (default: the paper's grids)")
+    which = ap.add_mutually_exclusive_group()
+    which.add_argument("--small", action="store_true", help="run the 2-core presets (default: the paper's grids)")
+    which.add_argument("--campaign", action="store_true",
+                       help="run the full-size campaign's jobs in their order (issue 43; --claims/--checks unused)")
     ap.add_argument("--claims", nargs="+", default=None, help="claim keys (default: all)")
     checks = [v for v in VARIANTS if v != "base"]
-    ap.add_argument("--checks", nargs="*", default=checks, choices=checks,
-                    help=f"numerics checks run beside each base run (default: all of {', '.join(checks)})")
-    ap.add_argument("--runs", type=Path, default=ROOT / "outputs" / "reproduce", help="run directory root")
+    ap.add_argument("--checks", nargs="*", default=[v for v in checks if VARIANTS[v].default], choices=checks,
+                    help="numerics checks run beside each base run (default: "
+                         f"{', '.join(v for v in checks if VARIANTS[v].default)})")
+    ap.add_argument("--runs", type=Path, default=None,
+                    help=f"run directory root (default: ${RUNS_ENV}, else ~/torchfrac-runs: outside the checkout)")
     ap.add_argument("--archive", type=Path, default=ROOT / "docs" / "reproduction" / "runs",
-                    help="where completed runs' series are kept (in git) and the document is written from")
+                    help="where the runs' series are kept (in git) and the document is written from")
     ap.add_argument("--doc", type=Path, default=ROOT / "docs" / "reproduction.md", help="document to write")
     ap.add_argument("--deadline", type=float, default=None, help="minutes after which no job is started and a "
                     "running one is stopped (it checkpoints; the next call resumes it)")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="solver.threads of the jobs (default: torch's, all cores)")
+    ap.add_argument("--archive-every", type=float, default=ARCHIVE_EVERY,
+                    help="seconds between archivings of a running job's series so far")
+    ap.add_argument("--background", action="store_true", help="run detached; log to RUNS/reproduce.log")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--dry-run", action="store_true", help="list the runs and commands; run and write nothing")
     mode.add_argument("--report", action="store_true",
-                      help="archive the completed runs there and write the document; run nothing")
+                      help="archive the runs there (complete or so far) and write the document; run nothing")
     a = ap.parse_args(argv)
+    runs = (a.runs or default_runs()).expanduser().resolve()
+    if a.background:
+        return background([*argv, *([] if a.runs else ["--runs", str(runs)])], runs)
     claims = [strain_claim(), *paper_claims()]
     known = [c.key for c in claims]
     if a.claims:
@@ -388,27 +715,33 @@ def main(argv: list[str] | None = None) -> int:
             print(f"reproduce: unknown claim(s) {', '.join(unknown)}; known: {', '.join(known)}", file=sys.stderr)
             return 2
         claims = [c for c in claims if c.key in a.claims]
-    variants = ["base", *a.checks]
-    presets = list(dict.fromkeys(p for c in claims for p in (c.small if a.small else c.full)))
-    jobs = [Job(p, i, tuple(job), v) for p in presets for i, job in enumerate(sweep_jobs(p))
-            for v in variants if VARIANTS[v].applies(p)]
-    jobs.sort(key=lambda j: (variants.index(j.variant), math.prod(node_steps([f"experiment={j.preset}",
-                                                                              *overrides(j)]))))
-    runs, archive = a.runs.resolve(), a.archive.resolve()
+    archive = a.archive.resolve()
+    small = small_side(claims, ["base", *a.checks])
+    full = full_side(claims, archive)
+    todo = (list(campaign()) if a.campaign else list(small.jobs) if a.small
+            else list(small_side(claims, ["base", *a.checks], small=False).jobs))
     if a.dry_run:
-        for job in jobs:
-            state = ("archived" if record(job, archive) else "completed" if completed(job.directory(runs))
-                     else "to run")
-            print(f"{state:9s} {' '.join(command(job, runs)[1:])}")
+        for job in todo:
+            rec = record(job, archive)
+            state = ("archived" if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])})" if rec
+                     else "completed" if completed(job.directory(runs)) else "to run")
+            print(f"{state:9s} {' '.join(command(job, runs, threads=a.threads)[1:])}")
         return 0
     if not a.report:
+        lock = lock_runs(runs)
         stop_at = None if a.deadline is None else time.time() + 60 * a.deadline
-        for job in jobs:
-            print(f"{job.directory(runs).relative_to(runs)}: {run_job(job, runs, archive, stop_at)}", flush=True)
+        with Stop() as stop:
+            for job in todo:
+                what = run_job(job, runs, archive, stop_at, stop, a.threads, a.archive_every)
+                print(f"{job.directory(runs).relative_to(runs)}: {what}", flush=True)
+                if stop.received:
+                    print(f"reproduce: stopped by {stop.received}", flush=True)
+                    break
+        lock.close()
     else:
-        for job in jobs:
+        for job in {*small.jobs, *full.jobs, *todo}:
             archive_job(job, runs, archive)
-    write_document(claims, jobs, archive, a.doc, variants, a.small)
+    write_document(claims, small, full, archive, a.doc)
     return 0
 
 

@@ -242,7 +242,8 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     assert f_one[2].startswith("f = 1: split_v G0/Gamma0 1.8") and f_one[4].strip(" |") == "not run"
     assert rows["linear-elastic control"].split(" | ")[3] == "not run"
     assert f_one[5].strip(" |") == "-"  # the seed ensemble is run only for presets that oscillate
-    assert [x.strip(" |") for x in rows["saturated amplitude against wavelength"].split(" | ")[3:]] == ["not run"] * 3
+    a_lambda = [x.strip(" |") for x in rows["saturated amplitude against wavelength"].split(" | ")]
+    assert a_lambda[3:6] == ["not run"] * 3 and a_lambda[6:] == ["no run of fig2", "not run", "-"]  # full size
     assert text.count("- Measured (seeds):") == 1 and "Not run yet: fig2_small_fine/base/job0, " \
         "fig2_small_fine/dt4/job0, fig2_small_fine/seeds/job0" in text
     assert "test CPU, 2 cores" in text and "400 s wall" in text and "Not run yet: f_one_small/dt4/job0" in text
@@ -261,3 +262,133 @@ def test_a_claim_the_small_presets_cannot_show_says_what_would():
     for c in paper_claims():
         if c.key in ("vc_029", "vc_145", "lambda_gamma", "lambda_H"):
             assert c.full[0] in c.needs and "H = 300 xi" in c.needs or "figS2" in c.needs, c.key
+
+
+CAMPAIGN_ATTRS = {"geometry": "treadmill", "H": 106.05, "W": 298.83, "dx": 0.21, "dt": 0.005, "nx": 1424,
+                  "ny": 506, "steps": 800000}
+
+
+def _campaign_run(directory: Path, t_end: float, upto: int | None, status: str) -> None:
+    """A synthetic full-size figS2 run in ``directory``: a straight crack sampled to index ``upto``, its config
+    saying t_end, its status.json ``status``."""
+    from test_figures import T
+
+    n = T.size if upto is None else upto
+    tr = {k: v[:n] for k, v in straight(1.8, 0).items()}
+    ds = analyse_run(run([tr], [1.8], [0.29], {**CAMPAIGN_ATTRS, "config": f"time:\n  t_end: {t_end}\n"},
+                         time=T[:n]))
+    directory.mkdir(parents=True, exist_ok=True)
+    write_netcdf(ds, directory / "run.nc")
+    (directory / "status.json").write_text(json.dumps({"run_status": status}))
+    (directory / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac experiment=figS2",
+                                                          "wall_s": 3600.0, "machine": "test CPU, 2 cores"}))
+
+
+def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
+    from torchfrac.config import compose, resolve
+
+    rep = load_script("reproduce")
+    jobs = rep.campaign()
+    names = [f"{j.preset}/{j.variant}/{j.name}" for j in jobs]
+    assert names[:5] == ["figS2/base/job0", "fig3a/base/job0-G2.6", "figS2/base/job1", "fig4a/base/job0-ell0.15",
+                         "fig4a/base/job0-ell2.9"]
+    assert names.index("figS2/dt2/job0") < names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
+    assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
+    for job in (jobs[0], jobs[1], jobs[3], jobs[names.index("figS2/dt2/job0")]):
+        cfg = compose([f"experiment={job.preset}", *rep.overrides(job)])
+        assert len(resolve(cfg).members) == 1
+    assert compose(["experiment=figS2", *rep.overrides(jobs[0])]).geometry.H == 106.05
+    dt2 = compose(["experiment=figS2", *rep.overrides(jobs[names.index("figS2/dt2/job0")])])
+    assert dt2.time.dt == 0.0025 and dt2.time.phi_keep == 0
+    assert compose(["experiment=fig3a", *rep.overrides(jobs[1])]).load.G0_over_Gamma0 == 2.6
+
+
+def test_runs_default_outside_the_checkout(monkeypatch, tmp_path):
+    rep = load_script("reproduce")
+    monkeypatch.delenv("TORCHFRAC_RUNS", raising=False)
+    assert rep.default_runs() == Path.home() / "torchfrac-runs"
+    monkeypatch.setenv("TORCHFRAC_RUNS", str(tmp_path / "r"))
+    assert rep.default_runs() == tmp_path / "r"
+
+
+def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longer_or_complete_one(tmp_path):
+    rep = load_script("reproduce")
+    runs, archive, doc = tmp_path / "runs", tmp_path / "archive", tmp_path / "docs" / "reproduction.md"
+    job = rep.campaign()[0]
+    src, dst = job.directory(runs), job.directory(archive)
+    _campaign_run(src, 4000.0, 1200, "interrupted by SIGTERM")
+    assert rep.archive_job(job, runs, archive) == "partial"
+    info = json.loads((dst / "reproduce.json").read_text())
+    t1 = info["t"]
+    assert not info["complete"] and info["t_end"] == 4000.0 and info["wall_s"] == 3600.0
+    with xr.open_dataset(dst / "series.nc") as kept:
+        assert kept.sizes["time"] == 1200 and "series so far" in kept.attrs["history"]
+    assert rep.reach_text(info) == f"to {t1:.0f} of 4000 tau"
+    # the job was resumed on a new machine from the start: its shorter run does not replace the archive
+    _campaign_run(src, 4000.0, 600, "interrupted by SIGTERM")
+    assert rep.archive_job(job, runs, archive) == "partial"
+    assert json.loads((dst / "reproduce.json").read_text())["t"] == t1
+    r = rep.main(["--report", "--claims", "lambda_H", "--checks", "--runs", str(runs), "--archive", str(archive),
+                  "--doc", str(doc)])
+    assert r == 0
+    text = doc.read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| lambda independent of H")).split(" | ")
+    assert row[4].startswith("no oscillating") or row[4]  # the full-size measured column
+    assert row[5].strip(" |") == f"not shown (1 of 2 jobs; to {t1:.0f} of 4000 tau)"
+    assert "- Full-size run `figS2/base/job0`: `python -m torchfrac experiment=figS2`" in text
+    assert f"to {t1:.0f} of 4000 tau, " in text and "cell-updates/s" in text
+    assert "  - G0/Gamma0 1.8, ell0/xi 0.29: straight; v(d) = " in text and "max |energy_error|" in text
+    assert "Full size, not run yet: figS2/base/job1, figS2/dt2/job0, figS2/fine/job0" in text
+    # completed: the complete run replaces the partial archive, and the job is done
+    _campaign_run(src, 4000.0, None, "completed")
+    assert rep.archive_job(job, runs, archive) == "complete"
+    info = json.loads((dst / "reproduce.json").read_text())
+    assert info["complete"] and info["t"] > t1
+    assert rep.run_job(job, runs, archive, None) == "done before"
+
+
+def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whole_series(tmp_path, monkeypatch):
+    """A job stopped part-way (here: a run segment to t = 1 tau, which leaves run.nc and a checkpoint as a
+    SIGTERM does) is archived as partial, then resumed by run_job from JOB.part to its end and archived whole."""
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    rep = load_script("reproduce")
+    tiny = ("load.G0_over_Gamma0=1.5", "time.t_end=2", "output.interval=0.25", "output.checkpoint_interval=0.5",
+            "output.plot=false", "output.progress=false")
+    monkeypatch.setattr(rep, "overrides", lambda job: tiny)
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = rep.Job("griffith", 0, (), "base")
+    cfg = compose(["experiment=griffith", *tiny])
+    cfg.output.path = str(job.directory(runs) / "run.nc")
+    Simulation.from_config(cfg).run(t_end=1.0)
+    assert rep.archive_job(job, runs, archive) == "partial"
+    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["t"] == pytest.approx(1.0)
+    what = rep.run_job(job, runs, archive, None, archive_every=5.0)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    d = job.directory(runs)
+    assert (d.with_name("job0.part") / "checkpoint.pt").is_file()
+    with xr.open_dataset(d / "run.nc") as ds:
+        assert ds.attrs["resumed_from"].endswith("checkpoint.pt") and ds.attrs["run_status"] == "completed"
+    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert info["complete"] and info["t"] == pytest.approx(2.0) and info["exit_code"] == 0
+    with xr.open_dataset(job.directory(archive) / "series.nc") as kept:
+        np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
+
+
+def test_one_reproduce_runs_jobs_in_a_run_directory_at_a_time_and_a_stop_reaches_the_job(tmp_path):
+    import signal
+    import time
+
+    rep = load_script("reproduce")
+    held = rep.lock_runs(tmp_path)
+    with pytest.raises(SystemExit, match="another reproduce.py runs jobs"):
+        rep.lock_runs(tmp_path)
+    held.close()
+    rep.lock_runs(tmp_path).close()
+    with rep.Stop() as stop:
+        stop.proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+        t0 = time.time()
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert stop.proc.wait(timeout=30) == -signal.SIGTERM and time.time() - t0 < 30
+        assert stop.received == "SIGTERM"

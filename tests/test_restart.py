@@ -120,7 +120,7 @@ def test_resume_refuses_a_different_config_and_names_the_keys(tmp_path):
 def test_wall_clock_cadence_checkpoints_at_the_first_sample_after_the_interval(tmp_path, monkeypatch):
     """output.checkpoint_wall_interval: with the tau cadence off, a checkpoint at the first sample after each
     interval of wall time (the clock here advances 1 s per reading) and at the end; off, only at the end."""
-    import torchfrac.simulation as simulation
+    from torchfrac import simulation
 
     clock = iter(range(10**6))
     monkeypatch.setattr(simulation._time, "monotonic", lambda: float(next(clock)))

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis import fracture_energy
+from torchfrac.analysis import fracture_energy, steady_fracture_energy
 from torchfrac.output.figures import Member, MissingData, linear_fit, members, wavelength_points
 
 Runs = Mapping[str, Sequence[xr.Dataset]]
@@ -50,6 +50,9 @@ class Variant:
     description: str
     overrides: Callable[[float, float, float, float], list[str]]
     presets: tuple[str, ...] = ()
+    default: bool = True
+    """Whether scripts/reproduce.py runs it unless told which checks to run (``dt2`` is the full-size
+    campaign's own check, issue 43)."""
 
     def applies(self, preset: str) -> bool:
         """Whether this check is run for ``preset``."""
@@ -123,6 +126,8 @@ VARIANTS: dict[str, Variant] = {
                     "tau/xi (the wake limit at that cutoff)", _jmin),
     "dt4": Variant("dt4", "dt/4, breaking-rate limit off (time.phi_keep=0)",
                    lambda H, W, dx, dt: [f"time.dt={dt / 4:.6g}", "time.phi_keep=0"]),
+    "dt2": Variant("dt2", "dt/2, breaking-rate limit off (time.phi_keep=0)",
+                   lambda H, W, dx, dt: [f"time.dt={dt / 2:.6g}", "time.phi_keep=0"], default=False),
     "fine": Variant("fine", "the next finer grid (Delta 0.21 -> 0.15 -> 0.105 xi), dt with Delta and <= Delta/60 "
                     "tau/xi, breaking-rate limit off", _fine),
     "seeds": Variant("seeds", f"noise seeds {', '.join(map(str, ENSEMBLE_SEEDS))} as one batch (seed 0 is the base "
@@ -406,3 +411,48 @@ def paper_claims() -> list[Claim]:
               "every member splits at 0.40-0.55 c_s, none oscillates", "fig3", 0.02,
               lambda ms: measure_splits(ms, 0.40, 0.55, "f = 1")),
     ]
+
+
+def _num(x: float, fmt: str = ".3g") -> str:
+    return format(x, fmt) if math.isfinite(x) else "-"
+
+
+def speed_at(m: Member, d: float, half_width: float) -> float:
+    """The member's mean crack speed v (c_s) over the samples whose crack length is within ``half_width`` (xi)
+    of ``d`` (xi); NaN where none is."""
+    dd, v = m.series("d"), m.series("v")
+    near = np.isfinite(v) & (np.abs(dd - d) <= half_width)
+    return float(np.mean(v[near])) if near.any() else float("nan")
+
+
+def run_summary(ds: xr.Dataset) -> list[str]:
+    """One line per member of a (full-size) run: its regime, v(d) at d = H/2, H, 2H, 4H, ... up to the
+    crack length reached, the oscillation's onset_d, v_c, A_sat and lambda_sat, the treadmill's Gamma(v_ss) = G0
+    where the crack runs steadily (:func:`torchfrac.analysis.steady_fracture_energy`, with its J-integral G) and
+    the largest |energy_error| (issue 43's list). Units: xi, c_s, Gamma_0."""
+    ms = members({"run": ds})
+    ss = steady_fracture_energy(ds) if "v" in ds and "G0_over_Gamma0" in ds else None
+    H = float(ds.attrs.get("H", float("nan")))
+    lines = []
+    for m in ms:
+        dd = m.series("d")
+        d_max = float(np.nanmax(dd)) if np.isfinite(dd).any() else 0.0
+        marks, k = [], 0.5
+        while math.isfinite(H) and k * H <= d_max:
+            marks.append(k * H)
+            k *= 2
+        vd = ", ".join(f"{_num(speed_at(m, d, 0.05 * H))} at {d:.0f}" for d in marks) or "-"
+        if ss is not None:
+            vss, steady, G = (float(ss[k].values[m.index]) for k in ("v_ss", "steady", "G_mean"))
+            gamma = (f"steady at v_ss {_num(vss)} c_s: Gamma(v_ss) = G0 = {m.G0:g} Gamma_0" if steady
+                     else f"not steady (mean v {_num(vss)} c_s over the last 30 %)") + f", J-integral G {_num(G)} Gamma_0"
+        else:
+            gamma = "Gamma(v): no speed series"
+        err = m.series("energy_error")
+        worst = float(np.nanmax(np.abs(err))) if np.isfinite(err).any() else float("nan")
+        label = f"G0/Gamma0 {m.G0:g}, ell0/xi {m.ell0:g}"
+        lines.append(
+            f"{label}: {m.regime}; v(d) = {vd} (c_s at d in xi); onset_d {_num(m.value('onset_d'))} xi, "
+            f"v_c {_num(m.value('v_c'))} c_s, A_sat {_num(m.value('amplitude_sat'))} xi, lambda_sat "
+            f"{_num(m.value('wavelength_sat'))} xi; {gamma}; max |energy_error| {_num(100 * worst, '.2g')} %")
+    return lines
