@@ -123,8 +123,11 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
 # diagnostics.* only what is measured and flagged (J contour, branch columns, energy watchdog levels), so a
 # checkpoint written before a diagnostics key existed still resumes. material.void_quench is a regularisation
 # of the scheme like time.phi_keep (it zeroes the momentum of void nodes after each step), so that a numerics
-# check can switch both off from a checkpoint instead of from t = 0.
-RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "diagnostics.", "material.void_quench", "resume")
+# check can switch both off from a checkpoint instead of from t = 0. geometry.sponge_strength is the treadmill's
+# absorbing end layers (a boundary treatment the paper does not describe): the kink study switches them off
+# from a steady crack's checkpoint to see whether waves reflected at the window's ends perturb the crack.
+RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "diagnostics.", "material.void_quench",
+                      "geometry.sponge_strength", "resume")
 
 
 def config_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:

@@ -526,7 +526,7 @@ class Simulation:
                                for k in diff)
             raise ConfigError(f"resume={self.cfg.resume!r}: the checkpoint was written with a different config "
                               f"({detail}); only output.*, time.*, solver.*, diagnostics.* keys and "
-                              "material.void_quench may change on resume")
+                              "material.void_quench and geometry.sponge_strength may change on resume")
         st = ck["state"]
         self.state = State(**{k: st[k].to(device=self.device, dtype=self.dtype) for k in STATE_FIELDS})
         self.step = int(ck["step"])

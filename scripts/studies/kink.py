@@ -1,0 +1,104 @@
+"""Is a straight crack stable? Kick its path sideways from a checkpoint and measure how the kick grows or decays.
+
+    python scripts/studies/kink.py ~/torchfrac-runs/figS2/base/job0 --offset 0.5 --run-for 400 --out kink05
+    python scripts/studies/kink.py RUN_DIR --offset 0.5 --run-for 400 --no-sponge --out kink05_nosponge
+
+Issue 43: a crack that runs straight at the paper's size may be stable, or unstable with a growth too slow to
+show in the run. From the run's checkpoint (a steady crack), the fields around the tip are moved sideways by
+``--offset`` xi (torchfrac.geometry.perturb.kink: the path bends to the offset over ``--behind`` xi behind the
+tip, the process zone ahead goes along), the run goes on for ``--run-for`` tau (``--no-sponge``: with the
+treadmill's absorbing end layers off, geometry.sponge_strength=0, so waves reflected at the window's ends reach
+the crack), and the tip's excursion from its line after the kick is fitted per unit crack length
+(torchfrac.analysis.kink.excursion_growth). Writes OUT/run.nc (the whole series, the kicked part after the
+checkpoint's time) and OUT/kink.json (the numbers; lengths xi, times tau, rates 1/xi), and prints them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from torchfrac.analysis.kink import excursion_growth
+from torchfrac.checkpoint import load_checkpoint
+from torchfrac.diagnostics.tip import tip_position
+from torchfrac.geometry.perturb import kink
+from torchfrac.simulation import Simulation
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("checkpoint", type=Path, help="a run directory (its checkpoint.pt) or a checkpoint file")
+    ap.add_argument("--offset", type=float, default=0.5, help="transverse offset of the kick (xi)")
+    ap.add_argument("--behind", type=float, default=4.0, help="length behind the tip over which the path bends (xi)")
+    ap.add_argument("--ahead", type=float, default=2.0, help="length ahead of the tip moved along (xi)")
+    ap.add_argument("--run-for", type=float, default=400.0, help="simulated time after the kick (tau)")
+    ap.add_argument("--no-sponge", action="store_true", help="treadmill's absorbing end layers off")
+    ap.add_argument("--window", type=float, default=None, help="envelope window of crack length (xi; default H/4)")
+    ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    ap.add_argument("--out", type=Path, required=True, help="output directory")
+    a = ap.parse_args(argv)
+    if a.threads:
+        torch.set_num_threads(a.threads)
+    ck = load_checkpoint(a.checkpoint)
+    cfg = OmegaConf.create(ck["config_yaml"])
+    t0 = float(ck["t"])
+    cfg.resume = str(a.checkpoint)
+    cfg.time.t_end = t0 + a.run_for
+    a.out.mkdir(parents=True, exist_ok=True)
+    cfg.output.path = str(a.out / "run.nc")
+    cfg.output.progress = False
+    cfg.output.snapshot_times = []
+    cfg.output.snapshot_interval = None
+    if a.no_sponge:
+        cfg.geometry.sponge_strength = 0.0
+    sim = Simulation.from_config(cfg)
+    if sim.geometry.moving_window is False:
+        print("kink: the run is not a treadmill; the study is meant for a steady crack in a moving window",
+              file=sys.stderr)
+    rows = sim.recorder.series.rows
+    tip_y = np.array(rows["tip_y"], dtype=np.float64)  # [time, member]
+    d_series = np.array(rows["d"], dtype=np.float64)
+    times = np.array(sim.recorder.series.time, dtype=np.float64)
+    recent = times >= t0 - 50.0
+    y_line = np.nanmean(tip_y[recent], axis=0)
+    d_kick = d_series[-1]
+    tx, ty = tip_position(sim.state.phi, sim.grid.dx, -0.5 * sim.grid.H)
+    sim.state = kink(sim.model, sim.state, sim.grid, tx, a.offset, a.behind, a.ahead)
+    _, ty_after = tip_position(sim.state.phi, sim.grid.dx, -0.5 * sim.grid.H)
+    wall = time.perf_counter()
+    ds = sim.run()
+    wall = time.perf_counter() - wall
+    window = a.window or sim.grid.H / 4
+    results = []
+    for b in range(ds.sizes["member"]):
+        mine = ds["time"].values > t0
+        g = excursion_growth(ds["d"].values[b][mine], ds["tip_y"].values[b][mine], float(d_kick[b]),
+                             float(y_line[b]), window)
+        results.append({"member": b, "G0_over_Gamma0": float(ds["G0_over_Gamma0"].values[b]),
+                        "ell0_over_xi": float(ds["ell0_over_xi"].values[b]), "t_kick": t0, "d_kick": float(d_kick[b]),
+                        "y_line": float(y_line[b]), "tip_y_before": float(ty[b]), "tip_y_after": float(ty_after[b]),
+                        "v_end": float(ds["v"].values[b][-1]), "regime": str(ds["regime_name"].values[b]),
+                        **{k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in g.items()}})
+    info = {"checkpoint": str(a.checkpoint), "offset_xi": a.offset, "behind_xi": a.behind, "ahead_xi": a.ahead,
+            "run_for_tau": a.run_for, "sponge": not a.no_sponge, "window_xi": window, "wall_s": round(wall, 1),
+            "units": "lengths xi, times tau, rate 1/xi (per unit crack length), speeds c_s", "members": results}
+    (a.out / "kink.json").write_text(json.dumps(info, indent=1))
+    for r in results:
+        print(f"member {r['member']} (G0/Gamma0 {r['G0_over_Gamma0']:g}): kick {a.offset:g} xi at d = "
+              f"{r['d_kick']:.1f} xi (tip_y {r['tip_y_before']:.3f} -> {r['tip_y_after']:.3f} xi); excursion "
+              f"{r['initial']} -> {r['final']} xi over {r['windows']} windows of {window:.1f} xi: rate "
+              f"{r['rate']} +- {r['rate_err']} 1/xi -> {r['verdict']}; {r['regime']}, v_end {r['v_end']:.3f} c_s")
+    print(f"wrote {a.out / 'kink.json'} ({wall:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,94 @@
+"""The kink study (issue 43): the path perturbation, the excursion's growth rate, and the study on a tiny strip."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import torchfrac
+from torchfrac.analysis.kink import excursion_growth
+from torchfrac.diagnostics.tip import tip_position
+from torchfrac.geometry.perturb import kink, kink_profile, remap_rows
+from torchfrac.simulation import Simulation
+from torchfrac.stepper import init_fn
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = ["output.progress=false", "geometry=treadmill", "geometry.H=10.29", "geometry.W=20.37",
+        "load.G0_over_Gamma0=1.3", "geometry.end_margin=3", "dtype=float64"]
+
+
+def test_remap_rows_moves_a_field_by_whole_and_fractional_rows():
+    f = torch.arange(2 * 1 * 8 * 3, dtype=torch.float64).view(2, 1, 8, 3)
+    two = remap_rows(f, torch.full((1, 1, 8, 3), 2.0, dtype=torch.float64))
+    assert torch.equal(two[..., 2:, :], f[..., :-2, :]) and torch.equal(two[..., :2, :], f[..., :1, :].expand_as(two[..., :2, :]))
+    half = remap_rows(f, torch.full((1, 1, 8, 3), 0.5, dtype=torch.float64))
+    assert torch.allclose(half[..., 1:, :], 0.5 * (f[..., 1:, :] + f[..., :-1, :]))
+    assert torch.equal(remap_rows(f, torch.zeros(1, 1, 8, 3, dtype=torch.float64)), f)
+
+
+@pytest.fixture(scope="module")
+def running() -> Simulation:
+    sim = Simulation.from_config(torchfrac.compose([*TINY, "time.t_end=30", "output.checkpoint_interval=null"]))
+    sim.run()
+    return sim
+
+
+def test_kink_moves_the_tip_sideways_and_leaves_the_far_field_grips_and_wake(running):
+    sim = running
+    tx, ty = tip_position(sim.state.phi, sim.grid.dx, -0.5 * sim.grid.H)
+    same = kink(sim.model, sim.state, sim.grid, tx, 0.0)
+    ref = init_fn(sim.model, sim.state.u, sim.state.p, sim.state.phi, sim.state.dissipated)
+    for name in ("u", "p", "phi", "force", "rate", "strain"):
+        assert torch.equal(getattr(same, name), getattr(ref, name)), name
+    offset = 0.42
+    moved = kink(sim.model, sim.state, sim.grid, tx, offset)
+    tx2, ty2 = tip_position(moved.phi, sim.grid.dx, -0.5 * sim.grid.H)
+    assert float(ty2[0] - ty[0]) == pytest.approx(offset, abs=0.1)
+    assert float(tx2[0]) == pytest.approx(float(tx[0]), abs=sim.grid.dx)
+    x, y = sim.grid.coords()
+    far = (x < float(tx[0]) - 4.0 - 1e-9) | (x > float(tx[0]) + 4.0 + 1e-9)
+    assert torch.equal(moved.phi[..., far], sim.state.phi[..., far]) and torch.equal(moved.u[..., far], sim.state.u[..., far])
+    rows = y.abs() >= sim.grid.H / 4
+    assert torch.equal(moved.u[..., rows, :], sim.state.u[..., rows, :])  # the grips and the far field
+    held = sim.model.free == 0
+    assert torch.equal(moved.u[held.expand_as(moved.u)], sim.state.u[held.expand_as(moved.u)])
+    assert torch.equal(moved.dissipated, sim.state.dissipated)
+    prof = kink_profile(sim.grid, tx, offset, 4.0, 2.0)
+    assert float(prof.max()) == pytest.approx(offset) and float(prof.min()) == 0.0
+
+
+def test_excursion_growth_reads_the_rate_of_a_known_envelope():
+    d = np.linspace(100.0, 400.0, 3001)
+    for rate in (-0.02, 0.01):
+        y = 0.3 * np.exp(rate * (d - 100.0)) * np.sin(2 * np.pi * d / 15.0) + 1.0
+        g = excursion_growth(d, y, 100.0, 1.0, 20.0)
+        assert g["rate"] == pytest.approx(rate, rel=0.1), g
+        assert g["verdict"] == ("decays" if rate < 0 else "grows")
+    flat = excursion_growth(d, 1.0 + 0.2 * np.sin(2 * np.pi * d / 15.0), 100.0, 1.0, 20.0)
+    assert flat["verdict"] == "flat" and abs(flat["rate"]) < 1e-3
+    short = excursion_growth(d[:10], d[:10] * 0, 100.0, 0.0, 20.0)
+    assert short["verdict"] == "too short" and math.isnan(short["rate"])
+
+
+def test_the_kink_study_runs_on_from_a_checkpoint_with_and_without_sponges(tmp_path):
+    run = tmp_path / "run"
+    torchfrac.simulate(torchfrac.compose([*TINY, "time.t_end=30", "output.checkpoint_interval=null",
+                                          f"output.path={run / 'run.nc'}", "output.plot=false"]))
+    for extra, name in (([], "kink"), (["--no-sponge"], "kink_nosponge")):
+        out = tmp_path / name
+        r = subprocess.run([sys.executable, str(ROOT / "scripts" / "studies" / "kink.py"), str(run), "--offset", "0.42",
+                            "--run-for", "10", "--out", str(out), *extra], capture_output=True, text=True,
+                           timeout=600, check=False)
+        assert r.returncode == 0, r.stderr[-3000:]
+        info = json.loads((out / "kink.json").read_text())
+        m = info["members"][0]
+        assert info["sponge"] is (name == "kink") and m["t_kick"] == pytest.approx(30.0)
+        assert m["tip_y_after"] - m["tip_y_before"] == pytest.approx(0.42, abs=0.1)
+        assert m["verdict"] in ("decays", "grows", "flat", "too short") and "rate" in m
