@@ -289,6 +289,9 @@ def _validate_scalars(cfg: DictConfig) -> None:
     if cfg.solver.threads is not None and not 1 <= cfg.solver.threads <= 4096:
         raise _fail("solver.threads", cfg.solver.threads, "an integer in [1, 4096] or null")
     _number("material.J_min", m.J_min, 0.0, 1.0, hi_open=True)
+    if isinstance(m.J_guard, (int, float)) and not isinstance(m.J_guard, bool) and m.J_guard > m.J_min:
+        raise ConfigError(f"material.J_guard={m.J_guard} is above material.J_min={m.J_min}: the guard must lie in "
+                          "[0, J_min]; lower material.J_guard with material.J_min")
     _number("material.J_guard", m.J_guard, 0.0, m.J_min, lo_open=False)
     _number("material.residual", m.residual, 0.0, 0.1, lo_open=False, hi_open=True)
     dx = _number("grid.dx", cfg.grid.dx, 0.0, 10.0)
