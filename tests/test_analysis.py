@@ -39,7 +39,7 @@ def test_fracture_energy_collapses_accelerating_members_on_one_curve_and_ignores
     assert (out.Gamma_std.values[full] < 0.01 * out.Gamma.values[full] + 0.003).all()
     assert abs(float(out.Gamma_vc_over_Gamma0) - 1.2) < 0.01
     assert (out.pair_G.values > 0.6).all()  # no decelerating sample
-    assert out.Gamma.attrs["units"] == "Gamma_0" and out.v.attrs["units"] == "c_s"
+    assert out.Gamma.attrs["units_scale"] == "Gamma_0" and out.v.attrs["units_scale"] == "c_s"
 
 
 def test_fracture_energy_stops_each_member_at_reached_end():

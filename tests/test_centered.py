@@ -25,7 +25,7 @@ def test_centred_crack_grows_at_both_tips_symmetrically_until_one_reaches_an_end
     a = ds.crack_length.values
     assert (a[:, -1] > a[:, 0] + 5).all() and (np.diff(a, axis=1) > -1e-9).all()  # it only grows
     assert (ds.final_status.values == REACHED_END).all()
-    assert (right[:, -1] >= W - 3 - 0.5).all() and ds.left_tip_y.attrs["units"] == "xi"
+    assert (right[:, -1] >= W - 3 - 0.5).all() and ds.left_tip_y.attrs["units_scale"] == "xi"
     assert ds.attrs["geometry"] == "centered"
 
 

@@ -25,7 +25,7 @@ def test_tiny_run_writes_netcdf_png_and_summary(tmp_path):
     assert "v_final" in r.stdout and "status" in r.stdout
     ds = xr.open_dataset(out / "run.nc")
     assert ds.sizes["member"] == 1 and ds.sizes["time"] >= 4
-    assert ds["tip_x"].attrs["units"] == "xi"
+    assert ds["tip_x"].attrs["units_scale"] == "xi" and ds["tip_x"].attrs["units"] == "1"
     status = json.loads((out / "status.json").read_text())
     assert status["wall_s"] > 0 and "steps" in (out / "cli.log").read_text()
     if Path("/proc/stat").exists():  # Linux: the hypervisor's share of the CPU time, in the log too

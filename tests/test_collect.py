@@ -45,7 +45,7 @@ def test_runs_on_another_grid_or_dt_are_refused_naming_the_key(run_file, tmp_pat
 def test_runs_on_one_grid_merge_with_their_parameters(run_file, tmp_path):
     ds = collect([run_file, run_file.parent], tmp_path / "m.nc")
     assert ds.sizes["member"] == 2 and ds.attrs["swept_keys"] == ""
-    assert xr.open_dataset(tmp_path / "m.nc").tip_x.attrs["units"] == "xi"
+    assert xr.open_dataset(tmp_path / "m.nc").tip_x.attrs["units_scale"] == "xi"
     with pytest.raises(MergeError, match="no such file"):
         find_runs([tmp_path / "missing"])
 

@@ -161,7 +161,8 @@ def test_a_steady_oscillation_below_the_onset_threshold_is_reported_as_the_strai
     assert (osc.mode_amplitude_std.values[:10] < 1e-3).all()
     assert np.isnan(osc.mode_wavelength.values[10:]).all() and np.isnan(osc.mode_amplitude.values[10:]).all()
     assert float(osc.amplitude_sat[-1]) > 2.0
-    assert osc.mode_wavelength.attrs["units"] == "xi" and "onset threshold" in osc.mode_amplitude.attrs["long_name"]
+    assert osc.mode_wavelength.attrs["units_scale"] == "xi"
+    assert "onset threshold" in osc.mode_amplitude.attrs["long_name"]
     assert np.isnan(oscillations(ds, mode_coherence=0.0).mode_wavelength.values).all()
 
 
@@ -186,7 +187,7 @@ def test_a_path_that_wanders_without_oscillating_is_straight_and_says_how_far_it
     i_end = int(np.argmax(x > 300.0 + 60.0))
     assert i_end < 1450 and abs(w[2] - 0.9) < 0.05  # the jumps after reaching the end are not counted
     assert reg.wandered.values.tolist() == [1, 0, 1, 0]
-    assert reg.path_wander.attrs["units"] == "xi" and reg.wandered.attrs["flag_meanings"] == "no yes"
+    assert reg.path_wander.attrs["units_scale"] == "xi" and reg.wandered.attrs["flag_meanings"] == "no yes"
     assert regime(ds, wander_threshold=1.0).wandered.values.tolist() == [0, 0, 0, 0]
 
 
@@ -370,7 +371,7 @@ def test_ensemble_counts_regimes_per_load_over_seeds_with_wilson_intervals_and_w
     assert by_seed["count"].sel(group=2, regime=["straight", "oscillating"]).values.tolist() == [1, 1]
     stored = analyse_run(ds)  # a finished run's stored regime is used as it is
     assert ensemble(stored)["count"].equals(ens["count"])
-    assert ens.fraction.attrs["units"] == "1" and ens.d_mean.attrs["units"] == "xi"
+    assert ens.fraction.attrs["units"] == "1" and ens.d_mean.attrs["units_scale"] == "xi"
 
 
 def test_ensemble_over_a_key_the_run_lacks_says_which_keys_it_has():

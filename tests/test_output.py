@@ -21,6 +21,7 @@ from torchfrac.output import (
 )
 from torchfrac.output.netcdf import SERIES_ATTRS
 from torchfrac.output.summary import COLUMNS, release_samples
+from torchfrac.units import SCALES
 
 B, T, S, NY, NX = 2, 20, 3, 12, 20
 DIVERGE_AT = T // 2
@@ -114,11 +115,15 @@ def test_units_and_long_names(written: tuple[RunRecord, Path]) -> None:
         for name, var in ds.variables.items():
             assert var.attrs.get("units"), name
             assert var.attrs.get("long_name"), name
-        assert ds["v"].attrs["units"] == "c_s"
-        assert ds["total_energy"].attrs["units"] == "e_c xi^2"
-        assert ds["strain_energy"].attrs["units"] == "mu"
-        assert ds["time"].attrs["units"] == "tau"
-        assert ds["eps_yy"].attrs["units"] == "1"
+            assert var.attrs["units"] == "1", name  # dimensionless (UDUNITS); the scale in units_scale
+            if "units_scale" in var.attrs:
+                assert var.attrs["long_name"].endswith(f"in units of {var.attrs['units_scale']} "
+                                                       f"({SCALES[var.attrs['units_scale']]})"), name
+        assert ds["v"].attrs["units_scale"] == "c_s"
+        assert ds["total_energy"].attrs["units_scale"] == "e_c xi^2"
+        assert ds["strain_energy"].attrs["units_scale"] == "mu"
+        assert ds["time"].attrs["units_scale"] == "tau"
+        assert "units_scale" not in ds["eps_yy"].attrs and "units_scale" not in ds["phi"].attrs
 
 
 def test_global_attrs(written: tuple[RunRecord, Path]) -> None:

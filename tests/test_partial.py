@@ -40,7 +40,8 @@ def test_partial_stream_reads_as_the_finished_run(kept):
     assert set(final.data_vars) - set(SNAPSHOT_ATTRS) == set(part.data_vars), "every variable but the snapshots"
     for name in part.data_vars:
         _equal(part[name], final[name], name)
-        assert part[name].attrs.get("units") == final[name].attrs.get("units"), name
+        for key in ("units", "units_scale", "long_name"):
+            assert part[name].attrs.get(key) == final[name].attrs.get(key), (name, key)
     for name in ("G0_over_Gamma0", "beta", "seed", "eps_yy", "time"):
         _equal(part[name], final[name], name)
     for key in ("H", "dx", "dt", "geometry", "nx", "config", "Conventions", "source"):

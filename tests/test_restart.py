@@ -214,7 +214,7 @@ def test_killed_run_leaves_readable_output_and_resumes_to_the_same_file(tmp_path
         assert proc.returncode == -signal.SIGKILL
         with xr.open_dataset(run1 / "run.partial.nc") as part:
             n = part.sizes["time"]
-            assert n >= 10 and part.tip_x.attrs["units"] == "xi"
+            assert n >= 10 and part.tip_x.attrs["units_scale"] == "xi"
             assert np.array_equal(part.tip_x.values.T, reference.tip_x.values[:, :n]), "streamed records are exact"
         assert not (run1 / "run.nc").exists()
     else:

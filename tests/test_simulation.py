@@ -66,7 +66,7 @@ def test_snapshots_at_requested_times_and_at_the_end():
     ds = Simulation.from_config({**SMALL, "output": {**SMALL["output"], "snapshot_times": [1.0, 2.0]}}).run()
     assert list(np.round(ds.snapshot_time.values, 6)) == [1.0, 2.0, 3.0]
     assert ds.phi.dims == ("snapshot_time", "member", "y", "x")
-    assert float(ds.strain_energy.max()) > 0 and ds.strain_energy.attrs["units"] == "mu"
+    assert float(ds.strain_energy.max()) > 0 and ds.strain_energy.attrs["units_scale"] == "mu"
 
 
 def test_a_run_in_segments_is_the_same_run():

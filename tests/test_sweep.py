@@ -51,7 +51,7 @@ def test_joblib_sweep_of_two_jobs_runs_in_parallel_and_collect_merges_them(tmp_p
     ds = xr.open_dataset(out)
     assert ds.sizes["member"] == 4 and list(ds.member.values) == [0, 1, 2, 3]
     assert list(ds.G0_over_Gamma0.values) == [1.5, 2.6, 1.5, 2.6]
-    assert list(ds.time_t_end.values) == [1.0, 1.0, 1.5, 1.5] and ds.time_t_end.attrs["units"] == "tau"
+    assert list(ds.time_t_end.values) == [1.0, 1.0, 1.5, 1.5] and ds.time_t_end.attrs["units_scale"] == "tau"
     assert ds.attrs["swept_keys"] == "time.t_end" and list(ds.run_member.values) == [0, 1, 0, 1]
     assert [str(f).split("/")[-2] for f in ds.run_file.values] == ["0", "0", "1", "1"]
     # the shorter jobs end at t = 1: NaN afterwards, their status carried on

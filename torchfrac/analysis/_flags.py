@@ -1,6 +1,6 @@
 """Helpers shared by the analyses: a run's status codes, CF flag attributes, where a tip split, the valid samples.
 
-Only numpy and xarray.
+Only numpy and xarray (and :mod:`torchfrac.units`, which needs neither).
 """
 
 from __future__ import annotations
@@ -8,13 +8,16 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from torchfrac.units import var_attrs
+
 DEFAULT_STATUS: tuple[str, ...] = ("running", "arrested", "reached_end", "diverged", "tip_split")
 """Status words by code, assumed when the ``status`` variable has no ``flag_meanings``."""
 
 
-def attrs(units: str, long_name: str) -> dict[str, str]:
-    """The ``units`` and ``long_name`` attributes of a variable."""
-    return {"units": units, "long_name": long_name}
+def attrs(scale: str, long_name: str) -> dict[str, str]:
+    """The ``units``, ``units_scale`` and ``long_name`` attributes of a variable measured in ``scale`` ("xi",
+    "tau", "c_s", ..., or "1" for a pure number; :func:`torchfrac.units.var_attrs`)."""
+    return var_attrs(scale, long_name)
 
 
 def flag_attrs(long_name: str, meanings: tuple[str, ...]) -> dict[str, object]:

@@ -29,6 +29,7 @@ import xarray as xr
 
 from torchfrac.analysis._flags import attrs
 from torchfrac.analysis.regime import REGIMES, regime
+from torchfrac.units import base_long_name
 
 NOT_KEYS: tuple[str, ...] = ("member", "eps_yy", "ec_over_mu", "run_file", "run_member", "time_t_end")
 """Member coordinates that are no parameter of the crack (derived from the others, or bookkeeping of a merge):
@@ -102,7 +103,7 @@ def ensemble(ds: xr.Dataset, over: str = "seed", by: Sequence[str] | None = None
         "fraction_high": (dims, high, attrs("1", f"upper end of the Wilson score interval of fraction at z = {z}")),
     }
     for name, var, units in _WHERE:
-        what = reg[var].attrs.get("long_name", var)
+        what = base_long_name(reg[var].attrs) or var
         data[f"{name}_mean"] = (dims, spread[name][0], attrs(units, f"mean over the regime's members of {what}"))
         data[f"{name}_std"] = (dims, spread[name][1], attrs(
             units, f"sample standard deviation (ddof 1) over the regime's members of {what}"))

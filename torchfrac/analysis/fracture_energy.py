@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis._flags import free_samples
+from torchfrac.analysis._flags import attrs, free_samples
 
 V_BINS = np.round(np.arange(0.0, 1.2001, 0.02), 6)
 """Default bin edges of v (c_s)."""
@@ -90,25 +90,24 @@ def fracture_energy(ds: xr.Dataset, v_bins: np.ndarray | None = None, v_at: floa
     at = float(np.interp(v_at, centres[have], gamma[have])) if have.sum() >= 2 and \
         centres[have][0] <= v_at <= centres[have][-1] else float("nan")
 
-    def a(units, name):
-        return {"units": units, "long_name": name}
-
     out = xr.Dataset(
         {
-            "pair_v": ("pair", pv, a("c_s", "crack speed of a sample in an accelerating phase")),
-            "pair_G": ("pair", pG, a("Gamma_0", f"energy release rate ({G}) of that sample")),
-            "pair_member": ("pair", pm.astype(np.int64), a("1", "member the sample belongs to")),
-            "Gamma": ("v", gamma, a("Gamma_0", "fracture energy Gamma(v): mean over members of their mean G in the bin")),
-            "Gamma_std": ("v", std, a("Gamma_0", "standard deviation between the members' mean G in the bin")),
-            "Gamma_min": ("v", gmin, a("Gamma_0", "smallest member mean G in the bin")),
-            "Gamma_max": ("v", gmax, a("Gamma_0", "largest member mean G in the bin")),
-            "n_members": ("v", n_members.astype(np.int64), a("1", "members with samples in the bin")),
-            "n_samples": ("v", counts, a("1", "samples in the bin")),
-            "Gamma_vc_over_Gamma0": ((), at, a("1", f"Gamma(v = {v_at} c_s) / Gamma_0, interpolated in the binned curve")),
+            "pair_v": ("pair", pv, attrs("c_s", "crack speed of a sample in an accelerating phase")),
+            "pair_G": ("pair", pG, attrs("Gamma_0", f"energy release rate ({G}) of that sample")),
+            "pair_member": ("pair", pm.astype(np.int64), attrs("1", "member the sample belongs to")),
+            "Gamma": ("v", gamma, attrs("Gamma_0",
+                                        "fracture energy Gamma(v): mean over members of their mean G in the bin")),
+            "Gamma_std": ("v", std, attrs("Gamma_0", "standard deviation between the members' mean G in the bin")),
+            "Gamma_min": ("v", gmin, attrs("Gamma_0", "smallest member mean G in the bin")),
+            "Gamma_max": ("v", gmax, attrs("Gamma_0", "largest member mean G in the bin")),
+            "n_members": ("v", n_members.astype(np.int64), attrs("1", "members with samples in the bin")),
+            "n_samples": ("v", counts, attrs("1", "samples in the bin")),
+            "Gamma_vc_over_Gamma0": ((), at, attrs(
+                "1", f"Gamma(v = {v_at} c_s) / Gamma_0, interpolated in the binned curve")),
         },
-        coords={"v": ("v", centres, a("c_s", "crack speed (bin centre)")),
-                "v_lower": ("v", edges[:-1], a("c_s", "lower edge of the speed bin")),
-                "v_upper": ("v", edges[1:], a("c_s", "upper edge of the speed bin"))},
+        coords={"v": ("v", centres, attrs("c_s", "crack speed (bin centre)")),
+                "v_lower": ("v", edges[:-1], attrs("c_s", "lower edge of the speed bin")),
+                "v_upper": ("v", edges[1:], attrs("c_s", "upper edge of the speed bin"))},
         attrs={"title": "fracture energy Gamma(v) from accelerating cracks (torchfrac.analysis.fracture_energy)",
                "v_at": v_at, "v_min": v_min, "smooth": smooth, "G_variable": G},
     )
@@ -131,16 +130,13 @@ def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float =
     G0 = ds["G0_over_Gamma0"].values.astype(np.float64)
     Gm = np.nanmean(ds["G"].values[:, sl], axis=1) if "G" in ds else np.full(G0.shape, np.nan)
 
-    def a(units, name):
-        return {"units": units, "long_name": name}
-
     return xr.Dataset(
-        {"v_ss": ("member", vss, a("c_s", f"mean crack speed over the last {tail:.0%} of the samples")),
-         "v_ss_std": ("member", vstd, a("c_s", "standard deviation of the speed over those samples")),
-         "steady": ("member", steady, a("1", f"relative spread of the speed below {tolerance}")),
-         "Gamma": ("member", np.where(steady, G0, np.nan), a("Gamma_0", "Gamma(v_ss) = G0 by energy balance")),
-         "G_mean": ("member", Gm, a("Gamma_0", "mean J-integral G over the same samples"))},
-        coords={"member": ds["member"].values, "G0_over_Gamma0": ("member", G0, a("1", "load G_0 / Gamma_0"))},
+        {"v_ss": ("member", vss, attrs("c_s", f"mean crack speed over the last {tail:.0%} of the samples")),
+         "v_ss_std": ("member", vstd, attrs("c_s", "standard deviation of the speed over those samples")),
+         "steady": ("member", steady, attrs("1", f"relative spread of the speed below {tolerance}")),
+         "Gamma": ("member", np.where(steady, G0, np.nan), attrs("Gamma_0", "Gamma(v_ss) = G0 by energy balance")),
+         "G_mean": ("member", Gm, attrs("Gamma_0", "mean J-integral G over the same samples"))},
+        coords={"member": ds["member"].values, "G0_over_Gamma0": ("member", G0, attrs("1", "load G_0 / Gamma_0"))},
         attrs={"title": "fracture energy at steady speed, Gamma(v_ss) = G0 (torchfrac.analysis.steady_fracture_energy)",
                "tail": tail, "tolerance": tolerance},
     )

@@ -21,6 +21,7 @@ import xarray as xr
 import yaml
 
 from torchfrac.output.stream import StreamError, read_partial
+from torchfrac.units import var_attrs
 
 __all__ = ["MergeError", "StreamError", "collect", "find_runs", "load_runs", "merge_runs", "open_run", "run_config",
            "run_file"]
@@ -42,7 +43,7 @@ KEY_UNITS: dict[str, str] = {
     "diagnostics.J_half_length": "xi", "diagnostics.J_half_height": "xi",
     "time.t_end": "tau", "time.arrest_time": "tau", "init.ramp_time": "tau",
 }
-"""Units of the dimensional config keys (the others are fractions or ratios: units 1)."""
+"""Scales of the dimensional config keys (the others are fractions or ratios: "1"; :mod:`torchfrac.units`)."""
 
 
 class MergeError(ValueError):
@@ -134,7 +135,7 @@ def _coordinate(key: str, values: list[Any]) -> xr.Variable:
         return xr.Variable("member", np.array(values, dtype=bool), attrs)
     if all(isinstance(v, int | float) and not isinstance(v, bool) or v is None for v in values):
         data = np.array([np.nan if v is None else v for v in values])
-        return xr.Variable("member", data, {"units": KEY_UNITS.get(key, "1"), **attrs})
+        return xr.Variable("member", data, var_attrs(KEY_UNITS.get(key, "1"), attrs["long_name"]))
     return xr.Variable("member", np.array(["null" if v is None else str(v) for v in values], dtype=object), attrs)
 
 

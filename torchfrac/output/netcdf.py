@@ -2,7 +2,9 @@
 
 All quantities are in the model's dimensionless units: lengths in xi (dissipation-zone
 size), time in tau (dissipation time), velocities in c_s (shear wave speed), energies
-per unit thickness in e_c xi^2, energy densities in mu.
+per unit thickness in e_c xi^2, energy densities in mu. Each variable has units "1"
+(UDUNITS) and names its scale in ``units_scale`` and its long_name (:mod:`torchfrac.units`);
+the tables below give (scale, long_name) per variable.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from torchfrac.units import UNITS_NOTE, var_attrs
+
 STATUS_MEANINGS: tuple[str, ...] = ("running", "arrested", "reached_end", "diverged", "tip_split")
 """Status words, indexed by status code (int8)."""
 
@@ -25,13 +29,8 @@ REFERENCES = (
     "doi:10.1038/nphys4237"
 )
 
-UNITS_NOTE = (
-    "All quantities are dimensionless: lengths in xi (dissipation-zone size), "
-    "time in tau (dissipation time), velocities in c_s (shear wave speed), "
-    "energies per unit thickness in e_c xi^2 (e_c: critical strain-energy density), "
-    "energy densities in mu (shear modulus)."
-)
-
+# The tables below map a variable to (scale, long_name): the scale a symbol of torchfrac.units.SCALES ("xi",
+# "tau", ...) or "1" for a pure number; torchfrac.units.var_attrs turns it into units "1", units_scale, long_name.
 MEMBER_ATTRS: dict[str, tuple[str, str]] = {
     "G0_over_Gamma0": ("1", "load G_0 / Gamma_0"),
     "ell0_over_xi": ("1", "ell_0 / xi with ell_0 = Gamma_0 / mu"),
@@ -96,7 +95,7 @@ DIVERGED_ATTRS: tuple[str, str] = ("tau", "time at which the member diverged")
 
 SNAPSHOT_ATTRS: dict[str, tuple[str, str]] = {
     "phi": ("1", "phase field phi (1 intact, 0 broken)"),
-    "strain_energy": ("mu", "strain-energy density e_strain / mu (undegraded, node average of cells)"),
+    "strain_energy": ("mu", "strain-energy density e_strain (undegraded, node average of cells)"),
     "ux": ("xi", "displacement x component"),
     "uy": ("xi", "displacement y component"),
 }
@@ -122,10 +121,6 @@ class RunRecord:
     snapshots: dict[str, np.ndarray] | None = None
     config_yaml: str = ""
     attrs: dict[str, str | int | float] = field(default_factory=dict)
-
-
-def _var_attrs(units: str, long_name: str) -> dict[str, str]:
-    return {"units": units, "long_name": long_name}
 
 
 def _status_attrs(long_name: str) -> dict[str, object]:
@@ -194,24 +189,24 @@ def build_dataset(record: RunRecord, attrs: dict[str, object] | None = None) -> 
 
     coords: dict[str, xr.Variable] = {
         "member": xr.Variable(
-            "member", np.arange(n_member), _var_attrs("1", "ensemble member index")
+            "member", np.arange(n_member), var_attrs("1", "ensemble member index")
         ),
-        "time": xr.Variable("time", time, _var_attrs("tau", "simulated time")),
+        "time": xr.Variable("time", time, var_attrs("tau", "simulated time")),
     }
-    for name, (units, long_name) in MEMBER_ATTRS.items():
+    for name, (scale, long_name) in MEMBER_ATTRS.items():
         dtype = np.int64 if name == "seed" else np.float64
         values = np.asarray(record.members[name], dtype=dtype)
         _check_shape(f"members[{name!r}]", values, (n_member,))
-        coords[name] = xr.Variable("member", values, _var_attrs(units, long_name))
+        coords[name] = xr.Variable("member", values, var_attrs(scale, long_name))
 
     data_vars: dict[str, xr.Variable] = {}
-    for name, (units, long_name) in SERIES_ATTRS.items():
+    for name, (scale, long_name) in SERIES_ATTRS.items():
         if name not in record.series:
             continue
         values = np.asarray(record.series[name], dtype=np.float64)
         _check_shape(f"series[{name!r}]", values, (n_member, n_time))
         data_vars[name] = xr.Variable(
-            ("member", "time"), values, _var_attrs(units, long_name)
+            ("member", "time"), values, var_attrs(scale, long_name)
         )
 
     data_vars["status"] = xr.Variable(
@@ -225,13 +220,13 @@ def build_dataset(record: RunRecord, attrs: dict[str, object] | None = None) -> 
     )
     diverged_time = np.asarray(record.diverged_time, dtype=np.float64)
     _check_shape("diverged_time", diverged_time, (n_member,))
-    data_vars["diverged_time"] = xr.Variable("member", diverged_time, _var_attrs(*DIVERGED_ATTRS))
-    for name, (units, long_name) in SPLIT_ATTRS.items():
+    data_vars["diverged_time"] = xr.Variable("member", diverged_time, var_attrs(*DIVERGED_ATTRS))
+    for name, (scale, long_name) in SPLIT_ATTRS.items():
         if name not in record.split:
             continue
         values = np.asarray(record.split[name], dtype=np.int8 if name == "split_side" else np.float64)
         _check_shape(f"split[{name!r}]", values, (n_member,))
-        data_vars[name] = xr.Variable("member", values, _var_attrs(units, long_name))
+        data_vars[name] = xr.Variable("member", values, var_attrs(scale, long_name))
 
     if record.snapshots is not None:
         snaps = record.snapshots
@@ -241,28 +236,28 @@ def build_dataset(record: RunRecord, attrs: dict[str, object] | None = None) -> 
         x = np.asarray(snaps["x"], dtype=np.float64)
         y = np.asarray(snaps["y"], dtype=np.float64)
         coords["snapshot_time"] = xr.Variable(
-            "snapshot_time", s_time, _var_attrs("tau", "simulated time of snapshot")
+            "snapshot_time", s_time, var_attrs("tau", "simulated time of snapshot")
         )
         coords["x"] = xr.Variable(
-            "x", x, _var_attrs("xi", "node x coordinate (window frame; the material frame in a fixed strip)")
+            "x", x, var_attrs("xi", "node x coordinate (window frame; the material frame in a fixed strip)")
         )
         coords["y"] = xr.Variable(
-            "y", y, _var_attrs("xi", "node y coordinate (material frame)")
+            "y", y, var_attrs("xi", "node y coordinate (material frame)")
         )
         offset = np.asarray(snaps.get("window_offset", np.zeros((s_time.size, n_member))), dtype=np.float64)
         _check_shape("snapshots['window_offset']", offset, (s_time.size, n_member))
         coords["snapshot_window_offset"] = xr.Variable(
             ("snapshot_time", "member"), offset,
-            _var_attrs("xi", "treadmill window offset of the snapshot (0 in a fixed strip)"))
+            var_attrs("xi", "treadmill window offset of the snapshot (0 in a fixed strip)"))
         coords["x_material"] = xr.Variable(
             ("snapshot_time", "member", "x"), x[None, None, :] + offset[:, :, None],
-            _var_attrs("xi", "node x coordinate in the material frame, x + snapshot_window_offset"))
+            var_attrs("xi", "node x coordinate in the material frame, x + snapshot_window_offset"))
         shape = (s_time.size, n_member, y.size, x.size)
-        for name, (units, long_name) in SNAPSHOT_ATTRS.items():
+        for name, (scale, long_name) in SNAPSHOT_ATTRS.items():
             values = np.asarray(snaps[name], dtype=np.float32)
             _check_shape(f"snapshots[{name!r}]", values, shape)
             data_vars[name] = xr.Variable(
-                SNAPSHOT_DIMS, values, _var_attrs(units, long_name)
+                SNAPSHOT_DIMS, values, var_attrs(scale, long_name)
             )
 
     if attrs is None:

@@ -48,13 +48,14 @@ from torchfrac.output.netcdf import (
     build_dataset,
     global_attrs,
 )
+from torchfrac.units import UNITS_NOTE, var_attrs
 
 MEMBER_STATE: dict[str, tuple[str, str, str]] = {
     "diverged_time": ("f8", DIVERGED_ATTRS[0], DIVERGED_ATTRS[1] + " (NaN: not yet), as known at the sample"),
     **{k: ("i1" if k == "split_side" else "f8", SPLIT_ATTRS[k][0], SPLIT_ATTRS[k][1] + ", as known at the sample")
        for k in ("split_time", "split_d", "split_y", "split_side")},
 }
-"""The members' divergence and split record, streamed with every sample: {name: (dtype, units, long_name)}."""
+"""The members' divergence and split record, streamed with every sample: {name: (dtype, scale, long_name)}."""
 
 
 class StreamError(ValueError):
@@ -74,8 +75,10 @@ def partial_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
 class RecordStream:
     """Append-only CDF-5 file with an unlimited record dimension; each :meth:`append` is synced to disk.
 
-    ``fixed``: ``{name: (dims, values, units, long_name)}`` written once;
-    ``records``: ``{name: (dims after the record dim, numpy dtype, units, long_name)}``.
+    ``fixed``: ``{name: (dims, values, scale, long_name)}`` written once;
+    ``records``: ``{name: (dims after the record dim, numpy dtype, scale, long_name)}``; ``record_attrs`` is the
+    record coordinate's ``(scale, long_name)``. A scale is a symbol of :data:`torchfrac.units.SCALES` or ``"1"``
+    (:func:`torchfrac.units.var_attrs` writes ``units``, ``units_scale`` and ``long_name``).
     """
 
     def __init__(self, path: str | os.PathLike[str], record_dim: str, record_attrs: tuple[str, str],
@@ -90,15 +93,15 @@ class RecordStream:
         for name, size in dims.items():
             nc.createDimension(name, size)
         v = nc.createVariable(record_dim, "f8", (record_dim,))
-        v.units, v.long_name = record_attrs
-        for name, (vdims, values, units, long_name) in fixed.items():
+        v.setncatts(var_attrs(*record_attrs))
+        for name, (vdims, values, scale, long_name) in fixed.items():
             values = np.asarray(values)
             var = nc.createVariable(name, values.dtype, vdims)
-            var.units, var.long_name = units, long_name
+            var.setncatts(var_attrs(scale, long_name))
             var[:] = values
-        for name, (vdims, dtype, units, long_name) in records.items():
+        for name, (vdims, dtype, scale, long_name) in records.items():
             var = nc.createVariable(name, dtype, (record_dim, *vdims))
-            var.units, var.long_name = units, long_name
+            var.setncatts(var_attrs(scale, long_name))
             if name == "status":
                 var.flag_values = np.arange(len(STATUS_MEANINGS), dtype=np.int8)
                 var.flag_meanings = " ".join(STATUS_MEANINGS)
@@ -236,7 +239,7 @@ def read_partial(path: str | os.PathLike[str]) -> xr.Dataset:
                        status=np.asarray(ds["status"].values, dtype=np.int8).T,
                        diverged_time=last["diverged_time"], split=split, config_yaml=str(ds.attrs.get("config", "")))
     stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    attrs = {**ds.attrs,
+    attrs = {**ds.attrs, "units_note": UNITS_NOTE,  # the variables are rebuilt in this version's convention
              "run_status": f"partial: {n_time} samples to t = {time[-1]:g} tau, read from the stream {path.name} "
                            "(the run was in progress, or stopped before it wrote its complete file)",
              "history": f"{ds.attrs.get('history', '')}\n{stamp} derived series and analysis added by "
