@@ -2,13 +2,15 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import xarray as xr
 from helpers import load_script
 
 import torchfrac
-from torchfrac.output.collect import MergeError, collect, find_runs
+from torchfrac.output.collect import MergeError, collect, find_runs, open_run
+from torchfrac.units import UNITS_NOTE, base_long_name, var_attrs
 
 TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 0.5},
         "init": {"start": "released"}, "output": {"interval": 0.5, "progress": False, "plot": False}}
@@ -56,3 +58,44 @@ def test_collect_imports_no_torch_and_no_hydra():
             "assert not bad, bad\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
     assert r.returncode == 0, r.stderr
+
+
+ARCHIVED = Path(__file__).resolve().parent.parent / "docs" / "reproduction" / "runs" / "figS4_small" / "base" / "job0"
+
+
+def _as_written_before(ds: xr.Dataset) -> xr.Dataset:
+    """ds with its attributes as torchfrac wrote them before torchfrac.units: the scale in units."""
+    ds = ds.copy()
+    for var in ds.variables.values():
+        if "units_scale" in var.attrs:
+            var.attrs = {**var.attrs, "units": var.attrs["units_scale"], "long_name": base_long_name(var.attrs)}
+            del var.attrs["units_scale"]
+    return ds
+
+
+def test_a_file_written_before_the_units_convention_reads_in_it(run_file, tmp_path):
+    """An archived series (units "xi", "tau", ... as written before torchfrac.units) comes back with units "1" and
+    the scale in units_scale, lazily too; merged with a run written now, the sweep has one convention."""
+    with xr.open_dataset(ARCHIVED / "series.nc") as raw:
+        assert raw.tip_x.attrs["units"] == "xi" and "units_scale" not in raw.tip_x.attrs, "the archive as written"
+    old = open_run(ARCHIVED / "series.nc")
+    assert old.tip_x.attrs == var_attrs("xi", "crack tip x position (phi = 1/2 contour)")
+    assert old.time.attrs["units_scale"] == "tau" and old.G.attrs["units_scale"] == "Gamma_0"
+    assert old.attrs["units_note"] == UNITS_NOTE and "units_scale" not in old.eps_yy.attrs
+    assert {v.attrs.get("units", "1") for v in old.variables.values()} == {"1"}
+    with open_run(ARCHIVED / "series.nc", load=False) as lazy:
+        assert lazy.v.attrs["units"] == "1" and lazy.v.attrs["units_scale"] == "c_s"
+    new = open_run(run_file)
+    before = tmp_path / "before" / "run.nc"
+    before.parent.mkdir()
+    _as_written_before(new).to_netcdf(before)
+    with xr.open_dataset(before) as raw:
+        assert raw.tip_x.attrs["units"] == "xi" and raw.strain_energy.attrs["units"] == "mu"
+    merged = collect([before, run_file], tmp_path / "m.nc")
+    with xr.open_dataset(tmp_path / "m.nc") as back:
+        assert set(back.variables) == set(merged.variables)
+        for name, var in back.variables.items():
+            assert var.attrs.get("units", "1") == "1", name
+            if name in new.variables:
+                assert var.attrs.get("units_scale") == new[name].attrs.get("units_scale"), name
+        assert back.x.attrs == new.x.attrs and back.strain_energy.attrs["units_scale"] == "mu"

@@ -5,7 +5,9 @@ config key whose value differs between the runs (``noise.amplitude=0,0.01`` in a
 member coordinate too, named with ``_`` for ``.`` (``noise_amplitude``). ``run_file`` names each
 member's file and ``run_member`` its index there. Runs that differ in grid or time step are refused.
 A run still in progress (or one that stopped before writing run.nc) is read from its ``run.partial.nc``
-(:func:`open_run`). xarray, numpy, netCDF4 and PyYAML only (no torch, no Hydra).
+(:func:`open_run`). A file written before the units convention of :mod:`torchfrac.units` (``units`` "xi",
+"tau", ...) is read in it (units "1", the scale in ``units_scale``). xarray, numpy, netCDF4 and PyYAML only
+(no torch, no Hydra).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import xarray as xr
 import yaml
 
 from torchfrac.output.stream import StreamError, read_partial
-from torchfrac.units import var_attrs
+from torchfrac.units import upgrade_dataset, var_attrs
 
 __all__ = ["MergeError", "StreamError", "collect", "find_runs", "load_runs", "merge_runs", "open_run", "run_config",
            "run_file"]
@@ -83,17 +85,18 @@ def open_run(path: str | os.PathLike[str], load: bool = True) -> xr.Dataset:
     """One run file: a complete file (run.nc, a merged sweep) as it is, loaded into memory (with ``load``
     False opened lazily: close it, or use it in a ``with``), or a series stream (``*.partial.nc`` of a run in
     progress or stopped) through :func:`torchfrac.output.stream.read_partial`, which derives the series
-    run.nc would hold and analyses them."""
+    run.nc would hold and analyses them. A file written before the units convention of :mod:`torchfrac.units`
+    comes back in it (:func:`torchfrac.units.upgrade_dataset`: units "1", the old units in ``units_scale``)."""
     path = Path(path)
     if path.name.endswith(".partial.nc"):
         return read_partial(path)
     if not load:
-        return xr.open_dataset(path)
+        return upgrade_dataset(xr.open_dataset(path))
     with xr.open_dataset(path) as ds:
         loaded = ds.load()
     for var in loaded.variables.values():
         var.encoding = {}
-    return loaded
+    return upgrade_dataset(loaded)
 
 
 def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
