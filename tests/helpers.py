@@ -48,7 +48,8 @@ def kernels_required() -> bool:
 
     True under CI (``CI=true``, as .ci/run sets it) or with ``TORCHFRAC_REQUIRE_KERNELS=1``; then the fused
     CPU kernel must build (its tests fail with the compiler's message), torch.compile must find a C++
-    compiler, and Triton (in the ``test`` extra on Linux x86_64) must import.
+    compiler, and Triton (in the ``test`` extra on Linux x86_64) and compliance-checker (the CF checker of
+    tests/test_cf.py, in the ``test`` extra) must import.
     """
     if os.environ.get("TORCHFRAC_REQUIRE_KERNELS", "").strip() in ("1", "true", "yes"):
         return True
@@ -78,6 +79,16 @@ def import_triton():
         require_or_skip(not triton_expected(), "triton", str(e))
         pytest.skip(f"triton is not available on {platform.system()} {platform.machine()}")
     return triton
+
+
+def import_compliance_checker():
+    """compliance_checker.runner (the IOOS CF checker, in the ``test`` extra); skip without it, fail without it
+    when :func:`kernels_required` (CI)."""
+    try:
+        from compliance_checker import runner
+    except ImportError as e:
+        require_or_skip(False, "compliance-checker (the test extra)", str(e))
+    return runner
 
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
