@@ -102,11 +102,11 @@ def ensemble(ds: xr.Dataset, over: str = "seed", by: Sequence[str] | None = None
         "fraction_low": (dims, low, attrs("1", f"lower end of the Wilson score interval of fraction at z = {z}")),
         "fraction_high": (dims, high, attrs("1", f"upper end of the Wilson score interval of fraction at z = {z}")),
     }
-    for name, var, units in _WHERE:
-        what = base_long_name(reg[var].attrs) or var
-        data[f"{name}_mean"] = (dims, spread[name][0], attrs(units, f"mean over the regime's members of {what}"))
+    for name, var, scale in _WHERE:
+        what = base_long_name(reg[var].attrs) or var  # the long_name without its ", in units of ..."
+        data[f"{name}_mean"] = (dims, spread[name][0], attrs(scale, f"mean over the regime's members of {what}"))
         data[f"{name}_std"] = (dims, spread[name][1], attrs(
-            units, f"sample standard deviation (ddof 1) over the regime's members of {what}"))
+            scale, f"sample standard deviation (ddof 1) over the regime's members of {what}"))
     coords = {"group": np.arange(ng), "regime": np.array(REGIMES)}
     for i, k in enumerate(keys):
         coords[k] = ("group", np.array([row[i] for row in first]), dict(ds[k].attrs))
