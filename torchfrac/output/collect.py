@@ -5,7 +5,9 @@ config key whose value differs between the runs (``noise.amplitude=0,0.01`` in a
 member coordinate too, named with ``_`` for ``.`` (``noise_amplitude``). ``run_file`` names each
 member's file and ``run_member`` its index there. Runs that differ in grid or time step are refused.
 A run still in progress (or one that stopped before writing run.nc) is read from its ``run.partial.nc``
-(:func:`open_run`). xarray, numpy, netCDF4 and PyYAML only (no torch, no Hydra).
+(:func:`open_run`). A file written before the units convention of :mod:`torchfrac.units` (``units`` "xi",
+"tau", ...) is read in it (units "1", the scale in ``units_scale``). xarray, numpy, netCDF4 and PyYAML only
+(no torch, no Hydra).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import xarray as xr
 import yaml
 
 from torchfrac.output.stream import StreamError, read_partial
+from torchfrac.units import upgrade_dataset, var_attrs
 
 __all__ = ["MergeError", "StreamError", "collect", "find_runs", "load_runs", "merge_runs", "open_run", "run_config",
            "run_file"]
@@ -42,7 +45,7 @@ KEY_UNITS: dict[str, str] = {
     "diagnostics.J_half_length": "xi", "diagnostics.J_half_height": "xi",
     "time.t_end": "tau", "time.arrest_time": "tau", "init.ramp_time": "tau",
 }
-"""Units of the dimensional config keys (the others are fractions or ratios: units 1)."""
+"""Scales of the dimensional config keys (the others are fractions or ratios: "1"; :mod:`torchfrac.units`)."""
 
 
 class MergeError(ValueError):
@@ -82,17 +85,18 @@ def open_run(path: str | os.PathLike[str], load: bool = True) -> xr.Dataset:
     """One run file: a complete file (run.nc, a merged sweep) as it is, loaded into memory (with ``load``
     False opened lazily: close it, or use it in a ``with``), or a series stream (``*.partial.nc`` of a run in
     progress or stopped) through :func:`torchfrac.output.stream.read_partial`, which derives the series
-    run.nc would hold and analyses them."""
+    run.nc would hold and analyses them. A file written before the units convention of :mod:`torchfrac.units`
+    comes back in it (:func:`torchfrac.units.upgrade_dataset`: units "1", the old units in ``units_scale``)."""
     path = Path(path)
     if path.name.endswith(".partial.nc"):
         return read_partial(path)
     if not load:
-        return xr.open_dataset(path)
+        return upgrade_dataset(xr.open_dataset(path))
     with xr.open_dataset(path) as ds:
         loaded = ds.load()
     for var in loaded.variables.values():
         var.encoding = {}
-    return loaded
+    return upgrade_dataset(loaded)
 
 
 def _flat(tree: Any, prefix: str = "") -> dict[str, Any]:
@@ -134,7 +138,7 @@ def _coordinate(key: str, values: list[Any]) -> xr.Variable:
         return xr.Variable("member", np.array(values, dtype=bool), attrs)
     if all(isinstance(v, int | float) and not isinstance(v, bool) or v is None for v in values):
         data = np.array([np.nan if v is None else v for v in values])
-        return xr.Variable("member", data, {"units": KEY_UNITS.get(key, "1"), **attrs})
+        return xr.Variable("member", data, var_attrs(KEY_UNITS.get(key, "1"), attrs["long_name"]))
     return xr.Variable("member", np.array(["null" if v is None else str(v) for v in values], dtype=object), attrs)
 
 
