@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 import xarray as xr
-from helpers import load_script
 
 import torchfrac
 from torchfrac.output.collect import MergeError, collect, find_runs, open_run
+from torchfrac.tools import collect as collect_tool
 from torchfrac.units import UNITS_NOTE, base_long_name, var_attrs
 
 TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 0.5},
@@ -40,7 +40,7 @@ def test_runs_on_another_grid_or_dt_are_refused_naming_the_key(run_file, tmp_pat
     other = _variant(run_file, tmp_path, attr, value)
     with pytest.raises(MergeError, match=rf"differ in {key}"):
         collect([run_file, other], tmp_path / "m.nc")
-    assert load_script("collect").main([str(run_file), str(other.parent), "-o", str(tmp_path / "m.nc")]) == 2
+    assert collect_tool.main([str(run_file), str(other.parent), "-o", str(tmp_path / "m.nc")]) == 2
     assert f"differ in {key}" in capsys.readouterr().err and not (tmp_path / "m.nc").exists()
 
 

@@ -1,4 +1,4 @@
-"""torchfrac.output.figures, scripts/figures.py and scripts/phase_diagram.py on small synthetic runs."""
+"""torchfrac.output.figures, `torchfrac figures` and `torchfrac phase-diagram` on small synthetic runs."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import load_script
 from matplotlib.figure import Figure
 from test_oscillations import N, T, path_y, track, x_of_t
 
@@ -29,6 +28,7 @@ from torchfrac.output.figures import (
     wavelength_points,
 )
 from torchfrac.output.netcdf import MEMBER_ATTRS, OPTIONAL_SERIES, SERIES_ATTRS
+from torchfrac.tools import phase_diagram as phase_diagram_tool
 
 ROOT = Path(__file__).resolve().parent.parent
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -232,14 +232,15 @@ def test_regime_map_has_a_panel_per_H_and_the_table_every_member(data):
 
 
 def script(name: str, *args: str | Path) -> subprocess.CompletedProcess[str]:
+    """``torchfrac NAME ARGS`` (as ``python -m torchfrac.tools``, the console script's module)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, str(ROOT / "scripts" / f"{name}.py"), *map(str, args)], env=env,
+    return subprocess.run([sys.executable, "-m", "torchfrac.tools", name, *map(str, args)], env=env,
                           capture_output=True, text=True, timeout=120, check=False)
 
 
 def test_scripts_draw_every_figure_from_netcdf_files(data, tmp_path):
-    """figures.py on three files (an analysed treadmill with snapshots, one without the analysis variables at
-    another H, centred cracks) writes all eight PNGs; phase_diagram.py on a multirun directory of two H prints
+    """`torchfrac figures` on three files (an analysed treadmill with snapshots, one without the analysis variables at
+    another H, centred cracks) writes all eight PNGs; `torchfrac phase-diagram` on a multirun directory of two H prints
     the table and draws the map."""
     for name, ds in data.items():
         write_netcdf(ds, tmp_path / name)
@@ -252,11 +253,11 @@ def test_scripts_draw_every_figure_from_netcdf_files(data, tmp_path):
     assert [p.name for p in wrote] == [f"{name}.png" for name in FIGURES] and len(wrote) == 8
     assert all(png_ok(p) for p in wrote) and "skipped" not in r.stdout
 
-    r = script("phase_diagram", tmp_path / "multirun", "-o", tmp_path / "map" / "regime_map.png")
+    r = script("phase-diagram", tmp_path / "multirun", "-o", tmp_path / "map" / "regime_map.png")
     assert r.returncode == 0, r.stderr
     assert "regime_v [c_s]" in r.stdout and r.stdout.count("oscillating") == 4 and "tip_split" in r.stdout
     assert "wrote" in r.stdout and png_ok(tmp_path / "map" / "regime_map.png")
-    assert load_script("phase_diagram").main([str(tmp_path / "missing")]) == 2
+    assert phase_diagram_tool.main([str(tmp_path / "missing")]) == 2
 
 
 def test_figures_imports_no_torch():
@@ -270,7 +271,7 @@ def test_phase_diagram_t1_judges_every_run_on_the_same_time_span(data, tmp_path,
     """--t1 1100 tau: the member that forks at t = 1200 tau is oscillating there (its onset comes first), the
     others keep their regimes; --t1 past the end changes nothing."""
     write_netcdf(data["a.nc"], tmp_path / "a.nc")
-    pd = load_script("phase_diagram")
+    pd = phase_diagram_tool
 
     def rows(*args: str) -> dict[float, str]:
         assert pd.main([str(tmp_path / "a.nc"), "-o", str(tmp_path / "map.png"), *args]) == 0

@@ -1,13 +1,14 @@
-"""scripts/movie.py: a movie of a tiny run's snapshots (GIF always, mp4 where imageio-ffmpeg is installed)."""
+"""`torchfrac movie`: a movie of a tiny run's snapshots (GIF always, mp4 where imageio-ffmpeg is installed)."""
 
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import load_script, require_or_skip
+from helpers import require_or_skip
 from PIL import Image
 
 import torchfrac
 from torchfrac.output.movie import ffmpeg_exe, movie_frames, write_movie
+from torchfrac.tools import movie as movie_tool
 
 TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 2.0},
         "init": {"start": "released"}, "load": {"G0_over_Gamma0": [1.5, 2.6]},
@@ -25,7 +26,7 @@ def test_gif_has_one_frame_per_snapshot(run_file, tmp_path, capsys):
     n = xr.open_dataset(run_file).sizes["snapshot_time"]
     assert n >= 3
     out = tmp_path / "m.gif"
-    assert load_script("movie").main([str(run_file), "-o", str(out), "--member", "1"]) == 0
+    assert movie_tool.main([str(run_file), "-o", str(out), "--member", "1"]) == 0
     assert f"{n} frames of member 1" in capsys.readouterr().out
     with Image.open(out) as im:
         assert im.n_frames == n and im.size[0] >= 800
@@ -53,7 +54,7 @@ def test_mp4_through_imageio_ffmpeg(run_file, tmp_path):
 
 
 def test_bad_member_or_suffix_is_refused(run_file, tmp_path, capsys):
-    assert load_script("movie").main([str(run_file), "-o", str(tmp_path / "m.gif"), "--member", "5"]) == 2
+    assert movie_tool.main([str(run_file), "-o", str(tmp_path / "m.gif"), "--member", "5"]) == 2
     assert "member=5" in capsys.readouterr().err
     with pytest.raises(ValueError, match=r"\.mp4 or \.gif"):
         write_movie(xr.open_dataset(run_file), tmp_path / "m.avi")

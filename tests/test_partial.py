@@ -7,12 +7,13 @@ import sys
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import load_script
 
 import torchfrac
 from torchfrac.output.collect import find_runs, load_runs, open_run
 from torchfrac.output.netcdf import SERIES_ATTRS, SNAPSHOT_ATTRS
 from torchfrac.output.stream import RunStreams, read_partial
+from torchfrac.tools import phase_diagram as phase_diagram_tool
+from torchfrac.tools import replot as replot_tool
 
 SMALL = {"geometry": {"H": 8.19, "W": 12.6, "end_margin": 1.0}, "time": {"t_end": 3.0},
          "output": {"interval": 0.25, "progress": False, "plot": False, "snapshot_times": [1.0]}}
@@ -79,7 +80,7 @@ def test_phase_diagram_script_maps_a_run_in_progress(kept, tmp_path, capsys):
     job = tmp_path / "job"
     job.mkdir()
     (job / "run.partial.nc").write_bytes(partial_path.read_bytes())
-    assert load_script("phase_diagram").main([str(job), "-o", str(tmp_path / "map.png")]) == 0
+    assert phase_diagram_tool.main([str(job), "-o", str(tmp_path / "map.png")]) == 0
     assert (tmp_path / "map.png").is_file() and "1 run(s)" in capsys.readouterr().out
 
 
@@ -88,7 +89,7 @@ def test_replot_draws_a_run_in_progress(kept, tmp_path, capsys):
     job = tmp_path / "job"
     job.mkdir()
     (job / "run.partial.nc").write_bytes(partial_path.read_bytes())
-    assert load_script("replot").main([str(job)]) == 0
+    assert replot_tool.main([str(job)]) == 0
     out = capsys.readouterr().out
     assert (job / "run.partial.png").is_file() and "partial: 13 samples to t = 3 tau" in out and "regime" in out
 
@@ -100,9 +101,9 @@ def test_scripts_refuse_a_stream_of_an_older_version_with_the_reason(kept, tmp_p
     with xr.open_dataset(partial_path) as ds:  # a stream as written before the member record was streamed
         ds.load().drop_vars(["diverged_time", "split_time", "split_d", "split_y", "split_side"]).to_netcdf(
             job / "run.partial.nc")
-    assert load_script("replot").main([str(job)]) == 2
+    assert replot_tool.main([str(job)]) == 2
     assert "lacks diverged_time" in capsys.readouterr().err
-    assert load_script("phase_diagram").main([str(job), "-o", str(tmp_path / "m.png")]) == 2
+    assert phase_diagram_tool.main([str(job), "-o", str(tmp_path / "m.png")]) == 2
     assert "not a series stream" in capsys.readouterr().err and not (tmp_path / "m.png").exists()
 
 

@@ -6,6 +6,8 @@ from helpers import load_script
 from omegaconf import OmegaConf
 
 from torchfrac.checkpoint import load_checkpoint
+from torchfrac.tools import compare as compare_tool
+from torchfrac.tools import ensemble as ensemble_tool
 
 
 def test_dt_scan_runs_tabulates_plots_and_rereads_its_runs(tmp_path, capsys):
@@ -71,7 +73,7 @@ def test_energy_budget_counts_the_dissipation_as_the_stepper_does_and_prints_the
 
 
 def test_compare_runs_tabulates_each_member_on_the_common_range_and_plots(tmp_path, capsys):
-    """scripts/compare_runs.py: two runs of one member (another dt) judged over the same time range."""
+    """`torchfrac compare`: two runs of one member (another dt) judged over the same time range."""
     from torchfrac.config import to_config
     from torchfrac.simulation import Simulation
 
@@ -81,7 +83,7 @@ def test_compare_runs_tabulates_each_member_on_the_common_range_and_plots(tmp_pa
                          "output": {"interval": 0.5, "progress": False, "plot": False,
                                     "path": str(tmp_path / name / "run.nc")}})
         Simulation.from_config(cfg).run()
-    compare = load_script("compare_runs")
+    compare = compare_tool
     png = tmp_path / "c.png"
     assert compare.main([f"A={tmp_path / 'a'}:1", f"B={tmp_path / 'b' / 'run.nc'}:1", "--t0", "0.5", "-o", str(png)]) == 0
     out = capsys.readouterr().out
@@ -93,7 +95,7 @@ def test_compare_runs_tabulates_each_member_on_the_common_range_and_plots(tmp_pa
 
 
 def test_ensemble_counts_regimes_of_a_seed_batch_and_a_merged_solo_run(tmp_path, capsys):
-    """scripts/ensemble.py: a batch over noise seeds 0, 1 and a solo run with seed 2 form one group of three."""
+    """`torchfrac ensemble`: a batch over noise seeds 0, 1 and a solo run with seed 2 form one group of three."""
     from torchfrac.config import to_config
     from torchfrac.simulation import Simulation
 
@@ -103,7 +105,7 @@ def test_ensemble_counts_regimes_of_a_seed_batch_and_a_merged_solo_run(tmp_path,
                          "output": {"interval": 0.5, "progress": False, "plot": False,
                                     "path": str(tmp_path / name / "run.nc")}})
         Simulation.from_config(cfg).run()
-    script = load_script("ensemble")
+    script = ensemble_tool
     nc = tmp_path / "ens.nc"
     assert script.main([str(tmp_path / "batch"), str(tmp_path / "solo" / "run.nc"), "--t1", "1.5",
                         "-o", str(nc)]) == 0
@@ -132,3 +134,21 @@ def test_preset_costs_lists_a_presets_sweep_jobs_and_predicts_a_jobs_wall_time(c
     out = capsys.readouterr().out
     row = [line for line in out.splitlines() if line.startswith("| f_one_small |")]
     assert len(row) == 1 and "| 2 x 1k |" in row[0] and "| 40 | 8000 |" in row[0]
+
+
+def test_the_torchfrac_command_lists_its_tools_without_torch_and_refuses_an_unknown_one():
+    import os
+    import subprocess
+    import sys
+
+    from torchfrac.tools import COMMANDS, main
+
+    code = "import sys\nfrom torchfrac.tools import main\nassert main(['--help']) == 0\nassert 'torch' not in sys.modules\n"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False,
+                       env={**os.environ})
+    assert r.returncode == 0, r.stderr
+    assert all(name in r.stdout for name in COMMANDS) and "phase-diagram" in r.stdout
+    assert main(["no-such-tool"]) == 2 and main([]) == 2
+    r = subprocess.run([sys.executable, "-m", "torchfrac.tools", "collect", "--help"], capture_output=True, text=True,
+                       timeout=120, check=False)
+    assert r.returncode == 0 and "usage: torchfrac collect" in r.stdout

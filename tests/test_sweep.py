@@ -1,5 +1,5 @@
 """A parallel sweep on this machine (Hydra's joblib launcher, conf/hydra/launcher/local.yaml) merged by
-scripts/collect.py; the thread share of each job (torchfrac.jobs)."""
+`torchfrac collect`; the thread share of each job (torchfrac.jobs)."""
 
 import importlib.util
 import subprocess
@@ -8,11 +8,12 @@ import sys
 import numpy as np
 import pytest
 import xarray as xr
-from helpers import load_script, require_or_skip
+from helpers import require_or_skip
 
 from torchfrac.config import resolve
 from torchfrac.errors import ConfigError
 from torchfrac.jobs import available_cpus, concurrent_jobs, job_device_index, job_threads
+from torchfrac.tools import collect as collect_tool
 
 JOBLIB = {"_target_": "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"}
 SLURM = {"_target_": "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"}
@@ -45,7 +46,7 @@ def test_joblib_sweep_of_two_jobs_runs_in_parallel_and_collect_merges_them(tmp_p
     for job in ("0", "1"):
         assert f"job {job}: torch threads {share}" in (sweep / job / "cli.log").read_text()
 
-    collect = load_script("collect")
+    collect = collect_tool
     out = tmp_path / "merged.nc"
     assert collect.main([str(sweep), "-o", str(out)]) == 0
     ds = xr.open_dataset(out)

@@ -1,6 +1,6 @@
 # @package _global_
 # Regime map: straight / oscillating / tip_split against G0/Gamma0 and ell0/xi (one batch of 12 members) for
-# several H (a sweep: torchfrac-run -m experiment=phase_diagram); scripts/phase_diagram.py draws the map.
+# several H (a sweep: torchfrac-run -m experiment=phase_diagram); `torchfrac phase-diagram` draws the map.
 # Treadmill, Delta = 0.21, beta = 0.28, quenched noise. 12 x 0.7e6 .. 2.0e6 nodes per job: GPU jobs.
 defaults:
   - override /geometry: treadmill

@@ -1,6 +1,6 @@
 """Noise-seed (or any) ensembles: how often each regime occurs among members that differ only in one key.
 
-:func:`ensemble` groups the members of a run (or of runs merged by ``scripts/collect.py``) by the member
+:func:`ensemble` groups the members of a run (or of runs merged by ``torchfrac collect``) by the member
 coordinates ``by`` (default: all of them except ``over``, default ``seed``, and the ones that are no parameter
 of the crack, NOT_KEYS: the derived ``eps_yy`` and ``ec_over_mu``, the merge's ``run_file``, ``run_member`` and
 ``time_t_end``, and the merge's config keys of how a run was executed and watched, ``solver_*``,
@@ -36,7 +36,7 @@ NOT_KEYS: tuple[str, ...] = ("member", "eps_yy", "ec_over_mu", "run_file", "run_
 never default grouping keys."""
 
 NOT_KEY_PREFIXES: tuple[str, ...] = ("solver_", "diagnostics_", "output_")
-"""Coordinates that ``scripts/collect.py`` makes of config keys that change how a run executes or is watched,
+"""Coordinates that ``torchfrac collect`` makes of config keys that change how a run executes or is watched,
 not the crack (threads, kernels, the energy watchdog, output intervals): never default grouping keys."""
 
 _WHERE: tuple[tuple[str, str, str], ...] = (

@@ -1,8 +1,8 @@
 """How often each regime occurs in a noise-seed ensemble (one batch, or solo runs merged along member).
 
-    python scripts/ensemble.py outputs/2026-12-17/05-00-00 [more runs ...] [--over seed] [--t1 1800] [-o ens.nc]
+    torchfrac ensemble outputs/2026-12-17/05-00-00 [more runs ...] [--over seed] [--t1 1800] [-o ens.nc]
 
-Each argument is a run file, a run directory or a multirun directory (merged as ``scripts/collect.py`` does:
+Each argument is a run file, a run directory or a multirun directory (merged as ``torchfrac collect`` does:
 same grid and time step). With ``--t1`` every member is judged on t <= t1 tau (regimes recomputed), so that runs
 of different length are compared on one window. Prints one row per group of members that differ only in
 ``--over`` (torchfrac.analysis.ensemble): the group's parameters, its size, and per regime that occurs the count,
@@ -34,16 +34,20 @@ def rows(ens: xr.Dataset) -> list[str]:
             r = e.sel(regime=name)
             if int(r["count"]) == 0:
                 continue
-            spread = [f"{float(r[f'{q}_mean']):.{p}f}" + ("" if np.isnan(float(r[f"{q}_std"]))
-                                                         else f" +- {float(r[f'{q}_std']):.{p}f}")
-                      for q, p in (("time", 0), ("d", 1), ("v", 3))]
+            spread = [
+                f"{float(r[f'{q}_mean']):.{p}f}"
+                + ("" if np.isnan(float(r[f"{q}_std"])) else f" +- {float(r[f'{q}_std']):.{p}f}")
+                for q, p in (("time", 0), ("d", 1), ("v", 3))
+            ]
             frac = f"{float(r.fraction):.2f} [{float(r.fraction_low):.2f}, {float(r.fraction_high):.2f}]"
             out.append(" | ".join([*params, str(int(e.n_members)), name, str(int(r["count"])), frac, *spread]))
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="torchfrac ensemble", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("paths", nargs="+", help="run.nc files, run directories or multirun directories")
     ap.add_argument("--over", default="seed", help="the member coordinate the ensemble runs over (default seed)")
     ap.add_argument("--t1", type=float, default=None, help="judge every member on t <= T1 tau")
@@ -68,7 +72,3 @@ def main(argv: list[str] | None = None) -> int:
         write_netcdf(ens, a.output)
         print(f"wrote {a.output}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

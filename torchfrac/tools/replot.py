@@ -1,10 +1,13 @@
-"""Redraw the PNG and print the summary table of a run: python scripts/replot.py RUN [out.png].
+"""Redraw the PNG and print the summary table of a run: torchfrac replot RUN [out.png].
 
 RUN is a run.nc, a run directory, or the run.partial.nc of a run in progress (or of one that stopped before it
 wrote run.nc): a run directory without run.nc is read from its stream (torchfrac.output.collect.open_run), and
 the PNG then goes to run.partial.png beside it unless out.png is given.
 """
 
+from __future__ import annotations
+
+import argparse
 import sys
 from pathlib import Path
 
@@ -12,22 +15,21 @@ from torchfrac.output import plot_run, summary_table
 from torchfrac.output.collect import MergeError, StreamError, find_runs, open_run
 
 
-def main(argv: list[str]) -> int:
-    if not argv:
-        print(__doc__)
-        return 2
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="torchfrac replot", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("run", help="run.nc, a run directory or a run.partial.nc")
+    ap.add_argument("png", nargs="?", type=Path, default=None, help="PNG to write (default: beside the run file)")
+    a = ap.parse_args(argv)
     try:
-        path = find_runs([argv[0]])[0]
+        path = find_runs([a.run])[0]
         ds = open_run(path)
     except (MergeError, StreamError) as e:
         print(f"replot: {e}", file=sys.stderr)
         return 2
-    out = Path(argv[1]) if len(argv) > 1 else path.with_suffix(".png")
+    out = a.png or path.with_suffix(".png")
     print(f"{path}: {ds.attrs.get('run_status', '')}")
     print(summary_table(ds))
     print(f"wrote {plot_run(ds, out)}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))

@@ -1,7 +1,7 @@
 """A movie of a run's strain-energy snapshots in the deformed frame, with time, speed and status.
 
-    python scripts/movie.py outputs/2026-12-16/10-00-00/run.nc                 # run.mp4 (or run.gif)
-    python scripts/movie.py run.nc -o crack.gif --member 2 --fps 12
+    torchfrac movie outputs/2026-12-16/10-00-00/run.nc                 # run.mp4 (or run.gif)
+    torchfrac movie run.nc -o crack.gif --member 2 --fps 12
 
 Record the frames with output.snapshot_interval (tau) when running: torchfrac-run output.snapshot_interval=2.
 .mp4 needs imageio-ffmpeg (pip install 'torchfrac[movie]'); without it the default is a .gif.
@@ -19,7 +19,9 @@ from torchfrac.output.movie import default_format, write_movie
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="torchfrac movie", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("run", type=Path, help="run.nc of a run with snapshots")
     ap.add_argument("-o", "--output", type=Path, default=None, help="movie file, .mp4 or .gif (default: beside run)")
     ap.add_argument("--member", type=int, default=0, help="batch member to show (default 0)")
@@ -34,7 +36,3 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         print(f"wrote {path}: {ds.sizes['snapshot_time']} frames of member {a.member}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,6 +1,6 @@
 """Compare one member across runs (a numerics check: dt, breaking-rate limit, grid): path, speed, energy error.
 
-    python scripts/compare_runs.py base=outputs/explore/H40n2:1 dt4=outputs/explore/f2dt4 -o compare.png \
+    torchfrac compare base=outputs/explore/H40n2:1 dt4=outputs/explore/f2dt4 -o compare.png \
         [--t0 600] [--t1 1350]
 
 Each argument is ``LABEL=PATH[:MEMBER]`` (PATH a run.nc, a run.partial.nc or a run directory, MEMBER the batch
@@ -29,7 +29,7 @@ def parse_run(arg: str) -> tuple[str, Path, int]:
     if "=" not in arg:
         raise ValueError(f"{arg!r}: give LABEL=PATH[:MEMBER]")
     label, rest = arg.split("=", 1)
-    path, member = (rest.rsplit(":", 1) if ":" in rest and rest.rsplit(":", 1)[1].isdigit() else (rest, "0"))
+    path, member = rest.rsplit(":", 1) if ":" in rest and rest.rsplit(":", 1)[1].isdigit() else (rest, "0")
     p = Path(path)
     return label, ((run_file(p) or p / "run.nc") if p.is_dir() else p), int(member)
 
@@ -53,33 +53,43 @@ def summary(label: str, one: xr.Dataset, t0: float, t1: float) -> str:
     v = float(win.v.mean()) if win.time.size else float("nan")
     y = float(np.abs(win.tip_y).max()) if win.time.size else float("nan")
     err = float(np.nanmax(np.abs(one.energy_error.values)))
-    return (f"| {label} | {name} | {float(reg.regime_time[0]):.0f} | {float(reg.regime_d[0]):.1f} | "
-            f"{float(reg.regime_v[0]):.3f} | {v:.4f} | {y:.3f} | {100 * err:.2f} |")
+    return (
+        f"| {label} | {name} | {float(reg.regime_time[0]):.0f} | {float(reg.regime_d[0]):.1f} | "
+        f"{float(reg.regime_v[0]):.3f} | {v:.4f} | {y:.3f} | {100 * err:.2f} |"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="torchfrac compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("runs", nargs="+", help="LABEL=PATH[:MEMBER]")
     ap.add_argument("-o", "--output", type=Path, default=None, help="PNG of y, v, energy error against t")
     ap.add_argument("--t0", type=float, default=0.0, help="start (tau) of the window of mean v and max |y|")
-    ap.add_argument("--t1", type=float, default=None, help="end (tau) of that window and of the analysis "
-                    "(default: the end of the shortest run)")
+    ap.add_argument(
+        "--t1",
+        type=float,
+        default=None,
+        help="end (tau) of that window and of the analysis (default: the end of the shortest run)",
+    )
     a = ap.parse_args(argv)
     try:
         runs = [parse_run(r) for r in a.runs]
     except ValueError as e:
-        print(f"compare_runs: {e}", file=sys.stderr)
+        print(f"compare: {e}", file=sys.stderr)
         return 2
     try:
         members = [(label, member_series(open_run(p), m)) for label, p, m in runs]
     except StreamError as e:
-        print(f"compare_runs: {e}", file=sys.stderr)
+        print(f"compare: {e}", file=sys.stderr)
         return 2
     t1 = a.t1 if a.t1 is not None else min(float(one.time[-1]) for _, one in members)
     members = [(label, one.sel(time=slice(None, t1))) for label, one in members]
     print(f"regime over t <= {t1:g} tau; mean v and max |tip_y| over t = {a.t0:g}-{t1:g} tau")
-    print("| run | regime | decided at t [tau] | d [xi] | v [c_s] | mean v [c_s] | max \\|tip_y\\| [xi] "
-          "| max \\|energy error\\| [%] |")
+    print(
+        "| run | regime | decided at t [tau] | d [xi] | v [c_s] | mean v [c_s] | max \\|tip_y\\| [xi] "
+        "| max \\|energy error\\| [%] |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for label, one in members:
         print(summary(label, one, a.t0, t1))
@@ -111,7 +121,3 @@ def main(argv: list[str] | None = None) -> int:
         fig.savefig(a.output, dpi=120)
         print(f"wrote {a.output}")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
