@@ -25,7 +25,7 @@ With ``--plot PNG`` it also draws, per member at the last sample, phi about the 
 x - x_tip, the width of the broken band (phi < 1/2) and the opening u_y(y0 + h) - u_y(y0 - h) across the
 crack line at h = 1 and 5 xi: where the band widens behind the tip and how the faces swing.
 
-docs/numerics.md ("Energy budget of fast cracks in small treadmills") gives the measured budgets.
+docs/notes/energy-budget-small-treadmills.md gives the measured budgets.
 """
 
 from __future__ import annotations

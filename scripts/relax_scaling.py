@@ -1,4 +1,5 @@
-"""Cost of the initial relaxation against the number of nodes (docs/numerics.md, "Static relaxation").
+"""Cost of the initial relaxation against the number of nodes (docs/notes/relaxation-multigrid.md; docs/numerics.md,
+"Static relaxation").
 
     python scripts/relax_scaling.py                       # the three strips of the table, multigrid
     python scripts/relax_scaling.py --single 20k,180k     # also the single-grid PCG on those

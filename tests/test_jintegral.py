@@ -45,7 +45,7 @@ def test_J_on_a_moving_crack_is_the_energy_flowing_to_the_tip():
     """Treadmill, H = 20.4 xi, G0/Gamma0 = 1.1 (v ~ 0.75 c_s after 400 tau): over the second half of the run G with
     contours of half size 2.5 and 5 xi agrees with the energy the tip takes, dD/dx + Gamma_s (the dissipation per
     unit crack advance plus the surface energy per unit length left in the wake), within 3 %, and the two contours
-    within 3 % (measured 0.8 %, 1.3 %, 2.0 %; docs/numerics.md)."""
+    within 3 % (measured 0.8 %, 1.3 %, 2.0 %; docs/notes/j-integral-checks.md)."""
     runs = []
     for L in (2.5, 5.0):
         cfg = torchfrac.compose(["output.progress=false", "output.checkpoint_interval=null", "geometry=treadmill",
@@ -73,7 +73,7 @@ def test_G_of_a_steady_treadmill_crack_is_G0():
     H = 20.4 xi treadmill at G0/Gamma0 = 1.4 (ell0/xi = 0.29, noise 1e-3; v ~ 0.93 c_s from t ~ 200 tau, but J
     settles only after t ~ 600 tau, 7 H of travel) reads, averaged over t = 600-800 tau, G = G0 within 3 % on
     rectangles that enclose the dissipation zone, and within 2 % of itself when the rectangle's length, or
-    both its sizes, are doubled (docs/numerics.md, "Energy budget of fast cracks in small treadmills")."""
+    both its sizes, are doubled (docs/notes/j-integral-checks.md, docs/notes/energy-budget-small-treadmills.md)."""
     cfg = torchfrac.compose(["output.progress=false", "output.checkpoint_interval=null", "geometry=treadmill",
                              "noise=quenched", "geometry.H=20.37", "geometry.W=80.01", "geometry.end_margin=8.0",
                              "load.G0_over_Gamma0=1.4", "material.ell0_over_xi=0.29", "time.t_end=800"])

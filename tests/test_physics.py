@@ -182,7 +182,7 @@ def test_mirror_symmetry_without_noise():
 def test_griffith_threshold_within_ten_percent():
     """The griffith preset as a user runs it (preload start, stretch ramp, H = 12.6 xi), at G0/Gamma0 = 0.96
     and 1.05: arrested below, at the end of the strip above. scripts/griffith_threshold.py puts the discrete
-    model's threshold in [1.000, 1.008] here (docs/numerics.md "Griffith threshold of the discrete model")."""
+    model's threshold in [1.000, 1.008] here (docs/notes/griffith-threshold.md)."""
     from torchfrac.recording import ARRESTED, REACHED_END
     from torchfrac.simulation import Simulation
 
@@ -234,8 +234,7 @@ def test_linear_elastic_crack_stays_below_the_rayleigh_speed():
     H = 20.37 xi, G0/Gamma0 = 1.5: the background energy density is 0.21 e_c; measured here 0.959 c_R
     (largest 20 tau mean; 0.984 c_R for the largest sampled speed). In smaller strips the background is
     closer to breaking and the tip outruns c_R (released starts, 20 tau means: +13.6 % at H = 10.08 xi,
-    G0/Gamma0 = 2; +3.6 % at H = 20.37 xi, G0/Gamma0 = 2; docs/numerics.md "Rayleigh waves and the
-    linear-elastic control").
+    G0/Gamma0 = 2; +3.6 % at H = 20.37 xi, G0/Gamma0 = 2; docs/notes/rayleigh-and-lefm-control.md).
     """
     from torchfrac.output.plot import RAYLEIGH_SPEED
     from torchfrac.simulation import REACHED_END, Simulation

@@ -12,7 +12,7 @@ evaluations of the same kernels (``grid.stencil``): ``shift`` (the default:
 the kernel's non-zero taps applied as shifted slices, which torch.compile can
 also fuse with the pointwise work around them) and ``conv`` (``conv2d`` /
 ``conv_transpose2d``, whose transposed convolution is 5-50 times slower on
-CPU with torch 2.13, docs/numerics.md). Tests check both agree and are
+CPU with torch 2.13, docs/notes/stencils-and-sponge-slices.md). Tests check both agree and are
 exact transposes.
 """
 

@@ -301,7 +301,8 @@ def _backtrack(prob, u: torch.Tensor, step: torch.Tensor, max_halvings: int) -> 
     The coarse-grid correction of a strongly nonlinear problem (a wide-open crack at large strain) can
     overshoot badly; this rejects such corrections but keeps those that raise the energy a little while they
     remove most of the residual (halving every energy increase slowed the 1.5M-node strip from 6 to 12
-    V-cycles; the 30 % strain strip of docs/numerics.md needs the safeguard: 20 V-cycles without, 8 with).
+    V-cycles; the 30 % strain strip of docs/notes/relaxation-multigrid.md needs the safeguard: 20 V-cycles without,
+    8 with).
     """
     e = prob.energy(u)
     slack = 2.0 * _dot(prob.force(u), step).abs() + 64 * torch.finfo(u.dtype).eps * e.abs()

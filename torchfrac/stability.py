@@ -31,10 +31,10 @@ def phi_dt_limit(dx: float) -> float:
 
 
 WAKE_STRETCH = 2.0
-"""Stretch across (lambda_y) of the squeezed cells of the wake limit. Measured (docs/numerics.md, "The wake
-limit"): with J_min = 0.1 a steady crack blew up at dt = 0.005 from crack-line cells 3-6 xi behind the tip at
-det F 0.26, |F|^2 5.8; at this stretch the limit is 0.0031 tau there (dt = 0.0025 ran on), and 0.0094 tau for
-the default J_min = 0.2 (dt = 0.01 spoilt members of the dt scan, 0.005 none)."""
+"""Stretch across (lambda_y) of the squeezed cells of the wake limit. Measured (docs/notes/wake-limit-blowup.md;
+docs/numerics.md, "The wake limit"): with J_min = 0.1 a steady crack blew up at dt = 0.005 from crack-line cells
+3-6 xi behind the tip at det F 0.26, |F|^2 5.8; at this stretch the limit is 0.0031 tau there (dt = 0.0025 ran on),
+and 0.0094 tau for the default J_min = 0.2 (dt = 0.01 spoilt members of the dt scan, 0.005 none)."""
 
 _LIMITS: dict[tuple, float] = {}
 """Elastic limits computed so far, by (dx, beta, eps_y, eps_x, elasticity, mass, j_min, j_guard, n, iters)."""

@@ -12,7 +12,7 @@
    steady when the relative spread of v over the last ``tail`` of its samples is below ``tolerance``.
    This holds only in a steady state: in small strips the fields about the tip keep growing for about 10 H
    of travel, and strong quenched noise adds its own dissipation and widens the band behind the tip
-   (docs/numerics.md, "Energy budget of fast cracks in small treadmills"); compare ``G_mean``, the J-integral.
+   (docs/notes/energy-budget-small-treadmills.md); compare ``G_mean``, the J-integral.
 
 Only numpy and xarray: a dataset written by torchfrac (or anything with the same variable names) is
 enough.

@@ -65,7 +65,8 @@ def _cells(length: float, dx: float) -> str:
 
 
 FINER_GRIDS = (0.15, 0.105)
-"""The grid ladder of docs/numerics.md ("Finer grid", "A third grid"): Delta 0.21 -> 0.15 -> 0.105 xi."""
+"""The grid ladder of docs/notes/small-strip-regimes.md ("Finer grid") and docs/notes/third-grid.md: Delta 0.21 ->
+0.15 -> 0.105 xi."""
 
 FINE_DT_PER_DX = 0.0025 / 0.15
 """The largest dt/Delta (tau/xi) of the finer grids' runs (fig2_small_fine: dt = 0.0025 tau on Delta = 0.15 xi)."""
@@ -86,7 +87,7 @@ def _fine(H: float, W: float, dx: float, dt: float) -> list[str]:
     """The next finer grid of :data:`FINER_GRIDS` (0.7 of Delta below it), H to whole cells of the base's
     parity (the crack line between rows stays between rows), W to whole cells, dt scaled with Delta and at most
     FINE_DT_PER_DX Delta (at dt = 0.005 the finer grid's phi-field limit is 0.9 of that step and the energy
-    identity off by 10 %, docs/numerics.md "Finer grid"), the breaking-rate limit off."""
+    identity off by 10 %, docs/notes/small-strip-regimes.md "Finer grid"), the breaking-rate limit off."""
     fine = next((g for g in FINER_GRIDS if g < dx - 1e-9), round(0.7 * dx, 6))
     step = min(dt * fine / dx, FINE_DT_PER_DX * fine)
     return [f"grid.dx={fine:g}", f"geometry.H={_cells_across(H, dx, fine)}", f"geometry.W={_cells(W, fine)}",
