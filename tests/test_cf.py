@@ -2,7 +2,7 @@
 series and the snapshots file) and a collected sweep. Skipped without compliance-checker, required under CI
 (it is in the test extra; tests/helpers.py, require_or_skip).
 
-One finding is left, and argued in the README ("Output: the NetCDF schema"): the checker wants the coordinate
+One finding is left, and argued in docs/output.md ("Output: the NetCDF schema"): the checker wants the coordinate
 of a dimension named ``time`` to have standard_name ``time``, which CF ties to calendar units (``<unit> since
 <epoch>``). torchfrac's time is dimensionless (in units of tau), not a date; calendar units would make
 xarray decode it as dates, and renaming the dimension would change every file's variables.
@@ -27,7 +27,7 @@ TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 
         "output": {"interval": 0.5, "progress": False, "plot": False, "snapshot_times": [0.5]}}
 
 ARGUED = (re.compile(r"Coordinate variable 'time' should have standard_name='time', found: 'None'"),)
-"""The checker's findings the README argues (module doc); every other one fails the test."""
+"""The checker's findings docs/output.md argues (module doc); every other one fails the test."""
 
 
 @pytest.fixture(scope="module", autouse=True)

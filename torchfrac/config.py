@@ -41,7 +41,7 @@ START_MODES = ("preload", "relaxed", "released")
 
 @dataclass
 class MaterialConfig:
-    """Material law and its parameters (paper symbols in docs/README)."""
+    """Material law and its parameters (paper symbols in docs/usage.md)."""
 
     elasticity: str = "neo_hookean"
     mass: str = "degraded"

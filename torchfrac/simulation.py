@@ -722,7 +722,7 @@ class Simulation:
         return attrs
 
     def dataset(self):
-        """The run so far as an xarray Dataset (see README for the schema), with its oscillations and regime
+        """The run so far as an xarray Dataset (schema: docs/output.md), with its oscillations and regime
         (:func:`torchfrac.analysis.analyse_run`)."""
         from torchfrac.analysis import analyse_run
         from torchfrac.output import RunRecord, build_dataset

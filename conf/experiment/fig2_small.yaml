@@ -11,7 +11,7 @@
 # (docs/notes/small-strip-regimes.md, "Numerics check of the onset itself", "Seed ensemble"). On the finer grid of
 # fig2_small_fine the same crack oscillates in every seed tried. The strong noise relaxes ahead of the tip (0.14
 # Gamma_0 per unit advance); as in every steady crack of these strips the broken band widens again 10-15 xi behind the
-# tip, about 0.5 Gamma_0 more fracture energy (docs/notes/energy-budget-small-treadmills.md). What it shows: README.
+# tip, about 0.5 Gamma_0 more fracture energy (docs/notes/energy-budget-small-treadmills.md). What it shows: docs/presets.md.
 defaults:
   - fig2
   - override /init: relaxed

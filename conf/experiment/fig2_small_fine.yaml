@@ -10,7 +10,7 @@
 # paper's grid the same crack splits in 3 of 3 seeds with today's code (fig2_small): the regime moves with the grid.
 # At H = 60.15 on this grid 2.2 tip-splits (d = 245 xi) without oscillating. On a third grid, Delta = 0.105 xi (dt =
 # 0.00175), the same crack tip-splits at d = 189 xi without oscillating: the oscillation is this grid's, not converged
-# (docs/notes/third-grid.md). What it shows: README.
+# (docs/notes/third-grid.md). What it shows: docs/presets.md.
 defaults:
   - fig2_small
   - _self_

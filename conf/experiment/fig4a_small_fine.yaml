@@ -10,7 +10,7 @@
 # 0.006 xi and 13.4 xi wavelength); ell0/xi = 0.22, run apart, tip-splits at d = 193 xi as its oscillation starts (not
 # at dt/4). In this strip lambda is 12-16 xi whatever Gamma(v_c)/mu (0.19-0.76 xi), so it cannot show Fig. 4a's line;
 # it shows the crack's regime changing with ell0/xi at one load. The oscillation at 0.29 is this grid's: on Delta =
-# 0.105 xi the same crack tip-splits (docs/notes/third-grid.md). What it shows: README.
+# 0.105 xi the same crack tip-splits (docs/notes/third-grid.md). What it shows: docs/presets.md.
 defaults:
   - fig2_small_fine
   - _self_

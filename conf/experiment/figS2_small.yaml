@@ -1,7 +1,7 @@
 # @package _global_
 # figS2 on 2 CPU cores: H = 40.11, 60.27, 80.01 xi (a sweep: torchfrac-run -m experiment=figS2_small), W = 100.17 xi,
 # G0/Gamma0 = 1.8, ell0/xi = 0.29, treadmill; 1500 tau each, the sweep 25 min alone on 2 cores (the 183k-node job
-# 12 min). Straight in all three (0.946, 0.937, 0.932 c_s). README, "Presets".
+# 12 min). Straight in all three (0.946, 0.937, 0.932 c_s). docs/presets.md.
 defaults:
   - figS2
   - _self_

@@ -14,7 +14,7 @@
 # run warns). Not converged in Delta:
 # on Delta = 0.105 xi the H = 20 crack at 2.2 tip-splits at d = 119 xi (docs/notes/third-grid.md), on 0.21
 # and 0.15 it oscillates from d = 155 and 138 xi; there the band lies lower: 2.0 straight, 2.1 oscillating (onset
-# d = 193 xi, lambda 11.8 xi), 2.2 tip_split. What it shows: README.
+# d = 193 xi, lambda 11.8 xi), 2.2 tip_split. What it shows: docs/presets.md.
 defaults:
   - fig2_small_fine
   - _self_

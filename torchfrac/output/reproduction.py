@@ -111,7 +111,7 @@ ENSEMBLE_SEEDS = (0, 1, 2)
 """The noise seeds of the ``seeds`` check, run as one batch."""
 
 ENSEMBLE_PRESETS = ("fig2_small_fine", "fig2")
-"""The presets the ``seeds`` check runs: those with an oscillating member (README "Presets"), whose v_c, lambda and A
+"""The presets the ``seeds`` check runs: those with an oscillating member (docs/presets.md), whose v_c, lambda and A
 an ensemble over the quenched noise gives an uncertainty to; a straight or splitting preset's seeds cost as much
 and add no number."""
 
@@ -155,7 +155,7 @@ class Claim:
     (``small``, ``full``), the ``test`` (the band that counts as agreement, in words), the ``figure`` panel of
     torchfrac.output.figures that shows it, the ``tolerance`` of its key number between numerics variants,
     ``measure`` (the members of those presets' runs -> Measurement) and ``needs``: what the small presets lack
-    to show it and the runs that would (from the regimes measured in README "Presets"), printed where the small
+    to show it and the runs that would (from the regimes measured in docs/presets.md), printed where the small
     runs' verdict is ``not shown``."""
 
     key: str
