@@ -33,6 +33,10 @@ from torchfrac.geometry.perturb import kink
 from torchfrac.simulation import Simulation
 
 
+def _text(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("checkpoint", type=Path, help="a run directory (its checkpoint.pt) or a checkpoint file")
@@ -85,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         results.append({"member": b, "G0_over_Gamma0": float(ds["G0_over_Gamma0"].values[b]),
                         "ell0_over_xi": float(ds["ell0_over_xi"].values[b]), "t_kick": t0, "d_kick": float(d_kick[b]),
                         "y_line": float(y_line[b]), "tip_y_before": float(ty[b]), "tip_y_after": float(ty_after[b]),
-                        "v_end": float(ds["v"].values[b][-1]), "regime": str(ds["regime_name"].values[b]),
+                        "v_end": float(ds["v"].values[b][-1]), "regime": _text(ds["regime_name"].values[b]),
                         **{k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in g.items()}})
     info = {"checkpoint": str(a.checkpoint), "offset_xi": a.offset, "behind_xi": a.behind, "ahead_xi": a.ahead,
             "run_for_tau": a.run_for, "sponge": not a.no_sponge, "window_xi": window, "wall_s": round(wall, 1),
