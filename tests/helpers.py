@@ -94,11 +94,21 @@ def import_compliance_checker():
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 
 
+def script_path(name: str) -> Path:
+    """``scripts/<name>.py``, ``scripts/studies/<name>.py`` or ``scripts/benchmarks/<name>.py``."""
+    for folder in (SCRIPTS, SCRIPTS / "studies", SCRIPTS / "benchmarks"):
+        if (folder / f"{name}.py").is_file():
+            return folder / f"{name}.py"
+    raise FileNotFoundError(f"no script {name}.py under {SCRIPTS}")
+
+
 def load_script(name: str):
-    """Import ``scripts/<name>.py`` as a module (scripts/ on sys.path for its sibling imports)."""
-    if str(SCRIPTS) not in sys.path:
-        sys.path.insert(0, str(SCRIPTS))
-    spec = importlib.util.spec_from_file_location(f"_script_{name}", SCRIPTS / f"{name}.py")
+    """Import a script (:func:`script_path`) as a module, its folder on sys.path for its sibling imports, as
+    when it runs."""
+    path = script_path(name)
+    if str(path.parent) not in sys.path:
+        sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location(f"_script_{name}", path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod  # dataclasses look their module up there
     spec.loader.exec_module(mod)

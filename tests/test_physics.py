@@ -181,7 +181,7 @@ def test_mirror_symmetry_without_noise():
 @pytest.mark.heavy
 def test_griffith_threshold_within_ten_percent():
     """The griffith preset as a user runs it (preload start, stretch ramp, H = 12.6 xi), at G0/Gamma0 = 0.96
-    and 1.05: arrested below, at the end of the strip above. scripts/griffith_threshold.py puts the discrete
+    and 1.05: arrested below, at the end of the strip above. scripts/studies/griffith_threshold.py puts the discrete
     model's threshold in [1.000, 1.008] here (docs/notes/griffith-threshold.md)."""
     from torchfrac.recording import ARRESTED, REACHED_END
     from torchfrac.simulation import Simulation

@@ -1,4 +1,4 @@
-"""torchfrac.output.reproduction's claims on synthetic runs, and scripts/reproduce.py writing the document."""
+"""torchfrac.output.reproduction's claims on synthetic runs, and scripts/studies/reproduce.py writing the document."""
 
 from __future__ import annotations
 
@@ -219,7 +219,7 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     part.mkdir(parents=True)
     write_netcdf(analyse_run(run([straight(1.8, 1)], [1.8], [0.29], {**attrs, "H": 40.11})), part / "run.nc")
     (part / "status.json").write_text(json.dumps({"run_status": "completed"}))
-    cmd = [sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--small", "--report", "--claims", "strain",
+    cmd = [sys.executable, str(ROOT / "scripts" / "studies" / "reproduce.py"), "--small", "--report", "--claims", "strain",
            "f_one", "lefm", "lambda_H", "a_lambda", "--checks", "dt4", "seeds", "--runs", str(runs), "--archive", str(archive),
            "--doc", str(doc)]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False, cwd=tmp_path)

@@ -1,4 +1,4 @@
-"""Smoke tests of the study scripts (scripts/dt_scan.py) on a tiny strip."""
+"""Smoke tests of the study scripts (scripts/studies/dt_scan.py) on a tiny strip."""
 
 import numpy as np
 import xarray as xr
@@ -47,7 +47,7 @@ def test_bench_target_lines_judge_the_issue_targets_from_the_table_rows():
 
 
 def test_energy_budget_counts_the_dissipation_as_the_stepper_does_and_prints_the_budget(tmp_path, capsys):
-    """scripts/energy_budget.py: its per-column dissipation sums to the State's own count; the table prints."""
+    """scripts/studies/energy_budget.py: its per-column dissipation sums to the State's own count; the table prints."""
     from torchfrac.config import to_config
     from torchfrac.simulation import Simulation
 

@@ -51,7 +51,7 @@ class Variant:
     overrides: Callable[[float, float, float, float], list[str]]
     presets: tuple[str, ...] = ()
     default: bool = True
-    """Whether scripts/reproduce.py runs it unless told which checks to run (``dt2`` is the full-size
+    """Whether scripts/studies/reproduce.py runs it unless told which checks to run (``dt2`` is the full-size
     campaign's own check, issue 43)."""
 
     def applies(self, preset: str) -> bool:

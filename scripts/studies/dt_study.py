@@ -5,7 +5,7 @@ run's v(d) (crack speed in c_s against propagation distance d in xi) onto a
 common d grid, and prints the largest relative deviation from the run with the
 smallest dt. Writes the table and a plot.
 
-    python scripts/dt_study.py --dts 0.0075,0.005,0.0025,0.00125 [--override key=value ...]
+    python scripts/studies/dt_study.py --dts 0.0075,0.005,0.0025,0.00125 [--override key=value ...]
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--interval", type=float, default=0.75,
                     help="output interval (tau); a whole number of every dt, so that all runs sample v at the same "
                          "times (otherwise the grid-crossing ripple of v, period ~dx/v, is sampled at other phases)")
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs" / "dt_study.png"))
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[2] / "docs" / "dt_study.png"))
     args = ap.parse_args(argv)
     dts = parse_dts(ap, args.dts, args.interval)
     runs = {}

@@ -1,9 +1,9 @@
 """Cost of the initial relaxation against the number of nodes (docs/notes/relaxation-multigrid.md; docs/numerics.md,
 "Static relaxation").
 
-    python scripts/relax_scaling.py                       # the three strips of the table, multigrid
-    python scripts/relax_scaling.py --single 20k,180k     # also the single-grid PCG on those
-    python scripts/relax_scaling.py --preload 20k,180k    # also the preload start (u and phi relaxed)
+    python scripts/studies/relax_scaling.py                       # the three strips of the table, multigrid
+    python scripts/studies/relax_scaling.py --single 20k,180k     # also the single-grid PCG on those
+    python scripts/studies/relax_scaling.py --preload 20k,180k    # also the preload start (u and phi relaxed)
 
 Strips at G0/Gamma0 = 2.6, ell0/xi = 0.29, dx = 0.21, edge crack to 0.3 W, aspect W = 5 H (the default
 strip is 2 H): 20k = the default strip (18,718 nodes), 180k = H 40.11 x W 200.13 (183,168), 1.5M =

@@ -10,7 +10,7 @@ plot to ``--plot``; a run already there is reused (``--rerun`` to redo it). Prin
 Gamma(0.92 c_s)/Gamma_0. The defaults are a small CPU study (a few minutes per batch on 2 cores); the paper's
 strips are H = 300 xi.
 
-    python scripts/gamma_v.py [--H 20.37] [--ell0 1.45] [--dt 0.005] [--dx 0.21] [--out outputs/gamma_v]
+    python scripts/studies/gamma_v.py [--H 20.37] [--ell0 1.45] [--dt 0.005] [--dx 0.21] [--out outputs/gamma_v]
 """
 
 from __future__ import annotations

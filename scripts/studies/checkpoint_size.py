@@ -7,7 +7,7 @@ a State of the Fig. 2 grid size (H = 300.09, W = 900.06, dx = 0.21: 1430 x
 4287 nodes) without relaxing it, writes each with the same code the run
 uses, and prints size and times.
 
-    python scripts/checkpoint_size.py [--dir /tmp/torchfrac-ck] [--batch 1]
+    python scripts/studies/checkpoint_size.py [--dir /tmp/torchfrac-ck] [--batch 1]
 """
 
 from __future__ import annotations

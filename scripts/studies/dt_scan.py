@@ -8,27 +8,24 @@ script prints, per member and dt, the final status (diverged members with
 their time), the distance run and the largest deviation of v(d) from the
 smallest dt's run, and writes the table as markdown.
 
-    python scripts/dt_scan.py --dts 0.01,0.0075,0.005,0.0025 --ell0 0.15,0.29,1.45,2.9 --G 2,4,6 \
+    python scripts/studies/dt_scan.py --dts 0.01,0.0075,0.005,0.0025 --ell0 0.15,0.29,1.45,2.9 --G 2,4,6 \
         [--override geometry.H=40.11 ...] [--table docs/dt_scan.md] [--plot docs/dt_scan.png] [--work DIR]
-    python scripts/dt_scan.py --reuse --work DIR --dts ... --interval ... --plot ...   # table/plot of saved runs
+    python scripts/studies/dt_scan.py --reuse --work DIR --dts ... --interval ... --plot ...   # table/plot of saved runs
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
+from dt_study import parse_dts, v_of_d  # the sibling script (its directory is on sys.path when run)
 
 import torchfrac
 from torchfrac.simulation import DIVERGED, STATUS_NAMES, Simulation
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from dt_study import parse_dts, v_of_d  # the sibling script
 
 
 def max_dev(ds, ref, b: int, d_min: float) -> float:

@@ -1,6 +1,6 @@
 """Where the energy of a running crack goes: profiles behind and ahead of the tip, from a checkpoint.
 
-    python scripts/energy_budget.py RUN_DIR_OR_CHECKPOINT [--samples 10] [--interval 1.0] [--plot tip.png]
+    python scripts/studies/energy_budget.py RUN_DIR_OR_CHECKPOINT [--samples 10] [--interval 1.0] [--plot tip.png]
 
 Resumes the checkpoint in memory (nothing is written) and advances ``--samples`` intervals of
 ``--interval`` tau (a treadmill does not shift meanwhile: keep samples x interval x v well below the

@@ -11,7 +11,7 @@ crack runs but slowly. The next round's bracket is the highest arrested and
 the lowest running or creeping load; it stops when the bracket is narrower
 than ``--tol``.
 
-    python scripts/griffith_threshold.py [--lo 0.9 --hi 1.2 --n 7 --rounds 2 --tol 0.01] \
+    python scripts/studies/griffith_threshold.py [--lo 0.9 --hi 1.2 --n 7 --rounds 2 --tol 0.01] \
         [--override geometry.H=12.6 ...] [--out outputs/griffith/threshold.json]
 
 Prints each round's table (load, status, distance run in xi) and the final
