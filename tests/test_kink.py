@@ -75,6 +75,11 @@ def test_excursion_growth_reads_the_rate_of_a_known_envelope():
     assert flat["verdict"] == "flat" and abs(flat["rate"]) < 1e-3
     short = excursion_growth(d[:10], d[:10] * 0, 100.0, 0.0, 20.0)
     assert short["verdict"] == "too short" and math.isnan(short["rate"])
+    # kicked 0.5 xi, the path settles on a new line 0.2 xi off with a dying wiggle: decays, offset 0.2
+    y = 0.2 + 0.3 * np.exp(-(d - 100.0) / 5.0) + 0.05 * np.exp(-(d - 100.0) / 40.0) * np.sin(2 * np.pi * d / 15.0)
+    g = excursion_growth(d, y, 100.0, 0.0, 20.0)
+    assert g["verdict"] == "decays" and g["offset"] == pytest.approx(0.2, abs=0.01)
+    assert g["rate"] == pytest.approx(-1 / 40.0, rel=0.15) and g["kick_window"] > g["initial"] > g["final"]
 
 
 def test_the_kink_study_runs_on_from_a_checkpoint_with_and_without_sponges(tmp_path):

@@ -8,8 +8,8 @@ show in the run. From the run's checkpoint (a steady crack), the fields around t
 ``--offset`` xi (torchfrac.geometry.perturb.kink: the path bends to the offset over ``--behind`` xi behind the
 tip, the process zone ahead goes along), the run goes on for ``--run-for`` tau (``--no-sponge``: with the
 treadmill's absorbing end layers off, geometry.sponge_strength=0, so waves reflected at the window's ends reach
-the crack), and the tip's excursion from its line after the kick is fitted per unit crack length
-(torchfrac.analysis.kink.excursion_growth). Writes OUT/run.nc (the whole series, the kicked part after the
+the crack), and the wiggle of the tip's path about its local line after the kick is fitted per unit crack length, and
+the offset of the line it settles on reported (torchfrac.analysis.kink.excursion_growth). Writes OUT/run.nc (the whole series, the kicked part after the
 checkpoint's time) and OUT/kink.json (the numbers; lengths xi, times tau, rates 1/xi), and prints them.
 """
 
@@ -97,8 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     (a.out / "kink.json").write_text(json.dumps(info, indent=1))
     for r in results:
         print(f"member {r['member']} (G0/Gamma0 {r['G0_over_Gamma0']:g}): kick {a.offset:g} xi at d = "
-              f"{r['d_kick']:.1f} xi (tip_y {r['tip_y_before']:.3f} -> {r['tip_y_after']:.3f} xi); excursion "
-              f"{r['initial']} -> {r['final']} xi over {r['windows']} windows of {window:.1f} xi: rate "
+              f"{r['d_kick']:.1f} xi (tip_y {r['tip_y_before']:.3f} -> {r['tip_y_after']:.3f} xi); settled "
+              f"{r['offset']} xi off its line; wiggle {r['kick_window']} (kick window) then {r['initial']} -> "
+              f"{r['final']} xi over {r['windows']} windows of {window:.1f} xi: rate "
               f"{r['rate']} +- {r['rate_err']} 1/xi -> {r['verdict']}; {r['regime']}, v_end {r['v_end']:.3f} c_s")
     print(f"wrote {a.out / 'kink.json'} ({wall:.0f} s)")
     return 0
