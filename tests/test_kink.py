@@ -96,4 +96,15 @@ def test_the_kink_study_runs_on_from_a_checkpoint_with_and_without_sponges(tmp_p
         m = info["members"][0]
         assert info["sponge"] is (name == "kink") and m["t_kick"] == pytest.approx(30.0)
         assert m["tip_y_after"] - m["tip_y_before"] == pytest.approx(0.42, abs=0.1)
-        assert m["verdict"] in ("decays", "grows", "flat", "too short") and "rate" in m
+        assert m["verdict"] in ("decays", "grows", "flat", "too short") and "rate" in m and "offset" in m
+    before = json.loads((tmp_path / "kink" / "kink.json").read_text())
+    cmd = [sys.executable, str(ROOT / "scripts" / "studies" / "kink.py"), "--reanalyse", "--out", str(tmp_path / "kink")]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert json.loads((tmp_path / "kink" / "kink.json").read_text()) == before  # the same fit from run.nc
+    r = subprocess.run([*cmd, "--window", "0.5"], capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr[-3000:]
+    again = json.loads((tmp_path / "kink" / "kink.json").read_text())
+    assert again["window_xi"] == 0.5 and before["window_xi"] == pytest.approx(10.29 / 4)
+    assert {k: again["members"][0][k] for k in ("t_kick", "d_kick", "y_line")} == \
+        {k: before["members"][0][k] for k in ("t_kick", "d_kick", "y_line")}

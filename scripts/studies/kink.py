@@ -2,6 +2,7 @@
 
     python scripts/studies/kink.py ~/torchfrac-runs/figS2/base/job0 --offset 0.5 --run-for 400 --out kink05
     python scripts/studies/kink.py RUN_DIR --offset 0.5 --run-for 400 --no-sponge --out kink05_nosponge
+    python scripts/studies/kink.py --reanalyse --out kink05 --window 13    # fit the run again, run nothing
 
 Issue 43: a crack that runs straight at the paper's size may be stable, or unstable with a growth too slow to
 show in the run. From the run's checkpoint (a steady crack), the fields around the tip are moved sideways by
@@ -37,9 +38,41 @@ def _text(value) -> str:
     return value.decode() if isinstance(value, bytes) else str(value)
 
 
+def growth(ds, b: int, t0: float, d_kick: float, y_line: float, window: float) -> dict:
+    """excursion_growth of member ``b`` after the kick at ``t0`` tau, NaN as None (for JSON)."""
+    mine = ds["time"].values > t0
+    g = excursion_growth(ds["d"].values[b][mine], ds["tip_y"].values[b][mine], d_kick, y_line, window)
+    return {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in g.items()}
+
+
+def reanalyse(out: Path, window: float | None) -> int:
+    """Fit OUT/run.nc again (another window, or a newer excursion_growth) and rewrite OUT/kink.json."""
+    import xarray as xr
+
+    info = json.loads((out / "kink.json").read_text())
+    with xr.open_dataset(out / "run.nc") as ds:
+        w = window or info["window_xi"]
+        for r in info["members"]:
+            r.update(growth(ds, r["member"], r["t_kick"], r["d_kick"], r["y_line"], w))
+    info["window_xi"] = w
+    (out / "kink.json").write_text(json.dumps(info, indent=1))
+    report(info)
+    return 0
+
+
+def report(info: dict) -> None:
+    for r in info["members"]:
+        print(f"member {r['member']} (G0/Gamma0 {r['G0_over_Gamma0']:g}): kick {info['offset_xi']:g} xi at d = "
+              f"{r['d_kick']:.1f} xi (tip_y {r['tip_y_before']:.3f} -> {r['tip_y_after']:.3f} xi); settled "
+              f"{r['offset']} xi off its line; wiggle {r['kick_window']} (kick window) then {r['initial']} -> "
+              f"{r['final']} xi over {r['windows']} windows of {info['window_xi']:.1f} xi: rate "
+              f"{r['rate']} +- {r['rate_err']} 1/xi -> {r['verdict']}; {r['regime']}, v_end {r['v_end']:.3f} c_s")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("checkpoint", type=Path, help="a run directory (its checkpoint.pt) or a checkpoint file")
+    ap.add_argument("checkpoint", type=Path, nargs="?", help="a run directory (its checkpoint.pt) or a checkpoint "
+                    "file (not with --reanalyse)")
     ap.add_argument("--offset", type=float, default=0.5, help="transverse offset of the kick (xi)")
     ap.add_argument("--behind", type=float, default=4.0, help="length behind the tip over which the path bends (xi)")
     ap.add_argument("--ahead", type=float, default=2.0, help="length ahead of the tip moved along (xi)")
@@ -48,7 +81,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--window", type=float, default=None, help="envelope window of crack length (xi; default H/4)")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--out", type=Path, required=True, help="output directory")
+    ap.add_argument("--reanalyse", action="store_true",
+                    help="run nothing: fit OUT/run.nc again with the kick recorded in OUT/kink.json")
     a = ap.parse_args(argv)
+    if a.reanalyse:
+        return reanalyse(a.out, a.window)
+    if a.checkpoint is None:
+        ap.error("give the checkpoint (or a run directory) to kick")
     if a.threads:
         torch.set_num_threads(a.threads)
     ck = load_checkpoint(a.checkpoint)
@@ -83,24 +122,16 @@ def main(argv: list[str] | None = None) -> int:
     window = a.window or sim.grid.H / 4
     results = []
     for b in range(ds.sizes["member"]):
-        mine = ds["time"].values > t0
-        g = excursion_growth(ds["d"].values[b][mine], ds["tip_y"].values[b][mine], float(d_kick[b]),
-                             float(y_line[b]), window)
         results.append({"member": b, "G0_over_Gamma0": float(ds["G0_over_Gamma0"].values[b]),
                         "ell0_over_xi": float(ds["ell0_over_xi"].values[b]), "t_kick": t0, "d_kick": float(d_kick[b]),
                         "y_line": float(y_line[b]), "tip_y_before": float(ty[b]), "tip_y_after": float(ty_after[b]),
                         "v_end": float(ds["v"].values[b][-1]), "regime": _text(ds["regime_name"].values[b]),
-                        **{k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in g.items()}})
+                        **growth(ds, b, t0, float(d_kick[b]), float(y_line[b]), window)})
     info = {"checkpoint": str(a.checkpoint), "offset_xi": a.offset, "behind_xi": a.behind, "ahead_xi": a.ahead,
             "run_for_tau": a.run_for, "sponge": not a.no_sponge, "window_xi": window, "wall_s": round(wall, 1),
             "units": "lengths xi, times tau, rate 1/xi (per unit crack length), speeds c_s", "members": results}
     (a.out / "kink.json").write_text(json.dumps(info, indent=1))
-    for r in results:
-        print(f"member {r['member']} (G0/Gamma0 {r['G0_over_Gamma0']:g}): kick {a.offset:g} xi at d = "
-              f"{r['d_kick']:.1f} xi (tip_y {r['tip_y_before']:.3f} -> {r['tip_y_after']:.3f} xi); settled "
-              f"{r['offset']} xi off its line; wiggle {r['kick_window']} (kick window) then {r['initial']} -> "
-              f"{r['final']} xi over {r['windows']} windows of {window:.1f} xi: rate "
-              f"{r['rate']} +- {r['rate_err']} 1/xi -> {r['verdict']}; {r['regime']}, v_end {r['v_end']:.3f} c_s")
+    report(info)
     print(f"wrote {a.out / 'kink.json'} ({wall:.0f} s)")
     return 0
 
