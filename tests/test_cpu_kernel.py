@@ -163,6 +163,39 @@ def test_steps_chain_and_the_input_is_untouched():
     assert all(torch.equal(getattr(kept, k), copy[k]) for k in STATE_FIELDS)
 
 
+def test_streamed_stores_write_the_same_state(monkeypatch, threads):
+    """Non-temporal stores of the next State (the path of States larger than the cache, forced here on a small
+    grid): the same fields bit for bit as plain stores, on one thread and in row bands, float32 and float64."""
+    for dtype in (torch.float64, torch.float32):
+        m, s, _ = strip(H=4.2, W=8.4, G=[2.6], relax_u=False, dtype=dtype)
+        adv = cpu_kernel.FusedAdvance(m, DT)
+        for n_threads in (1, 2):
+            threads(n_threads)
+            monkeypatch.setattr(cpu_kernel, "STREAM_MIN_BYTES", 2**62)
+            plain = adv(s, 7)
+            monkeypatch.setattr(cpu_kernel, "STREAM_MIN_BYTES", 0)
+            streamed = adv(s, 7)
+            for k in STATE_FIELDS:
+                assert torch.equal(getattr(plain, k), getattr(streamed, k)), (dtype, n_threads, k)
+
+
+def test_irregular_constant_rows_match_eager():
+    """Held nodes scattered over interior rows and a locally changed area: the kernel reads its per-node constants
+    as distinct rows (cpu_kernel.FusedAdvance), and every row still gets its own."""
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2], relax_u=False)
+    free = m.free.clone()
+    free[0, 0, 5, 7] = 0.0
+    free[0, 1, 9, 3] = 0.0
+    free[0, :, 12, 20:23] = 0.0
+    area = m.area.clone()
+    area[0, 0, 7, 11] *= 1.25
+    m = dataclasses.replace(m, free=free, area=area)
+    adv = cpu_kernel.FusedAdvance(m, DT)
+    assert adv.n_rows >= 6
+    s = s.replace(p=s.p * free, u=s.u)
+    assert _rel(adv(s, 30), _eager(m, s, 30)) < 1e-11
+
+
 def test_fused_float32_follows_eager_float32():
     m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2], relax_u=False, dtype=torch.float32)
     assert _rel(cpu_kernel.FusedAdvance(m, DT)(s, 50), _eager(m, s, 50)) < 1e-4

@@ -40,7 +40,7 @@ log = logging.getLogger("torchfrac")
 
 SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
 FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
-ABI = 3
+ABI = 4
 # the scalar constants of the C ABI (dv[16]), in order (torchfrac.model.fused_constants)
 DV_ORDER = ("dt", "inv_dx", "eta", "keep", "keep_h", "half_dt", "dx2", "lap_s", "void_c", "diss_c", "neg_dx",
             "jmin", "jg", "slope0", "c_j2", "c_j3")
@@ -237,6 +237,29 @@ def _flat(x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
     return x.detach().to(device="cpu", dtype=dtype).contiguous()
 
 
+STREAM_MIN_BYTES: int | None = None
+"""Where a step's State in and out (bytes) reach this, the fused step writes the next State with non-temporal
+stores (no read-for-ownership of lines that would leave the cache before the next step reads them). None: the
+size of the last-level cache (:func:`stream_min_bytes`). Same values either way; tests set 0 to cover the path."""
+
+
+@functools.cache
+def _llc_bytes() -> int:
+    sizes = []
+    for p in Path("/sys/devices/system/cpu/cpu0/cache").glob("index*"):
+        try:
+            txt = (p / "size").read_text().strip().upper()
+            sizes.append(int(txt[:-1]) * {"K": 2**10, "M": 2**20, "G": 2**30}[txt[-1]] if txt[-1] in "KMG" else int(txt))
+        except (OSError, ValueError, KeyError):
+            continue
+    return max(sizes) if sizes else 32 * 2**20
+
+
+def stream_min_bytes() -> int:
+    """The State size (bytes, in + out) from which the fused step streams its output (:data:`STREAM_MIN_BYTES`)."""
+    return _llc_bytes() if STREAM_MIN_BYTES is None else STREAM_MIN_BYTES
+
+
 class FusedAdvance:
     """``advance(state, n_steps) -> State`` on the fused CPU kernel, for one model and dt.
 
@@ -265,10 +288,18 @@ class FusedAdvance:
         wy[0] = wy[-1] = 1.0
         wx = torch.full((g.nx,), 2.0, dtype=dt_)
         wx[0] = wx[-1] = 1.0
-        area = _flat(model.area, dt_)
-        self.consts = [*(_flat(mem[k], dt_) for k in ("b2dt", "kin", "inv_ec", "rem_c")), _flat(model.free, dt_), area,
-                       _flat(0.5 / model.area, dt_), _flat((g.dx**2) * model.area, dt_), wy, wx]
-        self.iv_tail = (int(model.mass == "degraded"), int(model.quenches), int(model.elasticity == "neo_hookean"))
+        # the per-node constants (free mask x/y, area, 0.5/area, constant mass) as their distinct rows and a row
+        # index per node row: the same values, read from a few rows that stay in cache (a strip has 3)
+        free = _flat(model.free, dt_)[0]
+        area = _flat(model.area, dt_)[0, 0]
+        per_node = [free[0], free[1], area, _flat(0.5 / model.area, dt_)[0, 0], _flat((g.dx**2) * model.area, dt_)[0, 0]]
+        rows, crow = torch.unique(torch.cat(per_node, dim=1), dim=0, return_inverse=True)
+        tab = [rows[:, k * g.nx:(k + 1) * g.nx].contiguous() for k in range(5)]
+        self.n_rows = rows.shape[0]
+        self.consts = [*(_flat(mem[k], dt_) for k in ("b2dt", "kin", "inv_ec", "rem_c")),
+                       torch.cat(tab[:2]).contiguous(), *tab[2:], wy, wx, crow.to(torch.int64).contiguous()]
+        self.iv_tail = (int(model.mass == "degraded"), int(model.quenches), int(model.elasticity == "neo_hookean"),
+                        self.n_rows)
         self._spare: list[torch.Tensor] | None = None
 
     def __call__(self, s: State, n_steps: int) -> State:
@@ -287,8 +318,9 @@ class FusedAdvance:
         A, Bo = (fresh, spare) if n % 2 == 1 else (spare, fresh)
         if n == 1:
             Bo = A
-        iv = (ctypes.c_int64 * 8)(src[0].shape[0], self.model.grid.ny, self.model.grid.nx, n,
-                                  torch.get_num_threads(), *self.iv_tail)
+        nbytes = sum(x.numel() * x.element_size() for x in src)
+        iv = (ctypes.c_int64 * 10)(src[0].shape[0], self.model.grid.ny, self.model.grid.nx, n,
+                                   torch.get_num_threads(), *self.iv_tail, int(2 * nbytes >= stream_min_bytes()))
         tensors = [*self.consts, *src, *A, *Bo]
         ptr = (ctypes.c_void_p * len(tensors))(*[t.data_ptr() for t in tensors])
         rc = self.fn(iv, self.dv, ptr)

@@ -11,6 +11,9 @@
 //
 // Plain C ABI (loaded with ctypes by torchfrac/kernels/cpu_kernel.py); no torch headers.
 #include <omp.h>
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 #include <cstdint>
 #include <cstdlib>
@@ -30,8 +33,12 @@ struct Args {
   T jmin, jg, slope0, c_j2, c_j3, inv_jmin, inv_2jmin;
   // per member [B]
   const T *b2dt, *kin, *inv_ec, *rem_c;
-  // constants [ny, nx] (free: two channels), wy [ny], wx [nx]
+  // constants: nr distinct rows [nr, nx] (free: two channels [2, nr, nx]); node row j reads row crow[j]; wy [ny],
+  // wx [nx]. A strip has 3 distinct rows (bottom, interior, top), so these reads stay in cache
   const T *free, *area, *hia, *cmass, *wy, *wx;
+  const int64_t* crow;
+  int64_t nr;
+  bool nt;  // write the next State with non-temporal stores (it does not fit in cache anyway)
   // state in, and the two output sets: u p phi force rate strain dissipated
   const T *in[7];
   T *A[7], *Bo[7];
@@ -48,12 +55,13 @@ template <typename T>
 struct Work {
   std::vector<T> mem;
   T* zero;  // a row of zeros (cell row -1 / ny-1, edge row -1 / ny-1)
-  Ring<T> ph, Phh, gwh, dgh, Pvh, ph_p[2], vh[2], u1[2], W1, sig[8], qm, phi1, Ph1, gw1, dg1, Pv1, v1[2], q1, f1[2], p1[2];
+  Ring<T> ph, Phh, gwh, dgh, Pvh, ph_p[2], vh[2], u1[2], W1, sig[8], qm, phi1, Ph1, gw1, dg1, Pv1, v1[2], q1, f1[2], p1[2],
+      rt1;
   explicit Work(int64_t nx) {
     const int64_t w = nx + 8;  // every row padded (cell rows: index 0 and nx stay zero)
     Ring<T>* all[] = {&ph, &Phh, &gwh, &dgh, &Pvh, &ph_p[0], &ph_p[1], &vh[0], &vh[1], &u1[0], &u1[1], &W1,
                       &sig[0], &sig[1], &sig[2], &sig[3], &sig[4], &sig[5], &sig[6], &sig[7], &qm, &phi1, &Ph1,
-                      &gw1, &dg1, &Pv1, &v1[0], &v1[1], &q1, &f1[0], &f1[1], &p1[0], &p1[1]};
+                      &gw1, &dg1, &Pv1, &v1[0], &v1[1], &q1, &f1[0], &f1[1], &p1[0], &p1[1], &rt1};
     const int64_t n = sizeof(all) / sizeof(all[0]);
     mem.assign((n * K + 1) * w, T(0));
     for (int64_t k = 0; k < n; ++k) {
@@ -155,6 +163,39 @@ inline T v2_mean(const T* __restrict vx0, const T* __restrict vx1, const T* __re
   return T(0.25) * (((va + vb) + vc) + vd);
 }
 
+// Copy a finished row of the next State from the ring to memory: plain stores, or, where the State does not fit in
+// the caches, non-temporal ones (no read-for-ownership of the destination: 9 words per node less memory traffic).
+// Either way the same values; band() ends with a store fence.
+template <typename T>
+inline void put_row(T* __restrict dst, const T* __restrict src, int64_t n, bool nt) {
+#if defined(__SSE2__)
+  if (nt) {
+    int64_t i = 0;
+    for (; i < n && (reinterpret_cast<uintptr_t>(dst + i) & 63) != 0; ++i) dst[i] = src[i];
+    if constexpr (sizeof(T) == 4) {
+#if defined(__AVX512F__)
+      for (; i + 16 <= n; i += 16) _mm512_stream_ps(reinterpret_cast<float*>(dst + i), _mm512_loadu_ps(reinterpret_cast<const float*>(src + i)));
+#elif defined(__AVX__)
+      for (; i + 8 <= n; i += 8) _mm256_stream_ps(reinterpret_cast<float*>(dst + i), _mm256_loadu_ps(reinterpret_cast<const float*>(src + i)));
+#else
+      for (; i + 4 <= n; i += 4) _mm_stream_ps(reinterpret_cast<float*>(dst + i), _mm_loadu_ps(reinterpret_cast<const float*>(src + i)));
+#endif
+    } else {
+#if defined(__AVX512F__)
+      for (; i + 8 <= n; i += 8) _mm512_stream_pd(reinterpret_cast<double*>(dst + i), _mm512_loadu_pd(reinterpret_cast<const double*>(src + i)));
+#elif defined(__AVX__)
+      for (; i + 4 <= n; i += 4) _mm256_stream_pd(reinterpret_cast<double*>(dst + i), _mm256_loadu_pd(reinterpret_cast<const double*>(src + i)));
+#else
+      for (; i + 2 <= n; i += 2) _mm_stream_pd(reinterpret_cast<double*>(dst + i), _mm_loadu_pd(reinterpret_cast<const double*>(src + i)));
+#endif
+    }
+    for (; i < n; ++i) dst[i] = src[i];
+    return;
+  }
+#endif
+  std::memcpy(dst, src, n * sizeof(T));
+}
+
 // Weighted horizontal edge differences of a node row into e[1..nx-1] (e[0], e[nx] stay zero)
 template <typename T>
 inline void row_edges(const T* __restrict o, T* __restrict e, T wy, int64_t nx) {
@@ -183,6 +224,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
   const T lap_s = a.lap_s, void_c = a.void_c, neg_dx = a.neg_dx, inv = a.inv_dx;
   const Law<T> law{a.jmin, a.jg, a.slope0, a.c_j2, a.c_j3, a.inv_jmin, a.inv_2jmin};
   const T* __restrict wxv = a.wx;
+  const bool nt = a.nt;
   const T* zero = w.zero;
   // rows each stage computes (lo inclusive, hi exclusive), from the stencil cone of the own rows
   static constexpr int LAG[9] = {0, 1, 1, 2, 2, 3, 3, 4, 4};
@@ -217,7 +259,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
     if (j >= lo[2] && j < hi[2]) {
       const T* __restrict gh = cell(w.gwh, j);
       const T* __restrict gl = cell(w.gwh, j - 1);
-      const T* __restrict cm = a.cmass + j * nx;
+      const T* __restrict cm = a.cmass + a.crow[j] * nx;
       const bool own = j >= r0 && j < r1;
       const T* __restrict px = p + j * nx;
       const T* __restrict py = p + nn + j * nx;
@@ -243,8 +285,8 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         u1y[i] = uy[i] + dt * ay;
       }
       if (own) {
-        std::memcpy(uo + j * nx, u1x, nx * sizeof(T));
-        std::memcpy(uo + nn + j * nx, u1y, nx * sizeof(T));
+        put_row(uo + j * nx, u1x, nx, nt);
+        put_row(uo + nn + j * nx, u1y, nx, nt);
       }
     }
     // S3 c_strain: W(u') and the eight edge stresses (four triangles), phi drive at the midpoint
@@ -296,7 +338,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         }
         q[i] = dg[i] * qq;
       }
-      if (j >= r0 && j < r1) std::memcpy(Wo + j * (nx - 1), Wr, (nx - 1) * sizeof(T));
+      if (j >= r0 && j < r1) put_row(Wo + j * (nx - 1), Wr, nx - 1, nt);
     }
     // S4 n_phi: phi' = max(phi + dt min(R*, 0), theta phi); horizontal edge differences of phi'
     j = r - LAG[4];
@@ -307,7 +349,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict evl = cell(w.Pvh, j - 1);
       const T* __restrict qh = cell(w.qm, j);
       const T* __restrict ql = cell(w.qm, j - 1);
-      const T* __restrict hia = a.hia + j * nx;
+      const T* __restrict hia = a.hia + a.crow[j] * nx;
       T* __restrict o = w.phi1.row(j);
       T* __restrict e = w.Ph1.row(j);
       SIMD for (int64_t i = 0; i < nx; ++i) {
@@ -316,7 +358,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         o[i] = maxi(f[i] + dt * min0(rr), keep * f[i]);
       }
       row_edges(o, e, a.wy[j], nx);
-      if (j >= r0 && j < r1) std::memcpy(phio + j * nx, o, nx * sizeof(T));
+      if (j >= r0 && j < r1) put_row(phio + j * nx, o, nx, nt);
     }
     // S5 c_phi: g + eta, g' of the cell mean of phi'; vertical edge differences
     j = r - LAG[5];
@@ -333,10 +375,10 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         sh[k] = cell(w.sig[k], j);
         sl[k] = cell(w.sig[k], j - 1);
       }
-      const T* __restrict fx = a.free + j * nx;
-      const T* __restrict fy = a.free + nn + j * nx;
-      const T* __restrict ar = a.area + j * nx;
-      const T* __restrict cm = a.cmass + j * nx;
+      const T* __restrict fx = a.free + a.crow[j] * nx;
+      const T* __restrict fy = a.free + (a.nr + a.crow[j]) * nx;
+      const T* __restrict ar = a.area + a.crow[j] * nx;
+      const T* __restrict cm = a.cmass + a.crow[j] * nx;
       const T* __restrict phx = w.ph_p[0].row(j);
       const T* __restrict phy = w.ph_p[1].row(j);
       T* __restrict vx = w.v1[0].row(j);
@@ -380,8 +422,8 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       if (own) {
         sr += static_cast<double>(rem);
         for (int c = 0; c < 2; ++c) {
-          std::memcpy(fo + c * nn + j * nx, w.f1[c].row(j), nx * sizeof(T));
-          std::memcpy(po + c * nn + j * nx, w.p1[c].row(j), nx * sizeof(T));
+          put_row(fo + c * nn + j * nx, w.f1[c].row(j), nx, nt);
+          put_row(po + c * nn + j * nx, w.p1[c].row(j), nx, nt);
         }
       }
     }
@@ -413,9 +455,9 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict evl = cell(w.Pv1, j - 1);
       const T* __restrict qh = cell(w.q1, j);
       const T* __restrict ql = cell(w.q1, j - 1);
-      const T* __restrict hia = a.hia + j * nx;
-      const T* __restrict ar = a.area + j * nx;
-      T* __restrict o = ro + j * nx;
+      const T* __restrict hia = a.hia + a.crow[j] * nx;
+      const T* __restrict ar = a.area + a.crow[j] * nx;
+      T* __restrict o = nt ? w.rt1.row(j) : ro + j * nx;
       T d = T(0);
       _Pragma("omp simd reduction(+ : d)") for (int64_t i = 0; i < nx; ++i) {
         T lap = ((eh[i + 1] - eh[i]) + (ev[i] - evl[i])) * lap_s;  // eh[0], eh[nx] stay zero
@@ -423,9 +465,13 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         T dp = f1[i] - f[i];
         d += (ar[i] * dp) * dp;
       }
+      if (nt) put_row(ro + j * nx, o, nx, true);
       sd += static_cast<double>(d);
     }
   }
+#if defined(__SSE2__)
+  if (nt) _mm_sfence();  // the streamed rows are visible before the caller or the other threads read them
+#endif
   sum_d += sd;
   sum_r += sr;
 }
@@ -501,7 +547,9 @@ int dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   a.n_steps = iv[3];
   a.threads = iv[4];
   const bool deg = iv[5] != 0, quench = iv[6] != 0, neo = iv[7] != 0;
-  if (a.ny < 2 || a.nx < 2 || a.B < 1 || a.n_steps < 0) return 1;
+  a.nr = iv[8];
+  a.nt = iv[9] != 0;
+  if (a.ny < 2 || a.nx < 2 || a.B < 1 || a.n_steps < 0 || a.nr < 1 || a.nr > a.ny) return 1;
   T* f[] = {&a.dt,     &a.inv_dx, &a.eta,    &a.keep, &a.keep_h, &a.half_dt, &a.dx2,
             &a.lap_s,  &a.void_c, &a.diss_c, &a.neg_dx, &a.jmin, &a.jg, &a.slope0, &a.c_j2, &a.c_j3};
   for (int k = 0; k < 16; ++k) *f[k] = static_cast<T>(dv[k]);
@@ -519,6 +567,9 @@ int dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   a.cmass = static_cast<const T*>(ptr[k++]);
   a.wy = static_cast<const T*>(ptr[k++]);
   a.wx = static_cast<const T*>(ptr[k++]);
+  a.crow = static_cast<const int64_t*>(ptr[k++]);
+  for (int64_t j = 0; j < a.ny; ++j)
+    if (a.crow[j] < 0 || a.crow[j] >= a.nr) return 3;
   for (int m = 0; m < 7; ++m) a.in[m] = static_cast<const T*>(ptr[k++]);
   for (int m = 0; m < 7; ++m) a.A[m] = static_cast<T*>(ptr[k++]);
   for (int m = 0; m < 7; ++m) a.Bo[m] = static_cast<T*>(ptr[k++]);
@@ -756,7 +807,7 @@ int phase_flow_dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
 }  // namespace
 
 extern "C" {
-int torchfrac_fused_abi() { return 3; }
+int torchfrac_fused_abi() { return 4; }
 int torchfrac_fused_f32(const int64_t* iv, const double* dv, void* const* ptr) { return dispatch<float>(iv, dv, ptr); }
 int torchfrac_fused_f64(const int64_t* iv, const double* dv, void* const* ptr) { return dispatch<double>(iv, dv, ptr); }
 int torchfrac_elastic_f32(const int64_t* iv, const double* dv, void* const* ptr) {
