@@ -58,17 +58,27 @@ struct Work {
   Ring<T> ph, Phh, gwh, dgh, Pvh, ph_p[2], vh[2], u1[2], W1, sig[8], qm, phi1, Ph1, gw1, dg1, Pv1, v1[2], q1, f1[2], p1[2],
       rt1;
   explicit Work(int64_t nx) {
-    const int64_t w = nx + 8;  // every row padded (cell rows: index 0 and nx stay zero)
+    // every row padded to whole cache lines (cell rows: index 0 and nx stay zero); node rows start on a line,
+    // cell rows one element before one, so that cell 0 (index 1) does: the vector loads and stores of the row
+    // loops are aligned where they read and write index i
+    constexpr int64_t L = 64 / sizeof(T);
+    const int64_t w = (nx + 8 + L - 1) / L * L;
     Ring<T>* all[] = {&ph, &Phh, &gwh, &dgh, &Pvh, &ph_p[0], &ph_p[1], &vh[0], &vh[1], &u1[0], &u1[1], &W1,
                       &sig[0], &sig[1], &sig[2], &sig[3], &sig[4], &sig[5], &sig[6], &sig[7], &qm, &phi1, &Ph1,
                       &gw1, &dg1, &Pv1, &v1[0], &v1[1], &q1, &f1[0], &f1[1], &p1[0], &p1[1], &rt1};
+    const Ring<T>* cells[] = {&gwh, &dgh, &W1, &sig[0], &sig[1], &sig[2], &sig[3], &sig[4], &sig[5], &sig[6],
+                              &sig[7], &qm, &gw1, &dg1, &q1};
     const int64_t n = sizeof(all) / sizeof(all[0]);
-    mem.assign((n * K + 1) * w, T(0));
+    mem.assign((n * K + 1) * w + 2 * L, T(0));
+    T* first = mem.data() + L;  // one line in front: a cell ring's index -1 of row 0
+    first += (L - (reinterpret_cast<uintptr_t>(first) / sizeof(T)) % L) % L;
     for (int64_t k = 0; k < n; ++k) {
-      all[k]->base = mem.data() + k * K * w;
+      bool cell = false;
+      for (const Ring<T>* c : cells) cell = cell || c == all[k];
+      all[k]->base = first + k * K * w - (cell ? 1 : 0);
       all[k]->stride = w;
     }
-    zero = mem.data() + n * K * w;
+    zero = first + n * K * w;
   }
 };
 
