@@ -15,16 +15,66 @@
 #include <immintrin.h>
 #endif
 
+#include <atomic>
+#include <climits>
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <vector>
+#if defined(__linux__)
+#include <linux/futex.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
 
 namespace {
 
 #define SIMD _Pragma("omp simd")
 
 constexpr int K = 4;  // rows per ring (every field is read at most 3 sweep indices after it is written)
+
+// The band mode's barrier once per step: spin a few microseconds, then sleep in the kernel (futex) until the last
+// thread arrives. An OpenMP barrier spins for much longer (GOMP_SPINCOUNT); where the two vCPUs of a VM share
+// one physical core's time, the spinning thread takes that time from the one it waits for (docs/performance.md).
+class StepBarrier {
+ public:
+  explicit StepBarrier(int n) : n_(n) {}
+  void wait() {
+    const int g = gen_.load(std::memory_order_acquire);
+    if (count_.fetch_add(1, std::memory_order_acq_rel) == n_ - 1) {
+      count_.store(0, std::memory_order_relaxed);
+      gen_.fetch_add(1, std::memory_order_release);
+#if defined(__linux__)
+      if (sleepers_.load(std::memory_order_seq_cst) > 0)
+        syscall(SYS_futex, reinterpret_cast<int*>(&gen_), FUTEX_WAKE_PRIVATE, INT_MAX, nullptr, nullptr, 0);
+#endif
+      return;
+    }
+    for (int k = 0; k < SPIN; ++k) {
+      if (gen_.load(std::memory_order_acquire) != g) return;
+#if defined(__SSE2__)
+      _mm_pause();
+#endif
+    }
+#if defined(__linux__)
+    sleepers_.fetch_add(1, std::memory_order_seq_cst);
+    while (gen_.load(std::memory_order_seq_cst) == g)
+      syscall(SYS_futex, reinterpret_cast<int*>(&gen_), FUTEX_WAIT_PRIVATE, g, nullptr, nullptr, 0);
+    sleepers_.fetch_sub(1, std::memory_order_relaxed);
+#else
+    while (gen_.load(std::memory_order_acquire) == g) {
+    }
+#endif
+  }
+
+ private:
+  static constexpr int SPIN = 2000;  // pause instructions: about 10-40 us
+  const int n_;
+  alignas(64) std::atomic<int> count_{0};
+  alignas(64) std::atomic<int> gen_{0};
+  std::atomic<int> sleepers_{0};
+};
+static_assert(sizeof(std::atomic<int>) == sizeof(int), "futex on std::atomic<int>");
 
 template <typename T>
 struct Args {
@@ -502,6 +552,7 @@ void run(const Args<T>& a) {
     src = s == 0 ? a.in : ((s % 2 == 1) ? a.A : a.Bo);
   };
   std::vector<double> part(2 * 2 * want, 0.0);
+  StepBarrier* bar = nullptr;
 #pragma omp parallel num_threads(want)
   {
     // the work is split by the team the runtime actually gave (it may give fewer threads than asked)
@@ -521,6 +572,8 @@ void run(const Args<T>& a) {
       }
     } else {  // every member in row bands of at least 8 rows, one barrier per step
       const int64_t nb = nt < ny / 8 ? nt : (ny / 8 < 1 ? 1 : ny / 8);
+#pragma omp single
+      bar = new StepBarrier(static_cast<int>(nt));  // the implicit barrier of single publishes it
       const int64_t r0 = t < nb ? ny * t / nb : 0, r1 = t < nb ? ny * (t + 1) / nb : 0;
       for (int64_t b = 0; b < B; ++b) {
         for (int64_t s = 0; s < n; ++s) {
@@ -533,7 +586,7 @@ void run(const Args<T>& a) {
           pp[2 * t] = 0.0;
           pp[2 * t + 1] = 0.0;
           if (r1 > r0) band<T, DEG, QUENCH, NEO>(a, w, b, r0, r1, src, dst, pp[2 * t], pp[2 * t + 1]);
-#pragma omp barrier
+          bar->wait();
           if (t == 0) {
             double sd = 0.0, sr = 0.0;
             for (int64_t k = 0; k < nb; ++k) {
@@ -546,6 +599,7 @@ void run(const Args<T>& a) {
       }
     }
   }
+  delete bar;
 }
 
 template <typename T>
