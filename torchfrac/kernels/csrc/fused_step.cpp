@@ -105,7 +105,7 @@ template <typename T>
 struct Work {
   std::vector<T> mem;
   T* zero;  // a row of zeros (cell row -1 / ny-1, edge row -1 / ny-1)
-  Ring<T> ph, Phh, gwh, dgh, Pvh, ph_p[2], vh[2], u1[2], W1, sig[8], qm, phi1, Ph1, gw1, dg1, Pv1, v1[2], q1, f1[2], p1[2],
+  Ring<T> ph, Phh, gwh, dgh, Pvh, ph_p[2], vvh, u1[2], W1, sig[8], qm, phi1, Ph1, gw1, dg1, Pv1, vv1, q1, f1[2], p1[2],
       rt1;
   explicit Work(int64_t nx) {
     // every row padded to whole cache lines (cell rows: index 0 and nx stay zero); node rows start on a line,
@@ -113,9 +113,9 @@ struct Work {
     // loops are aligned where they read and write index i
     constexpr int64_t L = 64 / sizeof(T);
     const int64_t w = (nx + 8 + L - 1) / L * L;
-    Ring<T>* all[] = {&ph, &Phh, &gwh, &dgh, &Pvh, &ph_p[0], &ph_p[1], &vh[0], &vh[1], &u1[0], &u1[1], &W1,
+    Ring<T>* all[] = {&ph, &Phh, &gwh, &dgh, &Pvh, &ph_p[0], &ph_p[1], &vvh, &u1[0], &u1[1], &W1,
                       &sig[0], &sig[1], &sig[2], &sig[3], &sig[4], &sig[5], &sig[6], &sig[7], &qm, &phi1, &Ph1,
-                      &gw1, &dg1, &Pv1, &v1[0], &v1[1], &q1, &f1[0], &f1[1], &p1[0], &p1[1], &rt1};
+                      &gw1, &dg1, &Pv1, &vv1, &q1, &f1[0], &f1[1], &p1[0], &p1[1], &rt1};
     const Ring<T>* cells[] = {&gwh, &dgh, &W1, &sig[0], &sig[1], &sig[2], &sig[3], &sig[4], &sig[5], &sig[6],
                               &sig[7], &qm, &gw1, &dg1, &q1};
     const int64_t n = sizeof(all) / sizeof(all[0]);
@@ -214,13 +214,11 @@ inline void phase_cells(const T* __restrict A0, const T* __restrict A1, T* __res
   SIMD for (int64_t i = 0; i < nx; ++i) pv[i] = wx[i] * (A1[i] - A0[i]);
 }
 
-// Cell mean of |v|^2 over the four corners of cell i between node rows 0 and 1 (the kinetic term, f = g)
+// Cell mean of |v|^2 over the four corners of cell i between node rows 0 and 1 (the kinetic term, f = g), from
+// the nodes' |v|^2 (vx^2 + vy^2, computed once per node by the stage that computes v)
 template <typename T>
-inline T v2_mean(const T* __restrict vx0, const T* __restrict vx1, const T* __restrict vy0,
-                 const T* __restrict vy1, int64_t i) {
-  T va = vx0[i] * vx0[i] + vy0[i] * vy0[i], vb = vx0[i + 1] * vx0[i + 1] + vy0[i + 1] * vy0[i + 1];
-  T vc = vx1[i] * vx1[i] + vy1[i] * vy1[i], vd = vx1[i + 1] * vx1[i + 1] + vy1[i + 1] * vy1[i + 1];
-  return T(0.25) * (((va + vb) + vc) + vd);
+inline T v2_mean(const T* __restrict vv0, const T* __restrict vv1, int64_t i) {
+  return T(0.25) * (((vv0[i] + vv0[i + 1]) + vv1[i]) + vv1[i + 1]);
 }
 
 // Copy a finished row of the next State from the ring to memory: plain stores, or, where the State does not fit in
@@ -329,8 +327,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict uy = u + nn + j * nx;
       T* __restrict phx = w.ph_p[0].row(j);
       T* __restrict phy = w.ph_p[1].row(j);
-      T* __restrict vx = w.vh[0].row(j);
-      T* __restrict vy = w.vh[1].row(j);
+      T* __restrict vv = w.vvh.row(j);
       T* __restrict u1x = w.u1[0].row(j);
       T* __restrict u1y = w.u1[1].row(j);
       SIMD for (int64_t i = 0; i < nx; ++i) {
@@ -339,8 +336,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         const T ax = hx / M, ay = hy / M;
         phx[i] = hx;
         phy[i] = hy;
-        vx[i] = ax;
-        vy[i] = ay;
+        if constexpr (DEG) vv[i] = ax * ax + ay * ay;
         u1x[i] = ux[i] + dt * ax;
         u1y[i] = uy[i] + dt * ay;
       }
@@ -356,10 +352,8 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict x1 = w.u1[0].row(j + 1);
       const T* __restrict y0 = w.u1[1].row(j);
       const T* __restrict y1 = w.u1[1].row(j + 1);
-      const T* __restrict vx0 = w.vh[0].row(j);
-      const T* __restrict vx1 = w.vh[0].row(j + 1);
-      const T* __restrict vy0 = w.vh[1].row(j);
-      const T* __restrict vy1 = w.vh[1].row(j + 1);
+      const T* __restrict vv0 = w.vvh.row(j);
+      const T* __restrict vv1 = w.vvh.row(j + 1);
       const T* __restrict st = strain + j * (nx - 1);
       const T* __restrict dg = w.dgh.row(j) + 1;
       T* __restrict Wr = w.W1.row(j) + 1;
@@ -394,7 +388,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         s7[i] = T(0.25) * (b22 + d22);
         T qq = (T(0.5) * (st[i] + W)) * inv_ec - T(1);
         if constexpr (DEG) {
-          qq = qq - kin * v2_mean(vx0, vx1, vy0, vy1, i);
+          qq = qq - kin * v2_mean(vv0, vv1, i);
         }
         q[i] = dg[i] * qq;
       }
@@ -441,8 +435,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict cm = a.cmass + a.crow[j] * nx;
       const T* __restrict phx = w.ph_p[0].row(j);
       const T* __restrict phy = w.ph_p[1].row(j);
-      T* __restrict vx = w.v1[0].row(j);
-      T* __restrict vy = w.v1[1].row(j);
+      T* __restrict vv = w.vv1.row(j);
       const bool own = j >= r0 && j < r1;
       T* __restrict fox = w.f1[0].row(j);
       T* __restrict foy = w.f1[1].row(j);
@@ -472,8 +465,10 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
           p1x = p1x * kp;
           p1y = p1y * kp;
         }
-        vx[i] = p1x / M;
-        vy[i] = p1y / M;
+        if constexpr (DEG) {
+          const T vx = p1x / M, vy = p1y / M;
+          vv[i] = vx * vx + vy * vy;
+        }
         fox[i] = f1x;
         foy[i] = f1y;
         pox[i] = p1x;
@@ -490,17 +485,15 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
     // S7 c_drive: phi drive g' (W'/(e_c/mu) - 1 - |v'|^2 / (2 (e_c/mu) beta^2)) at the new state
     j = r - LAG[7];
     if (j >= lo[7] && j < hi[7]) {
-      const T* __restrict vx0 = w.v1[0].row(j);
-      const T* __restrict vx1 = w.v1[0].row(j + 1);
-      const T* __restrict vy0 = w.v1[1].row(j);
-      const T* __restrict vy1 = w.v1[1].row(j + 1);
+      const T* __restrict vv0 = w.vv1.row(j);
+      const T* __restrict vv1 = w.vv1.row(j + 1);
       const T* __restrict Wr = w.W1.row(j) + 1;
       const T* __restrict dg = w.dg1.row(j) + 1;
       T* __restrict q = w.q1.row(j) + 1;
       SIMD for (int64_t i = 0; i < nx - 1; ++i) {
         T qq = Wr[i] * inv_ec - T(1);
         if constexpr (DEG) {
-          qq = qq - kin * v2_mean(vx0, vx1, vy0, vy1, i);
+          qq = qq - kin * v2_mean(vv0, vv1, i);
         }
         q[i] = dg[i] * qq;
       }
