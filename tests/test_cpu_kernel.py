@@ -179,6 +179,29 @@ def test_streamed_stores_write_the_same_state(monkeypatch, threads):
                 assert torch.equal(getattr(plain, k), getattr(streamed, k)), (dtype, n_threads, k)
 
 
+@pytest.mark.parametrize("cols", [1, 5, 13])
+def test_column_tiles_match_one_tile_and_eager(cols, monkeypatch, threads):
+    """Column tiles (cpu_kernel.TILE_COLUMNS; 4 halo columns recomputed on either side, the tile edge treated as a
+    free edge in the halo): the same fields as one tile to round-off (a column's place in the vector loops moves
+    with the tiling: main loop or epilogue), bit for bit across thread counts and plain or streamed stores; whole
+    members (B = 3 on 1 and 3 threads) and row bands (2 threads); all match step_fn."""
+    m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], relax_u=False)
+    ref = _eager(m, s, 25)
+    one = cpu_kernel.FusedAdvance(m, DT)(s, 25)
+    assert m.grid.nx > 3 * cols
+    monkeypatch.setattr(cpu_kernel, "TILE_COLUMNS", cols)
+    first = None
+    for n_threads, stream in ((1, False), (2, True), (3, False)):
+        threads(n_threads)
+        monkeypatch.setattr(cpu_kernel, "STREAM_MIN_BYTES", 0 if stream else 2**62)
+        out = cpu_kernel.FusedAdvance(m, DT)(s, 25)
+        assert _rel(out, one) < 1e-13 and _rel(out, ref) < 1e-11
+        first = first or out
+        for k in ("u", "p", "phi", "force", "rate", "strain"):
+            assert torch.equal(getattr(out, k), getattr(first, k)), (n_threads, k)
+        torch.testing.assert_close(out.dissipated, first.dissipated, rtol=1e-13, atol=0)
+
+
 def test_irregular_constant_rows_match_eager():
     """Held nodes scattered over interior rows and a locally changed area: the kernel reads its per-node constants
     as distinct rows (cpu_kernel.FusedAdvance), and every row still gets its own."""

@@ -260,6 +260,13 @@ def stream_min_bytes() -> int:
     return _llc_bytes() if STREAM_MIN_BYTES is None else STREAM_MIN_BYTES
 
 
+TILE_COLUMNS: int | None = None
+"""Own columns per column tile of the fused step (None: the kernel's default, 1536 in float32, so that the rings
+of one tile stay in L2, and no tiles in float64; docs/performance.md). The sweep runs tile by tile, each with 4
+recomputed halo columns on either side. Another tiling gives the same fields to round-off (a column's place in
+the vector loops moves); tests set small tiles to cover the tile edges."""
+
+
 class FusedAdvance:
     """``advance(state, n_steps) -> State`` on the fused CPU kernel, for one model and dt.
 
@@ -319,8 +326,9 @@ class FusedAdvance:
         if n == 1:
             Bo = A
         nbytes = sum(x.numel() * x.element_size() for x in src)
-        iv = (ctypes.c_int64 * 10)(src[0].shape[0], self.model.grid.ny, self.model.grid.nx, n,
-                                   torch.get_num_threads(), *self.iv_tail, int(2 * nbytes >= stream_min_bytes()))
+        iv = (ctypes.c_int64 * 11)(src[0].shape[0], self.model.grid.ny, self.model.grid.nx, n,
+                                   torch.get_num_threads(), *self.iv_tail, int(2 * nbytes >= stream_min_bytes()),
+                                   int(TILE_COLUMNS or 0))
         tensors = [*self.consts, *src, *A, *Bo]
         ptr = (ctypes.c_void_p * len(tensors))(*[t.data_ptr() for t in tensors])
         rc = self.fn(iv, self.dv, ptr)

@@ -89,6 +89,7 @@ struct Args {
   const int64_t* crow;
   int64_t nr;
   bool nt;  // write the next State with non-temporal stores (it does not fit in cache anyway)
+  int64_t tile_cols;  // own columns per column tile (0: make_tiles' default)
   // state in, and the two output sets: u p phi force rate strain dissipated
   const T *in[7];
   T *A[7], *Bo[7];
@@ -107,6 +108,15 @@ struct Work {
   T* zero;  // a row of zeros (cell row -1 / ny-1, edge row -1 / ny-1)
   Ring<T> ph, Phh, gwh, dgh, Pvh, ph_p[2], vvh, u1[2], W1, sig[8], qm, phi1, Ph1, gw1, dg1, Pv1, vv1, q1, f1[2], p1[2],
       rt1;
+  static constexpr int NR = 32;
+  Ring<T>* rings[NR];
+  int64_t width = 0;
+  // zero every ring row from index m on (the zero boundary of a tile of m columns after a wider one)
+  void clear_from(int64_t m) {
+    if (m >= width) return;
+    for (Ring<T>* R : rings)
+      for (int64_t k = 0; k < K; ++k) std::memset(R->row(k) + m, 0, (width - m) * sizeof(T));
+  }
   explicit Work(int64_t nx) {
     // every row padded to whole cache lines (cell rows: index 0 and nx stay zero); node rows start on a line,
     // cell rows one element before one, so that cell 0 (index 1) does: the vector loads and stores of the row
@@ -119,6 +129,9 @@ struct Work {
     const Ring<T>* cells[] = {&gwh, &dgh, &W1, &sig[0], &sig[1], &sig[2], &sig[3], &sig[4], &sig[5], &sig[6],
                               &sig[7], &qm, &gw1, &dg1, &q1};
     const int64_t n = sizeof(all) / sizeof(all[0]);
+    static_assert(sizeof(all) / sizeof(all[0]) == NR, "ring count");
+    for (int64_t k = 0; k < n; ++k) rings[k] = all[k];
+    width = w;
     mem.assign((n * K + 1) * w + 2 * L, T(0));
     T* first = mem.data() + L;  // one line in front: a cell ring's index -1 of row 0
     first += (L - (reinterpret_cast<uintptr_t>(first) / sizeof(T)) % L) % L;
@@ -260,28 +273,62 @@ inline void row_edges(const T* __restrict o, T* __restrict e, T wy, int64_t nx) 
   SIMD for (int64_t i = 1; i < nx; ++i) e[i] = wy * (o[i] - o[i - 1]);
 }
 
-// One member, node rows [r0, r1) of the final stage (own rows), one step: src -> dst.
+// A column tile of a member: own node columns [o0, o1), computed columns [c0, c0 + m) (own + halo)
+struct Tile {
+  int64_t o0, o1, c0, m;
+};
+
+// Column tiles of at most `cols` own columns, near-equal, with 4 halo columns inside the grid on either side.
+// Default (cols 0): in float32 1536 columns, so that the rings of a tile (~800 KB) stay in L2 (1430 x 4286: 3
+// tiles, 12 % faster on 2 threads of the 2-core VM); float64 untiled (tiles of 768 or 1536 columns were 8-16 %
+// slower there: shorter vector rows, and at 1536 the rings do not fit in L2 anyway). The tiles depend only on
+// nx, the dtype and `cols`, never on the thread count.
+template <typename T>
+std::vector<Tile> make_tiles(int64_t nx, int64_t cols) {
+  if (cols <= 0) cols = sizeof(T) == 4 ? 1536 : nx;
+  int64_t n = (nx + cols - 1) / cols;
+  n = n < 1 ? 1 : (n > nx ? nx : n);
+  std::vector<Tile> out;
+  for (int64_t k = 0; k < n; ++k) {
+    const int64_t o0 = nx * k / n, o1 = nx * (k + 1) / n;
+    const int64_t c0 = o0 - 4 < 0 ? 0 : o0 - 4, c1 = o1 + 4 > nx ? nx : o1 + 4;
+    out.push_back(Tile{o0, o1, c0, c1 - c0});
+  }
+  return out;
+}
+
+// One member, node rows [r0, r1) and columns tl.o0 .. tl.o1 of the final stage (own nodes), one step: src -> dst.
+// The rows run on columns tl.c0 .. tl.c0 + tl.m: the own columns and up to 4 halo columns on either side (the
+// stencil depth, as for rows), local index i = global column - tl.c0. A tile edge inside the grid is treated as
+// a free edge, which makes the 4 outer columns wrong; they are not written.
 template <typename T, bool DEG, bool QUENCH, bool NEO>
-void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const T* const* src, T* const* dst,
-          double& sum_d, double& sum_r) {
+void band(const Args<T>& a, Work<T>& w, const Tile& tl, int64_t b, int64_t r0, int64_t r1, const T* const* src,
+          T* const* dst, double& sum_d, double& sum_r) {
   const int64_t ny = a.ny, nx = a.nx, nn = ny * nx, nc = (ny - 1) * (nx - 1);
-  const T* u = src[0] + b * 2 * nn;
-  const T* p = src[1] + b * 2 * nn;
-  const T* phi = src[2] + b * nn;
-  const T* force = src[3] + b * 2 * nn;
-  const T* rate = src[4] + b * nn;
-  const T* strain = src[5] + b * nc;
-  T* uo = dst[0] + b * 2 * nn;
-  T* po = dst[1] + b * 2 * nn;
-  T* phio = dst[2] + b * nn;
-  T* fo = dst[3] + b * 2 * nn;
-  T* ro = dst[4] + b * nn;
-  T* Wo = dst[5] + b * nc;
+  const int64_t m = tl.m, c0 = tl.c0, io0 = tl.o0 - c0, no = tl.o1 - tl.o0;
+  const int64_t io1 = io0 + no, nco = (tl.o1 < nx - 1 ? tl.o1 : nx - 1) - tl.o0;  // own nodes, own cells
+  // inputs at local column 0 of the tile, outputs at its first own column
+  const T* u = src[0] + b * 2 * nn + c0;
+  const T* p = src[1] + b * 2 * nn + c0;
+  const T* phi = src[2] + b * nn + c0;
+  const T* force = src[3] + b * 2 * nn + c0;
+  const T* rate = src[4] + b * nn + c0;
+  const T* strain = src[5] + b * nc + c0;
+  T* uo = dst[0] + b * 2 * nn + tl.o0;
+  T* po = dst[1] + b * 2 * nn + tl.o0;
+  T* phio = dst[2] + b * nn + tl.o0;
+  T* fo = dst[3] + b * 2 * nn + tl.o0;
+  T* ro = dst[4] + b * nn + tl.o0;
+  T* Wo = dst[5] + b * nc + tl.o0;
+  const T* cfree = a.free + c0;
+  const T* carea = a.area + c0;
+  const T* chia = a.hia + c0;
+  const T* ccm = a.cmass + c0;
   const T b2dt = a.b2dt[b], kin = a.kin[b], inv_ec = a.inv_ec[b];
   const T dt = a.dt, eta = a.eta, keep = a.keep, keep_h = a.keep_h, half_dt = a.half_dt, dx2 = a.dx2;
   const T lap_s = a.lap_s, void_c = a.void_c, neg_dx = a.neg_dx, inv = a.inv_dx;
   const Law<T> law{a.jmin, a.jg, a.slope0, a.c_j2, a.c_j3, a.inv_jmin, a.inv_2jmin};
-  const T* __restrict wxv = a.wx;
+  const T* __restrict wxv = a.wx + c0;
   const bool nt = a.nt;
   const T* zero = w.zero;
   // rows each stage computes (lo inclusive, hi exclusive), from the stencil cone of the own rows
@@ -295,6 +342,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
     hi[s] = r1 + HHI[s] > top ? top : r1 + HHI[s];
   }
   auto cell = [&](const Ring<T>& R, int64_t j) -> const T* { return (j < 0 || j >= ny - 1) ? zero : R.row(j); };
+  w.clear_from(m);  // ring entries past this tile's width (a wider tile's values) read as zero
   double sd = 0.0, sr = 0.0;
   for (int64_t r = r0 - 4; r < r1 + 4; ++r) {
     int64_t j;
@@ -305,19 +353,19 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict rt = rate + j * nx;
       T* __restrict o = w.ph.row(j);
       T* __restrict e = w.Phh.row(j);
-      SIMD for (int64_t i = 0; i < nx; ++i) o[i] = maxi(f[i] + half_dt * min0(rt[i]), keep_h * f[i]);
-      row_edges(o, e, a.wy[j], nx);
+      SIMD for (int64_t i = 0; i < m; ++i) o[i] = maxi(f[i] + half_dt * min0(rt[i]), keep_h * f[i]);
+      row_edges(o, e, a.wy[j], m);
     }
     // S1 c_phi_half: g + eta, g' of the cell mean of phi*; vertical edge differences
     j = r - LAG[1];
     if (j >= lo[1] && j < hi[1]) phase_cells(w.ph.row(j), w.ph.row(j + 1), w.gwh.row(j) + 1, w.dgh.row(j) + 1,
-                                             w.Pvh.row(j), wxv, eta, nx);
+                                             w.Pvh.row(j), wxv, eta, m);
     // S2 n_drift: p* = p + dt/2 beta^2 F, v* = p*/M(phi*), u' = u + dt v*
     j = r - LAG[2];
     if (j >= lo[2] && j < hi[2]) {
       const T* __restrict gh = cell(w.gwh, j);
       const T* __restrict gl = cell(w.gwh, j - 1);
-      const T* __restrict cm = a.cmass + a.crow[j] * nx;
+      const T* __restrict cm = ccm + a.crow[j] * nx;
       const bool own = j >= r0 && j < r1;
       const T* __restrict px = p + j * nx;
       const T* __restrict py = p + nn + j * nx;
@@ -330,7 +378,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       T* __restrict vv = w.vvh.row(j);
       T* __restrict u1x = w.u1[0].row(j);
       T* __restrict u1y = w.u1[1].row(j);
-      SIMD for (int64_t i = 0; i < nx; ++i) {
+      SIMD for (int64_t i = 0; i < m; ++i) {
         const T M = DEG ? dx2 * avgT(gh, gl, i) : cm[i];
         const T hx = px[i] + b2dt * fx[i], hy = py[i] + b2dt * fy[i];
         const T ax = hx / M, ay = hy / M;
@@ -341,8 +389,8 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         u1y[i] = uy[i] + dt * ay;
       }
       if (own) {
-        put_row(uo + j * nx, u1x, nx, nt);
-        put_row(uo + nn + j * nx, u1y, nx, nt);
+        put_row(uo + j * nx, u1x + io0, no, nt);
+        put_row(uo + nn + j * nx, u1y + io0, no, nt);
       }
     }
     // S3 c_strain: W(u') and the eight edge stresses (four triangles), phi drive at the midpoint
@@ -366,7 +414,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       T* __restrict s5 = w.sig[5].row(j) + 1;
       T* __restrict s6 = w.sig[6].row(j) + 1;
       T* __restrict s7 = w.sig[7].row(j) + 1;
-      SIMD for (int64_t i = 0; i < nx - 1; ++i) {
+      SIMD for (int64_t i = 0; i < m - 1; ++i) {
         T xb = (x0[i + 1] - x0[i]) * inv, xt = (x1[i + 1] - x1[i]) * inv;
         T xl = (x1[i] - x0[i]) * inv, xr = (x1[i + 1] - x0[i + 1]) * inv;
         T yb = (y0[i + 1] - y0[i]) * inv, yt = (y1[i + 1] - y1[i]) * inv;
@@ -392,7 +440,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         }
         q[i] = dg[i] * qq;
       }
-      if (j >= r0 && j < r1) put_row(Wo + j * (nx - 1), Wr, nx - 1, nt);
+      if (j >= r0 && j < r1 && nco > 0) put_row(Wo + j * (nx - 1), Wr + io0, nco, nt);
     }
     // S4 n_phi: phi' = max(phi + dt min(R*, 0), theta phi); horizontal edge differences of phi'
     j = r - LAG[4];
@@ -403,21 +451,21 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict evl = cell(w.Pvh, j - 1);
       const T* __restrict qh = cell(w.qm, j);
       const T* __restrict ql = cell(w.qm, j - 1);
-      const T* __restrict hia = a.hia + a.crow[j] * nx;
+      const T* __restrict hia = chia + a.crow[j] * nx;
       T* __restrict o = w.phi1.row(j);
       T* __restrict e = w.Ph1.row(j);
-      SIMD for (int64_t i = 0; i < nx; ++i) {
-        T lap = ((eh[i + 1] - eh[i]) + (ev[i] - evl[i])) * lap_s;  // eh[0], eh[nx] stay zero
+      SIMD for (int64_t i = 0; i < m; ++i) {
+        T lap = ((eh[i + 1] - eh[i]) + (ev[i] - evl[i])) * lap_s;  // eh[0], eh[m] stay zero
         T rr = (lap - avgT(qh, ql, i)) * hia[i];
         o[i] = maxi(f[i] + dt * min0(rr), keep * f[i]);
       }
-      row_edges(o, e, a.wy[j], nx);
-      if (j >= r0 && j < r1) put_row(phio + j * nx, o, nx, nt);
+      row_edges(o, e, a.wy[j], m);
+      if (j >= r0 && j < r1) put_row(phio + j * nx, o + io0, no, nt);
     }
     // S5 c_phi: g + eta, g' of the cell mean of phi'; vertical edge differences
     j = r - LAG[5];
     if (j >= lo[5] && j < hi[5]) phase_cells(w.phi1.row(j), w.phi1.row(j + 1), w.gw1.row(j) + 1, w.dg1.row(j) + 1,
-                                             w.Pv1.row(j), wxv, eta, nx);
+                                             w.Pv1.row(j), wxv, eta, m);
     // S6 n_kick: force of (g + eta) sigma, p' = p* + dt/2 beta^2 F', void quench, v' = p'/M(phi')
     j = r - LAG[6];
     if (j >= lo[6] && j < hi[6]) {
@@ -429,10 +477,10 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         sh[k] = cell(w.sig[k], j);
         sl[k] = cell(w.sig[k], j - 1);
       }
-      const T* __restrict fx = a.free + a.crow[j] * nx;
-      const T* __restrict fy = a.free + (a.nr + a.crow[j]) * nx;
-      const T* __restrict ar = a.area + a.crow[j] * nx;
-      const T* __restrict cm = a.cmass + a.crow[j] * nx;
+      const T* __restrict fx = cfree + a.crow[j] * nx;
+      const T* __restrict fy = cfree + (a.nr + a.crow[j]) * nx;
+      const T* __restrict ar = carea + a.crow[j] * nx;
+      const T* __restrict cm = ccm + a.crow[j] * nx;
       const T* __restrict phx = w.ph_p[0].row(j);
       const T* __restrict phy = w.ph_p[1].row(j);
       T* __restrict vv = w.vv1.row(j);
@@ -446,7 +494,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T *__restrict h4 = sh[4], *__restrict h5 = sh[5], *__restrict h6 = sh[6], *__restrict h7 = sh[7];
       const T *__restrict l0 = sl[0], *__restrict l1 = sl[1], *__restrict l2 = sl[2], *__restrict l3 = sl[3];
       const T *__restrict l4 = sl[4], *__restrict l5 = sl[5], *__restrict l6 = sl[6], *__restrict l7 = sl[7];
-      _Pragma("omp simd reduction(+ : rem)") for (int64_t i = 0; i < nx; ++i) {
+      _Pragma("omp simd reduction(+ : rem)") for (int64_t i = 0; i < m; ++i) {
         // corner (a, b) of the node's cells: (0,0) cell (j, i), (0,1) (j, i-1), (1,0) (j-1, i), (1,1) (j-1, i-1)
         const T g00 = gh[i + 1], g01 = gh[i], g10 = gl[i + 1], g11 = gl[i];
         T cx = ((-(g00 * h0[i + 1]) - g00 * h2[i + 1]) + (g01 * h0[i] - g01 * h3[i])) +
@@ -461,7 +509,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
         if constexpr (QUENCH) {
           T kp = M < void_c * ar[i] ? T(0) : T(1);
           T ke = (p1x * p1x + p1y * p1y) / M;
-          rem += (T(1) - kp) * ke;
+          rem += (i >= io0 && i < io1) ? (T(1) - kp) * ke : T(0);  // own nodes only
           p1x = p1x * kp;
           p1y = p1y * kp;
         }
@@ -477,8 +525,8 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       if (own) {
         sr += static_cast<double>(rem);
         for (int c = 0; c < 2; ++c) {
-          put_row(fo + c * nn + j * nx, w.f1[c].row(j), nx, nt);
-          put_row(po + c * nn + j * nx, w.p1[c].row(j), nx, nt);
+          put_row(fo + c * nn + j * nx, w.f1[c].row(j) + io0, no, nt);
+          put_row(po + c * nn + j * nx, w.p1[c].row(j) + io0, no, nt);
         }
       }
     }
@@ -490,7 +538,7 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict Wr = w.W1.row(j) + 1;
       const T* __restrict dg = w.dg1.row(j) + 1;
       T* __restrict q = w.q1.row(j) + 1;
-      SIMD for (int64_t i = 0; i < nx - 1; ++i) {
+      SIMD for (int64_t i = 0; i < m - 1; ++i) {
         T qq = Wr[i] * inv_ec - T(1);
         if constexpr (DEG) {
           qq = qq - kin * v2_mean(vv0, vv1, i);
@@ -508,17 +556,18 @@ void band(const Args<T>& a, Work<T>& w, int64_t b, int64_t r0, int64_t r1, const
       const T* __restrict evl = cell(w.Pv1, j - 1);
       const T* __restrict qh = cell(w.q1, j);
       const T* __restrict ql = cell(w.q1, j - 1);
-      const T* __restrict hia = a.hia + a.crow[j] * nx;
-      const T* __restrict ar = a.area + a.crow[j] * nx;
-      T* __restrict o = nt ? w.rt1.row(j) : ro + j * nx;
+      const T* __restrict hia = chia + a.crow[j] * nx;
+      const T* __restrict ar = carea + a.crow[j] * nx;
+      const bool direct = !nt && m == nx;  // one tile, plain stores: straight into the State
+      T* __restrict o = direct ? ro + j * nx : w.rt1.row(j);
       T d = T(0);
-      _Pragma("omp simd reduction(+ : d)") for (int64_t i = 0; i < nx; ++i) {
-        T lap = ((eh[i + 1] - eh[i]) + (ev[i] - evl[i])) * lap_s;  // eh[0], eh[nx] stay zero
+      _Pragma("omp simd reduction(+ : d)") for (int64_t i = 0; i < m; ++i) {
+        T lap = ((eh[i + 1] - eh[i]) + (ev[i] - evl[i])) * lap_s;  // eh[0], eh[m] stay zero
         o[i] = (lap - avgT(qh, ql, i)) * hia[i];
         T dp = f1[i] - f[i];
-        d += (ar[i] * dp) * dp;
+        d += (i >= io0 && i < io1) ? (ar[i] * dp) * dp : T(0);  // own nodes only
       }
-      if (nt) put_row(ro + j * nx, o, nx, true);
+      if (!direct) put_row(ro + j * nx, o + io0, no, nt);
       sd += static_cast<double>(d);
     }
   }
@@ -550,7 +599,10 @@ void run(const Args<T>& a) {
   {
     // the work is split by the team the runtime actually gave (it may give fewer threads than asked)
     const int64_t nt = omp_get_num_threads(), t = omp_get_thread_num();
-    Work<T> w(a.nx);
+    const std::vector<Tile> tiles = make_tiles<T>(a.nx, a.tile_cols);
+    int64_t wmax = 0;
+    for (const Tile& tl : tiles) wmax = tl.m > wmax ? tl.m : wmax;
+    Work<T> w(wmax);
     if (B % nt == 0) {  // whole members per thread, no synchronisation
       const int64_t per = B / nt;
       for (int64_t b = t * per; b < (t + 1) * per; ++b) {
@@ -559,7 +611,7 @@ void run(const Args<T>& a) {
           T* const* dst;
           io(s, src, dst);
           double sd = 0.0, sr = 0.0;
-          band<T, DEG, QUENCH, NEO>(a, w, b, 0, ny, src, dst, sd, sr);
+          for (const Tile& tl : tiles) band<T, DEG, QUENCH, NEO>(a, w, tl, b, 0, ny, src, dst, sd, sr);
           finish<T, DEG, QUENCH>(a, b, src, dst, sd, sr);
         }
       }
@@ -578,7 +630,8 @@ void run(const Args<T>& a) {
           double* pp = part.data() + ((b * n + s) % 2) * 2 * nt;
           pp[2 * t] = 0.0;
           pp[2 * t + 1] = 0.0;
-          if (r1 > r0) band<T, DEG, QUENCH, NEO>(a, w, b, r0, r1, src, dst, pp[2 * t], pp[2 * t + 1]);
+          if (r1 > r0)
+            for (const Tile& tl : tiles) band<T, DEG, QUENCH, NEO>(a, w, tl, b, r0, r1, src, dst, pp[2 * t], pp[2 * t + 1]);
           bar->wait();
           if (t == 0) {
             double sd = 0.0, sr = 0.0;
@@ -606,6 +659,7 @@ int dispatch(const int64_t* iv, const double* dv, void* const* ptr) {
   const bool deg = iv[5] != 0, quench = iv[6] != 0, neo = iv[7] != 0;
   a.nr = iv[8];
   a.nt = iv[9] != 0;
+  a.tile_cols = iv[10];
   if (a.ny < 2 || a.nx < 2 || a.B < 1 || a.n_steps < 0 || a.nr < 1 || a.nr > a.ny) return 1;
   T* f[] = {&a.dt,     &a.inv_dx, &a.eta,    &a.keep, &a.keep_h, &a.half_dt, &a.dx2,
             &a.lap_s,  &a.void_c, &a.diss_c, &a.neg_dx, &a.jmin, &a.jg, &a.slope0, &a.c_j2, &a.c_j3};
