@@ -213,9 +213,9 @@ def test_import_asks_torch_for_huge_pages_before_any_tensor_exists():
 
 
 def test_solver_core_and_bench_import_with_torch_alone():
-    """torchfrac.kernels.fast and scripts/bench.py (what gpu_check.sh runs) import no Hydra, OmegaConf, xarray, netCDF4:
+    """torchfrac.kernels.fast and scripts/benchmarks/bench.py (what gpu_check.sh runs) import no Hydra, OmegaConf, xarray, netCDF4:
     a GPU machine's image may hold torch and Triton only."""
-    bench = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
+    bench = Path(__file__).resolve().parent.parent / "scripts" / "benchmarks" / "bench.py"
     code = ("import importlib.util, sys\n"
             f"spec = importlib.util.spec_from_file_location('bench', {str(bench)!r})\n"
             "spec.loader.exec_module(importlib.util.module_from_spec(spec))\n"

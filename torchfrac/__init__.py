@@ -14,7 +14,7 @@ tensor is made; set it to 0 beforehand to opt out.
 ``Simulation``, ``simulate`` and ``compose`` are imported on first use, so
 the solver core (``torchfrac.kernels.fast``, ``torchfrac.stepper``, ...) imports with
 torch and numpy alone: no Hydra, xarray or netCDF4 (a GPU machine's image
-may lack them; scripts/bench.py and scripts/gpu_check.sh need only torch).
+may lack them; scripts/benchmarks/bench.py and scripts/benchmarks/gpu_check.sh need only torch).
 """
 
 import importlib

@@ -298,6 +298,11 @@ class Simulation:
         return bool(np.any(self.eps_applied != self.eps) and np.any(self.recorder.status != DIVERGED))
 
     # stepping -----------------------------------------------------------------------
+    def build_step(self) -> None:
+        """Build the step's fast path now (the fused CPU kernel once per machine, loaded otherwise), so that a
+        timing that follows counts steps only; :meth:`run` does this before it starts its clock."""
+        self._stepper()
+
     def _stepper(self):
         """The ``advance(state, n)`` of the solver.* path for the current model, built on first use.
 

@@ -38,7 +38,7 @@ Laplacian of phi is taken from weighted edge differences in such buffers,
 so no kernel needs bounds masks or clamped indices (both defeat Inductor's
 C++ vectorisation). It differs from ``step_fn`` only by floating-point
 round-off (summation order), checked by tests/test_fast.py and
-scripts/bench.py.
+scripts/benchmarks/bench.py.
 """
 
 from __future__ import annotations

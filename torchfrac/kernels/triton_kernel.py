@@ -39,8 +39,8 @@ imported) the kernel runs on CPU tensors in Triton's interpreter
 no scratch address is written and read between the same two barriers), and
 :func:`compile_for` builds it for a CUDA architecture ahead of time, which
 checks that it lowers and reports registers and spills
-(scripts/triton_aot.py). Its speed can only be measured on a GPU
-(scripts/gpu_check.sh).
+(scripts/benchmarks/triton_aot.py). Its speed can only be measured on a GPU
+(scripts/benchmarks/gpu_check.sh).
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ from torchfrac.model import Model, fused_constants, fused_unsupported, state_fie
 from torchfrac.state import STATE_FIELDS, State
 
 # 4 rows x 64 columns, 4 warps: on sm_90 116 registers in float32 (4 programs fit per SM), 236 in float64 (2),
-# no spills (scripts/triton_aot.py)
+# no spills (scripts/benchmarks/triton_aot.py)
 DEFAULTS = {"CH": 4, "BW": 64, "num_warps": 4}
 PROGRAMS_PER_SM = {torch.float32: 4, torch.float64: 2}
 

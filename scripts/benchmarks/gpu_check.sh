@@ -4,17 +4,17 @@
 # triton-fused), then other configurations of the fused Triton kernel. Exit status 1 if any check
 # failed; the table is still written. Needs torch (and Triton) only, no Hydra/xarray/netCDF4.
 # Without CUDA it says so, runs the same check on the CPU at a tiny size and exits 0.
-#   scripts/gpu_check.sh            (from the repository root; uses .venv/bin/python if present)
-#   device tool: run(command="bash scripts/gpu_check.sh", timeout_s=540): log + table come back in $OUT
+#   scripts/benchmarks/gpu_check.sh            (from the repository root; uses .venv/bin/python if present)
+#   device tool: run(command="bash scripts/benchmarks/gpu_check.sh", timeout_s=540): log + table come back in $OUT
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 PY=${PYTHON:-.venv/bin/python}
 [ -x "$PY" ] || PY=python
 export PYTHONPATH=. PYTHONUNBUFFERED=1
 [ -n "${OUT:-}" ] && exec > >(tee -a "$OUT/gpu_check.log") 2>&1
 if ! "$PY" -c 'import sys, torch; sys.exit(0 if torch.cuda.is_available() else 1)'; then
   echo "gpu_check: no CUDA device here; running the CPU smoke check instead"
-  exec "$PY" scripts/bench.py --quick --sizes 33 --batches 1 --paths eager,staged-eager,compiled --no-write --min-time 0.01
+  exec "$PY" scripts/benchmarks/bench.py --quick --sizes 33 --batches 1 --paths eager,staged-eager,compiled --no-write --min-time 0.01
 fi
 status=0
 "$PY" - <<'PYEOF' || status=1
@@ -23,7 +23,7 @@ import torch
 from torchfrac.kernels.fast import make_advance
 from torchfrac.stepper import step_fn
 import importlib.util
-spec = importlib.util.spec_from_file_location("bench", "scripts/bench.py"); bench = importlib.util.module_from_spec(spec)
+spec = importlib.util.spec_from_file_location("bench", "scripts/benchmarks/bench.py"); bench = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(bench)
 m64, s64 = bench.random_case(129, 257, 2)
 ref = s64
@@ -47,18 +47,18 @@ PYEOF
 DOC=docs/performance.md
 if [ -n "${OUT:-}" ]; then cp docs/performance.md "$OUT/performance.md"; DOC="$OUT/performance.md"; fi
 TABLE=(--device cuda --sizes 2048,1430x4286 --batches 1,16 --dtypes float32 --min-time 0.5 --out "$DOC")
-"$PY" scripts/bench.py "${TABLE[@]}" --paths eager,compiled,triton-fused --note "scripts/gpu_check.sh on CUDA." "$@" \
-  || { status=1; "$PY" scripts/bench.py "${TABLE[@]}" --paths eager,compiled --note "scripts/gpu_check.sh on CUDA \
+"$PY" scripts/benchmarks/bench.py "${TABLE[@]}" --paths eager,compiled,triton-fused --note "scripts/benchmarks/gpu_check.sh on CUDA." "$@" \
+  || { status=1; "$PY" scripts/benchmarks/bench.py "${TABLE[@]}" --paths eager,compiled --note "scripts/benchmarks/gpu_check.sh on CUDA \
 (the triton-fused path failed)." "$@"; }
 # the fused Triton kernel in other configurations (rows per chunk x strip width, warps), 2048^2 float32
-"$PY" scripts/bench.py --device cuda --sizes 2048 --batches 1 --dtypes float32 --min-time 0.3 --no-write \
+"$PY" scripts/benchmarks/bench.py --device cuda --sizes 2048 --batches 1 --dtypes float32 --min-time 0.3 --no-write \
   --paths triton-fused,triton-fused@4x32w4,triton-fused@8x32w4,triton-fused@8x64w4,triton-fused@4x128w8 || status=1
 # out-of-bounds or misaligned accesses of the fused kernel (compute-sanitizer memcheck, a tiny case)
 if command -v compute-sanitizer >/dev/null; then
   compute-sanitizer --tool memcheck --error-exitcode 3 "$PY" -c '
 import importlib.util, torch
 from torchfrac.kernels.triton_kernel import FusedTritonStep
-spec = importlib.util.spec_from_file_location("bench", "scripts/bench.py"); bench = importlib.util.module_from_spec(spec)
+spec = importlib.util.spec_from_file_location("bench", "scripts/benchmarks/bench.py"); bench = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(bench)
 m, s = bench.to(*bench.random_case(37, 45, 3), torch.float32, "cuda")
 step = FusedTritonStep(m, bench.DT, band_rows=16)

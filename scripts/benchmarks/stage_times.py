@@ -1,27 +1,21 @@
 """Where the Inductor staged step's time goes (solver.cpu_kernel=inductor, and CUDA): ms per stage of torchfrac.kernels.fast.
 
-    PYTHONPATH=. python scripts/stage_times.py [--size 512] [--batch 1] [--dtype float32] [--device cpu]
+    python scripts/benchmarks/stage_times.py [--size 512] [--batch 1] [--dtype float32] [--device cpu]
 
 Each of the nine compiled stages is wrapped in a timer (with a device sync
 around it) and the real pipeline (``fast._staged``) runs ``--steps`` steps on
-the benchmark's random state (scripts/bench.py); the table gives the mean
+the benchmark's random state (scripts/benchmarks/bench.py); the table gives the mean
 time per stage and step and its share of the sum. The syncs make the sum a
-little larger than an untimed step (scripts/bench.py).
+little larger than an untimed step (scripts/benchmarks/bench.py).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import torch
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from bench import DT, parse_size, random_case, sync, to  # the sibling script
+from bench import DT, parse_size, random_case, sync, to  # the sibling script (its folder is on sys.path when run)
 
 from torchfrac.kernels import fast
 

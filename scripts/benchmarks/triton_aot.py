@@ -1,7 +1,7 @@
 """Build the fused Triton step ahead of time for a CUDA architecture and report its resources (no GPU needed).
 
-    PYTHONPATH=. python scripts/triton_aot.py                    # sm_90 (H100), the default configuration
-    PYTHONPATH=. python scripts/triton_aot.py --sweep            # several CH x BW x num_warps
+    python scripts/benchmarks/triton_aot.py                    # sm_90 (H100), the default configuration
+    python scripts/benchmarks/triton_aot.py --sweep            # several CH x BW x num_warps
 
 For each configuration (rows per chunk CH, strip width BW, warps) it prints
 registers per thread, local-memory (spill) bytes, shared memory, the CTAs
@@ -9,7 +9,7 @@ per SM the registers allow (65536 registers, 2048 threads per SM on sm_90),
 and the owned fraction of the computed nodes (halo overhead). Resources come
 from ``cuobjdump --dump-resource-usage`` of the cubin Triton built, using the
 tools shipped with Triton. This says whether a configuration spills or
-starves occupancy; only a GPU can say which is fastest (scripts/gpu_check.sh).
+starves occupancy; only a GPU can say which is fastest (scripts/benchmarks/gpu_check.sh).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """What each experiment preset costs on this machine: a short timed run of every job, extrapolated to its t_end.
 
-    python scripts/preset_costs.py                          # every *_small preset, all cores
-    python scripts/preset_costs.py fig3b_small figS2_small --threads 1 --probe 20
-    python scripts/preset_costs.py fig2_small --override time.dt=0.0025   # an override on every job
+    python scripts/benchmarks/preset_costs.py                          # every *_small preset, all cores
+    python scripts/benchmarks/preset_costs.py fig3b_small figS2_small --threads 1 --probe 20
+    python scripts/benchmarks/preset_costs.py fig2_small --override time.dt=0.0025   # an override on every job
 
 For each preset, and for each job of its sweep (``hydra.sweeper.params``, comma lists), the script builds the
 run as ``torchfrac-run experiment=NAME`` would (the in-process start memo off, so the static relaxation is
@@ -31,8 +31,6 @@ from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
 from torchfrac.config import CONF_DIR, compose, resolve, sweep_jobs
 from torchfrac.progress import StealMeter
 from torchfrac.simulation import Simulation
@@ -46,7 +44,7 @@ def time_job(name: str, job: list[str], warm: float, probe: float) -> dict[str, 
     t0 = time.perf_counter()
     sim = Simulation(resolve(cfg))
     start = time.perf_counter() - t0
-    sim._stepper()  # the fused CPU kernel is built (or loaded) once per machine: not part of a run's cost
+    sim.build_step()  # the fused CPU kernel is built (or loaded) once per machine: not part of a run's cost
     t1 = time.perf_counter()
     sim.run(t_end=warm)
     t_warm, s_warm = sim.t, time.perf_counter() - t1

@@ -1,8 +1,8 @@
 """Benchmark of the full step (all terms): cell-updates/s of each path, against the bandwidth floor.
 
-    PYTHONPATH=. python scripts/bench.py                    # CPU: 128^2..512^2, B = 1, 4, 16, fp32+fp64
-    PYTHONPATH=. python scripts/bench.py --quick --no-write # smoke test (tiny, correctness + a short timing)
-    PYTHONPATH=. python scripts/bench.py --device cuda --sizes 512,1024,2048,1430x4286
+    python scripts/benchmarks/bench.py                    # CPU: 128^2..512^2, B = 1, 4, 16, fp32+fp64
+    python scripts/benchmarks/bench.py --quick --no-write # smoke test (tiny, correctness + a short timing)
+    python scripts/benchmarks/bench.py --device cuda --sizes 512,1024,2048,1430x4286
 
 Cell-updates/s = members x nodes x steps / s. Before timing, every path is
 checked against the eager float64 path on a fresh random state (small random
@@ -39,8 +39,6 @@ import time
 from pathlib import Path
 
 import torch
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from torchfrac.geometry import ec_over_mu, free_mask, seed_crack_phi
 from torchfrac.grid import Grid
@@ -324,7 +322,7 @@ def main(argv=None) -> int:
     ap.add_argument("--min-steps", type=int, default=1,
                     help="at least this many steps per timed block (a grouped CPU batch joins its groups once per block)")
     ap.add_argument("--check-steps", type=int, default=3)
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs" / "performance.md"))
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[2] / "docs" / "performance.md"))
     ap.add_argument("--no-write", action="store_true", help="print only")
     ap.add_argument("--note", default="", help="free text put above the table")
     args = ap.parse_args(argv)
