@@ -328,6 +328,13 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     _campaign_run(src, 4000.0, 600, "interrupted by SIGTERM")
     assert rep.archive_job(job, runs, archive) == "partial"
     assert json.loads((dst / "reproduce.json").read_text())["t"] == t1
+    kink = archive / "figS2" / "kink" / "job0" / "sponge"  # scripts/studies/kink.py --archive
+    kink.mkdir(parents=True)
+    (kink / "kink.json").write_text(json.dumps({
+        "offset_xi": 0.5, "sponge": True, "run_for_tau": 600.0, "window_xi": 26.5, "members": [
+            {"t_kick": 1526.0, "d_kick": 370.5, "offset": 0.204, "kick_window": 0.157, "initial": 0.0052,
+             "final": 0.0031, "windows": 5, "drop": 30.4, "rate": -6e-4, "rate_err": 9.5e-3, "verdict": "decays",
+             "regime": "straight", "v_end": 0.93}]}))
     r = rep.main(["--report", "--claims", "lambda_H", "--checks", "--runs", str(runs), "--archive", str(archive),
                   "--doc", str(doc)])
     assert r == 0
@@ -339,6 +346,9 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     assert f"to {t1:.0f} of 4000 tau, " in text and "cell-updates/s" in text
     assert "  - G0/Gamma0 1.8, ell0/xi 0.29: straight; v(d) = " in text and "max |energy_error|" in text
     assert "Full size, not run yet: figS2/base/job1, figS2/dt2/job0, figS2/fine/job0" in text
+    assert ("  - Kink study `figS2/kink/job0/sponge`: the path kicked 0.5 xi sideways at t = 1526 tau (d = 370 xi), "
+            "sponges on, run on 600 tau: it settled 0.2 xi off its line") in text
+    assert "(drop 30.4x; rate -0.0006 +- 0.0095 1/xi): **decays**; straight at 0.930 c_s" in text
     # completed: the complete run replaces the partial archive, and the job is done
     _campaign_run(src, 4000.0, None, "completed")
     assert rep.archive_job(job, runs, archive) == "complete"

@@ -60,6 +60,17 @@ def reanalyse(out: Path, window: float | None) -> int:
     return 0
 
 
+def archive(out: Path, dest: Path) -> None:
+    """kink.json and the series of OUT/run.nc (snapshots dropped) into ``dest``."""
+    from torchfrac.output.collect import open_run, without_snapshots
+    from torchfrac.output.netcdf import write_netcdf
+
+    dest.mkdir(parents=True, exist_ok=True)
+    (dest / "kink.json").write_text((out / "kink.json").read_text())
+    write_netcdf(without_snapshots(open_run(out / "run.nc")), dest / "series.nc")
+    print(f"archived {out} in {dest}")
+
+
 def report(info: dict) -> None:
     for r in info["members"]:
         print(f"member {r['member']} (G0/Gamma0 {r['G0_over_Gamma0']:g}): kick {info['offset_xi']:g} xi at d = "
@@ -81,11 +92,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--window", type=float, default=None, help="envelope window of crack length (xi; default H/4)")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--out", type=Path, required=True, help="output directory")
+    ap.add_argument("--archive", type=Path, default=None,
+                    help="also keep kink.json and the series (run.nc without snapshots) in this directory, e.g. "
+                         "docs/reproduction/runs/figS2/kink/job0/sponge (scripts/studies/reproduce.py reports it)")
     ap.add_argument("--reanalyse", action="store_true",
                     help="run nothing: fit OUT/run.nc again with the kick recorded in OUT/kink.json")
     a = ap.parse_args(argv)
     if a.reanalyse:
-        return reanalyse(a.out, a.window)
+        rc = reanalyse(a.out, a.window)
+        if a.archive:
+            archive(a.out, a.archive)
+        return rc
     if a.checkpoint is None:
         ap.error("give the checkpoint (or a run directory) to kick")
     if a.threads:
@@ -133,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     (a.out / "kink.json").write_text(json.dumps(info, indent=1))
     report(info)
     print(f"wrote {a.out / 'kink.json'} ({wall:.0f} s)")
+    if a.archive:
+        archive(a.out, a.archive)
     return 0
 
 

@@ -557,6 +557,28 @@ def run_lines(claim: Claim, side: Side, archive: Path, label: str = "Run") -> li
                      + (f", finished {info['finished'][:10]}" if info.get("finished") and is_complete(info) else "")
                      + "".join(f"; {e}" for e in extra))
         lines += [f"  - {m}" for m in summary]
+        if not side.small:
+            lines += [f"  - {text}" for text in kink_lines(job, archive)]
+    return lines
+
+
+def kink_lines(job: Job, archive: Path) -> list[str]:
+    """The kink studies kept for this job (scripts/studies/kink.py --archive into
+    ARCHIVE/PRESET/kink/JOB/LABEL/kink.json), one line each."""
+    lines = []
+    for f in sorted((archive / job.preset / "kink" / job.name).glob("*/kink.json")):
+        info = json.loads(f.read_text())
+        for r in info["members"]:
+            def num(key: str, fmt: str = ".2g", r: dict = r) -> str:
+                return "-" if r.get(key) is None else format(r[key], fmt)
+            lines.append(
+                f"Kink study `{f.parent.relative_to(archive).as_posix()}`: the path kicked {info['offset_xi']:g} xi "
+                f"sideways at t = {r['t_kick']:.0f} tau (d = {r['d_kick']:.0f} xi), sponges "
+                f"{'on' if info['sponge'] else 'off'}, run on {info['run_for_tau']:g} tau: it settled {num('offset')} "
+                f"xi off its line; the wiggle about the line {num('kick_window')} xi in the kick's window of "
+                f"{info['window_xi']:.3g} xi, then {num('initial')} -> {num('final')} xi over {r['windows']} windows "
+                f"(drop {num('drop', '.3g')}x; rate {num('rate')} +- {num('rate_err')} 1/xi): **{r['verdict']}**; "
+                f"{r['regime']} at {r['v_end']:.3f} c_s")
     return lines
 
 
