@@ -215,6 +215,16 @@ class Recorder:
             series[k] = _f64(rows)
         return host, series
 
+    def state_dict(self) -> dict:
+        """The recorder's piece of a checkpoint: ``{"host": bookkeeping, "series": series}``
+        (torchfrac.callbacks.base)."""
+        host, series = self.payload()
+        return {"host": host, "series": series}
+
+    def load_state_dict(self, ck: dict) -> None:
+        """Inverse of :meth:`state_dict`, from a loaded checkpoint."""
+        self.restore(ck["host"], ck["series"])
+
     def restore(self, host: dict, series: dict) -> None:
         """Inverse of :meth:`payload`."""
         self.status = host["status"].numpy().astype(np.int8)

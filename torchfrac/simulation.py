@@ -1,14 +1,16 @@
 """Simulation: builds the model and initial state from a config, runs the loop, calls the diagnostics.
 
 The step loop runs on tensors only; once per output interval the host reads the state (tips,
-energies, J-integral parts, finiteness) through :func:`~torchfrac.diagnostics.probe.probe`, hands
-the values to the :class:`~torchfrac.recording.Recorder`, and, in a treadmill, shifts each member's
-window. Recording (series, status, snapshots, streams) lives in :mod:`torchfrac.recording`.
+energies, J-integral parts, finiteness) through :func:`~torchfrac.diagnostics.probe.probe` and hands
+the values to the :class:`~torchfrac.recording.Recorder`. What acts on the run besides stepping and
+sampling is a callback on a schedule (:mod:`torchfrac.callbacks`): between step blocks the load ramp
+and the treadmill's sponges, after a sample the treadmill's shift, the snapshots and the checkpointer.
+Recording (series, status, snapshots, streams) lives in :mod:`torchfrac.recording`; the checkpoint is
+assembled from the state of the simulation, the recorder and the callbacks.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import os
@@ -21,6 +23,18 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from torchfrac.callbacks import (
+    RAMP_BLOCK,
+    SPONGE_BLOCK,
+    Callback,
+    Checkpointer,
+    LoadRamp,
+    Snapshots,
+    Sponge,
+    TreadmillWindow,
+    merge_states,
+)
+from torchfrac.callbacks.ramp import stretch
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
@@ -34,14 +48,13 @@ from torchfrac.geometry import (
     free_mask,
     grid_from_lengths,
     make_geometry,
-    shift_fields,
     stretched_u,
 )
 from torchfrac.geometry.noise import apply_noise
 from torchfrac.grid import cell_avg_T
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.kernels.fast import make_advance
-from torchfrac.model import Model, cell_weights, make_model, nodal_mass, phi_rate, strain_energy
+from torchfrac.model import Model, make_model, strain_energy
 from torchfrac.progress import Progress, StealMeter
 from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
 from torchfrac.relax import relax, relax_joint
@@ -50,8 +63,8 @@ from torchfrac.start_cache import cached
 from torchfrac.state import STATE_FIELDS, State
 from torchfrac.stepper import init_fn
 
-__all__ = ["DIVERGED", "REACHED_END", "RUNNING", "STATE_FIELDS", "STATUS_NAMES", "TIP_SPLIT", "Simulation", "save",
-           "simulate"]
+__all__ = ["DIVERGED", "RAMP_BLOCK", "REACHED_END", "RUNNING", "SPONGE_BLOCK", "STATE_FIELDS", "STATUS_NAMES",
+           "TIP_SPLIT", "Simulation", "save", "simulate"]
 
 log = logging.getLogger("torchfrac")
 
@@ -59,10 +72,6 @@ log = logging.getLogger("torchfrac")
 # (the static relaxation), measured with ru_maxrss on a 165k-node, 2-member strip (docs/numerics.md).
 STEP_FIELDS = 130
 RELAX_FIELDS = 190
-# During the load ramp the strain is raised every RAMP_BLOCK tau of steps (between step blocks).
-RAMP_BLOCK = 0.1
-# In a treadmill the absorbing end layers damp the momentum every SPONGE_BLOCK tau of steps.
-SPONGE_BLOCK = 0.25
 # Default size of the J-integral contour (half length and half height) as a fraction of H.
 J_SIZE_OVER_H = 0.2
 
@@ -163,13 +172,18 @@ class Simulation:
         self._t_base, self._step_base = 0.0, 0
         B = len(self.members)
         self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time, split_samples=dg.split_samples)
-        self.window_columns = np.zeros(B, dtype=np.int64)
         self._energy_warned = np.zeros(B, dtype=bool)  # energy_error passed diagnostics.energy_warn (logged once)
-        self.treadmill_energy = np.zeros(B)
-        # the load ramp (init.ramp_time): the background strain applied now, where it starts, its work
-        self.eps_start = self.eps.copy()
-        self.eps_applied = self.eps.copy()
-        self.ramp_work = np.zeros(B)
+        self.probed: dict[str, np.ndarray] = {}  # the last sample's probe values (window frame)
+        # the callbacks, in the order they act: between step blocks, then after each sample (torchfrac.callbacks)
+        self.ramp = LoadRamp(self.eps, cfg.init.ramp_time)
+        self.window = TreadmillWindow(B)
+        self.sponge = Sponge(self.window)
+        out = cfg.output
+        self.block_callbacks: list[Callback] = [self.ramp, self.sponge]
+        self.callbacks: list[Callback] = [
+            self.window,
+            Snapshots(snapshot_schedule(out.snapshot_times, out.snapshot_interval, cfg.time.t_end)),
+            Checkpointer(out.checkpoint_interval, out.checkpoint_wall_interval)]
         self.run_status = "not started"
         self.wall_time = 0.0
         self.cpu_steal: float | None = None  # the hypervisor's share of the CPU time during run() (progress.StealMeter)
@@ -197,10 +211,36 @@ class Simulation:
         """Time (tau) each member diverged, NaN if it has not."""
         return self.recorder.diverged_time
 
+    # the callbacks' views ----------------------------------------------------------
+    @property
+    def window_columns(self) -> np.ndarray:
+        """Treadmill: columns each member's window has shifted (int64; zero in a fixed strip)."""
+        return self.window.columns
+
     @property
     def window_offset(self) -> np.ndarray:
         """Treadmill window offset per member (xi): x_material = x_window + window_offset."""
         return self.window_columns * self.grid.dx
+
+    @property
+    def treadmill_energy(self) -> np.ndarray:
+        """Treadmill: energy (e_c xi^2) the shifts brought in less what the sponges absorbed, per member."""
+        return self.window.energy
+
+    @property
+    def eps_start(self) -> np.ndarray:
+        """The background strain the load ramp starts from, per member."""
+        return self.ramp.eps_start
+
+    @property
+    def eps_applied(self) -> np.ndarray:
+        """The background strain applied now, per member."""
+        return self.ramp.eps_applied
+
+    @property
+    def ramp_work(self) -> np.ndarray:
+        """The work of the load ramp's stretches so far (e_c xi^2), per member."""
+        return self.ramp.ramp_work
 
     # construction -----------------------------------------------------------------
     def _model(self, dtype: torch.dtype) -> Model:
@@ -244,11 +284,10 @@ class Simulation:
                             "relaxations (largest phi change %.3g > init.phi_tol=%g): the preload is above the "
                             "threshold of the discrete model; lower init.preload", G_s, info["outer"],
                             info["phi_change"], ini.phi_tol)
-            self.eps_start = eps_s.cpu().numpy().copy()
-            self.eps_applied = self.eps_start.copy()
+            self.ramp.start_at(eps_s.cpu().numpy())
             if ini.ramp_time <= 0:
-                u = self._stretch(u, self.eps - self.eps_applied)
-                self.eps_applied = self.eps.copy()
+                u = stretch(self.grid, u, self.eps - self.eps_applied)
+                self.ramp.eps_applied = self.eps.copy()
         if reused:
             log.info("init: the static relaxation of this start is reused from an identical start earlier in this "
                      "process (torchfrac.start_cache; TORCHFRAC_START_CACHE=0 turns it off)")
@@ -261,41 +300,15 @@ class Simulation:
         phi = phi.to(self.dtype)
         return init_fn(self.model, u, torch.zeros_like(u), phi)
 
-    # the load ramp ------------------------------------------------------------------
-    def _stretch(self, u: torch.Tensor, d_eps: np.ndarray) -> torch.Tensor:
-        """u with every node's u_y raised by ``d_eps y`` (a uniform stretch increment per member)."""
-        _, y = self.grid.coords(dtype=u.dtype, device=u.device)
-        d = torch.as_tensor(np.asarray(d_eps, dtype=np.float64), dtype=u.dtype, device=u.device)
-        out = u.clone()
-        out[:, 1] += d.view(-1, 1, 1) * y.view(1, -1, 1)
-        return out
-
+    # the load ramp (torchfrac.callbacks.ramp) ------------------------------------------------
     def ramp_strain(self, t: float) -> np.ndarray:
-        """Background strain applied at time t (tau): from the preload's to the load's over ``init.ramp_time``,
-        ``eps_start + (eps - eps_start) s(t / ramp_time)`` with ``s(x) = 3 x^2 - 2 x^3`` (zero rate at both ends)."""
-        T = float(self.cfg.init.ramp_time)
-        x = 1.0 if T <= 0 else min(max(t / T, 0.0), 1.0)
-        return self.eps_start + (self.eps - self.eps_start) * (x * x * (3.0 - 2.0 * x))
-
-    def _apply_ramp(self) -> None:
-        """Stretch every member uniformly to the strain of the ramp at the current time; count its work."""
-        target = self.ramp_strain(self.t)
-        d_eps = np.where(self.recorder.status == DIVERGED, 0.0, target - self.eps_applied)
-        if not np.any(d_eps != 0.0):
-            return
-        s, model = self.state, self.model
-        before = energies(model, s)["potential_energy"].double().cpu().numpy()
-        fresh = init_fn(model, self._stretch(s.u, d_eps), s.p, s.phi, s.dissipated)
-        moved = torch.from_numpy(d_eps != 0.0).to(self.device)
-        self.state = State(**{f: torch.where(moved.view(-1, *[1] * (getattr(s, f).dim() - 1)), getattr(fresh, f),
-                                             getattr(s, f)) for f in STATE_FIELDS})
-        after = energies(model, self.state)["potential_energy"].double().cpu().numpy()
-        self.ramp_work = self.ramp_work + np.where(d_eps != 0.0, after - before, 0.0)
-        self.eps_applied = np.where(d_eps != 0.0, target, self.eps_applied)
+        """Background strain applied at time t (tau): from the preload's to the load's over ``init.ramp_time``
+        (:meth:`LoadRamp.strain <torchfrac.callbacks.ramp.LoadRamp.strain>`)."""
+        return self.ramp.strain(t)
 
     def ramping(self) -> bool:
         """Whether the load ramp still has strain to apply."""
-        return bool(np.any(self.eps_applied != self.eps) and np.any(self.recorder.status != DIVERGED))
+        return self.ramp.active(self)
 
     # stepping -----------------------------------------------------------------------
     def _stepper(self):
@@ -360,8 +373,7 @@ class Simulation:
             at_end |= m["left_tip_x"] <= self.geometry.end_margin
             track.append(m["left_tip_x"])
         rec.record(self.t, values, at_end, np.stack(track, axis=1))
-        if self.geometry.moving_window:
-            self._shift(win_x, m["kinetic_energy"] + m["potential_energy"])
+        self.probed = m
 
     def _check_energy(self, total: np.ndarray) -> None:
         """The energy identity against the first sample: log a member once when its relative error passes
@@ -390,70 +402,14 @@ class Simulation:
             self._freeze(broken)
 
     def _shift(self, win_x: np.ndarray, e_before: np.ndarray) -> None:
-        """Treadmill: shift every member whose tip passed the window point (torchfrac.geometry.treadmill);
-        ``e_before``: T + U of the current state per member (e_c xi^2; the probe's, so not computed twice)."""
-        k = self.geometry.shift_columns(self.grid, win_x)
-        k[self.recorder.status == DIVERGED] = 0
-        if not k.any():
-            return
-        s, model, dev = self.state, self.model, self.device
-        nx, ny = self.grid.nx, self.grid.ny
-        phi_in = np.ones((len(k), ny, nx))
-        amp = float(self.cfg.noise.amplitude)
-        for b in np.flatnonzero(k):
-            kb = int(k[b])
-            phi_in[b, :, nx - kb:] = apply_noise(np.ones((ny, kb)), amp, int(self.members[b].seed),
-                                                 first_column=int(self.window_columns[b]) + nx)
-        entering = {"u": stretched_u(self.grid, torch.tensor(self.eps_applied, dtype=self.dtype, device=dev)),
-                    "p": torch.zeros_like(s.p),
-                    "phi": torch.from_numpy(phi_in[:, None]).to(device=dev, dtype=self.dtype)}
-        kt = torch.from_numpy(k).to(dev)
-        # the velocity moves with the material (a node that becomes the left edge keeps its velocity while half
-        # of its lumped mass leaves with the dropped cells)
-        v = s.p / nodal_mass(model, cell_weights(model, s.phi)[1])
-        entering["v"] = entering.pop("p")
-        new = shift_fields({"u": s.u, "v": v, "phi": s.phi}, kt, entering)
-        p = new["v"] * nodal_mass(model, cell_weights(model, new["phi"])[1]) * model.free
-        fresh = init_fn(model, new["u"], p, new["phi"], s.dissipated)
-        moved = torch.from_numpy(k > 0).to(dev)
-        self.state = State(**{f: torch.where(moved.view(-1, *[1] * (getattr(s, f).dim() - 1)), getattr(fresh, f),
-                                             getattr(s, f)) for f in STATE_FIELDS})
-        after = energies(model, self.state)
-        e_after = (after["kinetic_energy"] + after["potential_energy"]).double().cpu().numpy()
-        self.treadmill_energy = self.treadmill_energy + np.where(k > 0, e_after - e_before, 0.0)
-        self.window_columns = self.window_columns + k
+        """Treadmill: shift every member whose tip passed the window point (:class:`TreadmillWindow
+        <torchfrac.callbacks.treadmill.TreadmillWindow>`, which runs it after every sample)."""
+        self.window.shift(self, win_x, e_before)
 
     def _absorb(self, n_steps: int) -> None:
-        """Treadmill: damp the momentum in the absorbing end layers over ``n_steps`` steps; count the kinetic
-        energy removed in ``treadmill_energy`` (torchfrac.geometry.treadmill).
-
-        Only the layers' columns are touched: the momentum and the phi-rate are recomputed on column slices
-        around them (``Treadmill.sponge_blocks``), which gives what the whole field's recomputation gives there
-        and leaves every other node as the step left it."""
-        if getattr(self, "_sponge", None) is None:
-            rate = self.geometry.sponge_rate(self.grid, self.beta)
-            B = len(self.members)
-            self._sponge = [(c0, c1, w0, w1, torch.as_tensor(rate[:, c0:c1], dtype=self.dtype,
-                                                             device=self.device).view(B, 1, 1, -1))
-                            for c0, c1, w0, w1 in self.geometry.sponge_blocks(rate)]
-        s, model = self.state, self.model
-        p, rate = s.p.clone(), s.rate.clone()
-        removed = torch.zeros(len(self.members), dtype=self.dtype, device=self.device)
-        for c0, c1, w0, w1, gamma in self._sponge:
-            f = torch.exp(-gamma * (n_steps * self.dt))
-            phi, pb = s.phi[..., c0:c1], s.p[..., c0:c1]
-            _, g_c, dg_c = cell_weights(model, phi)
-            M = nodal_mass(model, g_c)
-            ke = (pb * pb).sum(dim=1, keepdim=True) / M
-            removed = removed + ((1.0 - f * f) * ke).sum(dim=(1, 2, 3))
-            pb = pb * f
-            r = phi_rate(dataclasses.replace(model, area=model.area[..., c0:c1]), phi, pb / M,
-                         s.strain[..., c0 : c1 - 1], dg_c)
-            p[..., w0:w1] = pb[..., w0 - c0 : w1 - c0]
-            rate[..., w0:w1] = r[..., w0 - c0 : w1 - c0]
-        self.state = s.replace(p=p, rate=rate)
-        removed = removed / (2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
-        self.treadmill_energy = self.treadmill_energy - removed.double().cpu().numpy()
+        """Treadmill: damp the momentum in the absorbing end layers over ``n_steps`` steps (:class:`Sponge
+        <torchfrac.callbacks.treadmill.Sponge>`, which runs it between step blocks)."""
+        self.sponge(self, n_steps)
 
     def _freeze(self, members: np.ndarray) -> None:
         """Put diverged members at rest (u = 0, p = 0, phi = 1: an exact fixed point of the step)."""
@@ -487,18 +443,18 @@ class Simulation:
         return bool(np.all((st == REACHED_END) | (st == DIVERGED) | ((st == TIP_SPLIT) & self.recorder.ended)))
 
     # checkpoints ----------------------------------------------------------------------
-    def checkpoint_payload(self) -> dict[str, Any]:
-        """Everything a resumed run needs to continue bitwise (tensors, str, int, float only)."""
-        host, series = self.recorder.payload()
-        host["window_columns"] = torch.as_tensor(self.window_columns.astype(np.int64))
-        host["treadmill_energy"] = torch.as_tensor(self.treadmill_energy.astype(np.float64))
-        host["eps_start"] = torch.as_tensor(self.eps_start.astype(np.float64))
-        host["eps_applied"] = torch.as_tensor(self.eps_applied.astype(np.float64))
-        host["ramp_work"] = torch.as_tensor(self.ramp_work.astype(np.float64))
+    def state_dict(self) -> dict[str, Any]:
+        """The simulation's own piece of a checkpoint: its config, clock, State, RNG and start."""
         return {"config_yaml": OmegaConf.to_yaml(self.cfg, resolve=True), "step": int(self.step), "t": float(self.t),
-                "state": {k: getattr(self.state, k).detach().cpu() for k in STATE_FIELDS}, "host": host,
-                "series": series, "rng": rng_state(),
+                "state": {k: getattr(self.state, k).detach().cpu() for k in STATE_FIELDS}, "rng": rng_state(),
                 "relax_iterations": int(self.relax_info["iterations"])}
+
+    def checkpoint_payload(self) -> dict[str, Any]:
+        """Everything a resumed run needs to continue bitwise (tensors, str, int, float only), assembled from the
+        state_dicts of the simulation, the recorder and the callbacks (torchfrac.checkpoint has the layout)."""
+        parts = [self.state_dict(), self.recorder.state_dict(),
+                 *(cb.state_dict() for cb in (*self.block_callbacks, *self.callbacks))]
+        return merge_states(parts)
 
     def save_checkpoint(self, path: str | Path | None = None) -> Path:
         """Write a checkpoint (default: ``checkpoint.pt`` beside ``output.path``) atomically; return its path."""
@@ -527,24 +483,24 @@ class Simulation:
             raise ConfigError(f"resume={self.cfg.resume!r}: the checkpoint was written with a different config "
                               f"({detail}); only output.*, time.*, solver.*, diagnostics.* keys and "
                               "material.void_quench and geometry.sponge_strength may change on resume")
+        self.load_state_dict(ck)
+        self.recorder.load_state_dict(ck)
+        for cb in (*self.block_callbacks, *self.callbacks):
+            cb.load_state_dict(ck)
+        self.resumed_from = ck["path"]
+        self.recorder.snapshots = self._old_snapshots(old, ck["path"])
+        log.info("resumed from %s at t = %.6g tau (step %d)", ck["path"], self.t, self.step)
+
+    def load_state_dict(self, ck: dict[str, Any]) -> None:
+        """Inverse of :meth:`state_dict`, from a loaded checkpoint."""
         st = ck["state"]
         self.state = State(**{k: st[k].to(device=self.device, dtype=self.dtype) for k in STATE_FIELDS})
         self.step = int(ck["step"])
         self.t = float(ck["t"])
         if self.step * self.dt != self.t:  # time.dt changed on resume: count time from the checkpoint
             self._t_base, self._step_base = self.t, self.step
-        h = ck["host"]
-        self.recorder.restore(h, ck["series"])
-        self.window_columns = h["window_columns"].numpy().astype(np.int64).copy()
-        self.treadmill_energy = h["treadmill_energy"].numpy().copy()
-        self.eps_start = h["eps_start"].numpy().copy()
-        self.eps_applied = h["eps_applied"].numpy().copy()
-        self.ramp_work = h["ramp_work"].numpy().copy()
         set_rng_state(ck["rng"])
         self.relax_info = {"iterations": int(ck.get("relax_iterations", 0)), "residual": float("nan")}
-        self.resumed_from = ck["path"]
-        self.recorder.snapshots = self._old_snapshots(old, ck["path"])
-        log.info("resumed from %s at t = %.6g tau (step %d)", ck["path"], self.t, self.step)
 
     def _old_snapshots(self, old_cfg: dict[str, Any], ck_path: str) -> list[tuple[float, dict[str, np.ndarray]]]:
         """Snapshots at requested times up to the checkpoint, from the old run's complete or partial file."""
@@ -590,19 +546,14 @@ class Simulation:
         cfg = self.cfg
         rec = self.recorder
         steps_per_out = steps_per_sample(cfg.output.interval, self.dt)
-        ramp_block = max(1, round(RAMP_BLOCK / self.dt))
-        sponge_block = max(1, round(SPONGE_BLOCK / self.dt))
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
         if t_end is not None:  # a segment ends on the sample grid, so the next run() keeps it
             samples = max(1, math.ceil((t_end - self.t) / cfg.output.interval - 1e-9))
             n_total = min(n_total, self.step + samples * steps_per_out)
         stop_t = self._t_base + (n_total - self._step_base) * self.dt
-        snap_times = [t for t in snapshot_schedule(cfg.output.snapshot_times, cfg.output.snapshot_interval,
-                                                   cfg.time.t_end) if self.t + 1e-9 < t <= stop_t + 1e-9]
-        ck_every = cfg.output.checkpoint_interval
-        next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every if ck_every else math.inf
-        ck_wall = cfg.output.checkpoint_wall_interval
-        next_ck_wall = _time.monotonic() + ck_wall if ck_wall else math.inf
+        for cb in (*self.block_callbacks, *self.callbacks):
+            cb.initialize(self)
+        blocks = [(cb, cb.schedule.steps(self.dt)) for cb in self.block_callbacks]
         show = cfg.output.progress if progress is None else progress
         self._stepper()  # before the clock: may build the fused CPU kernel (once per machine)
         bar = Progress(cfg.time.t_end, enabled=show, members=len(self.members), t0=self.t)
@@ -614,40 +565,27 @@ class Simulation:
             with StopOnSignals() as stop:
                 if not rec.series.time:
                     self._sample()
+                    self._after_sample()
                 while self.step < n_total and not self.done() and stop.received is None:
                     n = min(steps_per_out, n_total - self.step)
-                    ramping, absorbing = self.ramping(), self.geometry.moving_window
-                    block = min(n, ramp_block if ramping else n, sponge_block if absorbing else n)
+                    acting = [cb for cb, _ in blocks if cb.active(self)]  # asked once per output interval
+                    block = min([n, *(k for cb, k in blocks if cb in acting)])
                     done = 0
-                    while done < n:  # the ramp and the treadmill's end layers act between step blocks
+                    while done < n:
                         k = min(block, n - done)
                         self.advance(k)
                         done += k
-                        if ramping:
-                            self._apply_ramp()
-                        if absorbing:
-                            self._absorb(k)
+                        for cb in acting:
+                            cb(self, k)
                     self._sample()
-                    if snap_times and self.t >= snap_times[0] - 1e-9:  # one snapshot per sample
-                        while snap_times and self.t >= snap_times[0] - 1e-9:
-                            snap_times.pop(0)
-                        self._snapshot()
-                    if self.checkpoint_file is not None and (self.t >= next_ck - 1e-9
-                                                             or _time.monotonic() >= next_ck_wall):
-                        self.save_checkpoint()
-                        if ck_every:
-                            next_ck = (math.floor(self.t / ck_every + 1e-9) + 1) * ck_every
-                        if ck_wall:
-                            next_ck_wall = _time.monotonic() + ck_wall
+                    self._after_sample()
                     bar.update(self.t, rec.series.rows["tip_x"][-1], rec.speeds(self.beta))
             bar.close()
             whole = stop_t >= cfg.time.t_end - 1e-9 or self.done()  # not a segment of a run
             self.run_status = (f"interrupted by {stop.name}" if stop.received is not None
                                else "completed" if whole else f"segment to t = {stop_t:g} tau")
-            if whole and stop.received is None and (not rec.snapshots or rec.snapshots[-1][0] != self.t):
-                self._snapshot(stream=False)
-            if self.checkpoint_file is not None:
-                self.save_checkpoint()
+            for cb in self.callbacks:  # the final snapshot of a complete run, the last checkpoint
+                cb.finalize(self, whole and stop.received is None)
         except BaseException as e:
             bar.close()
             self.run_status = f"failed: {type(e).__name__}: {e}"
@@ -659,6 +597,13 @@ class Simulation:
             raise
         self.wall_time, self.cpu_steal = _time.perf_counter() - wall0, steal.fraction()
         return self._finish()
+
+    def _after_sample(self) -> None:
+        """Each callback whose schedule is due acts, in order (the treadmill's shift, snapshots, checkpoints)."""
+        for cb in self.callbacks:
+            if cb.active(self) and cb.schedule.due(self):
+                cb(self)
+                cb.schedule.fired(self)
 
     def _sampled_names(self) -> tuple[str, ...]:
         names = ["tip_x", "tip_y", "d", "kinetic_energy", "elastic_energy", "surface_energy", "potential_energy",

@@ -1,0 +1,166 @@
+"""The run loop's callbacks (torchfrac.callbacks): schedules fire when they should, each part's state_dict round
+trip, the checkpoint assembled from them, and a checkpoint written before the callbacks existed resumes."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from torchfrac.callbacks import (
+    AnyOf,
+    BlockInterval,
+    LoadRamp,
+    SpecifiedTimes,
+    TimeInterval,
+    TreadmillWindow,
+    WallTimeInterval,
+    merge_states,
+)
+from torchfrac.checkpoint import load_checkpoint
+from torchfrac.config import to_config
+from torchfrac.simulation import STATE_FIELDS, Simulation
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+class Clock:
+    def __init__(self, t=0.0):
+        self.t = t
+
+
+def _fires(schedule, times, sim=None):
+    """Sample times at which ``schedule`` is due (each firing reported back to it)."""
+    sim = sim or Clock(times[0])
+    schedule.initialize(sim)
+    out = []
+    for t in times[1:]:
+        sim.t = t
+        if schedule.due(sim):
+            out.append(t)
+            schedule.fired(sim)
+    return out
+
+
+def test_time_interval_fires_at_the_first_sample_at_or_after_each_multiple():
+    samples = [round(0.3 * i, 10) for i in range(12)]  # 0, 0.3, ..., 3.3
+    assert _fires(TimeInterval(1.0), samples) == [1.2, 2.1, 3.0]
+    assert _fires(TimeInterval(1.0), [1.0, 1.5, 2.0, 2.5]) == [2.0], "re-armed from the start time, not before"
+    with pytest.raises(ValueError):
+        TimeInterval(0)
+
+
+def test_specified_times_fire_once_per_sample_and_skip_the_past():
+    s = SpecifiedTimes([3.0, 1.0, 1.1, 0.0])
+    assert _fires(s, [0.0, 0.5, 1.2, 2.0, 3.0, 4.0]) == [1.2, 3.0]  # 1.0 and 1.1 served by one sample
+    assert _fires(s, [1.5, 2.0, 3.0]) == [3.0], "a resumed run does not retake what lies before it"
+
+
+def test_wall_time_interval_counts_from_the_last_firing(monkeypatch):
+    import time
+
+    now = [100.0]
+    monkeypatch.setattr(time, "monotonic", lambda: now[0])
+    s = WallTimeInterval(10.0)
+    s.initialize(Clock())
+    now[0] = 109.0
+    assert not s.due(Clock())
+    now[0] = 110.0
+    assert s.due(Clock())
+    now[0] = 112.0
+    s.fired(Clock())
+    now[0] = 121.0
+    assert not s.due(Clock())
+
+
+def test_any_of_restarts_every_part_when_one_fires(monkeypatch):
+    import time
+
+    now = [0.0]
+    monkeypatch.setattr(time, "monotonic", lambda: now[0])
+    s = AnyOf(TimeInterval(1.0), WallTimeInterval(5.0))
+    sim = Clock(0.0)
+    s.initialize(sim)
+    sim.t, now[0] = 0.5, 6.0
+    assert s.due(sim)  # the wall clock's
+    s.fired(sim)
+    sim.t, now[0] = 1.0, 7.0
+    assert s.due(sim)  # the tau interval's
+    s.fired(sim)
+    sim.t, now[0] = 1.5, 11.0
+    assert not s.due(sim), "the tau firing restarted the wall interval too"
+    assert not AnyOf().due(sim)
+    assert BlockInterval(0.1).steps(0.005) == 20 and BlockInterval(0.1).steps(0.3) == 1
+
+
+def test_state_dicts_round_trip_and_merge_into_one_checkpoint():
+    ramp = LoadRamp(np.array([0.2, 0.3]), 5.0)
+    ramp.start_at(np.array([0.1, 0.1]))
+    ramp.eps_applied, ramp.ramp_work = np.array([0.15, 0.2]), np.array([1.0, 2.0])
+    window = TreadmillWindow(2)
+    window.columns, window.energy = np.array([3, 7]), np.array([-0.5, 0.25])
+    ck = merge_states([{"t": 1.0, "host": {"status": torch.zeros(2)}}, ramp.state_dict(), window.state_dict()])
+    assert set(ck["host"]) == {"status", "eps_start", "eps_applied", "ramp_work", "window_columns",
+                               "treadmill_energy"}
+    ramp2, window2 = LoadRamp(np.array([0.2, 0.3]), 5.0), TreadmillWindow(2)
+    ramp2.load_state_dict(ck)
+    window2.load_state_dict(ck)
+    for k in LoadRamp.KEYS:
+        assert np.array_equal(getattr(ramp2, k), getattr(ramp, k)), k
+    assert np.array_equal(window2.columns, window.columns) and window2.columns.dtype == np.int64
+    assert np.array_equal(window2.energy, window.energy)
+    assert ramp2.strain(5.0).tolist() == [0.2, 0.3] and ramp2.strain(0.0).tolist() == [0.1, 0.1]
+    with pytest.raises(ValueError, match="claimed twice"):
+        merge_states([ramp.state_dict(), ramp.state_dict()])
+    with pytest.raises(ValueError, match="claimed twice"):
+        merge_states([{"t": 1.0}, {"t": 2.0}])
+
+
+def _v3_config(path, **over):
+    spec = importlib.util.spec_from_file_location("make_v3_checkpoint", DATA / "make_v3_checkpoint.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    cfg = to_config(mod.CFG)
+    cfg.output.path = str(path)
+    for k, v in over.items():
+        cfg[k] = v
+    return cfg, mod.SERIES
+
+
+def test_a_checkpoint_written_before_the_callbacks_resumes(tmp_path):
+    """tests/data/checkpoint_v3_treadmill.pt was written by the code of d3cdfea (Simulation listing the checkpoint
+    by hand; tests/data/make_v3_checkpoint.py): a treadmill with its window shifted and its load ramp half
+    done at t = 3. The new code restores every part from it, writes the same layout back, and continues to
+    the old code's uninterrupted run (bitwise on the machine that wrote the reference; to round-off elsewhere)."""
+    old = load_checkpoint(DATA / "checkpoint_v3_treadmill.pt")
+    assert old["format_version"] == 3 and (old["host"]["window_columns"] > 0).all()
+    cfg, series = _v3_config(tmp_path / "run.nc", resume=str(DATA / "checkpoint_v3_treadmill.pt"))
+    sim = Simulation.from_config(cfg)
+    h = old["host"]
+    assert sim.step == old["step"] and sim.t == old["t"]
+    assert np.array_equal(sim.window_columns, h["window_columns"].numpy())
+    assert np.array_equal(sim.treadmill_energy, h["treadmill_energy"].numpy())
+    for k in ("eps_start", "eps_applied", "ramp_work"):
+        assert np.array_equal(getattr(sim, k), h[k].numpy()), k
+    assert sim.ramping(), "the ramp was still going at the checkpoint"
+    new = sim.checkpoint_payload()
+    assert set(new) | {"format", "format_version", "torchfrac_version", "torch_version", "path"} == set(old)
+    for section in ("state", "host", "series"):
+        assert set(new[section]) == set(old[section]), section
+        for k, v in old[section].items():
+            a, b = np.asarray(new[section][k]), np.asarray(v)
+            assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), (section, k)
+    ds = sim.run()
+    assert sim.run_status == "completed"
+    ref = np.load(DATA / "checkpoint_v3_treadmill_reference.npz")
+    assert np.array_equal(ds.time.values, ref["time"])
+    upto = ds.time.values <= old["t"] + 1e-9
+    for k in series:  # the samples up to the checkpoint come from it, exactly
+        assert np.array_equal(ds[k].values[:, upto], ref[k][:, upto], equal_nan=True), k
+        np.testing.assert_allclose(ds[k].values, ref[k], rtol=1e-5, atol=1e-6, err_msg=k)
+    for k in STATE_FIELDS:
+        x = getattr(sim.state, k).double()
+        np.testing.assert_allclose(x.sum(dim=tuple(range(1, x.dim()))).numpy(), ref[f"state_{k}"], rtol=1e-5,
+                                   atol=1e-6, err_msg=k)
+    assert np.array_equal(ds.window_offset.values[:, -1], ref["window_offset"][:, -1])

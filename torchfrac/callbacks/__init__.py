@@ -1,0 +1,20 @@
+"""The run loop's callbacks and writers, each on a schedule and owning its piece of the checkpoint
+(torchfrac.callbacks.base); Simulation (torchfrac.simulation) keeps the clock, the loop and the stop criteria."""
+
+from torchfrac.callbacks.base import Callback, merge_states
+from torchfrac.callbacks.ramp import RAMP_BLOCK, LoadRamp
+from torchfrac.callbacks.schedules import (
+    AnyOf,
+    BlockInterval,
+    EverySample,
+    Schedule,
+    SpecifiedTimes,
+    TimeInterval,
+    WallTimeInterval,
+)
+from torchfrac.callbacks.treadmill import SPONGE_BLOCK, Sponge, TreadmillWindow
+from torchfrac.callbacks.writers import Checkpointer, Snapshots
+
+__all__ = ["RAMP_BLOCK", "SPONGE_BLOCK", "AnyOf", "BlockInterval", "Callback", "Checkpointer", "EverySample",
+           "LoadRamp", "Schedule", "Snapshots", "SpecifiedTimes", "Sponge", "TimeInterval", "TreadmillWindow",
+           "WallTimeInterval", "merge_states"]
