@@ -10,11 +10,19 @@ objects), so loading it runs no code:
 - ``state``: the :class:`~torchfrac.state.State` fields (tensors, on CPU);
 - ``host``: the simulation's host-side bookkeeping (tensors: member
   status, divergence times, path length, tip tracking, the treadmill's
-  window offsets in columns and the energy its shifts brought in);
+  window offsets in columns and the energy its shifts brought in, the
+  load ramp's strains and work);
 - ``series``: the time series recorded so far (``time`` [T] and each
   variable [T, B], float64), so a resumed run rewrites them exactly;
 - ``rng``: ``torch`` CPU generator state (uint8 tensor) and, when CUDA
   is present, the CUDA generator states.
+
+The payload is assembled (``Simulation.checkpoint_payload``) from the pieces
+its parts own (``state_dict()``: the simulation's clock, state and RNG; the
+recorder's ``host`` keys and ``series``; each callback's ``host`` keys,
+torchfrac.callbacks), merged section by section; each part reads its keys back
+(``load_state_dict``). The layout is that of format 3 as the simulation listed
+it by hand before, so checkpoints of either code resume in the other.
 
 Writes are atomic: the file is written beside the target under a temporary
 name, flushed to disk, then renamed over the previous checkpoint, so a crash
