@@ -43,8 +43,10 @@ def _eager(m, s, n):
 
 
 @pytest.fixture
-def threads():
-    """Set torch's thread count (the kernel's) for one test, and restore it."""
+def threads(monkeypatch):
+    """Set torch's thread count (the kernel's) for one test, and restore it; the fused step's grain
+    (FUSED_NODES_PER_THREAD) is 1 meanwhile, so that these small grids really run on the threads asked for."""
+    monkeypatch.setattr(cpu_kernel, "FUSED_NODES_PER_THREAD", 1)
     old = torch.get_num_threads()
     yield torch.set_num_threads
     torch.set_num_threads(old)
@@ -52,8 +54,9 @@ def threads():
 
 @pytest.mark.parametrize("elasticity, mass", [("neo_hookean", "degraded"), ("neo_hookean", "constant"),
                                               ("linear", "degraded")])
-def test_fused_trajectory_matches_eager_float64(elasticity, mass):
+def test_fused_trajectory_matches_eager_float64(elasticity, mass, threads):
     """300 steps of a growing crack (several members, row bands on two threads) agree with step_fn to round-off."""
+    threads(2)
     m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], elasticity=elasticity, mass=mass, relax_u=False)
     ref = _eager(m, s, 300)
     out = cpu_kernel.FusedAdvance(m, DT)(s, 300)
@@ -114,6 +117,7 @@ from test_relax import _cracked
 from torchfrac.kernels import cpu_kernel
 from torchfrac.stepper import step_fn
 torch.set_num_threads(2)
+cpu_kernel.FUSED_NODES_PER_THREAD = 1
 m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], relax_u=False)
 out, ref = cpu_kernel.FusedAdvance(m, 0.005)(s, 20), s
 for _ in range(20):
@@ -359,3 +363,17 @@ def test_phase_flow_kernel_takes_the_same_steps_as_the_torch_loop():
     assert float((ck - ct).abs().max()) < 1e-13
     j0, _, i0, i1 = box
     assert j0 > 0 and torch.equal(pk[0, :, j0, i0:i1], phi[0, :, j0, i0:i1])  # the box's inner edge holds
+
+
+def test_a_small_batch_steps_on_fewer_threads_than_torch_has():
+    """The fused step's grain: the default strip (18.7k nodes) on one thread, 512^2 on two, whatever
+    torch's count (a barrier per step on a busy machine costs a time slice; FUSED_NODES_PER_THREAD)."""
+    old = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        assert cpu_kernel.fused_threads(18718) == 1 and cpu_kernel.fused_threads(2 * 18718) == 1
+        assert cpu_kernel.fused_threads(512 * 512) == 2 and cpu_kernel.fused_threads(1430 * 1430) == 2
+        torch.set_num_threads(1)
+        assert cpu_kernel.fused_threads(1430 * 1430) == 1
+    finally:
+        torch.set_num_threads(old)

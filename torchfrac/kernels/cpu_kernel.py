@@ -148,6 +148,20 @@ def _threads(work: int) -> int:
     return max(1, min(torch.get_num_threads(), work // NODES_PER_THREAD))
 
 
+FUSED_NODES_PER_THREAD = 65536
+"""Fewest member-nodes per thread of the fused step (:class:`FusedAdvance`): a smaller batch runs on fewer of
+torch's threads. A step of a small grid takes ~0.1 ms and ends in a barrier, which costs little where every
+thread has a core of its own and a scheduler time slice (ms) where another process keeps a core busy: the
+default strip (18.7k nodes) stepped 50x slower on 2 threads than on 1 beside a one-thread job (8000 steps: 59.6 s
+against 1.2 s, 2-core AMD EPYC VM, 2026-12-24). Above it (512^2 and up) two threads pay where the host gives
+two cores (docs/performance.md). The fields do not depend on the thread count."""
+
+
+def fused_threads(work: int) -> int:
+    """Threads of a fused step over ``work`` member-nodes: torch's count, fewer below the grain."""
+    return max(1, min(torch.get_num_threads(), work // FUSED_NODES_PER_THREAD))
+
+
 def elastic(u: torch.Tensor, w: torch.Tensor | None, free: torch.Tensor | None, hx: float, hy: float, law: str,
             j_min: float, j_guard: float, need_force: bool = True, need_energy: bool = False
             ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
@@ -273,7 +287,8 @@ class FusedAdvance:
     Pure: the input State is not changed; the result owns new tensors (one
     scratch set of State buffers is kept between calls, so one object must
     not be called from two threads at once). Uses
-    ``torch.get_num_threads()`` threads: a batch whose size is a multiple of
+    ``torch.get_num_threads()`` threads (fewer for a batch of less than :data:`FUSED_NODES_PER_THREAD`
+    member-nodes per thread): a batch whose size is a multiple of
     that runs whole members per thread, otherwise each member is split in row
     bands (with recomputed halo rows).
     """
@@ -326,8 +341,9 @@ class FusedAdvance:
         if n == 1:
             Bo = A
         nbytes = sum(x.numel() * x.element_size() for x in src)
-        iv = (ctypes.c_int64 * 11)(src[0].shape[0], self.model.grid.ny, self.model.grid.nx, n,
-                                   torch.get_num_threads(), *self.iv_tail, int(2 * nbytes >= stream_min_bytes()),
+        B, ny, nx = src[0].shape[0], self.model.grid.ny, self.model.grid.nx
+        n_threads = fused_threads(B * ny * nx)
+        iv = (ctypes.c_int64 * 11)(B, ny, nx, n, n_threads, *self.iv_tail, int(2 * nbytes >= stream_min_bytes()),
                                    int(TILE_COLUMNS or 0))
         tensors = [*self.consts, *src, *A, *Bo]
         ptr = (ctypes.c_void_p * len(tensors))(*[t.data_ptr() for t in tensors])
