@@ -3,7 +3,7 @@
     python scripts/benchmarks/stage_times.py [--size 512] [--batch 1] [--dtype float32] [--device cpu]
 
 Each of the nine compiled stages is wrapped in a timer (with a device sync
-around it) and the real pipeline (``fast._staged``) runs ``--steps`` steps on
+around it) and the real pipeline (``fast.run_stages``) runs ``--steps`` steps on
 the benchmark's random state (scripts/benchmarks/bench.py); the table gives the mean
 time per stage and step and its share of the sum. The syncs make the sum a
 little larger than an untimed step (scripts/benchmarks/bench.py).
@@ -69,10 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     C = fast._Compiled(S)
     buf = S.buffers(s)
     for _ in range(3):  # compile and warm up
-        s = fast._staged(C, s, buf)
+        s = fast.run_stages(C, s, buf)
     T = _Timed(C, args.device)
     for _ in range(args.steps):
-        s = fast._staged(T, s, buf)
+        s = fast.run_stages(T, s, buf)
     total = sum(T.t.values())
     print(f"{ny}x{nx} nodes, B = {args.batch}, {args.dtype}, {args.device}, {torch.get_num_threads()} threads, "
           f"{args.steps} steps: {1e3 * total / args.steps:.2f} ms/step (sum of stages)\n")

@@ -263,7 +263,9 @@ class _Stages:
     NAMES = ("n_half", "c_phi_half", "n_drift", "c_strain", "n_phi", "c_phi", "n_kick", "c_drive", "n_rate")
 
 
-def _staged(S, s: State, buffers) -> State:
+def run_stages(S, s: State, buffers) -> State:
+    """The nine stages of ``staged_step`` on ``S`` (a ``_Stages`` or its compiled twin) with its scratch
+    ``buffers``: one step (public for scripts/benchmarks/stage_times.py, which times each stage)."""
     Pgw, Pq, Ps, Ph, Pv = buffers
     ph = S.n_half(s.phi, s.rate)
     gw_h, dg_h = S.c_phi_half(ph, Pgw, Ph, Pv)
@@ -281,7 +283,7 @@ def _staged(S, s: State, buffers) -> State:
 def staged_step(model: Model, s: State, dt: float) -> State:
     """``step_fn`` as nine single-stencil stages (eager; same scheme, round-off apart)."""
     S = _Stages(model, dt)
-    return _staged(S, s, S.buffers(s))
+    return run_stages(S, s, S.buffers(s))
 
 
 RECOMPILE_LIMIT = 1024
@@ -305,8 +307,8 @@ def compiled_step(model: Model, dt: float, split: bool = True, **compile_kw) -> 
     S = _Stages(model, dt)
     if split:
         C = _Compiled(S, **compile_kw)
-        return lambda s: _staged(C, s, S.buffers(s))
-    one = torch.compile(lambda s, buf: _staged(S, s, buf), fullgraph=True, dynamic=False, **compile_kw)
+        return lambda s: run_stages(C, s, S.buffers(s))
+    one = torch.compile(lambda s, buf: run_stages(S, s, buf), fullgraph=True, dynamic=False, **compile_kw)
     return lambda s: one(s, S.buffers(s))
 
 
