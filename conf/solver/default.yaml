@@ -7,7 +7,7 @@ compile: auto
 #   (torch.compile of the nine-stage step)
 cpu_kernel: fused
 # cuda_kernel: the CUDA fast path: staged (nine torch.compile'd Triton stages) or fused (one Triton kernel
-#   per step, torchfrac/triton_kernel.py; checked in Triton's interpreter, not yet timed on a GPU)
+#   per step, torchfrac/triton_kernel.py; EXPERIMENTAL: checked in Triton's interpreter, never run on a GPU yet)
 cuda_kernel: staged
 # threads: torch CPU threads of the run; null: torch's default for a run alone, cores / n_jobs for each job
 #   of a joblib sweep, cpus_per_task for a submitit job (torchfrac/jobs.py)

@@ -386,6 +386,9 @@ def _cuda_step(model: Model, dt: float, cuda_kernel: str) -> tuple[Callable[[Sta
         else:
             why = triton_kernel.unsupported(model)
             if why is None:
+                log.warning("solver.cuda_kernel=fused is EXPERIMENTAL: the fused Triton kernel is checked against "
+                            "step_fn in Triton's interpreter only and has never run on a GPU; check it first with "
+                            "scripts/benchmarks/gpu_check.sh (the default cuda_kernel=staged is the tested path)")
                 return triton_kernel.FusedTritonStep(model, dt), "triton-fused"
             log.warning("solver.cuda_kernel=fused does not support %s; using the staged step", why)
     return compiled_step(model, dt), "triton"

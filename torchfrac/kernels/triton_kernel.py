@@ -1,4 +1,6 @@
-"""The fused CUDA step: one Triton kernel per step runs the nine stages of :func:`torchfrac.kernels.fast.staged_step`.
+"""EXPERIMENTAL until it has run on a GPU: the fused CUDA step, one Triton kernel per step running the nine stages
+of :func:`torchfrac.kernels.fast.staged_step` (checked against step_fn in Triton's interpreter only;
+``solver.cuda_kernel=fused`` logs a warning saying so).
 
 The staged Triton path (``solver.cuda_kernel=staged``) writes every stage's
 fields to memory: 75 words per node per step against the 18 of the State
