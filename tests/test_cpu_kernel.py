@@ -332,14 +332,30 @@ def test_elastic_kernel_does_not_depend_on_the_thread_count(monkeypatch):
         assert torch.equal(f, out[0][0]) and torch.equal(e, out[0][1])
 
 
-def test_strain_energy_without_stress_comes_from_the_kernel_and_matches_torch():
-    """model.strain_energy(need_stress=False) (the diagnostics' and the phase flow's) is the kernel's <W>_c; it
-    equals the stress path's to round-off."""
+def test_cell_energy_comes_from_the_kernel_and_matches_torch(monkeypatch):
+    """kernels.cell_energy (the diagnostics', the snapshots' and the phase flow's <W>_c) is the kernel's; it
+    equals model.strain_energy's torch formulas, with the stress and without, to round-off."""
+    from torchfrac.kernels import cell_energy
+
+    calls = []
+    elastic = cpu_kernel.elastic
+    monkeypatch.setattr(cpu_kernel, "elastic", lambda *a, **k: calls.append(1) or elastic(*a, **k))
     m, u, _ = _elastic_case("neo_hookean")
-    Wk, none = strain_energy(m, u, need_stress=False)
+    Wk = cell_energy(m, u)
+    assert calls == [1]  # the kernel's one pass
+    Wn, none = strain_energy(m, u, need_stress=False)
     Wt, sig = strain_energy(m, u)
-    assert none is None and sig is not None
+    assert none is None and sig is not None and torch.equal(Wn, Wt)
     assert float((Wk - Wt).abs().max()) < 1e-13 * float(Wt.abs().max())
+
+
+def test_the_model_imports_no_kernel():
+    """The import cycle model -> kernels.cpu_kernel -> model is gone: the model's energies are torch formulas and
+    importing or evaluating them loads no kernel module (the kernels import the model, not the other way)."""
+    code = ("import sys, torch\nfrom torchfrac.model import elastic_energy, strain_energy\n"
+            "assert not any(m.startswith('torchfrac.kernels') for m in sys.modules), sorted(sys.modules)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
+    assert r.returncode == 0, r.stderr
 
 
 def test_phase_flow_kernel_takes_the_same_steps_as_the_torch_loop():

@@ -22,7 +22,6 @@ stiffness and mass stay in proportion and the wave speed is beta everywhere.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -31,7 +30,6 @@ import torch
 from torchfrac.errors import ConfigError
 from torchfrac.grid import Grid, Stencils, cell_avg, cell_avg_T, edge_diff, edge_div
 from torchfrac.materials import get_material
-from torchfrac.state import STATE_FIELDS, State
 
 MASS_OPTIONS = ("degraded", "constant")
 
@@ -126,18 +124,8 @@ def cell_weights(model: Model, phi: torch.Tensor):
 
 
 def strain_energy(model: Model, u: torch.Tensor, need_stress: bool = True):
-    """Cell-mean ``<W>_c`` ``[B, 1, ...]`` and, optionally, the edge stress ``[B, 8, ...]``.
-
-    Without the stress (diagnostics, the relaxation's phase flow; never the step) CPU float fields are
-    evaluated in one pass by the C++ kernel where it is built (:func:`torchfrac.kernels.cpu_kernel.elastic`,
-    the same formulas, equal to round-off)."""
-    if not need_stress and u.device.type == "cpu" and not torch.compiler.is_compiling():
-        from torchfrac.kernels import cpu_kernel  # imported here: cpu_kernel imports this module
-
-        if cpu_kernel.elastic_law(model.elasticity, u):
-            _, Wc = cpu_kernel.elastic(u, None, None, model.grid.dx, model.grid.dx, model.elasticity, model.j_min,
-                                       model.j_guard, need_force=False, need_energy=True)
-            return Wc, None
+    """Cell-mean ``<W>_c`` ``[B, 1, ...]`` and, optionally, the edge stress ``[B, 8, ...]``: the torch
+    formulas (the C++ kernel's one-pass <W>_c for diagnostics is :func:`torchfrac.kernels.cell_energy`)."""
     E = edge_diff(u, model.st)
     W, P = model.material(*_triangle_F(E), j_min=model.j_min, j_guard=model.j_guard, need_stress=need_stress)
     Wc = W.mean(dim=1, keepdim=True)
@@ -209,10 +197,12 @@ def _cell_sum(x: torch.Tensor) -> torch.Tensor:
     return x.sum(dim=(1, 2, 3))
 
 
-def elastic_density(model: Model, u: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
-    """Cell densities ``(g_c + eta) <W>_c / (e_c/mu)`` ``[B, 1, ny-1, nx-1]`` (e_c) of the elastic energy."""
+def elastic_density(model: Model, u: torch.Tensor, phi: torch.Tensor, Wc: torch.Tensor | None = None) -> torch.Tensor:
+    """Cell densities ``(g_c + eta) <W>_c / (e_c/mu)`` ``[B, 1, ny-1, nx-1]`` (e_c) of the elastic energy (``Wc``:
+    <W>_c of u where the caller has it, e.g. from :func:`torchfrac.kernels.cell_energy`)."""
     _, g_c, _ = cell_weights(model, phi)
-    Wc, _ = strain_energy(model, u, need_stress=False)
+    if Wc is None:
+        Wc, _ = strain_energy(model, u, need_stress=False)
     return (g_c + model.residual) * Wc / model.ec
 
 
@@ -223,9 +213,9 @@ def surface_density(model: Model, phi: torch.Tensor) -> torch.Tensor:
     return 0.5 * (E * E).sum(dim=1, keepdim=True) + (1.0 - g_c)
 
 
-def elastic_energy(model: Model, u: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
-    """``dx^2 sum_c (g_c + eta) <W>_c / (e_c/mu)``."""
-    return model.grid.dx**2 * _cell_sum(elastic_density(model, u, phi))
+def elastic_energy(model: Model, u: torch.Tensor, phi: torch.Tensor, Wc: torch.Tensor | None = None) -> torch.Tensor:
+    """``dx^2 sum_c (g_c + eta) <W>_c / (e_c/mu)`` (``Wc`` as in :func:`elastic_density`)."""
+    return model.grid.dx**2 * _cell_sum(elastic_density(model, u, phi, Wc))
 
 
 def surface_energy(model: Model, phi: torch.Tensor) -> torch.Tensor:
@@ -274,66 +264,3 @@ def make_model(grid: Grid, ec, beta, *, elasticity: str = "neo_hookean", mass: s
     return Model(grid=grid, st=st, ec=ec_t, beta=beta_t, free=free.to(dtype=dtype, device=device), area=area,
                  elasticity=elasticity, mass=mass, j_min=j_min, j_guard=j_guard, residual=residual,
                  void_quench=void_quench, phi_keep=float(phi_keep))
-
-
-FUSED_MATERIALS = ("neo_hookean", "linear")
-
-
-def fused_unsupported(model: Model) -> str | None:
-    """Why the fused step kernels (C++ and Triton) cannot run ``model``, device aside (None if they can).
-
-    They hard-code the two material laws, float32/float64, and one free mask
-    and area field shared by the batch, on a grid of at least 2 x 2 nodes.
-    """
-    if model.dtype not in (torch.float32, torch.float64):
-        return f"dtype {model.dtype}"
-    if model.elasticity not in FUSED_MATERIALS:
-        return f"material.elasticity={model.elasticity!r}"
-    g = model.grid
-    if g.ny < 2 or g.nx < 2:
-        return "a grid of fewer than 2 x 2 nodes"
-    if tuple(model.free.shape) != (1, 2, g.ny, g.nx) or tuple(model.area.shape) != (1, 1, g.ny, g.nx):
-        return "per-member free masks or areas"
-    return None
-
-
-def law_constants(j_min: float, j_guard: float) -> dict[str, float]:
-    """The constants of the regularised 1/J^2 (:func:`torchfrac.materials.inv_j2`) the C++ kernels take:
-    ``jmin``, ``jg``, ``slope0`` (the guard's slope), ``c_j2`` = 2/j_min^2, ``c_j3`` = 2/j_min^3."""
-    jmin, jg = float(j_min), float(j_guard)
-    return {"jmin": jmin, "jg": jg, "slope0": -16.0 / (jg + jmin) ** 3, "c_j2": 2.0 / jmin**2, "c_j3": 2.0 / jmin**3}
-
-
-def fused_constants(model: Model, dt: float) -> tuple[dict[str, float], dict[str, torch.Tensor]]:
-    """The constants both fused kernels take: scalars (Python floats, each kernel casts them to its dtype) and
-    per-member tensors ``[B]`` (b2dt = dt/2 beta^2, kin = 1/(2 e_c beta^2), inv_ec = 1/e_c, rem_c = 2 e_c beta^2),
-    computed as torchfrac.kernels.fast._Stages and quench_void compute them, so the kernels agree to round-off."""
-    d, dx, eta = float(dt), float(model.grid.dx), float(model.residual)
-    keep = float(model.phi_keep)
-    scalars = {"dt": d, "inv_dx": 1.0 / dx, "eta": eta, "keep": keep, "keep_h": math.sqrt(keep), "half_dt": 0.5 * d,
-               "dx2": dx**2, "lap_s": 1.0 / dx**2, "void_c": 2.0 * dx**2 * eta, "diss_c": 2.0 * dx**2 / d,
-               "neg_dx": -dx, **law_constants(model.j_min, model.j_guard)}
-    ec, beta = model.ec.view(-1), model.beta.view(-1)
-    members = {"b2dt": (0.5 * d) * beta**2, "kin": 1.0 / (2.0 * ec * beta**2), "inv_ec": 1.0 / ec,
-               "rem_c": 2.0 * ec * beta**2}
-    return scalars, members
-
-
-def state_fields(model: Model, s: State) -> list[torch.Tensor]:
-    """The fields of State ``s`` in declaration order, contiguous, after checking them against ``model``.
-
-    For kernels that take raw pointers: every shape, the dtype and the device
-    must be the model's; a ValueError names the first field that is not.
-    """
-    g, b = model.grid, model.ec.shape[0]
-    node2, node1 = (b, 2, g.ny, g.nx), (b, 1, g.ny, g.nx)
-    shapes = {"u": node2, "p": node2, "phi": node1, "force": node2, "rate": node1,
-              "strain": (b, 1, g.ny - 1, g.nx - 1), "dissipated": (b,)}
-    out = []
-    for k in STATE_FIELDS:
-        x = getattr(s, k)
-        if tuple(x.shape) != shapes[k] or x.dtype != model.dtype or x.device != model.device:
-            raise ValueError(f"State.{k}: {tuple(x.shape)} {x.dtype} on {x.device}; the model needs "
-                             f"{shapes[k]} {model.dtype} on {model.device}")
-        out.append(x.contiguous())
-    return out

@@ -50,7 +50,7 @@ import torch
 import torch.nn.functional as F
 
 from torchfrac.grid import _EDGE_KERNELS, Stencils, cell_avg_T, edge_diff, edge_div
-from torchfrac.kernels import cpu_kernel
+from torchfrac.kernels import cell_energy, cpu_kernel
 from torchfrac.materials import MATERIALS
 from torchfrac.model import Model, _edge_stress, _triangle_F, cell_weights, dg_fn, strain_energy
 from torchfrac.stability import phi_dt_limit
@@ -454,7 +454,7 @@ def phi_flow(model: Model, u: torch.Tensor, phi: torch.Tensor, cap: torch.Tensor
     (:func:`torchfrac.kernels.cpu_kernel.phase_flow`, equal to round-off) where it is built."""
     j0, j1, i0, i1 = box
     st, ec = model.st, model.ec
-    Wc, _ = strain_energy(model, u, need_stress=False)
+    Wc = cell_energy(model, u) if kernel else strain_energy(model, u, need_stress=False)[0]
     P = phi[..., j0:j1, i0:i1]
     P0 = P
     C = cap[..., j0:j1, i0:i1]

@@ -53,8 +53,9 @@ from torchfrac.geometry import (
 from torchfrac.geometry.noise import apply_noise
 from torchfrac.grid import cell_avg_T
 from torchfrac.interrupt import StopOnSignals
+from torchfrac.kernels import cell_energy
 from torchfrac.kernels.fast import make_advance
-from torchfrac.model import Model, make_model, strain_energy
+from torchfrac.model import Model, make_model
 from torchfrac.progress import Progress, StealMeter
 from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
 from torchfrac.relax import relax, relax_joint
@@ -429,7 +430,7 @@ class Simulation:
 
     def _snapshot(self, stream: bool = True) -> None:
         s = self.state
-        Wc, _ = strain_energy(self.model, s.u, need_stress=False)
+        Wc = cell_energy(self.model, s.u)
         Wn = cell_avg_T(Wc, self.model.st) / self.model.area
         dead = self.recorder.status == DIVERGED
 

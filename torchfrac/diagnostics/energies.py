@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from torchfrac.derived import energy_balance, energy_error
+from torchfrac.kernels import cell_energy
 from torchfrac.model import Model, elastic_energy, kinetic_energy, surface_energy
 from torchfrac.state import State
 
@@ -14,7 +15,7 @@ __all__ = ["energies", "energy_balance", "energy_error", "finite_members"]
 def energies(model: Model, s: State) -> dict[str, torch.Tensor]:
     """Per-member energies ``[B]`` in e_c xi^2: kinetic, elastic, surface, potential, dissipated, total."""
     T = kinetic_energy(model, s.p, s.phi)
-    Ue = elastic_energy(model, s.u, s.phi)
+    Ue = elastic_energy(model, s.u, s.phi, cell_energy(model, s.u))
     Us = surface_energy(model, s.phi)
     return {
         "kinetic_energy": T,

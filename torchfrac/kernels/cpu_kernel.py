@@ -33,17 +33,14 @@ from pathlib import Path
 
 import torch
 
-from torchfrac.model import Model, fused_constants, fused_unsupported, law_constants, state_fields
+from torchfrac.kernels.abi import ABI, DV_ORDER, fused_constants, fused_unsupported, law_constants, state_fields
+from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
 log = logging.getLogger("torchfrac")
 
 SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
 FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
-ABI = 4
-# the scalar constants of the C ABI (dv[16]), in order (torchfrac.model.fused_constants)
-DV_ORDER = ("dt", "inv_dx", "eta", "keep", "keep_h", "half_dt", "dx2", "lap_s", "void_c", "diss_c", "neg_dx",
-            "jmin", "jg", "slope0", "c_j2", "c_j3")
 
 
 def cache_dir() -> Path:

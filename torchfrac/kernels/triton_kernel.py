@@ -54,7 +54,8 @@ import torch
 import triton
 import triton.language as tl
 
-from torchfrac.model import Model, fused_constants, fused_unsupported, state_fields
+from torchfrac.kernels.abi import fused_constants, fused_unsupported, state_fields
+from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
 # 4 rows x 64 columns, 4 warps: on sm_90 116 registers in float32 (4 programs fit per SM), 236 in float64 (2),
