@@ -357,6 +357,26 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     assert rep.run_job(job, runs, archive, None) == "done before"
 
 
+def test_a_run_that_completed_after_its_partial_archive_is_archived_whole(tmp_path):
+    """A periodic archive that falls between the run's run.nc and its status.json (so it archived the finished
+    series as partial) does not keep the job partial: once status.json says completed, the next archive_job
+    archives it complete although run.nc is older than that archive."""
+    import os
+    import time
+
+    rep = load_script("reproduce")
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = rep.campaign()[0]
+    src = job.directory(runs)
+    _campaign_run(src, 4000.0, None, "running")
+    assert rep.archive_job(job, runs, archive) == "partial"
+    old = time.time() - 60
+    os.utime(src / "run.nc", (old, old))
+    (src / "status.json").write_text(json.dumps({"run_status": "completed"}))
+    assert rep.archive_job(job, runs, archive) == "complete"
+    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["complete"]
+
+
 def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whole_series(tmp_path, monkeypatch):
     """A job stopped part-way (here: a run segment to t = 1 tau, which leaves run.nc and a checkpoint as a
     SIGTERM does) is archived as partial, then resumed by run_job from JOB.part to its end and archived whole."""

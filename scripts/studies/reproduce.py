@@ -204,7 +204,9 @@ def archive_job(job: Job, runs: Path, archive: Path) -> str | None:
     part = src.with_name(src.name + ".part")
     sources = [src / "run.nc"] if completed(src) else [
         d / f for d in (src, part) for f in ("run.nc", "run.partial.nc") if (d / f).is_file()]
-    if have is not None:
+    if have is not None and not (completed(src) and not have.get("complete", True)):
+        # only what changed since it was archived; but a run that has completed since its partial archive (run.nc
+        # may be older than that archive: a periodic archive between run.nc and status.json) is archived whole
         sources = [p for p in sources if p.stat().st_mtime > series.stat().st_mtime]
     best = None
     for path in sources:
