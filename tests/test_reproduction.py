@@ -421,4 +421,4 @@ def test_one_reproduce_runs_jobs_in_a_run_directory_at_a_time_and_a_stop_reaches
         t0 = time.time()
         os.kill(os.getpid(), signal.SIGTERM)
         assert stop.proc.wait(timeout=30) == -signal.SIGTERM and time.time() - t0 < 30
-        assert stop.received == "SIGTERM"
+        assert stop.name == "SIGTERM"

@@ -65,7 +65,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Self
 
 import yaml
 
@@ -74,6 +73,7 @@ ROOT = Path(__file__).resolve().parents[2]
 from torchfrac import __version__
 from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.geometry import background_strain, grid_from_lengths
+from torchfrac.interrupt import StopOnSignals
 from torchfrac.output.collect import open_run, without_snapshots
 from torchfrac.output.figures import DPI, FIGURES, MissingData, prepare
 from torchfrac.output.netcdf import write_netcdf
@@ -276,26 +276,19 @@ def completed(directory: Path) -> bool:
     return status.get("run_status") == "completed" and (directory / "run.nc").is_file()
 
 
-class Stop:
-    """SIGTERM / SIGINT to this script while a job runs: passed on to the job (it checkpoints and writes its
-    file), and no further job is started."""
+class Stop(StopOnSignals):
+    """SIGTERM / SIGINT to this script while a job runs (:class:`torchfrac.interrupt.StopOnSignals`): passed on
+    to the job (it checkpoints and writes its file, or at a second signal stops at once), and no further job is
+    started."""
 
     def __init__(self) -> None:
-        self.received: str | None = None
+        super().__init__()
         self.proc: subprocess.Popen | None = None
 
-    def __enter__(self) -> Self:
-        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGTERM, signal.SIGINT)}
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h)
-
     def _handle(self, signum, _frame) -> None:
-        self.received = signal.Signals(signum).name
+        self.received = signum
         if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
+            self.proc.send_signal(signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
 
 
 def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: Stop | None = None,
@@ -309,7 +302,7 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     if stop_at is not None and time.time() >= stop_at:
         return "not started (deadline)"
     if stop.received:
-        return f"not started ({stop.received})"
+        return f"not started ({stop.name})"
     resume, wall_before = None, 0.0
     if (d / "checkpoint.pt").is_file():
         part = d.with_name(d.name + ".part")
@@ -758,7 +751,7 @@ def main(argv: list[str] | None = None) -> int:
                 what = run_job(job, runs, archive, stop_at, stop, a.threads, a.archive_every)
                 print(f"{job.directory(runs).relative_to(runs)}: {what}", flush=True)
                 if stop.received:
-                    print(f"reproduce: stopped by {stop.received}", flush=True)
+                    print(f"reproduce: stopped by {stop.name}", flush=True)
                     break
         lock.close()
     else:
