@@ -417,8 +417,39 @@ def test_one_reproduce_runs_jobs_in_a_run_directory_at_a_time_and_a_stop_reaches
     held.close()
     rep.lock_runs(tmp_path).close()
     with rep.Stop() as stop:
-        stop.proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+        procs = [subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]) for _ in range(2)]
+        stop.procs.update(procs)
         t0 = time.time()
         os.kill(os.getpid(), signal.SIGTERM)
-        assert stop.proc.wait(timeout=30) == -signal.SIGTERM and time.time() - t0 < 30
+        assert [p.wait(timeout=30) for p in procs] == [-signal.SIGTERM] * 2 and time.time() - t0 < 30
         assert stop.name == "SIGTERM"
+
+
+def test_slots_run_jobs_side_by_side_in_their_order_and_a_stop_starts_no_further_job(tmp_path, monkeypatch):
+    import threading
+    import time
+
+    rep = load_script("reproduce")
+    log, lock = [], threading.Lock()
+
+    def fake(job, runs, archive, stop_at, stop, threads, archive_every):
+        with lock:
+            log.append(("start", job.index, threads))
+        time.sleep(0.3 if job.index == 0 else 0.1)
+        with lock:
+            log.append(("end", job.index, threads))
+        return "exit 0"
+
+    monkeypatch.setattr(rep, "run_job", fake)
+    jobs = [rep.Job("griffith", i, (), "base") for i in range(4)]
+    with rep.Stop() as stop:
+        rep.run_jobs(jobs, tmp_path, tmp_path, None, stop, threads=1, slots=2)
+    starts = [i for what, i, _ in log if what == "start"]
+    assert starts == [0, 1, 2, 3] and {t for *_, t in log} == {1}
+    # job 1 (0.1 s) and then 2 run beside job 0 (0.3 s): job 0 ends after 1 and 2 have started
+    assert log.index(("end", 0, 1)) > log.index(("start", 2, 1))
+    log.clear()
+    with rep.Stop() as stop:
+        stop.received = 15
+        rep.run_jobs(jobs, tmp_path, tmp_path, None, stop, slots=2)
+    assert log == []

@@ -28,7 +28,8 @@ checkpoint there) is moved to ``JOB.part`` and resumed from it. A run checkpoint
 without warning loses at most ~10 minutes. ``--deadline MIN`` starts no job after MIN minutes and stops a running
 one then with SIGTERM (it checkpoints; the next call resumes it); so does a SIGTERM or SIGINT to this script.
 ``--background`` starts the same command detached (its log: RUNS/reproduce.log) and returns; one reproduce.py
-runs jobs in RUNS at a time (a lock file there). Each job's ``reproduce.json`` keeps its command, wall time (s,
+runs jobs in RUNS at a time (a lock file there); ``--slots N`` runs N of its jobs side by side, in their order, each
+with cores / N threads. Each job's ``reproduce.json`` keeps its command, wall time (s,
 summed over resumes, updated every ``--archive-every`` s) and the machine.
 
 The archive (``--archive``, default ``docs/reproduction/runs``, kept in git): every ``--archive-every`` s while
@@ -60,6 +61,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -87,6 +89,7 @@ RUNS_ENV = "TORCHFRAC_RUNS"
 """The environment variable naming the default run directory root."""
 
 ARCHIVE_EVERY = 600.0
+_ARCHIVING = threading.Lock()
 """Seconds between the archiving of a running job's series so far (``--archive-every``)."""
 
 
@@ -192,7 +195,13 @@ def archive_job(job: Job, runs: Path, archive: Path) -> str | None:
     """Copy the run's series so far (run.nc, else the run.partial.nc stream, of the job's directory or of its
     ``.part`` predecessor, whichever reaches further; snapshots dropped) and its manifest to the archive, where
     that is complete or reaches further than what is archived. Returns the archive's state: ``complete``,
-    ``partial`` or None (nothing archived)."""
+    ``partial`` or None (nothing archived). One archiving at a time (jobs run side by side; HDF5 is not
+    thread-safe)."""
+    with _ARCHIVING:
+        return _archive_job(job, runs, archive)
+
+
+def _archive_job(job: Job, runs: Path, archive: Path) -> str | None:
     src, dst = job.directory(runs), job.directory(archive)
     series = dst / "series.nc"
     have = _manifest(dst) if series.is_file() else None
@@ -278,17 +287,18 @@ def completed(directory: Path) -> bool:
 
 class Stop(StopOnSignals):
     """SIGTERM / SIGINT to this script while a job runs (:class:`torchfrac.interrupt.StopOnSignals`): passed on
-    to the job (it checkpoints and writes its file, or at a second signal stops at once), and no further job is
-    started."""
+    to every running job (each checkpoints and writes its file, or at a second signal stops at once), and no
+    further job is started."""
 
     def __init__(self) -> None:
         super().__init__()
-        self.proc: subprocess.Popen | None = None
+        self.procs: set[subprocess.Popen] = set()
 
     def _handle(self, signum, _frame) -> None:
         self.received = signum
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
+        for proc in list(self.procs):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
 
 
 def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: Stop | None = None,
@@ -328,7 +338,7 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
 
     with open(d / "reproduce.log", "w") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
-        stop.proc = proc
+        stop.procs.add(proc)
         while True:
             wait = archive_every if stop_at is None else min(archive_every, max(1.0, stop_at - time.time()))
             try:
@@ -340,10 +350,34 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
                     continue
                 note(None)
                 archive_job(job, runs, archive)
-        stop.proc = None
+        stop.procs.discard(proc)
     wall = note(rc)
     state = archive_job(job, runs, archive)
     return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
+
+
+def run_jobs(todo: Sequence[Job], runs: Path, archive: Path, stop_at: float | None, stop: Stop,
+             threads: int | None = None, archive_every: float = ARCHIVE_EVERY, slots: int = 1) -> None:
+    """Run the jobs in their order, up to ``slots`` at once: each slot takes the next job as its last one ends.
+    Two one-thread jobs side by side do about 1.5x the work of one two-thread job on the 2-core VMs (the
+    stencil is memory-bound and one thread leaves bandwidth unused; docs/reproducing.md)."""
+    queue, take = list(todo), threading.Lock()
+
+    def slot() -> None:
+        while not stop.received:
+            with take:
+                if not queue:
+                    return
+                job = queue.pop(0)
+            what = run_job(job, runs, archive, stop_at, stop, threads, archive_every)
+            print(f"{job.directory(runs).relative_to(runs)}: {what}", flush=True)
+
+    workers = [threading.Thread(target=slot, name=f"slot{i}", daemon=True) for i in range(max(1, slots))]
+    for w in workers:
+        w.start()
+    while any(w.is_alive() for w in workers):  # the main thread stays free for the signal handler
+        for w in workers:
+            w.join(timeout=1.0)
 
 
 def lock_runs(runs: Path):
@@ -712,6 +746,9 @@ def main(argv: list[str] | None = None) -> int:
                     "running one is stopped (it checkpoints; the next call resumes it)")
     ap.add_argument("--threads", type=int, default=None,
                     help="solver.threads of the jobs (default: torch's, all cores)")
+    ap.add_argument("--slots", type=int, default=1,
+                    help="jobs run side by side, each next one starting as one ends (default 1; with more, "
+                         "--threads defaults to cores / slots)")
     ap.add_argument("--archive-every", type=float, default=ARCHIVE_EVERY,
                     help="seconds between archivings of a running job's series so far")
     ap.add_argument("--background", action="store_true", help="run detached; log to RUNS/reproduce.log")
@@ -746,13 +783,11 @@ def main(argv: list[str] | None = None) -> int:
     if not a.report:
         lock = lock_runs(runs)
         stop_at = None if a.deadline is None else time.time() + 60 * a.deadline
+        threads = a.threads or (max(1, (os.cpu_count() or 1) // a.slots) if a.slots > 1 else None)
         with Stop() as stop:
-            for job in todo:
-                what = run_job(job, runs, archive, stop_at, stop, a.threads, a.archive_every)
-                print(f"{job.directory(runs).relative_to(runs)}: {what}", flush=True)
-                if stop.received:
-                    print(f"reproduce: stopped by {stop.name}", flush=True)
-                    break
+            run_jobs(todo, runs, archive, stop_at, stop, threads, a.archive_every, a.slots)
+            if stop.received:
+                print(f"reproduce: stopped by {stop.name}", flush=True)
         lock.close()
     else:
         for job in {*small.jobs, *full.jobs, *todo}:
