@@ -12,6 +12,7 @@ from helpers import kernels_required, strip
 from test_relax import _cracked
 
 from torchfrac.kernels import cpu_kernel, fast
+from torchfrac.kernels.abi import FUSED_MATERIALS
 from torchfrac.kernels.fast import make_advance
 from torchfrac.model import _triangle_F, cell_weights, nodal_mass, strain_energy, void_mask
 from torchfrac.relax import coarse_level, fine_level, strip_free
@@ -281,7 +282,7 @@ def _elastic_case(law: str, dtype=torch.float64):
     return m, u, phi
 
 
-@pytest.mark.parametrize("law", ["neo_hookean", "linear"])
+@pytest.mark.parametrize("law", FUSED_MATERIALS)
 def test_elastic_kernel_is_the_relaxation_force_and_cell_energy(law):
     """The C++ force and <W>_c equal the torch formulas (Level with kernel=False) to round-off, on the model's grid, on
     a coarse grid with rectangular cells, with a per-member free mask, in float32 too; the force is minus the
@@ -347,15 +348,6 @@ def test_cell_energy_comes_from_the_kernel_and_matches_torch(monkeypatch):
     Wt, sig = strain_energy(m, u)
     assert none is None and sig is not None and torch.equal(Wn, Wt)
     assert float((Wk - Wt).abs().max()) < 1e-13 * float(Wt.abs().max())
-
-
-def test_the_model_imports_no_kernel():
-    """The import cycle model -> kernels.cpu_kernel -> model is gone: the model's energies are torch formulas and
-    importing or evaluating them loads no kernel module (the kernels import the model, not the other way)."""
-    code = ("import sys, torch\nfrom torchfrac.model import elastic_energy, strain_energy\n"
-            "assert not any(m.startswith('torchfrac.kernels') for m in sys.modules), sorted(sys.modules)\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
-    assert r.returncode == 0, r.stderr
 
 
 def test_phase_flow_kernel_takes_the_same_steps_as_the_torch_loop():

@@ -1,6 +1,7 @@
 """Strain-energy laws W(F) = e_strain / mu and their stress P = dW/dF.
 
-F is given by its four components (any matching shapes). Two laws:
+F is given by its four components (any matching shapes). Two laws (:data:`LAWS`,
+each a :class:`Law` with the number the fused kernels know it by):
 
 - ``neo_hookean``: the paper's 2D plane-stress incompressible neo-Hookean
   energy ``W = (F:F + 1/J^2 - 3) / 2`` with the J_min regularisation of 1/J^2
@@ -12,18 +13,27 @@ Guard: the paper's regularised branch ``8/(det+J_min)^2 - 1/J_min^2`` diverges
 again at ``det = -J_min`` and stiffens steeply below J_min. Below
 ``det = J_guard`` (default J_min/2) 1/J^2 continues linearly with the slope it
 has there, so the energy is C^1, finite for every F, and its curvature in det
-is bounded (docs/numerics.md).
+is bounded (docs/numerics.md). :func:`inv_j2_constants` are its constants, the
+ones the fused kernels take (torchfrac.kernels.abi.law_constants).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import torch
 
 from torchfrac.errors import ConfigError
 
 Components = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+
+
+def inv_j2_constants(j_min: float, j_guard: float = 0.0) -> dict[str, float]:
+    """The constants of :func:`inv_j2`: ``jmin``, ``jg``, ``slope0`` = -16/(j_guard + j_min)^3 (the guard's
+    slope), ``c_j2`` = 2/j_min^2 and ``c_j3`` = 2/j_min^3, in the order the fused kernels take them."""
+    jmin, jg = float(j_min), float(j_guard)
+    return {"jmin": jmin, "jg": jg, "slope0": -16.0 / (jg + jmin) ** 3, "c_j2": 2.0 / jmin**2, "c_j3": 2.0 / jmin**3}
 
 
 def inv_j2(d: torch.Tensor, j_min: float, j_guard: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -39,9 +49,9 @@ def inv_j2(d: torch.Tensor, j_min: float, j_guard: float = 0.0) -> tuple[torch.T
     d2 = torch.clamp(d, min=j_guard, max=j_min) + j_min
     inv1 = 1.0 / d1
     inv2 = 1.0 / d2
-    slope0 = -16.0 / (j_guard + j_min) ** 3
-    h = inv1 * inv1 + 8.0 * inv2 * inv2 - 2.0 / j_min**2 + slope0 * torch.clamp(d - j_guard, max=0.0)
-    dh = -2.0 * inv1 * inv1 * inv1 - 16.0 * inv2 * inv2 * inv2 + 2.0 / j_min**3
+    c = inv_j2_constants(j_min, j_guard)
+    h = inv1 * inv1 + 8.0 * inv2 * inv2 - c["c_j2"] + c["slope0"] * torch.clamp(d - j_guard, max=0.0)
+    dh = -2.0 * inv1 * inv1 * inv1 - 16.0 * inv2 * inv2 * inv2 + c["c_j3"]
     return h, dh
 
 
@@ -71,17 +81,38 @@ def linear(F11, F12, F21, F22, j_min: float = 0.2, j_guard: float = 0.1, need_st
     return W, P
 
 
-MATERIALS: dict[str, Callable] = {"neo_hookean": neo_hookean, "linear": linear}
+@dataclass(frozen=True)
+class Law:
+    """A strain-energy law: ``energy(F11, F12, F21, F22, j_min=, j_guard=, need_stress=) -> (W, P)`` and
+    ``kernel_id``, the law flag of the fused kernels' integer arguments (torchfrac/kernels/csrc/fused_step.cpp and
+    the Triton kernel: nonzero runs their neo-Hookean branch, 0 the linear one); None where no kernel has it."""
+
+    name: str
+    energy: Callable
+    kernel_id: int | None = None
+
+
+LAWS: dict[str, Law] = {"neo_hookean": Law("neo_hookean", neo_hookean, kernel_id=1),
+                        "linear": Law("linear", linear, kernel_id=0)}
+"""The strain-energy laws by name (``material.elasticity``)."""
+
+MATERIALS: dict[str, Callable] = {name: law.energy for name, law in LAWS.items()}
+"""The laws' energy functions by name."""
+
+
+def get_law(name: str) -> Law:
+    """Look up a strain-energy law by name (``neo_hookean`` or ``linear``); ConfigError naming the key if unknown."""
+    try:
+        return LAWS[name]
+    except KeyError:
+        raise ConfigError(
+            f"material.elasticity={name!r} is unknown; allowed: {sorted(LAWS)}"
+        ) from None
 
 
 def get_material(name: str) -> Callable:
-    """Look up a strain-energy law by name (``neo_hookean`` or ``linear``)."""
-    try:
-        return MATERIALS[name]
-    except KeyError:
-        raise ConfigError(
-            f"material.elasticity={name!r} is unknown; allowed: {sorted(MATERIALS)}"
-        ) from None
+    """The energy function of the strain-energy law ``name`` (:func:`get_law`)."""
+    return get_law(name).energy
 
 
 def uniaxial_energy(eps: float, name: str, j_min: float = 0.2) -> float:

@@ -2,9 +2,11 @@
 
 Both kernels are checked against these: the State's fields in declaration order with their shapes
 (:func:`state_fields`), the scalar constants (:data:`DV_ORDER`, :func:`fused_constants`, :func:`law_constants`),
-the per-member constants, and what they cannot run (:func:`fused_unsupported`). ``ABI`` is the C++ library's
-version number (``torchfrac_fused_abi()``), raised with any change of these layouts. This module depends on the
-model, never the other way round.
+the per-member constants, the laws they hard-code (:data:`KERNEL_LAWS`) and what they cannot run
+(:func:`fused_unsupported`). ``ABI`` is the C++ library's version number (``torchfrac_fused_abi()``), raised with
+any change of these layouts. The laws' numbers and constants are torchfrac.materials' (each law carries its
+``kernel_id``; :func:`torchfrac.materials.inv_j2_constants`): this module checks them against the layout, it does
+not restate them. It depends on the model and the materials, never the other way round.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import math
 
 import torch
 
+from torchfrac.materials import LAWS, inv_j2_constants
 from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
@@ -23,8 +26,25 @@ DV_ORDER = ("dt", "inv_dx", "eta", "keep", "keep_h", "half_dt", "dx2", "lap_s", 
             "jmin", "jg", "slope0", "c_j2", "c_j3")
 """The scalar constants of the C++ step (``dv[16]``), in order (:func:`fused_constants`' keys)."""
 
+LAW_ORDER = DV_ORDER[-5:]
+"""The law's constants (:func:`law_constants`), last in ``dv`` of the fused step and after ``hx, hy`` in that of
+the elastic kernel; the kernels take them whatever the law (the linear one reads none)."""
 
-FUSED_MATERIALS = ("neo_hookean", "linear")
+
+def _kernel_laws() -> dict[str, int]:
+    """The laws with a ``kernel_id`` (torchfrac.materials.LAWS), checked against the kernels' law argument: a
+    flag (nonzero: the neo-Hookean branch, 0: the linear one), so ids 0 and 1, each at most once."""
+    ids = {name: law.kernel_id for name, law in LAWS.items() if law.kernel_id is not None}
+    if not set(ids.values()) <= {0, 1} or len(set(ids.values())) != len(ids):
+        raise RuntimeError(f"torchfrac.materials.LAWS' kernel ids {ids} do not fit the kernels' law flag (0 or 1)")
+    return ids
+
+
+KERNEL_LAWS: dict[str, int] = _kernel_laws()
+"""The laws the fused kernels hard-code, with their law flag (torchfrac.materials.Law.kernel_id)."""
+
+FUSED_MATERIALS = tuple(KERNEL_LAWS)
+"""The ``material.elasticity`` values the fused kernels run."""
 
 
 def fused_unsupported(model: Model) -> str | None:
@@ -46,10 +66,12 @@ def fused_unsupported(model: Model) -> str | None:
 
 
 def law_constants(j_min: float, j_guard: float) -> dict[str, float]:
-    """The constants of the regularised 1/J^2 (:func:`torchfrac.materials.inv_j2`) the C++ kernels take:
-    ``jmin``, ``jg``, ``slope0`` (the guard's slope), ``c_j2`` = 2/j_min^2, ``c_j3`` = 2/j_min^3."""
-    jmin, jg = float(j_min), float(j_guard)
-    return {"jmin": jmin, "jg": jg, "slope0": -16.0 / (jg + jmin) ** 3, "c_j2": 2.0 / jmin**2, "c_j3": 2.0 / jmin**3}
+    """The constants of the regularised 1/J^2 the kernels take, in :data:`LAW_ORDER`: those of
+    :func:`torchfrac.materials.inv_j2_constants` (``jmin``, ``jg``, ``slope0``, ``c_j2``, ``c_j3``)."""
+    c = inv_j2_constants(j_min, j_guard)
+    if tuple(c) != LAW_ORDER:
+        raise RuntimeError(f"torchfrac.materials.inv_j2_constants gives {tuple(c)}, the kernels take {LAW_ORDER}")
+    return c
 
 
 def fused_constants(model: Model, dt: float) -> tuple[dict[str, float], dict[str, torch.Tensor]]:

@@ -33,7 +33,15 @@ from pathlib import Path
 
 import torch
 
-from torchfrac.kernels.abi import ABI, DV_ORDER, fused_constants, fused_unsupported, law_constants, state_fields
+from torchfrac.kernels.abi import (
+    ABI,
+    DV_ORDER,
+    KERNEL_LAWS,
+    fused_constants,
+    fused_unsupported,
+    law_constants,
+    state_fields,
+)
 from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
@@ -131,8 +139,8 @@ def available() -> bool:
     return True
 
 
-ELASTIC_LAWS = {"neo_hookean": 1, "linear": 0}
-"""The strain-energy laws :func:`elastic` knows (torchfrac/materials.py), with their kernel flag."""
+ELASTIC_LAWS = KERNEL_LAWS
+"""The strain-energy laws :func:`elastic` knows, with their kernel flag (torchfrac.materials.Law.kernel_id)."""
 
 
 NODES_PER_THREAD = 32768
@@ -317,7 +325,7 @@ class FusedAdvance:
         self.n_rows = rows.shape[0]
         self.consts = [*(_flat(mem[k], dt_) for k in ("b2dt", "kin", "inv_ec", "rem_c")),
                        torch.cat(tab[:2]).contiguous(), *tab[2:], wy, wx, crow.to(torch.int64).contiguous()]
-        self.iv_tail = (int(model.mass == "degraded"), int(model.quenches), int(model.elasticity == "neo_hookean"),
+        self.iv_tail = (int(model.mass == "degraded"), int(model.quenches), KERNEL_LAWS[model.elasticity],
                         self.n_rows)
         self._spare: list[torch.Tensor] | None = None
 

@@ -54,7 +54,7 @@ import torch
 import triton
 import triton.language as tl
 
-from torchfrac.kernels.abi import fused_constants, fused_unsupported, state_fields
+from torchfrac.kernels.abi import KERNEL_LAWS, fused_constants, fused_unsupported, state_fields
 from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
@@ -526,7 +526,7 @@ class FusedTritonStep:
         self.diss_c = sc["diss_c"]
         self.free = (model.free.detach() != 0).to(torch.uint8).contiguous()  # 2 bytes per node instead of 2 words
         self.flags = {"DEG": model.mass == "degraded", "QUENCH": bool(model.quenches),
-                      "NEO": model.elasticity == "neo_hookean"}
+                      "NEO": KERNEL_LAWS[model.elasticity] != 0}
         self.scratch = torch.empty(self.programs * NSLOT * self.RING * BW, dtype=T, device=dev)
         self.part = torch.empty(2 * self.n_items, dtype=torch.float64, device=dev)
 
