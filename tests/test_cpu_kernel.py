@@ -11,7 +11,7 @@ import torch
 from helpers import kernels_required, strip
 from test_relax import _cracked
 
-from torchfrac.kernels import cpu_kernel, fast
+from torchfrac.kernels import abi, build, cpu_kernel, fast
 from torchfrac.kernels.abi import FUSED_MATERIALS
 from torchfrac.kernels.fast import make_advance
 from torchfrac.model import _triangle_F, cell_weights, nodal_mass, strain_energy, void_mask
@@ -21,15 +21,18 @@ from torchfrac.stepper import init_fn, step_fn
 
 # Skipped where the kernel cannot be built, unless kernels are required (CI): then every test here runs and a
 # kernel that does not compile fails them with the compiler's message (test_kernel_builds shows it first).
-pytestmark = pytest.mark.skipif(not kernels_required() and not cpu_kernel.available(),
+pytestmark = pytest.mark.skipif(not kernels_required() and not build.available(),
                                 reason="the fused CPU kernel cannot be built here")
 DT = 0.005
 
 
 def test_kernel_builds():
-    """The kernel builds and loads (RuntimeError with the compiler's output otherwise) and reports its ABI."""
-    lib = cpu_kernel.library()
-    assert lib.torchfrac_fused_abi() == cpu_kernel.ABI and cpu_kernel.available()
+    """The kernel builds and loads (RuntimeError with the compiler's output otherwise) and reports its ABI; the
+    build's names are cpu_kernel's too."""
+    lib = build.library()
+    assert lib.torchfrac_fused_abi() == abi.ABI and build.available()
+    for name in ("ABI", "FLAGS", "SOURCE", "available", "cache_dir", "compiler", "library"):
+        assert getattr(cpu_kernel, name) is getattr(abi if name == "ABI" else build, name), name
 
 
 def _rel(a, b):
@@ -261,13 +264,13 @@ def test_a_failed_build_reports_the_compiler_error(tmp_path, monkeypatch):
     cxx.chmod(0o755)
     monkeypatch.setenv("TORCHFRAC_CACHE_DIR", str(tmp_path / "cache"))
     with pytest.raises(RuntimeError, match="cannot compile today"):
-        cpu_kernel._build(str(cxx))
+        build._build(str(cxx))
     assert list((tmp_path / "cache").iterdir()) == []
 
 
 def test_unavailable_kernel_falls_back_to_torch_compile_or_eager(monkeypatch):
     m, _, _ = strip(H=4.2, W=8.4, G=[2.6], relax_u=False)
-    monkeypatch.setattr(cpu_kernel, "available", lambda: False)
+    monkeypatch.setattr(build, "available", lambda: False)
     assert make_advance(m, DT, "auto").path == "eager"
     if fast.compile_available("cpu"):
         assert make_advance(m, DT, "true").path == "inductor"

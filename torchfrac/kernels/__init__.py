@@ -2,7 +2,9 @@
 
 - :mod:`torchfrac.kernels.fast`: ``make_advance`` (the switch between paths), the staged step
   torch.compile compiles, the CUDA-graph loop and CPU member groups;
-- :mod:`torchfrac.kernels.cpu_kernel`: the fused C++ step (``csrc/fused_step.cpp``), built once per machine;
+- :mod:`torchfrac.kernels.cpu_kernel`: the fused C++ step (``csrc/fused_step.cpp``) and the relaxation's C++
+  kernels;
+- :mod:`torchfrac.kernels.build`: building the C++ library once per machine, and loading it;
 - :mod:`torchfrac.kernels.triton_kernel`: the fused Triton step for CUDA;
 - :mod:`torchfrac.kernels.abi`: the C ABI both fused kernels are checked against;
 - :func:`cell_energy`: the cell-mean strain energy <W>_c the diagnostics, snapshots and the relaxation's phase

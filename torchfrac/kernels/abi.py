@@ -22,6 +22,10 @@ from torchfrac.state import STATE_FIELDS, State
 ABI = 4
 """The C++ library's ABI version (``torchfrac_fused_abi()`` must return it)."""
 
+ENTRY_POINTS = ("torchfrac_fused_f32", "torchfrac_fused_f64", "torchfrac_elastic_f32", "torchfrac_elastic_f64",
+                "torchfrac_phase_flow_f32", "torchfrac_phase_flow_f64")
+"""The C++ library's kernels, each ``int f(const int64_t* iv, const double* dv, void* const* ptrs)`` (0: done)."""
+
 DV_ORDER = ("dt", "inv_dx", "eta", "keep", "keep_h", "half_dt", "dx2", "lap_s", "void_c", "diss_c", "neg_dx",
             "jmin", "jg", "slope0", "c_j2", "c_j3")
 """The scalar constants of the C++ step (``dv[16]``), in order (:func:`fused_constants`' keys)."""

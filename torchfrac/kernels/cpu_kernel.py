@@ -7,32 +7,24 @@ reads the State once and writes the next one once (docs/performance.md).
 Same scheme and, term by term, the same formulas as ``staged_step``; results
 agree with ``step_fn`` to round-off (tests/test_cpu_kernel.py).
 
-The shared library is compiled with the C++ compiler torch.compile uses
-(``$CXX``, else Inductor's choice, else ``g++``) with ``-O3 -march=native
--fopenmp`` into ``$TORCHFRAC_CACHE_DIR`` (default ``~/.cache/torchfrac``),
-keyed by the source, the flags, the compiler and the CPU, so a machine with
-another CPU builds its own copy. Building takes 10-20 s once; later processes
-load the cached file. No torch headers, no Python extension module: the
-kernel takes raw pointers, and this module checks every shape, dtype and
-layout before it passes them.
+Also the relaxation's kernels on the same library: :func:`elastic` (the
+elastic force and cell energies of one grid) and :func:`phase_flow`. The
+library is built and loaded by :mod:`torchfrac.kernels.build` (its names
+:func:`library`, :func:`available`, :func:`compiler`, :func:`cache_dir`,
+``SOURCE`` and ``FLAGS`` are re-exported here). No torch headers, no Python
+extension module: the kernels take raw pointers, and this module checks
+every shape, dtype and layout before it passes them.
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
-import logging
-import os
-import platform
-import shutil
-import subprocess
-import tempfile
-import time
 from pathlib import Path
 
 import torch
 
+from torchfrac.kernels import build
 from torchfrac.kernels.abi import (
     ABI,
     DV_ORDER,
@@ -42,102 +34,13 @@ from torchfrac.kernels.abi import (
     law_constants,
     state_fields,
 )
+from torchfrac.kernels.build import FLAGS, SOURCE, available, cache_dir, compiler, library
 from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
-log = logging.getLogger("torchfrac")
-
-SOURCE = Path(__file__).with_name("csrc") / "fused_step.cpp"
-FLAGS = ("-O3", "-march=native", "-fno-trapping-math", "-fopenmp", "-std=c++17", "-shared", "-fPIC")
-
-
-def cache_dir() -> Path:
-    """Where built kernels live: ``$TORCHFRAC_CACHE_DIR``, else ``$XDG_CACHE_HOME/torchfrac``, else ``~/.cache/torchfrac``."""
-    env = os.environ.get("TORCHFRAC_CACHE_DIR")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "torchfrac"
-
-
-def compiler() -> str | None:
-    """The C++ compiler to build with (``$CXX``, else ``g++``, else the one torch.compile uses), or None.
-
-    torch.compile's choice is asked last: importing ``torch._inductor`` costs seconds per process, and on
-    Linux it is ``$CXX`` or ``g++`` anyway."""
-    for name in (os.environ.get("CXX"), "g++"):
-        if name and shutil.which(name):
-            return shutil.which(name)
-    try:
-        from torch._inductor import cpp_builder
-
-        name = cpp_builder.get_cpp_compiler()
-    except Exception as e:  # noqa: BLE001 - Inductor internals moved: no compiler
-        log.debug("no compiler from torch._inductor.cpp_builder (%s)", e)
-        return None
-    return shutil.which(name) if name else None
-
-
-def _cpu_id() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            lines = [ln for ln in f if ln.startswith(("model name", "flags"))]
-        return "".join(sorted(set(lines)))
-    except OSError:
-        return platform.processor() + platform.machine()
-
-
-def _build(cxx: str) -> Path:
-    version = subprocess.run([cxx, "--version"], check=False, capture_output=True, text=True).stdout
-    key = hashlib.sha256("\0".join([SOURCE.read_text(), " ".join(FLAGS), version, _cpu_id()]).encode()).hexdigest()
-    out = cache_dir() / f"fused_step_{key[:16]}.so"
-    if out.exists():
-        return out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    log.info("building the fused CPU step kernel (once per machine, 10-20 s): %s", out)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=out.parent)
-    os.close(fd)
-    try:
-        res = subprocess.run([cxx, *FLAGS, "-o", tmp, str(SOURCE)], check=False, capture_output=True, text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"building {SOURCE.name} with {cxx} failed:\n{res.stderr[-2000:]}")
-        os.replace(tmp, out)  # atomic: concurrent builders (sweep jobs) each publish a complete file
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    log.info("fused CPU step kernel built in %.1f s", time.perf_counter() - t0)
-    return out
-
-
-@functools.cache
-def library() -> ctypes.CDLL:
-    """The loaded kernel library (built on first use); RuntimeError if it cannot be built or loaded."""
-    cxx = compiler()
-    if cxx is None:
-        raise RuntimeError("no C++ compiler found ($CXX, g++) to build the fused CPU step")
-    lib = ctypes.CDLL(str(_build(cxx)))
-    if lib.torchfrac_fused_abi() != ABI:
-        raise RuntimeError("the cached fused CPU step has another ABI; remove it from " + str(cache_dir()))
-    for name in ("torchfrac_fused_f32", "torchfrac_fused_f64", "torchfrac_elastic_f32", "torchfrac_elastic_f64",
-                 "torchfrac_phase_flow_f32", "torchfrac_phase_flow_f64"):
-        fn = getattr(lib, name)
-        fn.restype = ctypes.c_int
-        fn.argtypes = [ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_double),
-                       ctypes.POINTER(ctypes.c_void_p)]
-    return lib
-
-
-@functools.cache
-def available() -> bool:
-    """Whether the fused CPU step can be built and loaded here (logs why not, once)."""
-    try:
-        library()
-    except Exception as e:  # noqa: BLE001 - any failure means "not available"; the caller falls back
-        log.warning("fused CPU step unavailable: %s", str(e).splitlines()[0] if str(e) else type(e).__name__)
-        return False
-    return True
-
+__all__ = ["ABI", "ELASTIC_LAWS", "FLAGS", "FUSED_NODES_PER_THREAD", "NODES_PER_THREAD", "SOURCE", "STREAM_MIN_BYTES",
+           "TILE_COLUMNS", "FusedAdvance", "available", "cache_dir", "compiler", "elastic", "elastic_law",
+           "fused_threads", "library", "phase_flow", "stream_min_bytes", "takes", "unsupported"]
 
 ELASTIC_LAWS = KERNEL_LAWS
 """The strain-energy laws :func:`elastic` knows, with their kernel flag (torchfrac.materials.Law.kernel_id)."""
@@ -197,7 +100,7 @@ def elastic(u: torch.Tensor, w: torch.Tensor | None, free: torch.Tensor | None, 
         wp, fp = wc.data_ptr(), fc.data_ptr()
     if need_energy:
         Wc = torch.empty(B, 1, ny - 1, nx - 1, dtype=u.dtype)
-    lib = library()
+    lib = build.library()
     fn = lib.torchfrac_elastic_f32 if u.dtype == torch.float32 else lib.torchfrac_elastic_f64
     iv = (ctypes.c_int64 * 6)(B, ny, nx, ELASTIC_LAWS[law], _threads(B * ny * nx), int(per_member))
     dv = (ctypes.c_double * 7)(float(hx), float(hy), *law_constants(j_min, j_guard).values())
@@ -221,7 +124,7 @@ def phase_flow(P: torch.Tensor, cap: torch.Tensor, Wb: torch.Tensor, A2: torch.T
     out = P.contiguous().clone()
     args = [cap.to(P.dtype).expand_as(out).contiguous(), Wb.to(P.dtype).expand(B, 1, hb - 1, wb - 1).contiguous(),
             A2.to(P.dtype).reshape(hb, wb).contiguous(), upd.to(P.dtype).expand_as(out).contiguous()]
-    lib = library()
+    lib = build.library()
     fn = lib.torchfrac_phase_flow_f32 if P.dtype == torch.float32 else lib.torchfrac_phase_flow_f64
     iv = (ctypes.c_int64 * 5)(B, hb, wb, int(n_steps), _threads(B * hb * wb * int(n_steps)))
     dv = (ctypes.c_double * 3)(float(dx), float(h), float(keep))
@@ -237,7 +140,7 @@ def takes(*tensors: torch.Tensor) -> bool:
     formulas)."""
     if torch.is_grad_enabled() and any(t.requires_grad for t in tensors):
         return False
-    return all(t.device.type == "cpu" and t.dtype in (torch.float32, torch.float64) for t in tensors) and available()
+    return all(t.device.type == "cpu" and t.dtype in (torch.float32, torch.float64) for t in tensors) and build.available()
 
 
 def elastic_law(name: str, u: torch.Tensor) -> bool:
@@ -305,7 +208,7 @@ class FusedAdvance:
         why = unsupported(model)
         if why is not None:
             raise ValueError(f"the fused CPU step does not support {why}")
-        self.lib = library()
+        self.lib = build.library()
         self.model, self.dt = model, float(dt)
         g, dt_ = model.grid, model.dtype
         self.fn = self.lib.torchfrac_fused_f32 if dt_ == torch.float32 else self.lib.torchfrac_fused_f64

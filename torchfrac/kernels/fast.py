@@ -52,6 +52,7 @@ from collections.abc import Callable
 import torch
 
 from torchfrac.errors import ConfigError
+from torchfrac.kernels import build
 from torchfrac.kernels import cpu_kernel as _ck
 from torchfrac.model import Model, dg_fn, g_fn, quench_void
 from torchfrac.state import STATE_FIELDS, State
@@ -344,7 +345,7 @@ def fused_usable(model: Model, cpu_kernel: str = "fused") -> bool:
     """Whether ``model`` runs on the fused CPU kernel: selected, supported, and buildable here."""
     if cpu_kernel not in CPU_KERNELS:
         raise ConfigError(f"solver.cpu_kernel={cpu_kernel!r} is unknown; allowed: {', '.join(CPU_KERNELS)}")
-    return cpu_kernel == "fused" and _ck.unsupported(model) is None and _ck.available()
+    return cpu_kernel == "fused" and _ck.unsupported(model) is None and build.available()
 
 
 def resolve_mode(mode: str, model: Model, n_steps: int | None = None, cpu_kernel: str = "fused") -> bool:
