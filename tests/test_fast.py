@@ -12,7 +12,7 @@ import torch
 from helpers import import_triton, kernels_required, load_script, strip
 
 import torchfrac
-from torchfrac.kernels import cpu_kernel, fast
+from torchfrac.kernels import cpu_kernel, fast, staged
 from torchfrac.kernels.fast import compile_available, make_advance, resolve_mode, staged_step
 from torchfrac.simulation import Simulation
 from torchfrac.state import STATE_FIELDS
@@ -72,7 +72,7 @@ def test_grouped_cpu_batch_is_the_whole_batch(monkeypatch):
     """A batch run in member groups (large CPU batches) gives every member the trajectory of the whole batch."""
     m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2, 2.9], relax_u=False)
     whole = make_advance(m, 0.005, "true", cpu_kernel="inductor")
-    monkeypatch.setattr(fast, "CPU_GROUP_NODES", m.grid.ny * m.grid.nx)  # one member per group
+    monkeypatch.setattr(staged, "CPU_GROUP_NODES", m.grid.ny * m.grid.nx)  # one member per group
     grouped = make_advance(m, 0.005, "true", cpu_kernel="inductor")
     assert isinstance(grouped, fast._Grouped) and len(grouped.groups) == 3
     a, b = whole(s, 60), grouped(s, 60)
@@ -190,7 +190,7 @@ def test_auto_falls_back_to_eager_when_the_compile_fails(monkeypatch, caplog):
             raise RuntimeError("no compiler today")
         return step
 
-    monkeypatch.setattr(fast, "compiled_step", broken)
+    monkeypatch.setattr(staged, "compiled_step", broken)
     monkeypatch.setattr(fast, "resolve_mode", lambda mode, model, n_steps=None, cpu_kernel="fused": True)
     adv = fast.make_advance(m, 0.005, "auto", cpu_kernel="inductor")
     out = adv(s, 3)

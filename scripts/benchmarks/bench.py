@@ -119,10 +119,10 @@ def make_paths(names):
 
 
 def _fused_variant(CH: int, BW: int, warps: int, m):
-    from torchfrac.kernels.fast import _CudaGraphLoop
+    from torchfrac.kernels.loops import CudaGraphLoop
     from torchfrac.kernels.triton_kernel import FusedTritonStep
 
-    return _CudaGraphLoop(FusedTritonStep(m, DT, CH=CH, BW=BW, num_warps=warps), 16)
+    return CudaGraphLoop(FusedTritonStep(m, DT, CH=CH, BW=BW, num_warps=warps), 16)
 
 
 def sync(device):

@@ -1,9 +1,9 @@
-"""Where the Inductor staged step's time goes (solver.cpu_kernel=inductor, and CUDA): ms per stage of torchfrac.kernels.fast.
+"""Where the Inductor staged step's time goes (solver.cpu_kernel=inductor, and CUDA): ms per stage of torchfrac.kernels.staged.
 
     python scripts/benchmarks/stage_times.py [--size 512] [--batch 1] [--dtype float32] [--device cpu]
 
 Each of the nine compiled stages is wrapped in a timer (with a device sync
-around it) and the real pipeline (``fast.run_stages``) runs ``--steps`` steps on
+around it) and the real pipeline (``staged.run_stages``) runs ``--steps`` steps on
 the benchmark's random state (scripts/benchmarks/bench.py); the table gives the mean
 time per stage and step and its share of the sum. The syncs make the sum a
 little larger than an untimed step (scripts/benchmarks/bench.py).
@@ -17,7 +17,7 @@ import time
 import torch
 from bench import DT, parse_size, random_case, sync, to  # the sibling script (its folder is on sys.path when run)
 
-from torchfrac.kernels import fast
+from torchfrac.kernels import staged
 
 WHAT = {
     "n_half": "phi predictor (rate-limited half step)",
@@ -36,8 +36,8 @@ class _Timed:
     """The compiled stages, each call timed (device-synced) into ``self.t[name]``."""
 
     def __init__(self, compiled, device):
-        self.t = dict.fromkeys(fast._Stages.NAMES, 0.0)
-        for name in fast._Stages.NAMES:
+        self.t = dict.fromkeys(staged._Stages.NAMES, 0.0)
+        for name in staged._Stages.NAMES:
             setattr(self, name, self._wrap(getattr(compiled, name), name, device))
 
     def _wrap(self, f, name, device):
@@ -65,14 +65,14 @@ def main(argv: list[str] | None = None) -> int:
         torch.set_num_threads(args.threads)
     ny, nx = parse_size(args.size)
     m, s = to(*random_case(ny, nx, args.batch), getattr(torch, args.dtype), args.device)
-    S = fast._Stages(m, DT)
-    C = fast._Compiled(S)
+    S = staged._Stages(m, DT)
+    C = staged._Compiled(S)
     buf = S.buffers(s)
     for _ in range(3):  # compile and warm up
-        s = fast.run_stages(C, s, buf)
+        s = staged.run_stages(C, s, buf)
     T = _Timed(C, args.device)
     for _ in range(args.steps):
-        s = fast.run_stages(T, s, buf)
+        s = staged.run_stages(T, s, buf)
     total = sum(T.t.values())
     print(f"{ny}x{nx} nodes, B = {args.batch}, {args.dtype}, {args.device}, {torch.get_num_threads()} threads, "
           f"{args.steps} steps: {1e3 * total / args.steps:.2f} ms/step (sum of stages)\n")

@@ -81,7 +81,7 @@ def law_constants(j_min: float, j_guard: float) -> dict[str, float]:
 def fused_constants(model: Model, dt: float) -> tuple[dict[str, float], dict[str, torch.Tensor]]:
     """The constants both fused kernels take: scalars (Python floats, each kernel casts them to its dtype) and
     per-member tensors ``[B]`` (b2dt = dt/2 beta^2, kin = 1/(2 e_c beta^2), inv_ec = 1/e_c, rem_c = 2 e_c beta^2),
-    computed as torchfrac.kernels.fast._Stages and quench_void compute them, so the kernels agree to round-off."""
+    computed as torchfrac.kernels.staged._Stages and quench_void compute them, so the kernels agree to round-off."""
     d, dx, eta = float(dt), float(model.grid.dx), float(model.residual)
     keep = float(model.phi_keep)
     scalars = {"dt": d, "inv_dx": 1.0 / dx, "eta": eta, "keep": keep, "keep_h": math.sqrt(keep), "half_dt": 0.5 * d,

@@ -1,7 +1,7 @@
 """The fused CPU step: ``torchfrac/kernels/csrc/fused_step.cpp``, built once per machine and called through ctypes.
 
 One call advances a whole batch ``n_steps`` steps. The kernel runs the nine
-stages of :func:`torchfrac.kernels.fast.staged_step` in one sweep over each member's
+stages of :func:`torchfrac.kernels.staged.staged_step` in one sweep over each member's
 rows (every intermediate row stays in a four-row ring in cache), so a step
 reads the State once and writes the next one once (docs/performance.md).
 Same scheme and, term by term, the same formulas as ``staged_step``; results

@@ -1,5 +1,5 @@
 """EXPERIMENTAL until it has run on a GPU: the fused CUDA step, one Triton kernel per step running the nine stages
-of :func:`torchfrac.kernels.fast.staged_step` (checked against step_fn in Triton's interpreter only;
+of :func:`torchfrac.kernels.staged.staged_step` (checked against step_fn in Triton's interpreter only;
 ``solver.cuda_kernel=fused`` logs a warning saying so).
 
 The staged Triton path (``solver.cuda_kernel=staged``) writes every stage's
@@ -29,7 +29,7 @@ fused CPU kernel (``torchfrac/kernels/csrc/fused_step.cpp``) does on a core:
   summed per item in float64 and reduced per member after the kernel (a
   deterministic sum, no atomics).
 
-Formulas and summation order follow ``torchfrac/kernels/fast.py`` term by term, as
+Formulas and summation order follow ``torchfrac/kernels/staged.py`` term by term, as
 the C++ kernel does, so results agree with ``step_fn`` to round-off. Node
 area fractions, edge weights and the constant mass come from the node
 indices (they are those of :func:`torchfrac.model.make_model`, checked by
