@@ -128,7 +128,7 @@ def test_fused_cuda_kernel_falls_back_to_the_staged_step_where_unsupported(caplo
     m = Simulation.from_config(torchfrac.compose(TINY)).model
     with caplog.at_level(logging.WARNING, logger="torchfrac"):
         _, path = fast._cuda_step(m, 0.005, "fused")
-    assert path == "triton" and "cuda_kernel=fused does not support" in caplog.text
+    assert path == "triton" and "cuda_kernel=fused is unavailable (device cpu" in caplog.text
     assert fast._cuda_step(m, 0.005, "staged")[1] == "triton"
 
 

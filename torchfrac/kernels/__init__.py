@@ -1,11 +1,15 @@
 """Fast evaluations of one step of the scheme (all agree with :func:`torchfrac.stepper.step_fn` to round-off).
 
-- :mod:`torchfrac.kernels.fast`: ``make_advance`` (the switch between paths), the staged step
-  torch.compile compiles, the CUDA-graph loop and CPU member groups;
+- :mod:`torchfrac.kernels.fast`: ``make_advance`` (the switch between paths: ``solver.compile``,
+  ``solver.cpu_kernel``, ``solver.cuda_kernel``);
+- :mod:`torchfrac.kernels.registry`: the step backends it picks from (``eager``, ``inductor``, ``fused``,
+  ``triton``, ``triton-fused``), each with its devices, ``available(model, device)`` and ``make(model, dt)``;
+- :mod:`torchfrac.kernels.staged`: the staged step torch.compile compiles, and CPU member groups;
+- :mod:`torchfrac.kernels.loops`: ``advance(state, n)`` from a step: a loop, or CUDA-graph replay;
 - :mod:`torchfrac.kernels.cpu_kernel`: the fused C++ step (``csrc/fused_step.cpp``) and the relaxation's C++
   kernels;
 - :mod:`torchfrac.kernels.build`: building the C++ library once per machine, and loading it;
-- :mod:`torchfrac.kernels.triton_kernel`: the fused Triton step for CUDA;
+- :mod:`torchfrac.kernels.triton_kernel`: the fused Triton step for CUDA (EXPERIMENTAL);
 - :mod:`torchfrac.kernels.abi`: the C ABI both fused kernels are checked against;
 - :func:`cell_energy`: the cell-mean strain energy <W>_c the diagnostics, snapshots and the relaxation's phase
   flow read, in one C++ pass where the library builds.

@@ -1,6 +1,7 @@
 """The switch between the step's paths: ``make_advance(model, dt, mode, cpu_kernel=..., cuda_kernel=...)``.
 
-It returns ``advance(state, n_steps) -> State`` (its ``path`` names the way it steps):
+It returns ``advance(state, n_steps) -> State`` built by one of the step
+backends of :mod:`torchfrac.kernels.registry` (its ``path`` names it):
 
 - ``mode="false"``: ``eager``, the :func:`torchfrac.stepper.step_fn` loop.
 - ``mode="true"``: the fast path. On CPU ``fused``, the fused C++ kernel
@@ -33,8 +34,7 @@ import logging
 from collections.abc import Callable
 
 from torchfrac.errors import ConfigError
-from torchfrac.kernels import build, staged
-from torchfrac.kernels import cpu_kernel as _ck
+from torchfrac.kernels import registry
 from torchfrac.kernels.loops import CudaGraphLoop, step_loop
 from torchfrac.kernels.staged import (
     CPU_GROUP_NODES,
@@ -50,7 +50,6 @@ from torchfrac.kernels.staged import (
 )
 from torchfrac.model import Model
 from torchfrac.state import State
-from torchfrac.stepper import step_fn
 
 __all__ = [
     "AUTO_CPU_MIN_CELLS",
@@ -67,6 +66,7 @@ __all__ = [
     "compile_available",
     "compiled_step",
     "cpu_groups",
+    "fast_backend",
     "fused_usable",
     "make_advance",
     "resolve_mode",
@@ -78,6 +78,8 @@ __all__ = [
 MODES = ("auto", "true", "false")
 CPU_KERNELS = ("fused", "inductor")
 CUDA_KERNELS = ("staged", "fused")
+STAGED = {"cpu": "inductor", "cuda": "triton"}
+"""The backend of the compiled staged step on each device type."""
 log = logging.getLogger("torchfrac")
 
 AUTO_CPU_MIN_CELLS = 256 * 256
@@ -88,7 +90,13 @@ def fused_usable(model: Model, cpu_kernel: str = "fused") -> bool:
     """Whether ``model`` runs on the fused CPU kernel: selected, supported, and buildable here."""
     if cpu_kernel not in CPU_KERNELS:
         raise ConfigError(f"solver.cpu_kernel={cpu_kernel!r} is unknown; allowed: {', '.join(CPU_KERNELS)}")
-    return cpu_kernel == "fused" and _ck.unsupported(model) is None and build.available()
+    return cpu_kernel == "fused" and registry.get("fused").available(model) is None
+
+
+def _staged_available(model: Model) -> bool:
+    """Whether the compiled staged step (``inductor`` on CPU, ``triton`` on CUDA) can run ``model`` here."""
+    name = STAGED.get(model.device.type)
+    return name is not None and registry.get(name).available(model) is None
 
 
 def resolve_mode(mode: str, model: Model, n_steps: int | None = None, cpu_kernel: str = "fused") -> bool:
@@ -109,33 +117,45 @@ def resolve_mode(mode: str, model: Model, n_steps: int | None = None, cpu_kernel
     if fused_usable(model, cpu_kernel):
         return True
     if mode == "true":
-        if not compile_available(dev):
+        if not _staged_available(model):
             raise ConfigError(f"solver.compile=true but torch.compile has no backend for device {dev.type!r} here "
                              "(no C++ compiler on CPU / no Triton on CUDA); use solver.compile=auto or false")
         return True
-    if not compile_available(dev):
+    if not _staged_available(model):
         return False
     cells = model.ec.shape[0] * model.grid.n_cells
     return dev.type == "cuda" or cells >= AUTO_CPU_MIN_CELLS or (n_steps is not None and
                                                                  cells * n_steps >= AUTO_CPU_MIN_WORK)
 
 
+def _cuda_backend(model: Model, cuda_kernel: str) -> str:
+    """The CUDA fast path's backend: ``triton-fused`` where selected and available (with the EXPERIMENTAL
+    warning), else ``triton`` (with a warning saying why, where ``fused`` was selected)."""
+    if cuda_kernel == "fused":
+        why = registry.get("triton-fused").available(model)
+        if why is None:
+            log.warning("solver.cuda_kernel=fused is EXPERIMENTAL: the fused Triton kernel is checked against "
+                        "step_fn in Triton's interpreter only and has never run on a GPU; check it first with "
+                        "scripts/benchmarks/gpu_check.sh (the default cuda_kernel=staged is the tested path)")
+            return "triton-fused"
+        log.warning("solver.cuda_kernel=fused is unavailable (%s); using the staged step", why)
+    return "triton"
+
+
 def _cuda_step(model: Model, dt: float, cuda_kernel: str) -> tuple[Callable[[State], State], str]:
     """The one-step function of the CUDA fast path and its name (``triton`` or ``triton-fused``)."""
-    if cuda_kernel == "fused":
-        try:
-            from torchfrac.kernels import triton_kernel
-        except ImportError as e:
-            log.warning("solver.cuda_kernel=fused: Triton cannot be imported (%s); using the staged step", e)
-        else:
-            why = triton_kernel.unsupported(model)
-            if why is None:
-                log.warning("solver.cuda_kernel=fused is EXPERIMENTAL: the fused Triton kernel is checked against "
-                            "step_fn in Triton's interpreter only and has never run on a GPU; check it first with "
-                            "scripts/benchmarks/gpu_check.sh (the default cuda_kernel=staged is the tested path)")
-                return triton_kernel.FusedTritonStep(model, dt), "triton-fused"
-            log.warning("solver.cuda_kernel=fused does not support %s; using the staged step", why)
-    return staged.compiled_step(model, dt), "triton"
+    name = _cuda_backend(model, cuda_kernel)
+    return registry.get(name).make(model, dt), name
+
+
+def fast_backend(model: Model, cpu_kernel: str = "fused", cuda_kernel: str = "staged") -> str:
+    """The name of the fast path ``make_advance`` builds for ``model`` (once :func:`resolve_mode` chose one):
+    ``fused`` where :func:`fused_usable`, else ``triton`` or ``triton-fused`` on CUDA, else ``inductor``."""
+    if fused_usable(model, cpu_kernel):
+        return "fused"
+    if model.device.type == "cuda":
+        return _cuda_backend(model, cuda_kernel)
+    return "inductor"
 
 
 def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool = True,
@@ -155,22 +175,11 @@ def make_advance(model: Model, dt: float, mode: str = "auto", cuda_graph: bool =
     """
     if cuda_kernel not in CUDA_KERNELS:
         raise ConfigError(f"solver.cuda_kernel={cuda_kernel!r} is unknown; allowed: {', '.join(CUDA_KERNELS)}")
-    eager = step_loop(lambda s: step_fn(model, s, dt))
-    eager.compiled, eager.path = False, "eager"
+    eager = registry.get("eager").advance(model, dt)
     if not resolve_mode(mode, model, n_steps, cpu_kernel):
         return eager
-    if fused_usable(model, cpu_kernel):
-        run = _ck.FusedAdvance(model, dt)
-        run.path = "fused"
-    elif model.device.type == "cuda":
-        step, path = _cuda_step(model, dt, cuda_kernel)
-        run = CudaGraphLoop(step, chunk) if cuda_graph else step_loop(step)
-        run.path = path
-    else:
-        run = staged.inductor_advance(model, dt)
-        run.path = "inductor"
-
-    run.compiled = True
+    name = fast_backend(model, cpu_kernel, cuda_kernel)
+    run = registry.get(name).advance(model, dt, cuda_graph=cuda_graph, chunk=chunk)
     return run if mode == "true" else _EagerOnFailure(run, eager)
 
 
