@@ -69,11 +69,10 @@ def test_fused_trajectory_matches_eager_float64(elasticity, mass, threads):
     torch.testing.assert_close(out.dissipated, ref.dissipated, rtol=1e-11, atol=0)
 
 
-@pytest.mark.parametrize("quench", [True, False])
-def test_fused_void_quench_matches_eager(quench):
-    """A broken block with moving void nodes: the momentum quench and its dissipation as in step_fn."""
+def test_fused_without_void_quench_matches_eager():
+    """A broken block with moving void nodes, the quench off: as step_fn (with the quench: tests/test_backends.py)."""
     m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2], relax_u=False)
-    m = dataclasses.replace(m, void_quench=quench)
+    m = dataclasses.replace(m, void_quench=False)
     phi = s.phi.clone()
     phi[..., 8:13, 5:15] = 0.0
     p = 1e-4 * torch.randn(s.p.shape, generator=torch.Generator().manual_seed(3), dtype=s.p.dtype) * m.free

@@ -1,18 +1,18 @@
-"""Void nodes (every cell around them broken): their momentum is zeroed after each step, its energy dissipated."""
+"""Void nodes (every cell around them broken): their momentum is zeroed after each step, its energy dissipated.
+
+Every step backend's quench on this case (the compiled and fused ones included) is checked by
+tests/test_backends.py."""
 
 import dataclasses
 
 import pytest
 import torch
-from helpers import kernels_required, strip
+from helpers import strip
 
-from torchfrac.kernels.fast import compile_available, make_advance, staged_step
+from torchfrac.kernels.fast import staged_step
 from torchfrac.model import cell_weights, kinetic_energy, nodal_mass, void_mask
 from torchfrac.state import STATE_FIELDS
 from torchfrac.stepper import init_fn, step_fn
-
-needs_compile = pytest.mark.skipif(not kernels_required() and not compile_available("cpu"),
-                                   reason="no C++ compiler for torch.compile")
 
 
 def _with_void(mass="degraded"):
@@ -64,18 +64,3 @@ def test_staged_step_quenches_like_step_fn(quench):
     for k in STATE_FIELDS:
         x, y = getattr(b, k), getattr(a, k)
         assert float((x - y).abs().max()) <= 1e-12 * float(y.abs().max().clamp_min(1e-300)), k
-
-
-@needs_compile
-def test_compiled_step_quenches_like_step_fn():
-    m, s = _with_void()
-    adv = make_advance(m, 0.005, "true", cpu_kernel="inductor")
-    assert adv.path == "inductor"
-    a = s
-    for _ in range(20):
-        a = step_fn(m, a, 0.005)
-    b = adv(s, 20)
-    void = void_mask(m, nodal_mass(m, cell_weights(m, b.phi)[1])).expand_as(b.p)
-    assert void.any() and torch.equal(b.p[void], torch.zeros_like(b.p[void]))
-    torch.testing.assert_close(b.p, a.p, rtol=0, atol=1e-12 * float(a.p.abs().max()))
-    torch.testing.assert_close(b.dissipated, a.dissipated, rtol=1e-12, atol=0)
