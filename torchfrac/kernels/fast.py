@@ -59,6 +59,7 @@ __all__ = [
     "CUDA_KERNELS",
     "MODES",
     "RECOMPILE_LIMIT",
+    "STAGED",
     "CudaGraphLoop",
     "_Compiled",
     "_Grouped",

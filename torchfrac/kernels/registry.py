@@ -14,7 +14,9 @@ settings; tests/test_backends.py checks every one against ``step_fn``.
 - ``fused``: the fused C++ step on CPU (:mod:`torchfrac.kernels.cpu_kernel`);
 - ``triton``: the staged step compiled to Triton on CUDA, replayed in a CUDA graph;
 - ``triton-fused``: the fused Triton step on CUDA (EXPERIMENTAL until it has
-  run on a GPU; :mod:`torchfrac.kernels.triton_kernel`), in the same CUDA graph loop.
+  run on a GPU; :mod:`torchfrac.kernels.triton_kernel`), in the same CUDA graph loop
+  (``FusedTritonStep`` also runs on CPU tensors in Triton's interpreter, which
+  is for tests, not a backend).
 """
 
 from __future__ import annotations
@@ -38,16 +40,17 @@ Step = Callable[[State], State]
 
 @dataclass(frozen=True)
 class Backend:
-    """One step backend: ``name`` (the advance's ``path``), ``devices`` (device types it runs on), ``probe``
-    (why it cannot run a model on its device: a reason, or None), ``build`` (the constructor), ``one_step``
-    (``build`` gives ``step(state)``, else ``advance(state, n)``), ``compiled`` (a fast path), ``cuda_graph``
-    (its steps can be replayed in a CUDA graph) and ``experimental`` (not yet checked on its device)."""
+    """One step backend: ``name`` (the advance's ``path``), ``devices`` (the device types it runs on),
+    ``summary`` (what it is, in a few words), ``probe`` (why it cannot run a model that is on one of its devices:
+    a reason, or None), ``factory`` (the constructor behind :meth:`make`), ``one_step`` (``factory`` gives
+    ``step(state)``, else ``advance(state, n)``), ``compiled`` (a fast path), ``cuda_graph`` (its steps may be
+    replayed in a CUDA graph) and ``experimental`` (not yet checked on its device)."""
 
     name: str
     devices: tuple[str, ...]
     summary: str
     probe: Callable[[Model], str | None]
-    build: Callable[[Model, float], Step | Advance]
+    factory: Callable[[Model, float], Step | Advance]
     one_step: bool
     compiled: bool = True
     cuda_graph: bool = False
@@ -67,7 +70,7 @@ class Backend:
     def make(self, model: Model, dt: float) -> Step | Advance:
         """The backend for ``model`` and ``dt``: ``step(state) -> State`` if :attr:`one_step`, else
         ``advance(state, n_steps) -> State``."""
-        return self.build(model, dt)
+        return self.factory(model, dt)
 
     def advance(self, model: Model, dt: float, cuda_graph: bool = True, chunk: int = 16) -> Advance:
         """``advance(state, n_steps) -> State`` with ``path`` and ``compiled``: a one-step backend in a loop, on
@@ -104,7 +107,7 @@ def _fused_probe(model: Model) -> str | None:
     return why
 
 
-def _triton_probe(model: Model) -> str | None:
+def _triton_fused_probe(model: Model) -> str | None:
     try:
         from torchfrac.kernels import triton_kernel
     except ImportError as e:
@@ -139,7 +142,7 @@ BACKENDS: dict[str, Backend] = {b.name: b for b in (
             one_step=False),
     Backend("triton", ("cuda",), "the staged step, torch.compile'd (Triton), in a CUDA graph", _compiler("cuda"),
             _triton, one_step=True, cuda_graph=True),
-    Backend("triton-fused", ("cuda",), "the fused Triton step, in a CUDA graph", _triton_probe, _triton_fused,
+    Backend("triton-fused", ("cuda",), "the fused Triton step, in a CUDA graph", _triton_fused_probe, _triton_fused,
             one_step=True, cuda_graph=True, experimental=True),
 )}
 """The step backends by name (= the advance's ``path``)."""
