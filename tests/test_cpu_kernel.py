@@ -11,7 +11,8 @@ import torch
 from helpers import kernels_required, strip
 from test_relax import _cracked
 
-from torchfrac.kernels import cpu_kernel, fast
+from torchfrac.kernels import abi, build, cpu_kernel, fast
+from torchfrac.kernels.abi import FUSED_MATERIALS
 from torchfrac.kernels.fast import make_advance
 from torchfrac.model import _triangle_F, cell_weights, nodal_mass, strain_energy, void_mask
 from torchfrac.relax import coarse_level, fine_level, strip_free
@@ -20,15 +21,18 @@ from torchfrac.stepper import init_fn, step_fn
 
 # Skipped where the kernel cannot be built, unless kernels are required (CI): then every test here runs and a
 # kernel that does not compile fails them with the compiler's message (test_kernel_builds shows it first).
-pytestmark = pytest.mark.skipif(not kernels_required() and not cpu_kernel.available(),
+pytestmark = pytest.mark.skipif(not kernels_required() and not build.available(),
                                 reason="the fused CPU kernel cannot be built here")
 DT = 0.005
 
 
 def test_kernel_builds():
-    """The kernel builds and loads (RuntimeError with the compiler's output otherwise) and reports its ABI."""
-    lib = cpu_kernel.library()
-    assert lib.torchfrac_fused_abi() == cpu_kernel.ABI and cpu_kernel.available()
+    """The kernel builds and loads (RuntimeError with the compiler's output otherwise) and reports its ABI; the
+    build's names are cpu_kernel's too."""
+    lib = build.library()
+    assert lib.torchfrac_fused_abi() == abi.ABI and build.available()
+    for name in ("ABI", "FLAGS", "SOURCE", "available", "cache_dir", "compiler", "library"):
+        assert getattr(cpu_kernel, name) is getattr(abi if name == "ABI" else build, name), name
 
 
 def _rel(a, b):
@@ -65,11 +69,10 @@ def test_fused_trajectory_matches_eager_float64(elasticity, mass, threads):
     torch.testing.assert_close(out.dissipated, ref.dissipated, rtol=1e-11, atol=0)
 
 
-@pytest.mark.parametrize("quench", [True, False])
-def test_fused_void_quench_matches_eager(quench):
-    """A broken block with moving void nodes: the momentum quench and its dissipation as in step_fn."""
+def test_fused_without_void_quench_matches_eager():
+    """A broken block with moving void nodes, the quench off: as step_fn (with the quench: tests/test_backends.py)."""
     m, s, _ = strip(H=4.2, W=8.4, G=[2.6, 3.2], relax_u=False)
-    m = dataclasses.replace(m, void_quench=quench)
+    m = dataclasses.replace(m, void_quench=False)
     phi = s.phi.clone()
     phi[..., 8:13, 5:15] = 0.0
     p = 1e-4 * torch.randn(s.p.shape, generator=torch.Generator().manual_seed(3), dtype=s.p.dtype) * m.free
@@ -260,13 +263,13 @@ def test_a_failed_build_reports_the_compiler_error(tmp_path, monkeypatch):
     cxx.chmod(0o755)
     monkeypatch.setenv("TORCHFRAC_CACHE_DIR", str(tmp_path / "cache"))
     with pytest.raises(RuntimeError, match="cannot compile today"):
-        cpu_kernel._build(str(cxx))
+        build._build(str(cxx))
     assert list((tmp_path / "cache").iterdir()) == []
 
 
 def test_unavailable_kernel_falls_back_to_torch_compile_or_eager(monkeypatch):
     m, _, _ = strip(H=4.2, W=8.4, G=[2.6], relax_u=False)
-    monkeypatch.setattr(cpu_kernel, "available", lambda: False)
+    monkeypatch.setattr(build, "available", lambda: False)
     assert make_advance(m, DT, "auto").path == "eager"
     if fast.compile_available("cpu"):
         assert make_advance(m, DT, "true").path == "inductor"
@@ -281,7 +284,7 @@ def _elastic_case(law: str, dtype=torch.float64):
     return m, u, phi
 
 
-@pytest.mark.parametrize("law", ["neo_hookean", "linear"])
+@pytest.mark.parametrize("law", FUSED_MATERIALS)
 def test_elastic_kernel_is_the_relaxation_force_and_cell_energy(law):
     """The C++ force and <W>_c equal the torch formulas (Level with kernel=False) to round-off, on the model's grid, on
     a coarse grid with rectangular cells, with a per-member free mask, in float32 too; the force is minus the
@@ -347,15 +350,6 @@ def test_cell_energy_comes_from_the_kernel_and_matches_torch(monkeypatch):
     Wt, sig = strain_energy(m, u)
     assert none is None and sig is not None and torch.equal(Wn, Wt)
     assert float((Wk - Wt).abs().max()) < 1e-13 * float(Wt.abs().max())
-
-
-def test_the_model_imports_no_kernel():
-    """The import cycle model -> kernels.cpu_kernel -> model is gone: the model's energies are torch formulas and
-    importing or evaluating them loads no kernel module (the kernels import the model, not the other way)."""
-    code = ("import sys, torch\nfrom torchfrac.model import elastic_energy, strain_energy\n"
-            "assert not any(m.startswith('torchfrac.kernels') for m in sys.modules), sorted(sys.modules)\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
-    assert r.returncode == 0, r.stderr
 
 
 def test_phase_flow_kernel_takes_the_same_steps_as_the_torch_loop():

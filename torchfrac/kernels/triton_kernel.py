@@ -1,5 +1,5 @@
 """EXPERIMENTAL until it has run on a GPU: the fused CUDA step, one Triton kernel per step running the nine stages
-of :func:`torchfrac.kernels.fast.staged_step` (checked against step_fn in Triton's interpreter only;
+of :func:`torchfrac.kernels.staged.staged_step` (checked against step_fn in Triton's interpreter only;
 ``solver.cuda_kernel=fused`` logs a warning saying so).
 
 The staged Triton path (``solver.cuda_kernel=staged``) writes every stage's
@@ -29,7 +29,7 @@ fused CPU kernel (``torchfrac/kernels/csrc/fused_step.cpp``) does on a core:
   summed per item in float64 and reduced per member after the kernel (a
   deterministic sum, no atomics).
 
-Formulas and summation order follow ``torchfrac/kernels/fast.py`` term by term, as
+Formulas and summation order follow ``torchfrac/kernels/staged.py`` term by term, as
 the C++ kernel does, so results agree with ``step_fn`` to round-off. Node
 area fractions, edge weights and the constant mass come from the node
 indices (they are those of :func:`torchfrac.model.make_model`, checked by
@@ -54,7 +54,7 @@ import torch
 import triton
 import triton.language as tl
 
-from torchfrac.kernels.abi import fused_constants, fused_unsupported, state_fields
+from torchfrac.kernels.abi import KERNEL_LAWS, fused_constants, fused_unsupported, state_fields
 from torchfrac.model import Model
 from torchfrac.state import STATE_FIELDS, State
 
@@ -526,7 +526,7 @@ class FusedTritonStep:
         self.diss_c = sc["diss_c"]
         self.free = (model.free.detach() != 0).to(torch.uint8).contiguous()  # 2 bytes per node instead of 2 words
         self.flags = {"DEG": model.mass == "degraded", "QUENCH": bool(model.quenches),
-                      "NEO": model.elasticity == "neo_hookean"}
+                      "NEO": KERNEL_LAWS[model.elasticity] != 0}
         self.scratch = torch.empty(self.programs * NSLOT * self.RING * BW, dtype=T, device=dev)
         self.part = torch.empty(2 * self.n_items, dtype=torch.float64, device=dev)
 
