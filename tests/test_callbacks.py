@@ -3,6 +3,7 @@ trip, the checkpoint assembled from them, and a checkpoint written before the ca
 
 import importlib.util
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,16 +12,21 @@ import torch
 from torchfrac.callbacks import (
     AnyOf,
     BlockInterval,
+    EverySample,
     LoadRamp,
     SpecifiedTimes,
     TimeInterval,
     TreadmillWindow,
     WallTimeInterval,
+    Watchdog,
+    freeze,
     merge_states,
 )
 from torchfrac.checkpoint import load_checkpoint
 from torchfrac.config import to_config
+from torchfrac.recording import DIVERGED, Recorder
 from torchfrac.simulation import STATE_FIELDS, Simulation
+from torchfrac.state import State
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -164,3 +170,59 @@ def test_a_checkpoint_written_before_the_callbacks_resumes(tmp_path):
         np.testing.assert_allclose(x.sum(dim=tuple(range(1, x.dim()))).numpy(), ref[f"state_{k}"], rtol=1e-5,
                                    atol=1e-6, err_msg=k)
     assert np.array_equal(ds.window_offset.values[:, -1], ref["window_offset"][:, -1])
+
+
+def _state(B=2, ny=3, nx=4):
+    g = torch.Generator().manual_seed(0)
+    r = lambda *shape: torch.rand(*shape, generator=g, dtype=torch.float64) + 0.5
+    return State(u=r(B, 2, ny, nx), p=r(B, 2, ny, nx), phi=r(B, 1, ny, nx), force=r(B, 2, ny, nx),
+                 rate=r(B, 1, ny, nx), strain=r(B, 1, ny - 1, nx - 1), dissipated=r(B))
+
+
+def _watched(B=2):
+    rec = Recorder(B, dx=0.21, arrest_time=40.0)
+    return SimpleNamespace(t=0.0, state=_state(B), recorder=rec, ramp_work=np.zeros(B), treadmill_energy=np.zeros(B))
+
+
+def test_freeze_puts_the_chosen_members_at_rest_and_leaves_the_others():
+    s = _state(3)
+    out = freeze(s, np.array([False, True, False]))
+    for k in STATE_FIELDS:
+        a, b = getattr(out, k), getattr(s, k)
+        assert torch.equal(a[[0, 2]], b[[0, 2]]), k
+        assert torch.equal(a[1], torch.ones_like(a[1]) if k == "phi" else torch.zeros_like(a[1])), k
+
+
+def test_the_watchdog_marks_a_non_finite_member_once_and_freezes_it(caplog):
+    dog, sim = Watchdog(2, energy_warn=0.01, energy_diverged=0.5), _watched()
+    assert isinstance(dog.schedule, EverySample) and dog.state_dict() == {}
+    dog.check_finite(sim)
+    assert (sim.recorder.status != DIVERGED).all()
+    u = sim.state.u.clone()
+    u[1, 0, 1, 1] = float("nan")
+    sim.state, sim.t = sim.state.replace(u=u), 2.5
+    with caplog.at_level("WARNING", logger="torchfrac"):
+        dog.check_finite(sim)
+        sim.t = 3.0
+        dog.check_finite(sim)
+    assert list(sim.recorder.status) == [0, DIVERGED] and np.isnan(sim.recorder.diverged_time[0])
+    assert sim.recorder.diverged_time[1] == 2.5, "the first time it was seen"
+    assert torch.isfinite(sim.state.u).all() and (sim.state.phi[1] == 1).all()
+    assert sum("member 1 diverged" in r.message for r in caplog.records) == 1
+
+
+def test_the_watchdog_warns_once_and_diverges_on_the_energy_identity(caplog):
+    dog, sim = Watchdog(2, energy_warn=0.01, energy_diverged=0.5), _watched()
+    dog.check_energy(sim, np.array([10.0, 10.0]))  # nothing recorded yet: no reference
+    sim.recorder.series.add(0.0, {"total_energy": np.array([10.0, 10.0]), "ramp_work": np.zeros(2),
+                                  "treadmill_energy": np.zeros(2)}, sim.recorder.status)
+    with caplog.at_level("WARNING", logger="torchfrac"):
+        for t, total in ((1.0, [10.05, 10.2]), (2.0, [10.05, 10.3]), (3.0, [10.05, 16.0])):
+            sim.t = t
+            dog.check_energy(sim, np.array(total))
+    assert list(dog.warned) == [False, True]
+    assert sum("member 1: the energy identity is off" in r.message for r in caplog.records) == 1
+    assert list(sim.recorder.status) == [0, DIVERGED] and sim.recorder.diverged_time[1] == 3.0
+    sim.ramp_work = np.array([0.06, 0.0])  # the ramp's work is booked: member 0's identity holds again
+    dog.check_energy(sim, np.array([10.06, 1e9]))
+    assert list(sim.recorder.status) == [0, DIVERGED] and sim.recorder.diverged_time[1] == 3.0, "sticky"

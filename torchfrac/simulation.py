@@ -32,6 +32,7 @@ from torchfrac.callbacks import (
     Snapshots,
     Sponge,
     TreadmillWindow,
+    Watchdog,
     merge_states,
 )
 from torchfrac.callbacks.ramp import stretch
@@ -39,7 +40,7 @@ from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
 from torchfrac.derived import split_record
-from torchfrac.diagnostics import energies, energy_balance, energy_error, finite_members
+from torchfrac.diagnostics import energies
 from torchfrac.diagnostics.probe import probe
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry import (
@@ -173,7 +174,7 @@ class Simulation:
         self._t_base, self._step_base = 0.0, 0
         B = len(self.members)
         self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time, split_samples=dg.split_samples)
-        self._energy_warned = np.zeros(B, dtype=bool)  # energy_error passed diagnostics.energy_warn (logged once)
+        self.watchdog = Watchdog(B, dg.energy_warn, dg.energy_diverged)
         self.probed: dict[str, np.ndarray] = {}  # the last sample's probe values (window frame)
         # the callbacks, in the order they act: between step blocks, then after each sample (torchfrac.callbacks)
         self.ramp = LoadRamp(self.eps, cfg.init.ramp_time)
@@ -353,14 +354,7 @@ class Simulation:
     # diagnostics --------------------------------------------------------------------
     def _sample(self) -> None:
         rec = self.recorder
-        finite = finite_members(self.state).cpu().numpy()
-        newly = (~finite) & (rec.status != DIVERGED)
-        if newly.any():
-            rec.mark_diverged(self.t, newly)
-            for b in np.flatnonzero(newly):
-                log.warning("member %d diverged at t = %.4g tau (non-finite fields): frozen, its last good sample "
-                            "is kept", b, self.t)
-            self._freeze(newly)
+        self.watchdog.check_finite(self)
         band = rec.band()
         if band is not None:
             band = tuple(torch.from_numpy(b) for b in band)
@@ -368,7 +362,7 @@ class Simulation:
         m = {k: v.detach().double().cpu().numpy()
              for k, v in probe(self.model, self.state, self.geometry.two_tips, self.J_half_length,
                                self.J_half_height, dg.branch_near, dg.branch_far, band).items()}
-        self._check_energy(m["total_energy"])
+        self.watchdog.check_energy(self, m["total_energy"])
         off = self.window_offset
         win_x = m["tip_x"]
         values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
@@ -381,32 +375,6 @@ class Simulation:
         rec.record(self.t, values, at_end, np.stack(track, axis=1))
         self.probed = m
 
-    def _check_energy(self, total: np.ndarray) -> None:
-        """The energy identity against the first sample: log a member once when its relative error passes
-        ``diagnostics.energy_warn``; flag it diverged (and freeze it) when it passes ``energy_diverged`` (a
-        finite blow-up, which the finiteness check does not see)."""
-        rows = self.recorder.series.rows
-        if not all(rows.get(k) for k in ("total_energy", "ramp_work", "treadmill_energy")):
-            return
-        ref = energy_balance(rows["total_energy"][0], rows["ramp_work"][0], rows["treadmill_energy"][0])
-        err = np.abs(energy_error(energy_balance(total, self.ramp_work, self.treadmill_energy), ref))
-        alive = self.recorder.status != DIVERGED
-        dg = self.cfg.diagnostics
-        warn = alive & ~self._energy_warned & (err > dg.energy_warn)
-        for b in np.flatnonzero(warn):
-            log.warning("member %d: the energy identity is off by %.2g of the initial energy at t = %.4g tau "
-                        "(diagnostics.energy_warn = %g; the series energy_error has it per sample)",
-                        b, err[b], self.t, dg.energy_warn)
-        self._energy_warned |= warn
-        broken = alive & (err > dg.energy_diverged)
-        if broken.any():
-            self.recorder.mark_diverged(self.t, broken)
-            for b in np.flatnonzero(broken):
-                log.warning("member %d diverged at t = %.4g tau: the energy identity is off by %.3g of the initial "
-                            "energy (diagnostics.energy_diverged = %g): frozen, its last good sample is kept",
-                            b, self.t, err[b], dg.energy_diverged)
-            self._freeze(broken)
-
     def _shift(self, win_x: np.ndarray, e_before: np.ndarray) -> None:
         """Treadmill: shift every member whose tip passed the window point (:class:`TreadmillWindow
         <torchfrac.callbacks.treadmill.TreadmillWindow>`, which runs it after every sample)."""
@@ -416,17 +384,6 @@ class Simulation:
         """Treadmill: damp the momentum in the absorbing end layers over ``n_steps`` steps (:class:`Sponge
         <torchfrac.callbacks.treadmill.Sponge>`, which runs it between step blocks)."""
         self.sponge(self, n_steps)
-
-    def _freeze(self, members: np.ndarray) -> None:
-        """Put diverged members at rest (u = 0, p = 0, phi = 1: an exact fixed point of the step)."""
-        s = self.state
-        keep = torch.from_numpy(~members).to(self.device)
-        k4 = keep.view(-1, 1, 1, 1)
-        zero = torch.zeros((), dtype=self.dtype, device=self.device)
-        self.state = State(u=torch.where(k4, s.u, zero), p=torch.where(k4, s.p, zero),
-                           phi=torch.where(k4, s.phi, torch.ones((), dtype=self.dtype, device=self.device)),
-                           force=torch.where(k4, s.force, zero), rate=torch.where(k4, s.rate, zero),
-                           strain=torch.where(k4, s.strain, zero), dissipated=torch.where(keep, s.dissipated, zero))
 
     def _snapshot(self, stream: bool = True) -> None:
         s = self.state

@@ -13,8 +13,9 @@ from torchfrac.callbacks.schedules import (
     WallTimeInterval,
 )
 from torchfrac.callbacks.treadmill import SPONGE_BLOCK, Sponge, TreadmillWindow
+from torchfrac.callbacks.watchdog import Watchdog, freeze
 from torchfrac.callbacks.writers import Checkpointer, Snapshots
 
 __all__ = ["RAMP_BLOCK", "SPONGE_BLOCK", "AnyOf", "BlockInterval", "Callback", "Checkpointer", "EverySample",
            "LoadRamp", "Schedule", "Snapshots", "SpecifiedTimes", "Sponge", "TimeInterval", "TreadmillWindow",
-           "WallTimeInterval", "merge_states"]
+           "WallTimeInterval", "Watchdog", "freeze", "merge_states"]
