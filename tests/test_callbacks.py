@@ -14,6 +14,8 @@ from torchfrac.callbacks import (
     BlockInterval,
     EverySample,
     LoadRamp,
+    SampleInterval,
+    Sampler,
     SpecifiedTimes,
     TimeInterval,
     TreadmillWindow,
@@ -22,6 +24,7 @@ from torchfrac.callbacks import (
     freeze,
     merge_states,
 )
+from torchfrac.callbacks.sampler import sampled_names
 from torchfrac.checkpoint import load_checkpoint
 from torchfrac.config import to_config
 from torchfrac.recording import DIVERGED, Recorder
@@ -226,3 +229,39 @@ def test_the_watchdog_warns_once_and_diverges_on_the_energy_identity(caplog):
     sim.ramp_work = np.array([0.06, 0.0])  # the ramp's work is booked: member 0's identity holds again
     dog.check_energy(sim, np.array([10.06, 1e9]))
     assert list(sim.recorder.status) == [0, DIVERGED] and sim.recorder.diverged_time[1] == 3.0, "sticky"
+
+
+TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 2.0},
+        "init": {"start": "released"}, "output": {"interval": 0.5, "progress": False}}
+
+
+def test_the_sample_interval_is_whole_steps_of_dt():
+    assert SampleInterval(1.0).steps(0.00175) == 571 and SampleInterval(0.5).steps(0.005) == 100
+    assert SampleInterval(0.001).steps(0.005) == 1
+
+
+def test_the_sampler_records_every_interval_and_its_state_dict_is_the_recorders():
+    sim = Simulation.from_config({**TINY, "geometry": {**TINY["geometry"], "kind": "centered", "seed_length": 3.0}})
+    sampler = sim.sampler
+    assert isinstance(sampler, Sampler) and sim.recorder is sampler.recorder and sampler.watchdog is sim.watchdog
+    sim.run(t_end=1.0)
+    assert sim.recorder.series.time == pytest.approx([0.0, 0.5, 1.0])
+    assert set(sim.recorder.series.rows) == set(sampled_names(True)) and set(sampled_names(False)) < set(
+        sampled_names(True))
+    assert set(sampler.probed) >= {"tip_x", "lead_x", "fork_y", "total_energy"}
+    ck = sampler.state_dict()
+    assert set(ck) == {"host", "series"}
+    _same_sections(ck, sim.recorder.state_dict())
+    other = Sampler(Recorder(1, dx=sim.grid.dx, arrest_time=40.0), Watchdog(1, 0.01, 0.5), 0.5)
+    other.load_state_dict(ck)
+    _same_sections(other.state_dict(), ck)
+
+
+def _same_sections(a, b):
+    """Two checkpoint pieces ``{section: {key: value}}`` hold the same keys and values (NaN equal to NaN)."""
+    assert set(a) == set(b)
+    for section in a:
+        assert set(a[section]) == set(b[section]), section
+        for k, v in b[section].items():
+            x, y = np.asarray(a[section][k]), np.asarray(v)
+            assert x.dtype == y.dtype and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), (section, k)

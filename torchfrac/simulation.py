@@ -36,12 +36,12 @@ from torchfrac.callbacks import (
     merge_states,
 )
 from torchfrac.callbacks.ramp import stretch
+from torchfrac.callbacks.sampler import Sampler, sampled_names
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
 from torchfrac.derived import split_record
 from torchfrac.diagnostics import energies
-from torchfrac.diagnostics.probe import probe
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry import (
     background_strain,
@@ -173,9 +173,9 @@ class Simulation:
         # t = t_base + (step - step_base) dt; (0, 0) unless resumed with a different time.dt
         self._t_base, self._step_base = 0.0, 0
         B = len(self.members)
-        self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time, split_samples=dg.split_samples)
         self.watchdog = Watchdog(B, dg.energy_warn, dg.energy_diverged)
-        self.probed: dict[str, np.ndarray] = {}  # the last sample's probe values (window frame)
+        self.sampler = Sampler(Recorder(B, self.grid.dx, cfg.time.arrest_time, split_samples=dg.split_samples),
+                               self.watchdog, cfg.output.interval)
         # the callbacks, in the order they act: between step blocks, then after each sample (torchfrac.callbacks)
         self.ramp = LoadRamp(self.eps, cfg.init.ramp_time)
         self.window = TreadmillWindow(B)
@@ -202,7 +202,17 @@ class Simulation:
         """Validate ``cfg`` (DictConfig or dict) and build the simulation."""
         return cls(resolve(cfg))
 
-    # the recorder's views ----------------------------------------------------------
+    # the sampler's views ----------------------------------------------------------
+    @property
+    def recorder(self) -> Recorder:
+        """The sampled series, status and snapshots (the sampler's :class:`~torchfrac.recording.Recorder`)."""
+        return self.sampler.recorder
+
+    @property
+    def probed(self) -> dict[str, np.ndarray]:
+        """The last sample's probe values (window frame)."""
+        return self.sampler.probed
+
     @property
     def status(self) -> np.ndarray:
         """Status code per member (int8; :data:`~torchfrac.recording.STATUS_NAMES`)."""
@@ -353,27 +363,8 @@ class Simulation:
 
     # diagnostics --------------------------------------------------------------------
     def _sample(self) -> None:
-        rec = self.recorder
-        self.watchdog.check_finite(self)
-        band = rec.band()
-        if band is not None:
-            band = tuple(torch.from_numpy(b) for b in band)
-        dg = self.cfg.diagnostics
-        m = {k: v.detach().double().cpu().numpy()
-             for k, v in probe(self.model, self.state, self.geometry.two_tips, self.J_half_length,
-                               self.J_half_height, dg.branch_near, dg.branch_far, band).items()}
-        self.watchdog.check_energy(self, m["total_energy"])
-        off = self.window_offset
-        win_x = m["tip_x"]
-        values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
-                  "ramp_work": self.ramp_work.copy(), "applied_eps_yy": self.eps_applied.copy()}
-        at_end = m["lead_x"] >= self.grid.W - self.geometry.end_margin
-        track = [values["tip_x"]]
-        if self.geometry.two_tips:
-            at_end |= m["left_tip_x"] <= self.geometry.end_margin
-            track.append(m["left_tip_x"])
-        rec.record(self.t, values, at_end, np.stack(track, axis=1))
-        self.probed = m
+        """Take a sample now (:class:`~torchfrac.callbacks.sampler.Sampler`)."""
+        self.sampler(self)
 
     def _shift(self, win_x: np.ndarray, e_before: np.ndarray) -> None:
         """Treadmill: shift every member whose tip passed the window point (:class:`TreadmillWindow
@@ -415,7 +406,7 @@ class Simulation:
     def checkpoint_payload(self) -> dict[str, Any]:
         """Everything a resumed run needs to continue bitwise (tensors, str, int, float only), assembled from the
         state_dicts of the simulation, the recorder and the callbacks (torchfrac.checkpoint has the layout)."""
-        parts = [self.state_dict(), self.recorder.state_dict(),
+        parts = [self.state_dict(), self.sampler.state_dict(),
                  *(cb.state_dict() for cb in (*self.block_callbacks, *self.callbacks))]
         return merge_states(parts)
 
@@ -447,7 +438,7 @@ class Simulation:
                               f"({detail}); only output.*, time.*, solver.*, diagnostics.* keys and "
                               "material.void_quench and geometry.sponge_strength may change on resume")
         self.load_state_dict(ck)
-        self.recorder.load_state_dict(ck)
+        self.sampler.load_state_dict(ck)
         for cb in (*self.block_callbacks, *self.callbacks):
             cb.load_state_dict(ck)
         self.resumed_from = ck["path"]
@@ -508,7 +499,7 @@ class Simulation:
         """
         cfg = self.cfg
         rec = self.recorder
-        steps_per_out = steps_per_sample(cfg.output.interval, self.dt)
+        steps_per_out = self.sampler.schedule.steps(self.dt)
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
         if t_end is not None:  # a segment ends on the sample grid, so the next run() keeps it
             samples = max(1, math.ceil((t_end - self.t) / cfg.output.interval - 1e-9))
@@ -569,13 +560,7 @@ class Simulation:
                 cb.schedule.fired(self)
 
     def _sampled_names(self) -> tuple[str, ...]:
-        names = ["tip_x", "tip_y", "d", "kinetic_energy", "elastic_energy", "surface_energy", "potential_energy",
-                 "dissipated_energy", "total_energy", "window_offset", "treadmill_energy", "ramp_work",
-                 "applied_eps_yy", "J_Ax", "J_Ay", "J_B",
-                 "J_Cx", "J_Cy", "branches"]
-        if self.geometry.two_tips:
-            names += ["left_tip_x", "left_tip_y"]
-        return tuple(names)
+        return sampled_names(self.geometry.two_tips)
 
     def _open_streams(self) -> None:
         self.recorder.close_streams(remove=False)

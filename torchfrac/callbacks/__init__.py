@@ -3,10 +3,12 @@
 
 from torchfrac.callbacks.base import Callback, merge_states
 from torchfrac.callbacks.ramp import RAMP_BLOCK, LoadRamp
+from torchfrac.callbacks.sampler import Sampler
 from torchfrac.callbacks.schedules import (
     AnyOf,
     BlockInterval,
     EverySample,
+    SampleInterval,
     Schedule,
     SpecifiedTimes,
     TimeInterval,
@@ -17,5 +19,5 @@ from torchfrac.callbacks.watchdog import Watchdog, freeze
 from torchfrac.callbacks.writers import Checkpointer, Snapshots
 
 __all__ = ["RAMP_BLOCK", "SPONGE_BLOCK", "AnyOf", "BlockInterval", "Callback", "Checkpointer", "EverySample",
-           "LoadRamp", "Schedule", "Snapshots", "SpecifiedTimes", "Sponge", "TimeInterval", "TreadmillWindow",
-           "WallTimeInterval", "Watchdog", "freeze", "merge_states"]
+           "LoadRamp", "SampleInterval", "Sampler", "Schedule", "Snapshots", "SpecifiedTimes", "Sponge",
+           "TimeInterval", "TreadmillWindow", "WallTimeInterval", "Watchdog", "freeze", "merge_states"]

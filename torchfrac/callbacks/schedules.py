@@ -130,3 +130,9 @@ class BlockInterval(Schedule):
 
     def steps(self, dt: float) -> int:
         return max(1, round(self.interval / dt))
+
+
+class SampleInterval(BlockInterval):
+    """The output interval (``output.interval``, tau): the loop samples every ``steps(dt)`` steps (whole steps,
+    at least one; so samples lie ``steps(dt) dt`` apart) and at the start; the other schedules are asked at
+    those samples."""
