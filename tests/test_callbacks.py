@@ -16,6 +16,7 @@ from torchfrac.callbacks import (
     LoadRamp,
     SampleInterval,
     Sampler,
+    Snapshots,
     SpecifiedTimes,
     TimeInterval,
     TreadmillWindow,
@@ -265,3 +266,35 @@ def _same_sections(a, b):
         for k, v in b[section].items():
             x, y = np.asarray(a[section][k]), np.asarray(v)
             assert x.dtype == y.dtype and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), (section, k)
+
+
+def test_the_snapshot_and_stream_writers_take_stream_and_recover_their_frames(tmp_path, monkeypatch):
+    """Snapshots at their times (one per sample), streamed after each sample while a run goes (the end's own
+    snapshot is not; the streams are kept here instead of removed beside run.nc); a resumed run's Snapshots
+    read the scheduled ones back from the old run's file."""
+    import xarray as xr
+
+    from torchfrac.output.stream import RunStreams
+
+    monkeypatch.setattr(RunStreams, "remove", RunStreams.close)
+
+    out = {**TINY["output"], "snapshot_times": [0.5, 0.9, 1.0, 1.5], "path": str(tmp_path / "run.nc"), "plot": False}
+    sim = Simulation.from_config({**TINY, "output": out})
+    assert isinstance(sim.snapshots.schedule, SpecifiedTimes) and sim.streams.state_dict() == {}
+    assert sim.snapshots.state_dict() == {}
+    sim.run(t_end=1.0)
+    assert [t for t, _ in sim.snapshots.frames] == pytest.approx([0.5, 1.0]), "0.9 and 1 served by one sample"
+    with xr.open_dataset(tmp_path / "run.partial.nc") as part, \
+            xr.open_dataset(tmp_path / "run.snapshots.partial.nc") as snaps:
+        assert part.time.values == pytest.approx([0.0, 0.5, 1.0]) and snaps.snapshot_time.values == pytest.approx([0.5, 1])
+        assert np.array_equal(snaps.phi.values, np.stack([f["phi"] for _, f in sim.snapshots.frames]))
+    sim.run()
+    assert [t for t, _ in sim.snapshots.frames] == pytest.approx([0.5, 1.0, 1.5, 2.0])
+    assert sim.streams.streams is None
+    with xr.open_dataset(tmp_path / "run.snapshots.partial.nc") as snaps:
+        assert snaps.snapshot_time.values == pytest.approx([0.5, 1.0, 1.5])
+    back = Snapshots([0.5, 0.9, 1.0, 1.5])
+    back.load_state_dict(load_checkpoint(tmp_path))
+    assert [t for t, _ in back.frames] == pytest.approx([0.5, 1.0, 1.5]), "the scheduled ones, not the end's"
+    for (_, a), (_, b) in zip(back.frames, sim.snapshots.frames):
+        assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)

@@ -1,10 +1,11 @@
-"""The host-side record of a run: sampled time series, member status, snapshots, streams.
+"""The host-side record of a run: sampled time series and member status.
 
 A :class:`Recorder` receives, once per output interval, the per-member values a
-:func:`~torchfrac.diagnostics.probe.probe` measured (numpy, material frame), keeps the path
-length and the status of every member, streams each record to disk, holds the snapshots, and
-turns it all into the arrays of the NetCDF file (speeds and G are derived there). It knows
-nothing of tensors, so the run loop (:mod:`torchfrac.simulation`) stays about stepping.
+:func:`~torchfrac.diagnostics.probe.probe` measured (numpy, material frame; the sampler,
+torchfrac.callbacks.sampler, hands them over), keeps the path length and the status of every
+member, and turns it all into the arrays of the NetCDF file (speeds and G are derived there). It
+knows nothing of tensors or files: the snapshots and the streams are writers of the run loop
+(torchfrac.callbacks.writers).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ def _f64(a) -> torch.Tensor:
 
 
 class Recorder:
-    """Series, status bookkeeping, snapshots and streams of a batch of ``n`` members.
+    """Series and status bookkeeping of a batch of ``n`` members.
 
     Status per member: ``diverged`` (sticky, set by :meth:`mark_diverged`), ``tip_split`` (sticky: the
     probe's ``branches`` was 2 or more at ``split_samples`` consecutive samples), ``reached_end`` (sticky,
@@ -74,14 +75,12 @@ class Recorder:
         self.streak_d = np.full(n, np.nan)
         self.ended = np.zeros(n, dtype=bool)
         self.series = Series()
-        self.snapshots: list[tuple[float, dict[str, np.ndarray]]] = []
         self.status = np.full(n, RUNNING, dtype=np.int8)
         self.diverged_time = np.full(n, np.nan)
         self.d = np.zeros(n)
         self.last_tip: tuple[np.ndarray, np.ndarray] | None = None
         self.last_move_t = np.zeros(n)
         self.last_move_x: np.ndarray | None = None
-        self.streams = None
 
     # sampling -----------------------------------------------------------------------
     def mark_diverged(self, t: float, newly: np.ndarray) -> None:
@@ -105,8 +104,6 @@ class Recorder:
         self._update_status(t, at_end, track)
         self.last_tip = (tx, ty)
         self.series.add(t, vals, self.status)
-        if self.streams is not None:
-            self.streams.sample(t, vals, self.status, self.member_state())
         return vals
 
     def member_state(self) -> dict[str, np.ndarray]:
@@ -159,12 +156,6 @@ class Recorder:
         self.status[still & arrested] = ARRESTED
         self.status[still & ~arrested] = RUNNING
 
-    def snapshot(self, t: float, fields: dict[str, np.ndarray], stream: bool = True) -> None:
-        """Keep a snapshot (``phi``, ``strain_energy``, ``ux``, ``uy`` [B, ny, nx], ``window_offset`` [B])."""
-        self.snapshots.append((t, fields))
-        if stream and self.streams is not None:
-            self.streams.snapshot(t, fields)
-
     def speeds(self, beta: np.ndarray) -> np.ndarray:
         """Tip speed over the last interval (c_s), for progress lines."""
         t = self.series.time
@@ -172,30 +163,6 @@ class Recorder:
             return np.zeros(self.n)
         x, y = self.series.rows["tip_x"], self.series.rows["tip_y"]
         return np.hypot(x[-1] - x[-2], y[-1] - y[-2]) / (t[-1] - t[-2]) / beta
-
-    # streams ------------------------------------------------------------------------
-    def open_streams(self, path: str, members: dict[str, np.ndarray], x: np.ndarray, y: np.ndarray,
-                     config_yaml: str, names: tuple[str, ...], run_attrs: dict[str, object] | None = None) -> None:
-        """Stream every record (and snapshot) to ``*.partial.nc`` files beside ``path``, starting with those
-        recorded so far (with the member state as known now), the run's global attributes ``run_attrs``
-        in the series stream."""
-        from torchfrac.output.netcdf import SERIES_ATTRS
-        from torchfrac.output.stream import RunStreams
-
-        self.streams = RunStreams(path, members, x, y, config_yaml, SERIES_ATTRS, names, run_attrs)
-        state = self.member_state()
-        for i, (t, st) in enumerate(zip(self.series.time, self.series.status)):
-            self.streams.sample(t, {k: v[i] for k, v in self.series.rows.items()}, st, state)
-        for t, fields in self.snapshots:
-            self.streams.snapshot(t, fields)
-
-    def close_streams(self, remove: bool) -> None:
-        if self.streams is not None:
-            if remove:
-                self.streams.remove()
-            else:
-                self.streams.close()
-        self.streams = None
 
     # checkpoints --------------------------------------------------------------------
     def payload(self) -> tuple[dict, dict]:

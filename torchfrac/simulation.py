@@ -31,6 +31,7 @@ from torchfrac.callbacks import (
     LoadRamp,
     Snapshots,
     Sponge,
+    Streams,
     TreadmillWindow,
     Watchdog,
     merge_states,
@@ -52,9 +53,7 @@ from torchfrac.geometry import (
     stretched_u,
 )
 from torchfrac.geometry.noise import apply_noise
-from torchfrac.grid import cell_avg_T
 from torchfrac.interrupt import StopOnSignals
-from torchfrac.kernels import cell_energy
 from torchfrac.kernels.fast import make_advance
 from torchfrac.model import Model, make_model
 from torchfrac.progress import Progress, StealMeter
@@ -85,29 +84,6 @@ def pick_device(name: str) -> torch.device:
     if name == "cuda" and not torch.cuda.is_available():
         raise ConfigError("device='cuda' but no CUDA device is available; use device=auto or device=cpu")
     return torch.device(name)
-
-
-def steps_per_sample(interval: float, dt: float) -> int:
-    """Steps between two samples: the output interval (tau) in whole steps of dt (tau), at least one."""
-    return max(1, round(interval / dt))
-
-
-def _served_snapshots(snaps: list[tuple[float, dict[str, np.ndarray]]], wanted: list[float],
-                      spacing: float) -> list[tuple[float, dict[str, np.ndarray]]] | None:
-    """The snapshots that served the scheduled times ``wanted`` (tau), in order, each once; None if one is missing.
-
-    A run takes a scheduled snapshot at the first sample at or after its time (:meth:`Simulation.run`), and
-    samples lie ``spacing`` apart (whole steps: 0.99925 tau for a 1 tau interval at dt = 0.00175), so a
-    snapshot served time w if it lies in [w, w + spacing]; snapshots nothing scheduled (the end of a run) are
-    left out."""
-    served: list[tuple[float, dict[str, np.ndarray]]] = []
-    for w in wanted:
-        hit = next((s for s in snaps if w - 1e-9 <= s[0] <= w + spacing + 1e-9), None)
-        if hit is None:
-            return None
-        if not served or served[-1] is not hit:
-            served.append(hit)
-    return served
 
 
 class Simulation:
@@ -182,10 +158,10 @@ class Simulation:
         self.sponge = Sponge(self.window)
         out = cfg.output
         self.block_callbacks: list[Callback] = [self.ramp, self.sponge]
-        self.callbacks: list[Callback] = [
-            self.window,
-            Snapshots(snapshot_schedule(out.snapshot_times, out.snapshot_interval, cfg.time.t_end)),
-            Checkpointer(out.checkpoint_interval, out.checkpoint_wall_interval)]
+        self.snapshots = Snapshots(snapshot_schedule(out.snapshot_times, out.snapshot_interval, cfg.time.t_end))
+        self.streams = Streams(out.path)
+        self.callbacks: list[Callback] = [self.window, self.snapshots, self.streams,
+                                          Checkpointer(out.checkpoint_interval, out.checkpoint_wall_interval)]
         self.run_status = "not started"
         self.wall_time = 0.0
         self.cpu_steal: float | None = None  # the hypervisor's share of the CPU time during run() (progress.StealMeter)
@@ -205,7 +181,7 @@ class Simulation:
     # the sampler's views ----------------------------------------------------------
     @property
     def recorder(self) -> Recorder:
-        """The sampled series, status and snapshots (the sampler's :class:`~torchfrac.recording.Recorder`)."""
+        """The sampled series and member status (the sampler's :class:`~torchfrac.recording.Recorder`)."""
         return self.sampler.recorder
 
     @property
@@ -376,21 +352,6 @@ class Simulation:
         <torchfrac.callbacks.treadmill.Sponge>`, which runs it between step blocks)."""
         self.sponge(self, n_steps)
 
-    def _snapshot(self, stream: bool = True) -> None:
-        s = self.state
-        Wc = cell_energy(self.model, s.u)
-        Wn = cell_avg_T(Wc, self.model.st) / self.model.area
-        dead = self.recorder.status == DIVERGED
-
-        def host(x):
-            a = x.detach().float().cpu().numpy()
-            a[dead] = np.nan
-            return a
-
-        fields = {"phi": host(s.phi[:, 0]), "strain_energy": host(Wn[:, 0]), "ux": host(s.u[:, 0]),
-                  "uy": host(s.u[:, 1]), "window_offset": self.window_offset.copy()}
-        self.recorder.snapshot(self.t, fields, stream=stream)
-
     def done(self) -> bool:
         """True when every member has reached the end (split or not) or diverged (arrested members may restart)."""
         st = self.recorder.status
@@ -442,7 +403,6 @@ class Simulation:
         for cb in (*self.block_callbacks, *self.callbacks):
             cb.load_state_dict(ck)
         self.resumed_from = ck["path"]
-        self.recorder.snapshots = self._old_snapshots(old, ck["path"])
         log.info("resumed from %s at t = %.6g tau (step %d)", ck["path"], self.t, self.step)
 
     def load_state_dict(self, ck: dict[str, Any]) -> None:
@@ -455,33 +415,6 @@ class Simulation:
             self._t_base, self._step_base = self.t, self.step
         set_rng_state(ck["rng"])
         self.relax_info = {"iterations": int(ck.get("relax_iterations", 0)), "residual": float("nan")}
-
-    def _old_snapshots(self, old_cfg: dict[str, Any], ck_path: str) -> list[tuple[float, dict[str, np.ndarray]]]:
-        """Snapshots at requested times up to the checkpoint, from the old run's complete or partial file."""
-        from torchfrac.output.stream import partial_paths, read_snapshots
-
-        out = old_cfg["output"]
-        wanted = snapshot_schedule(out["snapshot_times"], out.get("snapshot_interval"), self.t)
-        if not wanted:
-            return []
-        old_path = old_cfg["output"]["path"]
-        if old_path is None:
-            log.warning("resume: the checkpoint's run had no output.path; snapshots before t = %.4g are lost", self.t)
-            return []
-        final = Path(old_path)
-        if not final.is_absolute() and not final.exists():
-            final = Path(ck_path).parent / final.name
-        candidates = [final, partial_paths(final)[1]]
-        old_dt = float(old_cfg["time"]["dt"])
-        spacing = steps_per_sample(float(out["interval"]), old_dt) * old_dt
-        for c in candidates:
-            if c.exists():
-                served = _served_snapshots(read_snapshots(c, self.t), wanted, spacing)
-                if served is not None:
-                    return served
-        log.warning("resume: snapshots at t = %s tau were not found beside the checkpoint (%s); they are lost",
-                    wanted, ", ".join(str(c) for c in candidates))
-        return []
 
     # the loop -------------------------------------------------------------------------
     def run(self, progress: bool | None = None, t_end: float | None = None):
@@ -514,7 +447,6 @@ class Simulation:
         wall0, steal = _time.perf_counter(), StealMeter()
         self.run_start_step = self.step  # steps before this call (a resumed run's checkpoint) are not timed
         self.run_status = "running"
-        self._open_streams()
         try:
             with StopOnSignals() as stop:
                 if not rec.series.time:
@@ -562,25 +494,15 @@ class Simulation:
     def _sampled_names(self) -> tuple[str, ...]:
         return sampled_names(self.geometry.two_tips)
 
-    def _open_streams(self) -> None:
-        self.recorder.close_streams(remove=False)
-        if not self.cfg.output.path:
-            return
-        x, y = self.grid.coords()
-        self.recorder.open_streams(self.cfg.output.path, self._member_coords(), x.numpy(), y.numpy(),
-                                   OmegaConf.to_yaml(self.cfg, resolve=True), self._sampled_names(), self.run_attrs())
-
     def _finish(self):
         """Build the Dataset; with an output path write the complete file (and PNG), then drop the streams."""
         ds = self.dataset()
         if self.cfg.output.path:
             save(ds, self.cfg.output.path, self.cfg.output.plot)
-            self.recorder.close_streams(remove=True)
-        else:
-            self.recorder.close_streams(remove=False)
+        self.streams.close(remove=bool(self.cfg.output.path))
         return ds
 
-    def _member_coords(self) -> dict[str, np.ndarray]:
+    def member_coords(self) -> dict[str, np.ndarray]:
         return {
             "G0_over_Gamma0": np.array([m.G0_over_Gamma0 for m in self.members]),
             "ell0_over_xi": np.array([m.ell0_over_xi for m in self.members]),
@@ -622,7 +544,7 @@ class Simulation:
 
         t, series, status = self.recorder.arrays(self.beta)
         snaps = None
-        shots = self.recorder.snapshots
+        shots = self.snapshots.frames
         if shots:
             x, y = self.grid.coords()
             snaps = {"time": np.array([s[0] for s in shots]), "x": x.numpy(), "y": y.numpy()}
@@ -631,7 +553,7 @@ class Simulation:
         r = self.recorder
         split = split_record(t, series["v"], r.member_state())
         attrs = {**self.run_attrs(), "run_status": self.run_status, "steps": int(self.step)}
-        rec = RunRecord(time=t, members=self._member_coords(), series=series, status=status,
+        rec = RunRecord(time=t, members=self.member_coords(), series=series, status=status,
                         diverged_time=r.diverged_time, split=split, snapshots=snaps,
                         config_yaml=OmegaConf.to_yaml(self.cfg, resolve=True), attrs=attrs)
         return analyse_run(build_dataset(rec), split_samples=int(self.cfg.diagnostics.split_samples))

@@ -16,8 +16,8 @@ from torchfrac.callbacks.schedules import (
 )
 from torchfrac.callbacks.treadmill import SPONGE_BLOCK, Sponge, TreadmillWindow
 from torchfrac.callbacks.watchdog import Watchdog, freeze
-from torchfrac.callbacks.writers import Checkpointer, Snapshots
+from torchfrac.callbacks.writers import Checkpointer, Snapshots, Streams
 
 __all__ = ["RAMP_BLOCK", "SPONGE_BLOCK", "AnyOf", "BlockInterval", "Callback", "Checkpointer", "EverySample",
            "LoadRamp", "SampleInterval", "Sampler", "Schedule", "Snapshots", "SpecifiedTimes", "Sponge",
-           "TimeInterval", "TreadmillWindow", "WallTimeInterval", "Watchdog", "freeze", "merge_states"]
+           "Streams", "TimeInterval", "TreadmillWindow", "WallTimeInterval", "Watchdog", "freeze", "merge_states"]
