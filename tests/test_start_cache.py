@@ -18,7 +18,7 @@ def _calls(monkeypatch):
         seen.append(reused)
         return out, reused
 
-    monkeypatch.setattr("torchfrac.simulation.cached", spy)
+    monkeypatch.setattr("torchfrac.build.cached", spy)
     return seen
 
 
@@ -45,7 +45,7 @@ def test_the_preload_start_goes_through_the_memo(monkeypatch):
         return u, phi, {"outer": 1, "phi_change": 0.0, "converged": True, "cycles": 0, "residual": 0.0,
                         "iterations": 0}
 
-    monkeypatch.setattr("torchfrac.simulation.relax_joint", fake_relax_joint)
+    monkeypatch.setattr("torchfrac.build.relax_joint", fake_relax_joint)
     a = Simulation.from_config(torchfrac.compose(STRIP))
     b = Simulation.from_config(torchfrac.compose([*STRIP, "time.t_end=7"]))
     assert len(calls) == 1 and torch.equal(a.state.u, b.state.u)

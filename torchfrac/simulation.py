@@ -11,18 +11,18 @@ assembled from the state of the simulation, the recorder and the callbacks.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
-import os
 import sys
 import time as _time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from omegaconf import OmegaConf
 
+from torchfrac.build import build, estimate_sizes, start
 from torchfrac.callbacks import (
     RAMP_BLOCK,
     SPONGE_BLOCK,
@@ -36,54 +36,23 @@ from torchfrac.callbacks import (
     Watchdog,
     merge_states,
 )
-from torchfrac.callbacks.ramp import stretch
 from torchfrac.callbacks.sampler import Sampler, sampled_names
 from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
 from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
-from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
+from torchfrac.config import ConfigError, Resolved, resolve, snapshot_schedule, to_config
 from torchfrac.derived import split_record
 from torchfrac.diagnostics import energies
 from torchfrac.diagnostics.tip import tip_position
-from torchfrac.geometry import (
-    background_strain,
-    ec_over_mu,
-    free_mask,
-    grid_from_lengths,
-    make_geometry,
-    stretched_u,
-)
-from torchfrac.geometry.noise import apply_noise
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.kernels.fast import make_advance
-from torchfrac.model import Model, make_model
 from torchfrac.progress import Progress, StealMeter
 from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
-from torchfrac.relax import relax, relax_joint
-from torchfrac.stability import WAKE_STRETCH, check_dt, dt_limits, wake_dt_limit
-from torchfrac.start_cache import cached
 from torchfrac.state import STATE_FIELDS, State
-from torchfrac.stepper import init_fn
 
 __all__ = ["DIVERGED", "RAMP_BLOCK", "REACHED_END", "RUNNING", "SPONGE_BLOCK", "STATE_FIELDS", "STATUS_NAMES",
-           "TIP_SPLIT", "Simulation", "save", "simulate"]
+           "TIP_SPLIT", "Simulation", "estimate_sizes", "save", "simulate"]
 
 log = logging.getLogger("torchfrac")
-
-# Peak working sets per member and node, in fields of the run's dtype (stepping, eager) and in float64 fields
-# (the static relaxation), measured with ru_maxrss on a 165k-node, 2-member strip (docs/numerics.md).
-STEP_FIELDS = 130
-RELAX_FIELDS = 190
-# Default size of the J-integral contour (half length and half height) as a fraction of H.
-J_SIZE_OVER_H = 0.2
-
-
-def pick_device(name: str) -> torch.device:
-    """``auto`` picks CUDA when present; ``cuda`` without a GPU is an error."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("device='cuda' but no CUDA device is available; use device=auto or device=cpu")
-    return torch.device(name)
 
 
 class Simulation:
@@ -98,51 +67,11 @@ class Simulation:
 
     def __init__(self, resolved: Resolved):
         self.resolved = resolved
-        cfg = resolved.cfg
-        self.cfg = cfg
-        self.members: tuple[Member, ...] = resolved.members
-        self.device = pick_device(cfg.device)
-        self.dtype = torch.float32 if cfg.dtype == "float32" else torch.float64
-        g, m = cfg.geometry, cfg.material
-        self.geometry = make_geometry(g)
-        self.grid = grid_from_lengths(g.H, g.W, cfg.grid.dx)
-        if (self.grid.ny - 1) % 2 == 0:
-            log.warning("geometry.H=%g is an even number of cells (%d): the crack line is a node row; an odd number "
-                        "of cells (e.g. geometry.H=%g) puts it between rows (recommended, docs/numerics.md)",
-                        g.H, self.grid.ny - 1, (self.grid.ny) * self.grid.dx)
-        self.eps = np.array([
-            background_strain(mb.G0_over_Gamma0, mb.ell0_over_xi, self.grid.H, m.elasticity, m.J_min) for mb in self.members
-        ])
-        self.ec = np.array([ec_over_mu(mb.ell0_over_xi) for mb in self.members])
-        self.beta = np.array([mb.beta for mb in self.members])
-        self.dt = float(cfg.time.dt)
-        self.limits = dt_limits(self.grid.dx, self.beta, self.eps, m.elasticity, m.mass, m.J_min, m.J_guard)
-        if cfg.time.check_dt:
-            check_dt(self.dt, self.limits)
-        elif any(self.dt > v for v in self.limits.values()):
-            log.warning("time.dt=%g tau is above a stability limit (%s) and time.check_dt=false: members may diverge",
-                        self.dt, ", ".join(f"{k} {v:.4g}" for k, v in self.limits.items()))
-        self.wake_limit = wake_dt_limit(self.grid.dx, self.beta, m.elasticity, m.mass, m.J_min, m.J_guard)
-        if self.dt > self.wake_limit:
-            log.warning("time.dt=%g tau is above the wake limit %.4g tau: the limit of cells squeezed to det F ~ "
-                        "J_min while stretched %gx across, which form behind a fast crack's tip (with "
-                        "material.J_min=0.1 a steady crack blew up so at dt = 0.005, docs/numerics.md, \"The wake "
-                        "limit\"); the energy watchdog flags a member that does; time.dt <= %.3g stays below it",
-                        self.dt, self.wake_limit, WAKE_STRETCH, self.wake_limit)
-        dg = cfg.diagnostics
-        self.J_half_length = float(dg.J_half_length) if dg.J_half_length is not None else J_SIZE_OVER_H * self.grid.H
-        self.J_half_height = float(dg.J_half_height) if dg.J_half_height is not None else J_SIZE_OVER_H * self.grid.H
-        _check_output_path(cfg.output.path)
-        self.sizes = estimate_sizes(self)
-        limit = cfg.output.max_bytes
-        if limit is not None and self.sizes["output_bytes"] > limit:
-            raise ConfigError(
-                f"output.max_bytes={limit:.4g}: this run would write about {self.sizes['output_bytes']:.4g} bytes "
-                f"({_describe_sizes(self.sizes)}); fewer output.snapshot_times, a longer output.snapshot_interval, "
-                f"a smaller grid or a larger output.max_bytes (null: no limit) are the ways out")
-        log.info("estimated sizes: %s", _describe_sizes(self.sizes))
-        self.model = self._model(self.dtype)
-        self.tip_x0 = self.geometry.seed_tip(self.grid)
+        built = build(resolved)
+        # the build's parts as attributes (cfg, members, device, dtype, geometry, grid, eps, ec, beta, dt, limits,
+        # wake_limit, J_half_length, J_half_height, sizes, model, tip_x0)
+        vars(self).update({f.name: getattr(built, f.name) for f in dataclasses.fields(built)})
+        cfg, dg = self.cfg, self.cfg.diagnostics
         self.t = 0.0
         self.step = 0
         self.run_start_step = 0
@@ -171,7 +100,10 @@ class Simulation:
         if cfg.resume:
             self._resume(load_checkpoint(cfg.resume))
         else:
-            self.state = self._initial_state()
+            begin = start(built)
+            self.state, self.relax_info = begin.state, begin.relax_info
+            self.ramp.start_at(begin.eps_start)
+            self.ramp.eps_applied = begin.eps_applied
 
     @classmethod
     def from_config(cls, cfg: Any) -> Simulation:
@@ -229,64 +161,6 @@ class Simulation:
     def ramp_work(self) -> np.ndarray:
         """The work of the load ramp's stretches so far (e_c xi^2), per member."""
         return self.ramp.ramp_work
-
-    # construction -----------------------------------------------------------------
-    def _model(self, dtype: torch.dtype) -> Model:
-        m = self.cfg.material
-        return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min, j_guard=m.J_guard,
-                          residual=m.residual, void_quench=m.void_quench,
-                          phi_keep=self.cfg.time.phi_keep, free=free_mask(self.grid, dtype, self.device,
-                                                                   hold_right=self.geometry.moving_window), dtype=dtype,
-                          stencil=self.cfg.grid.stencil,
-                          device=self.device)
-
-    def _initial_phi(self) -> torch.Tensor:
-        """Seed crack of the geometry with each member's quenched noise, ``[B, 1, ny, nx]`` float64."""
-        phi0 = self.geometry.seed_phi(self.grid)
-        amp = float(self.cfg.noise.amplitude)
-        rows = [apply_noise(phi0, amp, int(mb.seed)) for mb in self.members]
-        return torch.from_numpy(np.stack(rows)[:, None]).to(torch.float64)
-
-    def _initial_state(self) -> State:
-        """The state at t = 0 (``init.start``; docs/numerics.md, "Initial state")."""
-        ini, m = self.cfg.init, self.cfg.material
-        phi = self._initial_phi().to(self.device)
-        eps_t = torch.tensor(self.eps, dtype=torch.float64, device=self.device)
-        kw = {"tol": ini.relax_tol, "max_iter": ini.relax_max_iter, "multigrid": ini.multigrid}
-        m64 = self._model(torch.float64) if ini.start != "released" else None
-        reused = False
-        if ini.start == "released":
-            u = stretched_u(self.grid, eps_t)
-        elif ini.start == "relaxed":
-            (u, self.relax_info), reused = cached(relax, m64, stretched_u(self.grid, eps_t), phi, **kw)
-        else:
-            G_s = np.minimum([mb.G0_over_Gamma0 for mb in self.members], ini.preload)
-            eps_s = np.array([background_strain(gs, mb.ell0_over_xi, self.grid.H, m.elasticity, m.J_min)
-                              for gs, mb in zip(G_s, self.members)])
-            eps_s = torch.tensor(eps_s, dtype=torch.float64, device=self.device)
-            (u, phi, info), reused = cached(relax_joint, m64, stretched_u(self.grid, eps_s), phi, phi_tol=ini.phi_tol,
-                                            **kw)
-            self.relax_info = {**info, "preload": G_s}
-            if not info["converged"]:
-                log.warning("init.start=preload: the seed crack did not come to rest at G0/Gamma0 = %s within %d "
-                            "relaxations (largest phi change %.3g > init.phi_tol=%g): the preload is above the "
-                            "threshold of the discrete model; lower init.preload", G_s, info["outer"],
-                            info["phi_change"], ini.phi_tol)
-            self.ramp.start_at(eps_s.cpu().numpy())
-            if ini.ramp_time <= 0:
-                u = stretch(self.grid, u, self.eps - self.eps_applied)
-                self.ramp.eps_applied = self.eps.copy()
-        if reused:
-            log.info("init: the static relaxation of this start is reused from an identical start earlier in this "
-                     "process (torchfrac.start_cache; TORCHFRAC_START_CACHE=0 turns it off)")
-        if ini.start != "released" and not self.relax_info["residual"] <= ini.relax_tol:
-            log.warning("init: the relaxation stopped after %d iterations at relative residual %.3g > "
-                        "init.relax_tol=%g: the run starts from a state that is not in equilibrium (raise "
-                        "init.relax_max_iter)", self.relax_info["iterations"], self.relax_info["residual"],
-                        ini.relax_tol)
-        u = u.to(self.dtype)
-        phi = phi.to(self.dtype)
-        return init_fn(self.model, u, torch.zeros_like(u), phi)
 
     # the load ramp (torchfrac.callbacks.ramp) ------------------------------------------------
     def ramp_strain(self, t: float) -> np.ndarray:
@@ -577,47 +451,3 @@ def simulate(cfg: Any, path: str | Path | None = None):
     if path is not None:
         cfg.output.path = str(path)
     return Simulation.from_config(cfg).run()
-
-
-def _check_output_path(path: str | None) -> None:
-    """A writable ``*.nc`` file path (its directory is created), checked before any work."""
-    if path is None:
-        return
-    p = Path(path)
-    if p.suffix != ".nc" or p.is_dir():
-        raise ConfigError(f"output.path={path!r} must name a .nc file (not a directory)")
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ConfigError(f"output.path={path!r}: cannot create its directory ({e.strerror})") from None
-    if not os.access(p.parent, os.W_OK):
-        raise ConfigError(f"output.path={path!r}: its directory is not writable")
-
-
-def estimate_sizes(sim: Simulation) -> dict[str, float]:
-    """Upper bounds (bytes, uncompressed) of what a run writes and holds in memory, before it starts."""
-    cfg, g = sim.cfg, sim.grid
-    B, nodes = len(sim.members), g.nx * g.ny
-    item = 4 if cfg.dtype == "float32" else 8
-    n_samples = math.ceil(cfg.time.t_end / cfg.output.interval) + 1
-    series = n_samples * B * 16 * 8
-    n_req = len(snapshot_schedule(cfg.output.snapshot_times, cfg.output.snapshot_interval, cfg.time.t_end))
-    snap_one = B * 4 * nodes * 4
-    final_file = series + (n_req + 1) * snap_one
-    checkpoint = B * 9 * nodes * item + series
-    streams = series + n_req * snap_one
-    writes_checkpoints = cfg.output.checkpoint_interval is not None or cfg.output.path is not None
-    output = final_file + streams + (2 * checkpoint if writes_checkpoints else 0)
-    work = max(STEP_FIELDS * item, RELAX_FIELDS * 8 if cfg.init.start != "released" and not cfg.resume else 0)
-    memory = B * nodes * work + (n_req + 1) * snap_one
-    return {"output_bytes": float(output), "file_bytes": float(final_file), "checkpoint_bytes": float(checkpoint),
-            "snapshot_bytes": float(snap_one), "memory_bytes": float(memory)}
-
-
-def _describe_sizes(sz: dict[str, float]) -> str:
-    def mb(x: float) -> str:
-        return f"{x / 1e6:.3g} MB"
-
-    return (f"output {mb(sz['output_bytes'])} on disk at most (NetCDF {mb(sz['file_bytes'])} before compression, "
-            f"{mb(sz['snapshot_bytes'])} per snapshot, checkpoint {mb(sz['checkpoint_bytes'])}), "
-            f"memory about {mb(sz['memory_bytes'])}")
