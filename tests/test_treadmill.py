@@ -8,7 +8,8 @@ from helpers import kernels_required
 import torchfrac
 from torchfrac.diagnostics import tip_position
 from torchfrac.geometry import GAMMA0_OVER_ECXI, shift_fields, stretched_u
-from torchfrac.geometry.treadmill import Treadmill
+from torchfrac.geometry.noise import apply_noise
+from torchfrac.geometry.treadmill import Treadmill, damp_layers, entering_phi, shift_window, sponge_layers
 from torchfrac.materials import uniaxial_energy
 from torchfrac.model import cell_weights, nodal_mass, phi_rate, strain_energy
 from torchfrac.simulation import Simulation
@@ -26,6 +27,30 @@ def test_shift_moves_each_member_by_its_own_columns_and_fills_from_the_entering_
     assert torch.equal(out[0], x[0])
     assert torch.equal(out[1, ..., :7], x[1, ..., 2:]) and torch.equal(out[1, ..., 7:], enter[1, ..., 7:])
     assert torch.equal(out[2, ..., :4], x[2, ..., 5:]) and torch.equal(out[2, ..., 4:], enter[2, ..., 4:])
+
+
+def test_the_window_maths_enters_noisy_intact_material_and_leaves_unshifted_members_alone():
+    """geometry.treadmill's functions on their own: the entering columns carry each member's quenched noise at
+    their material columns; a member with k = 0 keeps its state bitwise, one with k > 0 has the entering material
+    at rest and at the background strain; no sponge block damps nothing."""
+    sim = Simulation.from_config(torchfrac.compose([*QUIET, "geometry=treadmill", "geometry.H=4.41", "geometry.W=8.4",
+                                                    "geometry.end_margin=1", "init=released", "dtype=float64",
+                                                    "load.G0_over_Gamma0=[1.5,2.0]", "noise.amplitude=0.01"]))
+    grid, s = sim.grid, sim.state
+    k, cols = np.array([0, 3]), np.array([5, 7])
+    phi = entering_phi(grid, k, cols, 0.01, [3, 4])
+    assert (phi[0] == 1).all() and (phi[1, :, : grid.nx - 3] == 1).all()
+    assert np.array_equal(phi[1, :, grid.nx - 3:], apply_noise(np.ones((grid.ny, 3)), 0.01, 4, first_column=7 + grid.nx))
+    new = shift_window(sim.model, s, k, cols, sim.eps_applied, 0.01, [3, 4])
+    for f in ("u", "p", "phi", "force", "rate", "strain", "dissipated"):
+        assert torch.equal(getattr(new, f)[0], getattr(s, f)[0]), f
+    assert torch.equal(new.phi[1, 0, :, -3:], torch.from_numpy(phi[1, :, -3:]))
+    assert (new.p[1, ..., -3:] == 0).all() and torch.equal(new.u[1, ..., :-3], s.u[1, ..., 3:])
+    assert torch.allclose(new.u[1, ..., -3:], stretched_u(grid, torch.tensor(sim.eps_applied))[1, ..., -3:])
+    same, removed = damp_layers(sim.model, s, [], 1.0)
+    assert torch.equal(same.p, s.p) and torch.equal(same.rate, s.rate) and (removed == 0).all()
+    blocks = sponge_layers(sim.geometry, grid, sim.beta, sim.dtype, sim.device)
+    assert [b[:4] for b in blocks] == sim.geometry.sponge_blocks(sim.geometry.sponge_rate(grid, sim.beta))
 
 
 def _cell_energy(m, s):

@@ -1,9 +1,9 @@
-"""The treadmill's window (``geometry=treadmill``, torchfrac.geometry.treadmill): the shift after each sample and
-the absorbing end layers between step blocks, and the energy both exchange (``treadmill_energy``)."""
+"""The treadmill's window (``geometry=treadmill``): the shift after each sample and the absorbing end layers between
+step blocks, and the energy both exchange (``treadmill_energy``). The maths of both (the shift of the fields, the
+sponges' profile and damping) is torchfrac.geometry.treadmill's; these callbacks decide when, for whom, and book."""
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -12,12 +12,8 @@ import torch
 from torchfrac.callbacks.base import Callback
 from torchfrac.callbacks.schedules import BlockInterval, EverySample
 from torchfrac.diagnostics import energies
-from torchfrac.geometry import shift_fields, stretched_u
-from torchfrac.geometry.noise import apply_noise
-from torchfrac.model import cell_weights, nodal_mass, phi_rate
+from torchfrac.geometry.treadmill import damp_layers, shift_window, sponge_layers
 from torchfrac.recording import DIVERGED
-from torchfrac.state import STATE_FIELDS, State
-from torchfrac.stepper import init_fn
 
 SPONGE_BLOCK = 0.25
 """In a treadmill the absorbing end layers damp the momentum every SPONGE_BLOCK tau of steps."""
@@ -43,35 +39,17 @@ class TreadmillWindow(Callback):
         self.shift(sim, m["tip_x"], m["kinetic_energy"] + m["potential_energy"])
 
     def shift(self, sim: Any, win_x: np.ndarray, e_before: np.ndarray) -> None:
-        """Shift every member whose window-frame tip ``win_x`` passed the window point; ``e_before``: T + U of
-        the current state per member (e_c xi^2; the probe's, so not computed twice)."""
+        """Shift every live member whose window-frame tip ``win_x`` passed the window point
+        (:func:`~torchfrac.geometry.treadmill.shift_window`) and book the energy the shift brought in and dropped;
+        ``e_before``: T + U of the current state per member (e_c xi^2; the probe's, so not computed twice)."""
         k = sim.geometry.shift_columns(sim.grid, win_x)
         k[sim.recorder.status == DIVERGED] = 0
         if not k.any():
             return
-        s, model, dev = sim.state, sim.model, sim.device
-        nx, ny = sim.grid.nx, sim.grid.ny
-        phi_in = np.ones((len(k), ny, nx))
-        amp = float(sim.cfg.noise.amplitude)
-        for b in np.flatnonzero(k):
-            kb = int(k[b])
-            phi_in[b, :, nx - kb:] = apply_noise(np.ones((ny, kb)), amp, int(sim.members[b].seed),
-                                                 first_column=int(self.columns[b]) + nx)
-        entering = {"u": stretched_u(sim.grid, torch.tensor(sim.eps_applied, dtype=sim.dtype, device=dev)),
-                    "p": torch.zeros_like(s.p),
-                    "phi": torch.from_numpy(phi_in[:, None]).to(device=dev, dtype=sim.dtype)}
-        kt = torch.from_numpy(k).to(dev)
-        # the velocity moves with the material (a node that becomes the left edge keeps its velocity while half
-        # of its lumped mass leaves with the dropped cells)
-        v = s.p / nodal_mass(model, cell_weights(model, s.phi)[1])
-        entering["v"] = entering.pop("p")
-        new = shift_fields({"u": s.u, "v": v, "phi": s.phi}, kt, entering)
-        p = new["v"] * nodal_mass(model, cell_weights(model, new["phi"])[1]) * model.free
-        fresh = init_fn(model, new["u"], p, new["phi"], s.dissipated)
-        moved = torch.from_numpy(k > 0).to(dev)
-        sim.state = State(**{f: torch.where(moved.view(-1, *[1] * (getattr(s, f).dim() - 1)), getattr(fresh, f),
-                                            getattr(s, f)) for f in STATE_FIELDS})
-        after = energies(model, sim.state)
+        seeds = [int(mb.seed) for mb in sim.members]
+        sim.state = shift_window(sim.model, sim.state, k, self.columns, sim.eps_applied,
+                                 float(sim.cfg.noise.amplitude), seeds)
+        after = energies(sim.model, sim.state)
         e_after = (after["kinetic_energy"] + after["potential_energy"]).double().cpu().numpy()
         self.energy = self.energy + np.where(k > 0, e_after - e_before, 0.0)
         self.columns = self.columns + k
@@ -98,30 +76,9 @@ class Sponge(Callback):
         return bool(sim.geometry.moving_window)
 
     def __call__(self, sim: Any, n_steps: int) -> None:
-        """Damp over ``n_steps`` steps. Only the layers' columns are touched: the momentum and the phi-rate are
-        recomputed on column slices around them (``Treadmill.sponge_blocks``), which gives what the whole
-        field's recomputation gives there and leaves every other node as the step left it."""
+        """Damp over ``n_steps`` steps (:func:`~torchfrac.geometry.treadmill.damp_layers`, on the layers' column
+        slices only) and book the kinetic energy removed."""
         if self._blocks is None:
-            rate = sim.geometry.sponge_rate(sim.grid, sim.beta)
-            B = len(sim.members)
-            self._blocks = [(c0, c1, w0, w1, torch.as_tensor(rate[:, c0:c1], dtype=sim.dtype,
-                                                             device=sim.device).view(B, 1, 1, -1))
-                            for c0, c1, w0, w1 in sim.geometry.sponge_blocks(rate)]
-        s, model = sim.state, sim.model
-        p, rate = s.p.clone(), s.rate.clone()
-        removed = torch.zeros(len(sim.members), dtype=sim.dtype, device=sim.device)
-        for c0, c1, w0, w1, gamma in self._blocks:
-            f = torch.exp(-gamma * (n_steps * sim.dt))
-            phi, pb = s.phi[..., c0:c1], s.p[..., c0:c1]
-            _, g_c, dg_c = cell_weights(model, phi)
-            M = nodal_mass(model, g_c)
-            ke = (pb * pb).sum(dim=1, keepdim=True) / M
-            removed = removed + ((1.0 - f * f) * ke).sum(dim=(1, 2, 3))
-            pb = pb * f
-            r = phi_rate(dataclasses.replace(model, area=model.area[..., c0:c1]), phi, pb / M,
-                         s.strain[..., c0 : c1 - 1], dg_c)
-            p[..., w0:w1] = pb[..., w0 - c0 : w1 - c0]
-            rate[..., w0:w1] = r[..., w0 - c0 : w1 - c0]
-        sim.state = s.replace(p=p, rate=rate)
-        removed = removed / (2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
+            self._blocks = sponge_layers(sim.geometry, sim.grid, sim.beta, sim.dtype, sim.device)
+        sim.state, removed = damp_layers(sim.model, sim.state, self._blocks, n_steps * sim.dt)
         self.window.energy = self.window.energy - removed.double().cpu().numpy()

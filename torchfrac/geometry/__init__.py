@@ -4,7 +4,8 @@
 - :mod:`.profile`: the 1D equilibrium crack profile of the seed cracks;
 - :mod:`.noise`: quenched noise of phi, a function of the material node;
 - :mod:`.strip`: grid, held DOF, stretched state, :class:`Strip` (edge crack, fixed strip);
-- :mod:`.treadmill`: :class:`Treadmill` (the window follows the tip) and its column shift;
+- :mod:`.treadmill`: :class:`Treadmill` (the window follows the tip), the shift of its fields and the damping
+  of its absorbing end layers (the callbacks of torchfrac.callbacks.treadmill call them);
 - :mod:`.centered`: :class:`Centered` (centred crack with two tips, Fig. S3).
 
 Torch and numpy only.
@@ -19,13 +20,14 @@ from torchfrac.geometry.centered import Centered
 from torchfrac.geometry.loading import GAMMA0_OVER_ECXI, I_GAMMA, background_strain, ec_over_mu
 from torchfrac.geometry.profile import crack_profile, profile_distance
 from torchfrac.geometry.strip import Strip, free_mask, grid_from_lengths, seed_crack_phi, segment_phi, stretched_u
-from torchfrac.geometry.treadmill import Treadmill, shift_fields
+from torchfrac.geometry.treadmill import Treadmill, damp_layers, shift_fields, shift_window, sponge_layers
 
 KINDS = ("strip", "treadmill", "centered")
 
 __all__ = ["GAMMA0_OVER_ECXI", "I_GAMMA", "KINDS", "Centered", "Strip", "Treadmill", "background_strain",
-           "crack_profile", "ec_over_mu", "free_mask", "grid_from_lengths", "make_geometry", "profile_distance",
-           "seed_crack_phi", "segment_phi", "shift_fields", "stretched_u"]
+           "crack_profile", "damp_layers", "ec_over_mu", "free_mask", "grid_from_lengths", "make_geometry",
+           "profile_distance", "seed_crack_phi", "segment_phi", "shift_fields", "shift_window", "sponge_layers",
+           "stretched_u"]
 
 
 def make_geometry(g: Any) -> Strip | Treadmill | Centered:

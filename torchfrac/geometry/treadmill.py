@@ -31,17 +31,26 @@ reflection small). The background (at rest) is untouched. The absorbed kinetic e
 the shifts bring in and drop are ``treadmill_energy``.
 
 Positions are reported in the material frame: ``x_material = x_window + window_offset``.
+
+The maths lives here (:meth:`Treadmill.shift_columns`, :func:`shift_window`, :meth:`Treadmill.sponge_rate`,
+:func:`sponge_layers`, :func:`damp_layers`); the callbacks of torchfrac.callbacks.treadmill call it after each
+sample and between step blocks and book the energy.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from torchfrac.geometry.strip import Strip
+from torchfrac.geometry.noise import apply_noise
+from torchfrac.geometry.strip import Strip, stretched_u
 from torchfrac.grid import Grid
+from torchfrac.model import Model, cell_weights, nodal_mass, phi_rate
+from torchfrac.state import STATE_FIELDS, State
+from torchfrac.stepper import init_fn
 
 SPONGE_HALO = 4
 """Columns a sponge block's slice extends beyond the damped columns (:meth:`Treadmill.sponge_blocks`)."""
@@ -112,3 +121,75 @@ def shift_fields(fields: dict[str, torch.Tensor], k: torch.Tensor, entering: dic
         idx = src.clamp(max=nx - 1).expand(B, C, ny, nx)
         out[name] = torch.where(inside, x.gather(-1, idx), entering[name])
     return out
+
+
+def _where_members(moved: torch.Tensor, new: State, old: State) -> State:
+    """Per member: ``new`` where ``moved`` ([B] bool), else ``old``."""
+    return State(**{f: torch.where(moved.view(-1, *[1] * (getattr(old, f).dim() - 1)), getattr(new, f),
+                                   getattr(old, f)) for f in STATE_FIELDS})
+
+
+def entering_phi(grid: Grid, k: np.ndarray, columns: np.ndarray, amplitude: float, seeds: list[int]) -> np.ndarray:
+    """phi ``[B, ny, nx]`` whose last ``k[b]`` columns are the intact material entering member b: 1 times its
+    quenched noise (amplitude, seed) at the material columns ``columns[b] + nx`` on (1 elsewhere)."""
+    nx, ny = grid.nx, grid.ny
+    phi = np.ones((len(k), ny, nx))
+    for b in np.flatnonzero(k):
+        kb = int(k[b])
+        phi[b, :, nx - kb:] = apply_noise(np.ones((ny, kb)), amplitude, int(seeds[b]), first_column=int(columns[b]) + nx)
+    return phi
+
+
+def shift_window(model: Model, s: State, k: np.ndarray, columns: np.ndarray, eps: np.ndarray, amplitude: float,
+                 seeds: list[int]) -> State:
+    """The state with each member's window shifted left by ``k[b]`` columns (int64, >= 0; ``columns``: those
+    shifted so far): the far wake dropped, intact material at the background strain ``eps`` (eps_yy) and at rest
+    entering at the right. The velocity moves with the material (a node that becomes the left edge keeps its
+    velocity while half of its lumped mass leaves with the dropped cells); force, phi-rate and strain are
+    recomputed (``init_fn``); members with ``k = 0`` are returned as they were."""
+    dev, dtype = s.u.device, s.u.dtype
+    entering = {"u": stretched_u(model.grid, torch.tensor(eps, dtype=dtype, device=dev)),
+                "v": torch.zeros_like(s.p),
+                "phi": torch.from_numpy(entering_phi(model.grid, k, columns, amplitude, seeds)[:, None]).to(
+                    device=dev, dtype=dtype)}
+    v = s.p / nodal_mass(model, cell_weights(model, s.phi)[1])
+    new = shift_fields({"u": s.u, "v": v, "phi": s.phi}, torch.from_numpy(k).to(dev), entering)
+    p = new["v"] * nodal_mass(model, cell_weights(model, new["phi"])[1]) * model.free
+    fresh = init_fn(model, new["u"], p, new["phi"], s.dissipated)
+    return _where_members(torch.from_numpy(k > 0).to(dev), fresh, s)
+
+
+SpongeBlock = tuple[int, int, int, int, torch.Tensor]
+"""``(c0, c1, w0, w1, gamma)``: a column slice, the columns it is exact on (:meth:`Treadmill.sponge_blocks`) and
+the damping rate on the slice, ``[B, 1, 1, c1 - c0]`` (1/tau)."""
+
+
+def sponge_layers(geometry: Treadmill, grid: Grid, beta: np.ndarray, dtype: torch.dtype,
+                  device: torch.device) -> list[SpongeBlock]:
+    """The absorbing end layers as column blocks with their rates gamma(x) (beta: c_s per member, xi/tau)."""
+    rate = geometry.sponge_rate(grid, beta)
+    B = rate.shape[0]
+    return [(c0, c1, w0, w1, torch.as_tensor(rate[:, c0:c1], dtype=dtype, device=device).view(B, 1, 1, -1))
+            for c0, c1, w0, w1 in geometry.sponge_blocks(rate)]
+
+
+def damp_layers(model: Model, s: State, blocks: list[SpongeBlock], dt_block: float) -> tuple[State, torch.Tensor]:
+    """The momentum in the layers damped over ``dt_block`` tau, ``p -> p exp(-gamma dt_block)``, and the kinetic
+    energy removed per member (e_c xi^2, ``[B]``). Only the layers' columns change: the momentum and the phi-rate
+    are recomputed on the column slices around them, which gives what the whole field's recomputation gives
+    there and leaves every other node as it was."""
+    p, rate = s.p.clone(), s.rate.clone()
+    removed = torch.zeros(s.p.shape[0], dtype=s.p.dtype, device=s.p.device)
+    for c0, c1, w0, w1, gamma in blocks:
+        f = torch.exp(-gamma * dt_block)
+        phi, pb = s.phi[..., c0:c1], s.p[..., c0:c1]
+        _, g_c, dg_c = cell_weights(model, phi)
+        M = nodal_mass(model, g_c)
+        ke = (pb * pb).sum(dim=1, keepdim=True) / M
+        removed = removed + ((1.0 - f * f) * ke).sum(dim=(1, 2, 3))
+        pb = pb * f
+        r = phi_rate(dataclasses.replace(model, area=model.area[..., c0:c1]), phi, pb / M,
+                     s.strain[..., c0 : c1 - 1], dg_c)
+        p[..., w0:w1] = pb[..., w0 - c0 : w1 - c0]
+        rate[..., w0:w1] = r[..., w0 - c0 : w1 - c0]
+    return s.replace(p=p, rate=rate), removed / (2.0 * model.ec.view(-1) * model.beta.view(-1) ** 2)
