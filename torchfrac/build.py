@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -200,6 +201,44 @@ def start(b: Built) -> Start:
     u, phi = u.to(b.dtype), phi.to(b.dtype)
     return Start(state=init_fn(b.model, u, torch.zeros_like(u), phi), relax_info=info, eps_start=eps_start,
                  eps_applied=eps_applied)
+
+
+def member_coords(run: Any) -> dict[str, np.ndarray]:
+    """The member coordinates of the run's files (a Built or a Simulation): G0/Gamma0, ell0/xi, e_c/mu, beta (c_s,
+    xi/tau), the noise seed and eps_yy, each [B]."""
+    return {
+        "G0_over_Gamma0": np.array([m.G0_over_Gamma0 for m in run.members]),
+        "ell0_over_xi": np.array([m.ell0_over_xi for m in run.members]),
+        "ec_over_mu": run.ec,
+        "beta": run.beta,
+        "seed": np.array([m.seed for m in run.members], dtype=np.int64),
+        "eps_yy": run.eps,
+    }
+
+
+def run_attrs(run: Any, relax_info: dict[str, Any], resumed_from: str | None) -> dict[str, object]:
+    """The run's global attributes apart from its status (grid, scheme, numerics, start, command), as written into
+    run.nc and into the partial stream (``run``: a Built or a Simulation)."""
+    cfg, grid = run.cfg, run.grid
+    attrs = {
+        "geometry": run.geometry.kind,
+        "dx": grid.dx, "H": grid.H, "W": grid.W, "nx": grid.nx, "ny": grid.ny,
+        "dt": run.dt, "elasticity": cfg.material.elasticity, "mass": cfg.material.mass,
+        "J_min": cfg.material.J_min, "J_guard": cfg.material.J_guard, "residual": cfg.material.residual,
+        "void_quench": int(cfg.material.void_quench), "phi_keep": cfg.time.phi_keep, "dtype": cfg.dtype,
+        "device": str(run.device), "scheme": "velocity Verlet (momentum form) + explicit midpoint phi",
+        "dt_limit_elastic": run.limits["elastic"], "dt_limit_compressed": run.limits["compressed"],
+        "dt_limit_phi": run.limits["phi"], "dt_limit_wake": run.wake_limit,
+        "J_half_length": run.J_half_length, "J_half_height": run.J_half_height,
+        "init_start": cfg.init.start, "init_preload": cfg.init.preload, "init_ramp_time": cfg.init.ramp_time,
+        "relax_iterations": int(relax_info["iterations"]),
+        "command": " ".join(sys.argv),
+    }
+    if run.geometry.moving_window:
+        attrs["tip_window"] = run.geometry.tip_window
+    if resumed_from:
+        attrs["resumed_from"] = resumed_from
+    return attrs
 
 
 def check_output_path(path: str | None) -> None:

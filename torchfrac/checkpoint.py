@@ -143,3 +143,20 @@ def config_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     a, b = flatten(old), flatten(new)
     keys = sorted(set(a) | set(b))
     return [k for k in keys if a.get(k, "<absent>") != b.get(k, "<absent>") and not k.startswith(RESUMABLE_PREFIXES)]
+
+
+def check_resume(ck: dict[str, Any], cfg: Any) -> None:
+    """ConfigError naming every key (with both values) in which the config ``cfg`` (a DictConfig) differs from
+    the checkpoint's beyond :data:`RESUMABLE_PREFIXES`."""
+    from omegaconf import OmegaConf
+
+    old = OmegaConf.to_container(OmegaConf.create(ck["config_yaml"]), resolve=True)
+    new = OmegaConf.to_container(cfg, resolve=True)
+    diff = config_diff(old, new)
+    if diff:
+        flat_old, flat_new = flatten(old), flatten(new)
+        detail = "; ".join(f"{k}: checkpoint {flat_old.get(k, '<absent>')!r}, now {flat_new.get(k, '<absent>')!r}"
+                           for k in diff)
+        raise ConfigError(f"resume={cfg.resume!r}: the checkpoint was written with a different config "
+                          f"({detail}); only output.*, time.*, solver.*, diagnostics.* keys and "
+                          "material.void_quench and geometry.sponge_strength may change on resume")

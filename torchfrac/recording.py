@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from torchfrac.derived import derive_series
+from torchfrac.derived import derive_series, split_record
 
 RUNNING, ARRESTED, REACHED_END, DIVERGED, TIP_SPLIT = 0, 1, 2, 3, 4
 STATUS_NAMES = ("running", "arrested", "reached_end", "diverged", "tip_split")
@@ -216,3 +216,21 @@ class Recorder:
         t = np.asarray(self.series.time)
         s = derive_series(t, {k: np.stack(v, axis=1) for k, v in self.series.rows.items()}, beta)
         return t, s, np.stack(self.series.status, axis=1)
+
+
+def run_record(rec: Recorder, beta: np.ndarray, frames: list[tuple[float, dict[str, np.ndarray]]], x: np.ndarray,
+               y: np.ndarray, members: dict[str, np.ndarray], attrs: dict[str, object], config_yaml: str):
+    """The :class:`~torchfrac.output.netcdf.RunRecord` of a run: the recorder's series (with the derived ones,
+    beta: c_s per member) and member record, the snapshot ``frames`` on node coordinates x, y (xi), the member
+    coordinates, global attributes and resolved config."""
+    from torchfrac.output import RunRecord
+
+    t, series, status = rec.arrays(beta)
+    snaps = None
+    if frames:
+        snaps = {"time": np.array([f[0] for f in frames]), "x": x, "y": y}
+        for k in ("phi", "strain_energy", "ux", "uy", "window_offset"):
+            snaps[k] = np.stack([f[1][k] for f in frames])
+    split = split_record(t, series["v"], rec.member_state())
+    return RunRecord(time=t, members=members, series=series, status=status, diverged_time=rec.diverged_time,
+                     split=split, snapshots=snaps, config_yaml=config_yaml, attrs=attrs)

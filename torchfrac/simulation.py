@@ -1,12 +1,12 @@
-"""Simulation: builds the model and initial state from a config, runs the loop, calls the diagnostics.
+"""Simulation: the clock, the run loop and its stop criteria, over the parts :mod:`torchfrac.build` makes.
 
-The step loop runs on tensors only; once per output interval the host reads the state (tips,
-energies, J-integral parts, finiteness) through :func:`~torchfrac.diagnostics.probe.probe` and hands
-the values to the :class:`~torchfrac.recording.Recorder`. What acts on the run besides stepping and
-sampling is a callback on a schedule (:mod:`torchfrac.callbacks`): between step blocks the load ramp
-and the treadmill's sponges, after a sample the treadmill's shift, the snapshots and the checkpointer.
-Recording (series, status, snapshots, streams) lives in :mod:`torchfrac.recording`; the checkpoint is
-assembled from the state of the simulation, the recorder and the callbacks.
+:func:`torchfrac.build.build` turns the config into the grid, loads, dt limits and model, and
+:func:`torchfrac.build.start` into the state at t = 0 (or a checkpoint resumes). The loop steps on tensors only, in
+blocks: between blocks the block callbacks act (the load ramp, the treadmill's sponges), and every
+``output.interval`` the sampler (:mod:`torchfrac.callbacks.sampler`: probe, watchdog, recorder) takes a sample,
+after which each callback whose schedule is due acts (the treadmill's shift, snapshots, streams, the
+checkpointer; :mod:`torchfrac.callbacks`). Each part owns its piece of the checkpoint, which is assembled from
+them. The properties below keep the simulation's older attributes (status, window offsets, the ramp's strains).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import sys
 import time as _time
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from torchfrac.build import build, estimate_sizes, start
+from torchfrac.build import build, estimate_sizes, member_coords, run_attrs, start
 from torchfrac.callbacks import (
     RAMP_BLOCK,
     SPONGE_BLOCK,
@@ -34,19 +33,16 @@ from torchfrac.callbacks import (
     Streams,
     TreadmillWindow,
     Watchdog,
-    merge_states,
 )
 from torchfrac.callbacks.sampler import Sampler, sampled_names
-from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
-from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
-from torchfrac.config import ConfigError, Resolved, resolve, snapshot_schedule, to_config
-from torchfrac.derived import split_record
+from torchfrac.checkpoint import check_resume, load_checkpoint, rng_state, set_rng_state
+from torchfrac.config import Resolved, resolve, snapshot_schedule, to_config
 from torchfrac.diagnostics import energies
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.kernels.fast import make_advance
 from torchfrac.progress import Progress, StealMeter
-from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
+from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder, run_record
 from torchfrac.state import STATE_FIELDS, State
 
 __all__ = ["DIVERGED", "RAMP_BLOCK", "REACHED_END", "RUNNING", "SPONGE_BLOCK", "STATE_FIELDS", "STATUS_NAMES",
@@ -89,12 +85,11 @@ class Simulation:
         self.block_callbacks: list[Callback] = [self.ramp, self.sponge]
         self.snapshots = Snapshots(snapshot_schedule(out.snapshot_times, out.snapshot_interval, cfg.time.t_end))
         self.streams = Streams(out.path)
-        self.callbacks: list[Callback] = [self.window, self.snapshots, self.streams,
-                                          Checkpointer(out.checkpoint_interval, out.checkpoint_wall_interval)]
+        self.checkpointer = Checkpointer(out.checkpoint_interval, out.checkpoint_wall_interval, out.path)
+        self.callbacks: list[Callback] = [self.window, self.snapshots, self.streams, self.checkpointer]
         self.run_status = "not started"
         self.wall_time = 0.0
         self.cpu_steal: float | None = None  # the hypervisor's share of the CPU time during run() (progress.StealMeter)
-        self.checkpoints: list[dict[str, float]] = []
         self.resumed_from: str | None = None
         self.relax_info = {"iterations": 0, "residual": float("nan")}
         if cfg.resume:
@@ -238,44 +233,35 @@ class Simulation:
                 "state": {k: getattr(self.state, k).detach().cpu() for k in STATE_FIELDS}, "rng": rng_state(),
                 "relax_iterations": int(self.relax_info["iterations"])}
 
+    @property
+    def parts(self) -> list[Callback]:
+        """The sampler and the callbacks: what owns a piece of the checkpoint besides the simulation itself."""
+        return [self.sampler, *self.block_callbacks, *self.callbacks]
+
     def checkpoint_payload(self) -> dict[str, Any]:
-        """Everything a resumed run needs to continue bitwise (tensors, str, int, float only), assembled from the
-        state_dicts of the simulation, the recorder and the callbacks (torchfrac.checkpoint has the layout)."""
-        parts = [self.state_dict(), self.sampler.state_dict(),
-                 *(cb.state_dict() for cb in (*self.block_callbacks, *self.callbacks))]
-        return merge_states(parts)
+        """The checkpoint assembled from the parts' state_dicts (:meth:`Checkpointer.payload
+        <torchfrac.callbacks.writers.Checkpointer.payload>`)."""
+        return self.checkpointer.payload(self)
 
     def save_checkpoint(self, path: str | Path | None = None) -> Path:
         """Write a checkpoint (default: ``checkpoint.pt`` beside ``output.path``) atomically; return its path."""
-        path = Path(path) if path is not None else self.checkpoint_file
-        if path is None:
-            raise ValueError("no checkpoint path: set output.path or pass a path")
-        out, secs, size = save_checkpoint(path, self.checkpoint_payload())
-        self.checkpoints.append({"t": self.t, "seconds": secs, "bytes": size})
-        log.info("checkpoint at t = %.4g tau: %s (%.3g MB in %.2f s)", self.t, out, size / 1e6, secs)
-        return out
+        return self.checkpointer.save(self, path)
 
     @property
     def checkpoint_file(self) -> Path | None:
         """Where periodic checkpoints go: beside ``output.path`` (None without an output path)."""
-        p = self.cfg.output.path
-        return Path(p).with_name(CHECKPOINT_FILENAME) if p else None
+        return self.checkpointer.path
+
+    @property
+    def checkpoints(self) -> list[dict[str, float]]:
+        """Each checkpoint written: its time (tau), seconds and bytes."""
+        return self.checkpointer.written
 
     def _resume(self, ck: dict[str, Any]) -> None:
-        old = OmegaConf.to_container(OmegaConf.create(ck["config_yaml"]), resolve=True)
-        new = OmegaConf.to_container(self.cfg, resolve=True)
-        diff = config_diff(old, new)
-        if diff:
-            flat_old, flat_new = flatten(old), flatten(new)
-            detail = "; ".join(f"{k}: checkpoint {flat_old.get(k, '<absent>')!r}, now {flat_new.get(k, '<absent>')!r}"
-                               for k in diff)
-            raise ConfigError(f"resume={self.cfg.resume!r}: the checkpoint was written with a different config "
-                              f"({detail}); only output.*, time.*, solver.*, diagnostics.* keys and "
-                              "material.void_quench and geometry.sponge_strength may change on resume")
+        check_resume(ck, self.cfg)
         self.load_state_dict(ck)
-        self.sampler.load_state_dict(ck)
-        for cb in (*self.block_callbacks, *self.callbacks):
-            cb.load_state_dict(ck)
+        for part in self.parts:
+            part.load_state_dict(ck)
         self.resumed_from = ck["path"]
         log.info("resumed from %s at t = %.6g tau (step %d)", ck["path"], self.t, self.step)
 
@@ -377,59 +363,23 @@ class Simulation:
         return ds
 
     def member_coords(self) -> dict[str, np.ndarray]:
-        return {
-            "G0_over_Gamma0": np.array([m.G0_over_Gamma0 for m in self.members]),
-            "ell0_over_xi": np.array([m.ell0_over_xi for m in self.members]),
-            "ec_over_mu": self.ec,
-            "beta": self.beta,
-            "seed": np.array([m.seed for m in self.members], dtype=np.int64),
-            "eps_yy": self.eps,
-        }
+        """The member coordinates of the run's files (:func:`torchfrac.build.member_coords`)."""
+        return member_coords(self)
 
     def run_attrs(self) -> dict[str, object]:
-        """The run's global attributes apart from its status (grid, scheme, numerics, start, command), as written
-        into run.nc and into the partial stream."""
-        cfg = self.cfg
-        attrs = {
-            "geometry": self.geometry.kind,
-            "dx": self.grid.dx, "H": self.grid.H, "W": self.grid.W, "nx": self.grid.nx, "ny": self.grid.ny,
-            "dt": self.dt, "elasticity": cfg.material.elasticity, "mass": cfg.material.mass,
-            "J_min": cfg.material.J_min, "J_guard": cfg.material.J_guard, "residual": cfg.material.residual,
-            "void_quench": int(cfg.material.void_quench), "phi_keep": cfg.time.phi_keep, "dtype": cfg.dtype,
-            "device": str(self.device), "scheme": "velocity Verlet (momentum form) + explicit midpoint phi",
-            "dt_limit_elastic": self.limits["elastic"], "dt_limit_compressed": self.limits["compressed"],
-            "dt_limit_phi": self.limits["phi"], "dt_limit_wake": self.wake_limit,
-            "J_half_length": self.J_half_length, "J_half_height": self.J_half_height,
-            "init_start": cfg.init.start, "init_preload": cfg.init.preload, "init_ramp_time": cfg.init.ramp_time,
-            "relax_iterations": int(self.relax_info["iterations"]),
-            "command": " ".join(sys.argv),
-        }
-        if self.geometry.moving_window:
-            attrs["tip_window"] = self.geometry.tip_window
-        if self.resumed_from:
-            attrs["resumed_from"] = self.resumed_from
-        return attrs
+        """The run's global attributes apart from its status (:func:`torchfrac.build.run_attrs`)."""
+        return run_attrs(self, self.relax_info, self.resumed_from)
 
     def dataset(self):
         """The run so far as an xarray Dataset (schema: docs/output.md), with its oscillations and regime
         (:func:`torchfrac.analysis.analyse_run`)."""
         from torchfrac.analysis import analyse_run
-        from torchfrac.output import RunRecord, build_dataset
+        from torchfrac.output import build_dataset
 
-        t, series, status = self.recorder.arrays(self.beta)
-        snaps = None
-        shots = self.snapshots.frames
-        if shots:
-            x, y = self.grid.coords()
-            snaps = {"time": np.array([s[0] for s in shots]), "x": x.numpy(), "y": y.numpy()}
-            for k in ("phi", "strain_energy", "ux", "uy", "window_offset"):
-                snaps[k] = np.stack([s[1][k] for s in shots])
-        r = self.recorder
-        split = split_record(t, series["v"], r.member_state())
+        x, y = self.grid.coords()
         attrs = {**self.run_attrs(), "run_status": self.run_status, "steps": int(self.step)}
-        rec = RunRecord(time=t, members=self.member_coords(), series=series, status=status,
-                        diverged_time=r.diverged_time, split=split, snapshots=snaps,
-                        config_yaml=OmegaConf.to_yaml(self.cfg, resolve=True), attrs=attrs)
+        rec = run_record(self.recorder, self.beta, self.snapshots.frames, x.numpy(), y.numpy(), self.member_coords(),
+                         attrs, OmegaConf.to_yaml(self.cfg, resolve=True))
         return analyse_run(build_dataset(rec), split_samples=int(self.cfg.diagnostics.split_samples))
 
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from torchfrac.callbacks.base import Callback
+from torchfrac.callbacks.base import Callback, merge_states
 from torchfrac.callbacks.sampler import sampled_names
 from torchfrac.callbacks.schedules import (
     AnyOf,
@@ -22,6 +22,8 @@ from torchfrac.callbacks.schedules import (
     TimeInterval,
     WallTimeInterval,
 )
+from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
+from torchfrac.checkpoint import save_checkpoint
 from torchfrac.config import snapshot_schedule
 from torchfrac.grid import cell_avg_T
 from torchfrac.kernels import cell_energy
@@ -168,26 +170,45 @@ class Streams(Callback):
 
 
 class Checkpointer(Callback):
-    """Writes ``sim.save_checkpoint()`` (beside ``output.path``; inactive without one) every ``interval`` tau
-    and at the first sample after each ``wall_interval`` seconds of wall time since the last checkpoint (either
-    restarts both), and at the end of every run (also an interrupted one). None switches a cadence off. The
-    checkpoint itself is assembled from the state of the simulation's parts
-    (:meth:`~torchfrac.simulation.Simulation.checkpoint_payload`); the checkpointer keeps no state."""
+    """Writes the checkpoint (``checkpoint.pt`` beside ``output.path``; inactive without one) every ``interval``
+    tau and at the first sample after each ``wall_interval`` seconds of wall time since the last checkpoint
+    (either restarts both), and at the end of every run (also an interrupted one). None switches a cadence off.
+    The checkpoint is assembled from the pieces the simulation's parts own (:meth:`payload`); ``written`` lists
+    each write's time (tau), seconds and bytes. No checkpoint state of its own."""
 
-    def __init__(self, interval: float | None, wall_interval: float | None):
+    def __init__(self, interval: float | None, wall_interval: float | None, output_path: str | None):
         parts: list[Schedule] = []
         if interval:
             parts.append(TimeInterval(interval))
         if wall_interval:
             parts.append(WallTimeInterval(wall_interval))
         self.schedule = AnyOf(*parts)
+        self.path = Path(output_path).with_name(CHECKPOINT_FILENAME) if output_path else None
+        self.written: list[dict[str, float]] = []
 
     def active(self, sim: Any) -> bool:
-        return sim.checkpoint_file is not None
+        return self.path is not None
 
     def __call__(self, sim: Any) -> None:
-        sim.save_checkpoint()
+        sim.save_checkpoint()  # through the simulation (which calls save), so a wrapper of it sees every write
 
     def finalize(self, sim: Any, complete: bool) -> None:
         if self.active(sim):
             sim.save_checkpoint()
+
+    @staticmethod
+    def payload(sim: Any) -> dict[str, Any]:
+        """Everything a resumed run needs to continue bitwise (tensors, str, int, float only): the simulation's
+        own piece (clock, State, RNG) and each part's (``sim.parts``: the sampler's recorder, the callbacks),
+        merged section by section (torchfrac.checkpoint has the layout)."""
+        return merge_states([sim.state_dict(), *(part.state_dict() for part in sim.parts)])
+
+    def save(self, sim: Any, path: str | Path | None = None) -> Path:
+        """Write the checkpoint to ``path`` (default: :attr:`path`) atomically; return where it went."""
+        path = Path(path) if path is not None else self.path
+        if path is None:
+            raise ValueError("no checkpoint path: set output.path or pass a path")
+        out, secs, size = save_checkpoint(path, self.payload(sim))
+        self.written.append({"t": sim.t, "seconds": secs, "bytes": size})
+        log.info("checkpoint at t = %.4g tau: %s (%.3g MB in %.2f s)", sim.t, out, size / 1e6, secs)
+        return out
