@@ -286,7 +286,8 @@ def test_the_snapshot_and_stream_writers_take_stream_and_recover_their_frames(tm
     assert [t for t, _ in sim.snapshots.frames] == pytest.approx([0.5, 1.0]), "0.9 and 1 served by one sample"
     with xr.open_dataset(tmp_path / "run.partial.nc") as part, \
             xr.open_dataset(tmp_path / "run.snapshots.partial.nc") as snaps:
-        assert part.time.values == pytest.approx([0.0, 0.5, 1.0]) and snaps.snapshot_time.values == pytest.approx([0.5, 1])
+        assert part.time.values == pytest.approx([0.0, 0.5, 1.0])
+        assert snaps.snapshot_time.values == pytest.approx([0.5, 1])
         assert np.array_equal(snaps.phi.values, np.stack([f["phi"] for _, f in sim.snapshots.frames]))
     sim.run()
     assert [t for t, _ in sim.snapshots.frames] == pytest.approx([0.5, 1.0, 1.5, 2.0])

@@ -40,7 +40,8 @@ def test_the_window_maths_enters_noisy_intact_material_and_leaves_unshifted_memb
     k, cols = np.array([0, 3]), np.array([5, 7])
     phi = entering_phi(grid, k, cols, 0.01, [3, 4])
     assert (phi[0] == 1).all() and (phi[1, :, : grid.nx - 3] == 1).all()
-    assert np.array_equal(phi[1, :, grid.nx - 3:], apply_noise(np.ones((grid.ny, 3)), 0.01, 4, first_column=7 + grid.nx))
+    noise = apply_noise(np.ones((grid.ny, 3)), 0.01, 4, first_column=7 + grid.nx)
+    assert np.array_equal(phi[1, :, grid.nx - 3:], noise)
     new = shift_window(sim.model, s, k, cols, sim.eps_applied, 0.01, [3, 4])
     for f in ("u", "p", "phi", "force", "rate", "strain", "dissipated"):
         assert torch.equal(getattr(new, f)[0], getattr(s, f)[0]), f

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import operator
 import time as _time
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,11 @@ __all__ = ["DIVERGED", "RAMP_BLOCK", "REACHED_END", "RUNNING", "SPONGE_BLOCK", "
            "TIP_SPLIT", "Simulation", "estimate_sizes", "save", "simulate"]
 
 log = logging.getLogger("torchfrac")
+
+
+def _view(path: str, doc: str) -> property:
+    """A read-only property: the attribute at the dotted ``path`` of the simulation (one of its parts')."""
+    return property(operator.attrgetter(path), doc=doc)
 
 
 class Simulation:
@@ -105,57 +111,28 @@ class Simulation:
         """Validate ``cfg`` (DictConfig or dict) and build the simulation."""
         return cls(resolve(cfg))
 
-    # the sampler's views ----------------------------------------------------------
-    @property
-    def recorder(self) -> Recorder:
-        """The sampled series and member status (the sampler's :class:`~torchfrac.recording.Recorder`)."""
-        return self.sampler.recorder
-
-    @property
-    def probed(self) -> dict[str, np.ndarray]:
-        """The last sample's probe values (window frame)."""
-        return self.sampler.probed
-
-    @property
-    def status(self) -> np.ndarray:
-        """Status code per member (int8; :data:`~torchfrac.recording.STATUS_NAMES`)."""
-        return self.recorder.status
-
-    @property
-    def diverged_time(self) -> np.ndarray:
-        """Time (tau) each member diverged, NaN if it has not."""
-        return self.recorder.diverged_time
-
-    # the callbacks' views ----------------------------------------------------------
-    @property
-    def window_columns(self) -> np.ndarray:
-        """Treadmill: columns each member's window has shifted (int64; zero in a fixed strip)."""
-        return self.window.columns
+    # views of the parts (read-only; the attributes the simulation had before its parts were callbacks) ------
+    recorder = _view("sampler.recorder", "The sampled series and member status "
+                                         "(:class:`~torchfrac.recording.Recorder`).")
+    probed = _view("sampler.probed", "The last sample's probe values (window frame).")
+    status = _view("sampler.recorder.status", "Status code per member (int8; "
+                                              ":data:`~torchfrac.recording.STATUS_NAMES`).")
+    diverged_time = _view("sampler.recorder.diverged_time", "Time (tau) each member diverged, NaN if it has not.")
+    window_columns = _view("window.columns", "Treadmill: columns each member's window has shifted (int64; zero in a "
+                                             "fixed strip).")
+    treadmill_energy = _view("window.energy", "Treadmill: energy (e_c xi^2) the shifts brought in less what the "
+                                              "sponges absorbed, per member.")
+    eps_start = _view("ramp.eps_start", "The background strain the load ramp starts from, per member.")
+    eps_applied = _view("ramp.eps_applied", "The background strain applied now, per member.")
+    ramp_work = _view("ramp.ramp_work", "The work of the load ramp's stretches so far (e_c xi^2), per member.")
+    checkpoint_file = _view("checkpointer.path", "Where periodic checkpoints go: beside ``output.path`` (None "
+                                                 "without an output path).")
+    checkpoints = _view("checkpointer.written", "Each checkpoint written: its time (tau), seconds and bytes.")
 
     @property
     def window_offset(self) -> np.ndarray:
         """Treadmill window offset per member (xi): x_material = x_window + window_offset."""
         return self.window_columns * self.grid.dx
-
-    @property
-    def treadmill_energy(self) -> np.ndarray:
-        """Treadmill: energy (e_c xi^2) the shifts brought in less what the sponges absorbed, per member."""
-        return self.window.energy
-
-    @property
-    def eps_start(self) -> np.ndarray:
-        """The background strain the load ramp starts from, per member."""
-        return self.ramp.eps_start
-
-    @property
-    def eps_applied(self) -> np.ndarray:
-        """The background strain applied now, per member."""
-        return self.ramp.eps_applied
-
-    @property
-    def ramp_work(self) -> np.ndarray:
-        """The work of the load ramp's stretches so far (e_c xi^2), per member."""
-        return self.ramp.ramp_work
 
     # the load ramp (torchfrac.callbacks.ramp) ------------------------------------------------
     def ramp_strain(self, t: float) -> np.ndarray:
@@ -246,16 +223,6 @@ class Simulation:
     def save_checkpoint(self, path: str | Path | None = None) -> Path:
         """Write a checkpoint (default: ``checkpoint.pt`` beside ``output.path``) atomically; return its path."""
         return self.checkpointer.save(self, path)
-
-    @property
-    def checkpoint_file(self) -> Path | None:
-        """Where periodic checkpoints go: beside ``output.path`` (None without an output path)."""
-        return self.checkpointer.path
-
-    @property
-    def checkpoints(self) -> list[dict[str, float]]:
-        """Each checkpoint written: its time (tau), seconds and bytes."""
-        return self.checkpointer.written
 
     def _resume(self, ck: dict[str, Any]) -> None:
         check_resume(ck, self.cfg)

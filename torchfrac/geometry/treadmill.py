@@ -136,7 +136,8 @@ def entering_phi(grid: Grid, k: np.ndarray, columns: np.ndarray, amplitude: floa
     phi = np.ones((len(k), ny, nx))
     for b in np.flatnonzero(k):
         kb = int(k[b])
-        phi[b, :, nx - kb:] = apply_noise(np.ones((ny, kb)), amplitude, int(seeds[b]), first_column=int(columns[b]) + nx)
+        phi[b, :, nx - kb:] = apply_noise(np.ones((ny, kb)), amplitude, int(seeds[b]),
+                                          first_column=int(columns[b]) + nx)
     return phi
 
 
