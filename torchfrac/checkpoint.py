@@ -17,11 +17,11 @@ objects), so loading it runs no code:
 - ``rng``: ``torch`` CPU generator state (uint8 tensor) and, when CUDA
   is present, the CUDA generator states.
 
-The payload is assembled (``Simulation.checkpoint_payload``) from the pieces
-its parts own (``state_dict()``: the simulation's clock, state and RNG; the
-recorder's ``host`` keys and ``series``; each callback's ``host`` keys,
-torchfrac.callbacks), merged section by section; each part reads its keys back
-(``load_state_dict``). The layout is that of format 3 as the simulation listed
+The payload is assembled (``Checkpointer.payload``, torchfrac.callbacks.writers)
+from the pieces its parts own (``state_dict()``: the simulation's clock, state
+and RNG; the sampler's, i.e. the recorder's ``host`` keys and ``series``; each
+callback's ``host`` keys, torchfrac.callbacks), merged section by section; each
+part reads its keys back (``load_state_dict``). The layout is that of format 3 as the simulation listed
 it by hand before, so checkpoints of either code resume in the other.
 
 Writes are atomic: the file is written beside the target under a temporary
