@@ -51,3 +51,11 @@ def test_the_preload_start_hands_the_ramp_its_strains(ramp_time):
     assert sim.ramping() == (ramp_time > 0)
     released = start(build(resolve(TINY)))
     assert np.array_equal(released.eps_start, b.eps) and np.array_equal(released.eps_applied, b.eps)
+
+
+def test_a_dt_above_a_limit_is_refused_naming_what_sets_the_limit():
+    """A fast material (material.beta = 1.12 c_s in xi/tau) puts the compressed limit below the default dt: the
+    refusal names time.dt and the keys the limit follows from (tests/test_validation.py's random configs found a
+    message naming none of the keys they set)."""
+    with pytest.raises(ConfigError, match=r"time\.dt=0\.005 .*compressed.*material\.beta=1\.12"):
+        build(resolve({**TINY, "material": {"beta": 1.12}}))

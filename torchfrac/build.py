@@ -96,8 +96,16 @@ def model_for(cfg: DictConfig, grid: Grid, geometry: Any, ec: np.ndarray, beta: 
 
 
 def _check_dt(cfg: DictConfig, dt: float, limits: dict[str, float], wake_limit: float) -> None:
+    """Refuse a dt above a stability limit (``time.check_dt``), naming the keys the limits follow from; warn above
+    the wake limit."""
     if cfg.time.check_dt:
-        check_dt(dt, limits)
+        m = cfg.material
+        try:
+            check_dt(dt, limits)
+        except ConfigError as e:
+            raise ConfigError(f"{e} (the limits follow from grid.dx={cfg.grid.dx}, material.beta={m.beta}, "
+                              f"material.elasticity={m.elasticity}, material.mass={m.mass}, material.J_min={m.J_min}, "
+                              f"material.J_guard={m.J_guard} and the load's strain)") from None
     elif any(dt > v for v in limits.values()):
         log.warning("time.dt=%g tau is above a stability limit (%s) and time.check_dt=false: members may diverge",
                     dt, ", ".join(f"{k} {v:.4g}" for k, v in limits.items()))
