@@ -3,6 +3,7 @@ trip, the checkpoint assembled from them, and a checkpoint written before the ca
 
 import importlib.util
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,16 +12,25 @@ import torch
 from torchfrac.callbacks import (
     AnyOf,
     BlockInterval,
+    EverySample,
     LoadRamp,
+    SampleInterval,
+    Sampler,
+    Snapshots,
     SpecifiedTimes,
     TimeInterval,
     TreadmillWindow,
     WallTimeInterval,
+    Watchdog,
+    freeze,
     merge_states,
 )
+from torchfrac.callbacks.sampler import sampled_names
 from torchfrac.checkpoint import load_checkpoint
 from torchfrac.config import to_config
+from torchfrac.recording import DIVERGED, Recorder
 from torchfrac.simulation import STATE_FIELDS, Simulation
+from torchfrac.state import State
 
 DATA = Path(__file__).resolve().parent / "data"
 
@@ -164,3 +174,128 @@ def test_a_checkpoint_written_before_the_callbacks_resumes(tmp_path):
         np.testing.assert_allclose(x.sum(dim=tuple(range(1, x.dim()))).numpy(), ref[f"state_{k}"], rtol=1e-5,
                                    atol=1e-6, err_msg=k)
     assert np.array_equal(ds.window_offset.values[:, -1], ref["window_offset"][:, -1])
+
+
+def _state(B=2, ny=3, nx=4):
+    g = torch.Generator().manual_seed(0)
+    r = lambda *shape: torch.rand(*shape, generator=g, dtype=torch.float64) + 0.5
+    return State(u=r(B, 2, ny, nx), p=r(B, 2, ny, nx), phi=r(B, 1, ny, nx), force=r(B, 2, ny, nx),
+                 rate=r(B, 1, ny, nx), strain=r(B, 1, ny - 1, nx - 1), dissipated=r(B))
+
+
+def _watched(B=2):
+    rec = Recorder(B, dx=0.21, arrest_time=40.0)
+    return SimpleNamespace(t=0.0, state=_state(B), recorder=rec, ramp_work=np.zeros(B), treadmill_energy=np.zeros(B))
+
+
+def test_freeze_puts_the_chosen_members_at_rest_and_leaves_the_others():
+    s = _state(3)
+    out = freeze(s, np.array([False, True, False]))
+    for k in STATE_FIELDS:
+        a, b = getattr(out, k), getattr(s, k)
+        assert torch.equal(a[[0, 2]], b[[0, 2]]), k
+        assert torch.equal(a[1], torch.ones_like(a[1]) if k == "phi" else torch.zeros_like(a[1])), k
+
+
+def test_the_watchdog_marks_a_non_finite_member_once_and_freezes_it(caplog):
+    dog, sim = Watchdog(2, energy_warn=0.01, energy_diverged=0.5), _watched()
+    assert isinstance(dog.schedule, EverySample) and dog.state_dict() == {}
+    dog.check_finite(sim)
+    assert (sim.recorder.status != DIVERGED).all()
+    u = sim.state.u.clone()
+    u[1, 0, 1, 1] = float("nan")
+    sim.state, sim.t = sim.state.replace(u=u), 2.5
+    with caplog.at_level("WARNING", logger="torchfrac"):
+        dog.check_finite(sim)
+        sim.t = 3.0
+        dog.check_finite(sim)
+    assert list(sim.recorder.status) == [0, DIVERGED] and np.isnan(sim.recorder.diverged_time[0])
+    assert sim.recorder.diverged_time[1] == 2.5, "the first time it was seen"
+    assert torch.isfinite(sim.state.u).all() and (sim.state.phi[1] == 1).all()
+    assert sum("member 1 diverged" in r.message for r in caplog.records) == 1
+
+
+def test_the_watchdog_warns_once_and_diverges_on_the_energy_identity(caplog):
+    dog, sim = Watchdog(2, energy_warn=0.01, energy_diverged=0.5), _watched()
+    dog.check_energy(sim, np.array([10.0, 10.0]))  # nothing recorded yet: no reference
+    sim.recorder.series.add(0.0, {"total_energy": np.array([10.0, 10.0]), "ramp_work": np.zeros(2),
+                                  "treadmill_energy": np.zeros(2)}, sim.recorder.status)
+    with caplog.at_level("WARNING", logger="torchfrac"):
+        for t, total in ((1.0, [10.05, 10.2]), (2.0, [10.05, 10.3]), (3.0, [10.05, 16.0])):
+            sim.t = t
+            dog.check_energy(sim, np.array(total))
+    assert list(dog.warned) == [False, True]
+    assert sum("member 1: the energy identity is off" in r.message for r in caplog.records) == 1
+    assert list(sim.recorder.status) == [0, DIVERGED] and sim.recorder.diverged_time[1] == 3.0
+    sim.ramp_work = np.array([0.06, 0.0])  # the ramp's work is booked: member 0's identity holds again
+    dog.check_energy(sim, np.array([10.06, 1e9]))
+    assert list(sim.recorder.status) == [0, DIVERGED] and sim.recorder.diverged_time[1] == 3.0, "sticky"
+
+
+TINY = {"geometry": {"H": 4.41, "W": 8.4, "end_margin": 1.0}, "time": {"t_end": 2.0},
+        "init": {"start": "released"}, "output": {"interval": 0.5, "progress": False}}
+
+
+def test_the_sample_interval_is_whole_steps_of_dt():
+    assert SampleInterval(1.0).steps(0.00175) == 571 and SampleInterval(0.5).steps(0.005) == 100
+    assert SampleInterval(0.001).steps(0.005) == 1
+
+
+def test_the_sampler_records_every_interval_and_its_state_dict_is_the_recorders():
+    sim = Simulation.from_config({**TINY, "geometry": {**TINY["geometry"], "kind": "centered", "seed_length": 3.0}})
+    sampler = sim.sampler
+    assert isinstance(sampler, Sampler) and sim.recorder is sampler.recorder and sampler.watchdog is sim.watchdog
+    sim.run(t_end=1.0)
+    assert sim.recorder.series.time == pytest.approx([0.0, 0.5, 1.0])
+    assert set(sim.recorder.series.rows) == set(sampled_names(True)) and set(sampled_names(False)) < set(
+        sampled_names(True))
+    assert set(sampler.probed) >= {"tip_x", "lead_x", "fork_y", "total_energy"}
+    ck = sampler.state_dict()
+    assert set(ck) == {"host", "series"}
+    _same_sections(ck, sim.recorder.state_dict())
+    other = Sampler(Recorder(1, dx=sim.grid.dx, arrest_time=40.0), Watchdog(1, 0.01, 0.5), 0.5)
+    other.load_state_dict(ck)
+    _same_sections(other.state_dict(), ck)
+
+
+def _same_sections(a, b):
+    """Two checkpoint pieces ``{section: {key: value}}`` hold the same keys and values (NaN equal to NaN)."""
+    assert set(a) == set(b)
+    for section in a:
+        assert set(a[section]) == set(b[section]), section
+        for k, v in b[section].items():
+            x, y = np.asarray(a[section][k]), np.asarray(v)
+            assert x.dtype == y.dtype and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), (section, k)
+
+
+def test_the_snapshot_and_stream_writers_take_stream_and_recover_their_frames(tmp_path, monkeypatch):
+    """Snapshots at their times (one per sample), streamed after each sample while a run goes (the end's own
+    snapshot is not; the streams are kept here instead of removed beside run.nc); a resumed run's Snapshots
+    read the scheduled ones back from the old run's file."""
+    import xarray as xr
+
+    from torchfrac.output.stream import RunStreams
+
+    monkeypatch.setattr(RunStreams, "remove", RunStreams.close)
+
+    out = {**TINY["output"], "snapshot_times": [0.5, 0.9, 1.0, 1.5], "path": str(tmp_path / "run.nc"), "plot": False}
+    sim = Simulation.from_config({**TINY, "output": out})
+    assert isinstance(sim.snapshots.schedule, SpecifiedTimes) and sim.streams.state_dict() == {}
+    assert sim.snapshots.state_dict() == {}
+    sim.run(t_end=1.0)
+    assert [t for t, _ in sim.snapshots.frames] == pytest.approx([0.5, 1.0]), "0.9 and 1 served by one sample"
+    with xr.open_dataset(tmp_path / "run.partial.nc") as part, \
+            xr.open_dataset(tmp_path / "run.snapshots.partial.nc") as snaps:
+        assert part.time.values == pytest.approx([0.0, 0.5, 1.0])
+        assert snaps.snapshot_time.values == pytest.approx([0.5, 1])
+        assert np.array_equal(snaps.phi.values, np.stack([f["phi"] for _, f in sim.snapshots.frames]))
+    sim.run()
+    assert [t for t, _ in sim.snapshots.frames] == pytest.approx([0.5, 1.0, 1.5, 2.0])
+    assert sim.streams.streams is None
+    with xr.open_dataset(tmp_path / "run.snapshots.partial.nc") as snaps:
+        assert snaps.snapshot_time.values == pytest.approx([0.5, 1.0, 1.5])
+    back = Snapshots([0.5, 0.9, 1.0, 1.5])
+    back.load_state_dict(load_checkpoint(tmp_path))
+    assert [t for t, _ in back.frames] == pytest.approx([0.5, 1.0, 1.5]), "the scheduled ones, not the end's"
+    for (_, a), (_, b) in zip(back.frames, sim.snapshots.frames):
+        assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)

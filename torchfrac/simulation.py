@@ -1,28 +1,28 @@
-"""Simulation: builds the model and initial state from a config, runs the loop, calls the diagnostics.
+"""Simulation: the clock, the run loop and its stop criteria, over the parts :mod:`torchfrac.build` makes.
 
-The step loop runs on tensors only; once per output interval the host reads the state (tips,
-energies, J-integral parts, finiteness) through :func:`~torchfrac.diagnostics.probe.probe` and hands
-the values to the :class:`~torchfrac.recording.Recorder`. What acts on the run besides stepping and
-sampling is a callback on a schedule (:mod:`torchfrac.callbacks`): between step blocks the load ramp
-and the treadmill's sponges, after a sample the treadmill's shift, the snapshots and the checkpointer.
-Recording (series, status, snapshots, streams) lives in :mod:`torchfrac.recording`; the checkpoint is
-assembled from the state of the simulation, the recorder and the callbacks.
+:func:`torchfrac.build.build` turns the config into the grid, loads, dt limits and model, and
+:func:`torchfrac.build.start` into the state at t = 0 (or a checkpoint resumes). The loop steps on tensors only, in
+blocks: between blocks the block callbacks act (the load ramp, the treadmill's sponges), and every
+``output.interval`` the sampler (:mod:`torchfrac.callbacks.sampler`: probe, watchdog, recorder) takes a sample,
+after which each callback whose schedule is due acts (the treadmill's shift, snapshots, streams, the
+checkpointer; :mod:`torchfrac.callbacks`). Each part owns its piece of the checkpoint, which is assembled from
+them. The properties below keep the simulation's older attributes (status, window offsets, the ramp's strains).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
-import os
-import sys
+import operator
 import time as _time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from omegaconf import OmegaConf
 
+from torchfrac.build import build, estimate_sizes, member_coords, run_attrs, start
 from torchfrac.callbacks import (
     RAMP_BLOCK,
     SPONGE_BLOCK,
@@ -31,82 +31,30 @@ from torchfrac.callbacks import (
     LoadRamp,
     Snapshots,
     Sponge,
+    Streams,
     TreadmillWindow,
-    merge_states,
+    Watchdog,
 )
-from torchfrac.callbacks.ramp import stretch
-from torchfrac.checkpoint import FILENAME as CHECKPOINT_FILENAME
-from torchfrac.checkpoint import config_diff, flatten, load_checkpoint, rng_state, save_checkpoint, set_rng_state
-from torchfrac.config import ConfigError, Member, Resolved, resolve, snapshot_schedule, to_config
-from torchfrac.derived import split_record
-from torchfrac.diagnostics import energies, energy_balance, energy_error, finite_members
-from torchfrac.diagnostics.probe import probe
+from torchfrac.callbacks.sampler import Sampler, sampled_names
+from torchfrac.checkpoint import check_resume, load_checkpoint, rng_state, set_rng_state
+from torchfrac.config import Resolved, resolve, snapshot_schedule, to_config
+from torchfrac.diagnostics import energies
 from torchfrac.diagnostics.tip import tip_position
-from torchfrac.geometry import (
-    background_strain,
-    ec_over_mu,
-    free_mask,
-    grid_from_lengths,
-    make_geometry,
-    stretched_u,
-)
-from torchfrac.geometry.noise import apply_noise
-from torchfrac.grid import cell_avg_T
 from torchfrac.interrupt import StopOnSignals
-from torchfrac.kernels import cell_energy
 from torchfrac.kernels.fast import make_advance
-from torchfrac.model import Model, make_model
 from torchfrac.progress import Progress, StealMeter
-from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder
-from torchfrac.relax import relax, relax_joint
-from torchfrac.stability import WAKE_STRETCH, check_dt, dt_limits, wake_dt_limit
-from torchfrac.start_cache import cached
+from torchfrac.recording import DIVERGED, REACHED_END, RUNNING, STATUS_NAMES, TIP_SPLIT, Recorder, run_record
 from torchfrac.state import STATE_FIELDS, State
-from torchfrac.stepper import init_fn
 
 __all__ = ["DIVERGED", "RAMP_BLOCK", "REACHED_END", "RUNNING", "SPONGE_BLOCK", "STATE_FIELDS", "STATUS_NAMES",
-           "TIP_SPLIT", "Simulation", "save", "simulate"]
+           "TIP_SPLIT", "Simulation", "estimate_sizes", "save", "simulate"]
 
 log = logging.getLogger("torchfrac")
 
-# Peak working sets per member and node, in fields of the run's dtype (stepping, eager) and in float64 fields
-# (the static relaxation), measured with ru_maxrss on a 165k-node, 2-member strip (docs/numerics.md).
-STEP_FIELDS = 130
-RELAX_FIELDS = 190
-# Default size of the J-integral contour (half length and half height) as a fraction of H.
-J_SIZE_OVER_H = 0.2
 
-
-def pick_device(name: str) -> torch.device:
-    """``auto`` picks CUDA when present; ``cuda`` without a GPU is an error."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("device='cuda' but no CUDA device is available; use device=auto or device=cpu")
-    return torch.device(name)
-
-
-def steps_per_sample(interval: float, dt: float) -> int:
-    """Steps between two samples: the output interval (tau) in whole steps of dt (tau), at least one."""
-    return max(1, round(interval / dt))
-
-
-def _served_snapshots(snaps: list[tuple[float, dict[str, np.ndarray]]], wanted: list[float],
-                      spacing: float) -> list[tuple[float, dict[str, np.ndarray]]] | None:
-    """The snapshots that served the scheduled times ``wanted`` (tau), in order, each once; None if one is missing.
-
-    A run takes a scheduled snapshot at the first sample at or after its time (:meth:`Simulation.run`), and
-    samples lie ``spacing`` apart (whole steps: 0.99925 tau for a 1 tau interval at dt = 0.00175), so a
-    snapshot served time w if it lies in [w, w + spacing]; snapshots nothing scheduled (the end of a run) are
-    left out."""
-    served: list[tuple[float, dict[str, np.ndarray]]] = []
-    for w in wanted:
-        hit = next((s for s in snaps if w - 1e-9 <= s[0] <= w + spacing + 1e-9), None)
-        if hit is None:
-            return None
-        if not served or served[-1] is not hit:
-            served.append(hit)
-    return served
+def _view(path: str, doc: str) -> property:
+    """A read-only property: the attribute at the dotted ``path`` of the simulation (one of its parts')."""
+    return property(operator.attrgetter(path), doc=doc)
 
 
 class Simulation:
@@ -121,185 +69,70 @@ class Simulation:
 
     def __init__(self, resolved: Resolved):
         self.resolved = resolved
-        cfg = resolved.cfg
-        self.cfg = cfg
-        self.members: tuple[Member, ...] = resolved.members
-        self.device = pick_device(cfg.device)
-        self.dtype = torch.float32 if cfg.dtype == "float32" else torch.float64
-        g, m = cfg.geometry, cfg.material
-        self.geometry = make_geometry(g)
-        self.grid = grid_from_lengths(g.H, g.W, cfg.grid.dx)
-        if (self.grid.ny - 1) % 2 == 0:
-            log.warning("geometry.H=%g is an even number of cells (%d): the crack line is a node row; an odd number "
-                        "of cells (e.g. geometry.H=%g) puts it between rows (recommended, docs/numerics.md)",
-                        g.H, self.grid.ny - 1, (self.grid.ny) * self.grid.dx)
-        self.eps = np.array([
-            background_strain(mb.G0_over_Gamma0, mb.ell0_over_xi, self.grid.H, m.elasticity, m.J_min) for mb in self.members
-        ])
-        self.ec = np.array([ec_over_mu(mb.ell0_over_xi) for mb in self.members])
-        self.beta = np.array([mb.beta for mb in self.members])
-        self.dt = float(cfg.time.dt)
-        self.limits = dt_limits(self.grid.dx, self.beta, self.eps, m.elasticity, m.mass, m.J_min, m.J_guard)
-        if cfg.time.check_dt:
-            check_dt(self.dt, self.limits)
-        elif any(self.dt > v for v in self.limits.values()):
-            log.warning("time.dt=%g tau is above a stability limit (%s) and time.check_dt=false: members may diverge",
-                        self.dt, ", ".join(f"{k} {v:.4g}" for k, v in self.limits.items()))
-        self.wake_limit = wake_dt_limit(self.grid.dx, self.beta, m.elasticity, m.mass, m.J_min, m.J_guard)
-        if self.dt > self.wake_limit:
-            log.warning("time.dt=%g tau is above the wake limit %.4g tau: the limit of cells squeezed to det F ~ "
-                        "J_min while stretched %gx across, which form behind a fast crack's tip (with "
-                        "material.J_min=0.1 a steady crack blew up so at dt = 0.005, docs/numerics.md, \"The wake "
-                        "limit\"); the energy watchdog flags a member that does; time.dt <= %.3g stays below it",
-                        self.dt, self.wake_limit, WAKE_STRETCH, self.wake_limit)
-        dg = cfg.diagnostics
-        self.J_half_length = float(dg.J_half_length) if dg.J_half_length is not None else J_SIZE_OVER_H * self.grid.H
-        self.J_half_height = float(dg.J_half_height) if dg.J_half_height is not None else J_SIZE_OVER_H * self.grid.H
-        _check_output_path(cfg.output.path)
-        self.sizes = estimate_sizes(self)
-        limit = cfg.output.max_bytes
-        if limit is not None and self.sizes["output_bytes"] > limit:
-            raise ConfigError(
-                f"output.max_bytes={limit:.4g}: this run would write about {self.sizes['output_bytes']:.4g} bytes "
-                f"({_describe_sizes(self.sizes)}); fewer output.snapshot_times, a longer output.snapshot_interval, "
-                f"a smaller grid or a larger output.max_bytes (null: no limit) are the ways out")
-        log.info("estimated sizes: %s", _describe_sizes(self.sizes))
-        self.model = self._model(self.dtype)
-        self.tip_x0 = self.geometry.seed_tip(self.grid)
+        built = build(resolved)
+        # the build's parts as attributes (cfg, members, device, dtype, geometry, grid, eps, ec, beta, dt, limits,
+        # wake_limit, J_half_length, J_half_height, sizes, model, tip_x0)
+        vars(self).update({f.name: getattr(built, f.name) for f in dataclasses.fields(built)})
+        cfg, dg = self.cfg, self.cfg.diagnostics
         self.t = 0.0
         self.step = 0
         self.run_start_step = 0
         # t = t_base + (step - step_base) dt; (0, 0) unless resumed with a different time.dt
         self._t_base, self._step_base = 0.0, 0
         B = len(self.members)
-        self.recorder = Recorder(B, self.grid.dx, cfg.time.arrest_time, split_samples=dg.split_samples)
-        self._energy_warned = np.zeros(B, dtype=bool)  # energy_error passed diagnostics.energy_warn (logged once)
-        self.probed: dict[str, np.ndarray] = {}  # the last sample's probe values (window frame)
+        self.watchdog = Watchdog(B, dg.energy_warn, dg.energy_diverged)
+        self.sampler = Sampler(Recorder(B, self.grid.dx, cfg.time.arrest_time, split_samples=dg.split_samples),
+                               self.watchdog, cfg.output.interval)
         # the callbacks, in the order they act: between step blocks, then after each sample (torchfrac.callbacks)
         self.ramp = LoadRamp(self.eps, cfg.init.ramp_time)
         self.window = TreadmillWindow(B)
         self.sponge = Sponge(self.window)
         out = cfg.output
         self.block_callbacks: list[Callback] = [self.ramp, self.sponge]
-        self.callbacks: list[Callback] = [
-            self.window,
-            Snapshots(snapshot_schedule(out.snapshot_times, out.snapshot_interval, cfg.time.t_end)),
-            Checkpointer(out.checkpoint_interval, out.checkpoint_wall_interval)]
+        self.snapshots = Snapshots(snapshot_schedule(out.snapshot_times, out.snapshot_interval, cfg.time.t_end))
+        self.streams = Streams(out.path)
+        self.checkpointer = Checkpointer(out.checkpoint_interval, out.checkpoint_wall_interval, out.path)
+        self.callbacks: list[Callback] = [self.window, self.snapshots, self.streams, self.checkpointer]
         self.run_status = "not started"
         self.wall_time = 0.0
         self.cpu_steal: float | None = None  # the hypervisor's share of the CPU time during run() (progress.StealMeter)
-        self.checkpoints: list[dict[str, float]] = []
         self.resumed_from: str | None = None
         self.relax_info = {"iterations": 0, "residual": float("nan")}
         if cfg.resume:
             self._resume(load_checkpoint(cfg.resume))
         else:
-            self.state = self._initial_state()
+            begin = start(built)
+            self.state, self.relax_info = begin.state, begin.relax_info
+            self.ramp.start_at(begin.eps_start)
+            self.ramp.eps_applied = begin.eps_applied
 
     @classmethod
     def from_config(cls, cfg: Any) -> Simulation:
         """Validate ``cfg`` (DictConfig or dict) and build the simulation."""
         return cls(resolve(cfg))
 
-    # the recorder's views ----------------------------------------------------------
-    @property
-    def status(self) -> np.ndarray:
-        """Status code per member (int8; :data:`~torchfrac.recording.STATUS_NAMES`)."""
-        return self.recorder.status
-
-    @property
-    def diverged_time(self) -> np.ndarray:
-        """Time (tau) each member diverged, NaN if it has not."""
-        return self.recorder.diverged_time
-
-    # the callbacks' views ----------------------------------------------------------
-    @property
-    def window_columns(self) -> np.ndarray:
-        """Treadmill: columns each member's window has shifted (int64; zero in a fixed strip)."""
-        return self.window.columns
+    # views of the parts (read-only; the attributes the simulation had before its parts were callbacks) ------
+    recorder = _view("sampler.recorder", "The sampled series and member status "
+                                         "(:class:`~torchfrac.recording.Recorder`).")
+    probed = _view("sampler.probed", "The last sample's probe values (window frame).")
+    status = _view("sampler.recorder.status", "Status code per member (int8; "
+                                              ":data:`~torchfrac.recording.STATUS_NAMES`).")
+    diverged_time = _view("sampler.recorder.diverged_time", "Time (tau) each member diverged, NaN if it has not.")
+    window_columns = _view("window.columns", "Treadmill: columns each member's window has shifted (int64; zero in a "
+                                             "fixed strip).")
+    treadmill_energy = _view("window.energy", "Treadmill: energy (e_c xi^2) the shifts brought in less what the "
+                                              "sponges absorbed, per member.")
+    eps_start = _view("ramp.eps_start", "The background strain the load ramp starts from, per member.")
+    eps_applied = _view("ramp.eps_applied", "The background strain applied now, per member.")
+    ramp_work = _view("ramp.ramp_work", "The work of the load ramp's stretches so far (e_c xi^2), per member.")
+    checkpoint_file = _view("checkpointer.path", "Where periodic checkpoints go: beside ``output.path`` (None "
+                                                 "without an output path).")
+    checkpoints = _view("checkpointer.written", "Each checkpoint written: its time (tau), seconds and bytes.")
 
     @property
     def window_offset(self) -> np.ndarray:
         """Treadmill window offset per member (xi): x_material = x_window + window_offset."""
         return self.window_columns * self.grid.dx
-
-    @property
-    def treadmill_energy(self) -> np.ndarray:
-        """Treadmill: energy (e_c xi^2) the shifts brought in less what the sponges absorbed, per member."""
-        return self.window.energy
-
-    @property
-    def eps_start(self) -> np.ndarray:
-        """The background strain the load ramp starts from, per member."""
-        return self.ramp.eps_start
-
-    @property
-    def eps_applied(self) -> np.ndarray:
-        """The background strain applied now, per member."""
-        return self.ramp.eps_applied
-
-    @property
-    def ramp_work(self) -> np.ndarray:
-        """The work of the load ramp's stretches so far (e_c xi^2), per member."""
-        return self.ramp.ramp_work
-
-    # construction -----------------------------------------------------------------
-    def _model(self, dtype: torch.dtype) -> Model:
-        m = self.cfg.material
-        return make_model(self.grid, self.ec, self.beta, elasticity=m.elasticity, mass=m.mass, j_min=m.J_min, j_guard=m.J_guard,
-                          residual=m.residual, void_quench=m.void_quench,
-                          phi_keep=self.cfg.time.phi_keep, free=free_mask(self.grid, dtype, self.device,
-                                                                   hold_right=self.geometry.moving_window), dtype=dtype,
-                          stencil=self.cfg.grid.stencil,
-                          device=self.device)
-
-    def _initial_phi(self) -> torch.Tensor:
-        """Seed crack of the geometry with each member's quenched noise, ``[B, 1, ny, nx]`` float64."""
-        phi0 = self.geometry.seed_phi(self.grid)
-        amp = float(self.cfg.noise.amplitude)
-        rows = [apply_noise(phi0, amp, int(mb.seed)) for mb in self.members]
-        return torch.from_numpy(np.stack(rows)[:, None]).to(torch.float64)
-
-    def _initial_state(self) -> State:
-        """The state at t = 0 (``init.start``; docs/numerics.md, "Initial state")."""
-        ini, m = self.cfg.init, self.cfg.material
-        phi = self._initial_phi().to(self.device)
-        eps_t = torch.tensor(self.eps, dtype=torch.float64, device=self.device)
-        kw = {"tol": ini.relax_tol, "max_iter": ini.relax_max_iter, "multigrid": ini.multigrid}
-        m64 = self._model(torch.float64) if ini.start != "released" else None
-        reused = False
-        if ini.start == "released":
-            u = stretched_u(self.grid, eps_t)
-        elif ini.start == "relaxed":
-            (u, self.relax_info), reused = cached(relax, m64, stretched_u(self.grid, eps_t), phi, **kw)
-        else:
-            G_s = np.minimum([mb.G0_over_Gamma0 for mb in self.members], ini.preload)
-            eps_s = np.array([background_strain(gs, mb.ell0_over_xi, self.grid.H, m.elasticity, m.J_min)
-                              for gs, mb in zip(G_s, self.members)])
-            eps_s = torch.tensor(eps_s, dtype=torch.float64, device=self.device)
-            (u, phi, info), reused = cached(relax_joint, m64, stretched_u(self.grid, eps_s), phi, phi_tol=ini.phi_tol,
-                                            **kw)
-            self.relax_info = {**info, "preload": G_s}
-            if not info["converged"]:
-                log.warning("init.start=preload: the seed crack did not come to rest at G0/Gamma0 = %s within %d "
-                            "relaxations (largest phi change %.3g > init.phi_tol=%g): the preload is above the "
-                            "threshold of the discrete model; lower init.preload", G_s, info["outer"],
-                            info["phi_change"], ini.phi_tol)
-            self.ramp.start_at(eps_s.cpu().numpy())
-            if ini.ramp_time <= 0:
-                u = stretch(self.grid, u, self.eps - self.eps_applied)
-                self.ramp.eps_applied = self.eps.copy()
-        if reused:
-            log.info("init: the static relaxation of this start is reused from an identical start earlier in this "
-                     "process (torchfrac.start_cache; TORCHFRAC_START_CACHE=0 turns it off)")
-        if ini.start != "released" and not self.relax_info["residual"] <= ini.relax_tol:
-            log.warning("init: the relaxation stopped after %d iterations at relative residual %.3g > "
-                        "init.relax_tol=%g: the run starts from a state that is not in equilibrium (raise "
-                        "init.relax_max_iter)", self.relax_info["iterations"], self.relax_info["residual"],
-                        ini.relax_tol)
-        u = u.to(self.dtype)
-        phi = phi.to(self.dtype)
-        return init_fn(self.model, u, torch.zeros_like(u), phi)
 
     # the load ramp (torchfrac.callbacks.ramp) ------------------------------------------------
     def ramp_strain(self, t: float) -> np.ndarray:
@@ -352,60 +185,8 @@ class Simulation:
 
     # diagnostics --------------------------------------------------------------------
     def _sample(self) -> None:
-        rec = self.recorder
-        finite = finite_members(self.state).cpu().numpy()
-        newly = (~finite) & (rec.status != DIVERGED)
-        if newly.any():
-            rec.mark_diverged(self.t, newly)
-            for b in np.flatnonzero(newly):
-                log.warning("member %d diverged at t = %.4g tau (non-finite fields): frozen, its last good sample "
-                            "is kept", b, self.t)
-            self._freeze(newly)
-        band = rec.band()
-        if band is not None:
-            band = tuple(torch.from_numpy(b) for b in band)
-        dg = self.cfg.diagnostics
-        m = {k: v.detach().double().cpu().numpy()
-             for k, v in probe(self.model, self.state, self.geometry.two_tips, self.J_half_length,
-                               self.J_half_height, dg.branch_near, dg.branch_far, band).items()}
-        self._check_energy(m["total_energy"])
-        off = self.window_offset
-        win_x = m["tip_x"]
-        values = {**m, "tip_x": win_x + off, "window_offset": off.copy(), "treadmill_energy": self.treadmill_energy.copy(),
-                  "ramp_work": self.ramp_work.copy(), "applied_eps_yy": self.eps_applied.copy()}
-        at_end = m["lead_x"] >= self.grid.W - self.geometry.end_margin
-        track = [values["tip_x"]]
-        if self.geometry.two_tips:
-            at_end |= m["left_tip_x"] <= self.geometry.end_margin
-            track.append(m["left_tip_x"])
-        rec.record(self.t, values, at_end, np.stack(track, axis=1))
-        self.probed = m
-
-    def _check_energy(self, total: np.ndarray) -> None:
-        """The energy identity against the first sample: log a member once when its relative error passes
-        ``diagnostics.energy_warn``; flag it diverged (and freeze it) when it passes ``energy_diverged`` (a
-        finite blow-up, which the finiteness check does not see)."""
-        rows = self.recorder.series.rows
-        if not all(rows.get(k) for k in ("total_energy", "ramp_work", "treadmill_energy")):
-            return
-        ref = energy_balance(rows["total_energy"][0], rows["ramp_work"][0], rows["treadmill_energy"][0])
-        err = np.abs(energy_error(energy_balance(total, self.ramp_work, self.treadmill_energy), ref))
-        alive = self.recorder.status != DIVERGED
-        dg = self.cfg.diagnostics
-        warn = alive & ~self._energy_warned & (err > dg.energy_warn)
-        for b in np.flatnonzero(warn):
-            log.warning("member %d: the energy identity is off by %.2g of the initial energy at t = %.4g tau "
-                        "(diagnostics.energy_warn = %g; the series energy_error has it per sample)",
-                        b, err[b], self.t, dg.energy_warn)
-        self._energy_warned |= warn
-        broken = alive & (err > dg.energy_diverged)
-        if broken.any():
-            self.recorder.mark_diverged(self.t, broken)
-            for b in np.flatnonzero(broken):
-                log.warning("member %d diverged at t = %.4g tau: the energy identity is off by %.3g of the initial "
-                            "energy (diagnostics.energy_diverged = %g): frozen, its last good sample is kept",
-                            b, self.t, err[b], dg.energy_diverged)
-            self._freeze(broken)
+        """Take a sample now (:class:`~torchfrac.callbacks.sampler.Sampler`)."""
+        self.sampler(self)
 
     def _shift(self, win_x: np.ndarray, e_before: np.ndarray) -> None:
         """Treadmill: shift every member whose tip passed the window point (:class:`TreadmillWindow
@@ -416,32 +197,6 @@ class Simulation:
         """Treadmill: damp the momentum in the absorbing end layers over ``n_steps`` steps (:class:`Sponge
         <torchfrac.callbacks.treadmill.Sponge>`, which runs it between step blocks)."""
         self.sponge(self, n_steps)
-
-    def _freeze(self, members: np.ndarray) -> None:
-        """Put diverged members at rest (u = 0, p = 0, phi = 1: an exact fixed point of the step)."""
-        s = self.state
-        keep = torch.from_numpy(~members).to(self.device)
-        k4 = keep.view(-1, 1, 1, 1)
-        zero = torch.zeros((), dtype=self.dtype, device=self.device)
-        self.state = State(u=torch.where(k4, s.u, zero), p=torch.where(k4, s.p, zero),
-                           phi=torch.where(k4, s.phi, torch.ones((), dtype=self.dtype, device=self.device)),
-                           force=torch.where(k4, s.force, zero), rate=torch.where(k4, s.rate, zero),
-                           strain=torch.where(k4, s.strain, zero), dissipated=torch.where(keep, s.dissipated, zero))
-
-    def _snapshot(self, stream: bool = True) -> None:
-        s = self.state
-        Wc = cell_energy(self.model, s.u)
-        Wn = cell_avg_T(Wc, self.model.st) / self.model.area
-        dead = self.recorder.status == DIVERGED
-
-        def host(x):
-            a = x.detach().float().cpu().numpy()
-            a[dead] = np.nan
-            return a
-
-        fields = {"phi": host(s.phi[:, 0]), "strain_energy": host(Wn[:, 0]), "ux": host(s.u[:, 0]),
-                  "uy": host(s.u[:, 1]), "window_offset": self.window_offset.copy()}
-        self.recorder.snapshot(self.t, fields, stream=stream)
 
     def done(self) -> bool:
         """True when every member has reached the end (split or not) or diverged (arrested members may restart)."""
@@ -455,46 +210,26 @@ class Simulation:
                 "state": {k: getattr(self.state, k).detach().cpu() for k in STATE_FIELDS}, "rng": rng_state(),
                 "relax_iterations": int(self.relax_info["iterations"])}
 
+    @property
+    def parts(self) -> list[Callback]:
+        """The sampler and the callbacks: what owns a piece of the checkpoint besides the simulation itself."""
+        return [self.sampler, *self.block_callbacks, *self.callbacks]
+
     def checkpoint_payload(self) -> dict[str, Any]:
-        """Everything a resumed run needs to continue bitwise (tensors, str, int, float only), assembled from the
-        state_dicts of the simulation, the recorder and the callbacks (torchfrac.checkpoint has the layout)."""
-        parts = [self.state_dict(), self.recorder.state_dict(),
-                 *(cb.state_dict() for cb in (*self.block_callbacks, *self.callbacks))]
-        return merge_states(parts)
+        """The checkpoint assembled from the parts' state_dicts (:meth:`Checkpointer.payload
+        <torchfrac.callbacks.writers.Checkpointer.payload>`)."""
+        return self.checkpointer.payload(self)
 
     def save_checkpoint(self, path: str | Path | None = None) -> Path:
         """Write a checkpoint (default: ``checkpoint.pt`` beside ``output.path``) atomically; return its path."""
-        path = Path(path) if path is not None else self.checkpoint_file
-        if path is None:
-            raise ValueError("no checkpoint path: set output.path or pass a path")
-        out, secs, size = save_checkpoint(path, self.checkpoint_payload())
-        self.checkpoints.append({"t": self.t, "seconds": secs, "bytes": size})
-        log.info("checkpoint at t = %.4g tau: %s (%.3g MB in %.2f s)", self.t, out, size / 1e6, secs)
-        return out
-
-    @property
-    def checkpoint_file(self) -> Path | None:
-        """Where periodic checkpoints go: beside ``output.path`` (None without an output path)."""
-        p = self.cfg.output.path
-        return Path(p).with_name(CHECKPOINT_FILENAME) if p else None
+        return self.checkpointer.save(self, path)
 
     def _resume(self, ck: dict[str, Any]) -> None:
-        old = OmegaConf.to_container(OmegaConf.create(ck["config_yaml"]), resolve=True)
-        new = OmegaConf.to_container(self.cfg, resolve=True)
-        diff = config_diff(old, new)
-        if diff:
-            flat_old, flat_new = flatten(old), flatten(new)
-            detail = "; ".join(f"{k}: checkpoint {flat_old.get(k, '<absent>')!r}, now {flat_new.get(k, '<absent>')!r}"
-                               for k in diff)
-            raise ConfigError(f"resume={self.cfg.resume!r}: the checkpoint was written with a different config "
-                              f"({detail}); only output.*, time.*, solver.*, diagnostics.* keys and "
-                              "material.void_quench and geometry.sponge_strength may change on resume")
+        check_resume(ck, self.cfg)
         self.load_state_dict(ck)
-        self.recorder.load_state_dict(ck)
-        for cb in (*self.block_callbacks, *self.callbacks):
-            cb.load_state_dict(ck)
+        for part in self.parts:
+            part.load_state_dict(ck)
         self.resumed_from = ck["path"]
-        self.recorder.snapshots = self._old_snapshots(old, ck["path"])
         log.info("resumed from %s at t = %.6g tau (step %d)", ck["path"], self.t, self.step)
 
     def load_state_dict(self, ck: dict[str, Any]) -> None:
@@ -507,33 +242,6 @@ class Simulation:
             self._t_base, self._step_base = self.t, self.step
         set_rng_state(ck["rng"])
         self.relax_info = {"iterations": int(ck.get("relax_iterations", 0)), "residual": float("nan")}
-
-    def _old_snapshots(self, old_cfg: dict[str, Any], ck_path: str) -> list[tuple[float, dict[str, np.ndarray]]]:
-        """Snapshots at requested times up to the checkpoint, from the old run's complete or partial file."""
-        from torchfrac.output.stream import partial_paths, read_snapshots
-
-        out = old_cfg["output"]
-        wanted = snapshot_schedule(out["snapshot_times"], out.get("snapshot_interval"), self.t)
-        if not wanted:
-            return []
-        old_path = old_cfg["output"]["path"]
-        if old_path is None:
-            log.warning("resume: the checkpoint's run had no output.path; snapshots before t = %.4g are lost", self.t)
-            return []
-        final = Path(old_path)
-        if not final.is_absolute() and not final.exists():
-            final = Path(ck_path).parent / final.name
-        candidates = [final, partial_paths(final)[1]]
-        old_dt = float(old_cfg["time"]["dt"])
-        spacing = steps_per_sample(float(out["interval"]), old_dt) * old_dt
-        for c in candidates:
-            if c.exists():
-                served = _served_snapshots(read_snapshots(c, self.t), wanted, spacing)
-                if served is not None:
-                    return served
-        log.warning("resume: snapshots at t = %s tau were not found beside the checkpoint (%s); they are lost",
-                    wanted, ", ".join(str(c) for c in candidates))
-        return []
 
     # the loop -------------------------------------------------------------------------
     def run(self, progress: bool | None = None, t_end: float | None = None):
@@ -551,7 +259,7 @@ class Simulation:
         """
         cfg = self.cfg
         rec = self.recorder
-        steps_per_out = steps_per_sample(cfg.output.interval, self.dt)
+        steps_per_out = self.sampler.schedule.steps(self.dt)
         n_total = self._step_base + math.ceil((cfg.time.t_end - self._t_base) / self.dt - 1e-9)
         if t_end is not None:  # a segment ends on the sample grid, so the next run() keeps it
             samples = max(1, math.ceil((t_end - self.t) / cfg.output.interval - 1e-9))
@@ -566,7 +274,6 @@ class Simulation:
         wall0, steal = _time.perf_counter(), StealMeter()
         self.run_start_step = self.step  # steps before this call (a resumed run's checkpoint) are not timed
         self.run_status = "running"
-        self._open_streams()
         try:
             with StopOnSignals() as stop:
                 if not rec.series.time:
@@ -612,86 +319,34 @@ class Simulation:
                 cb.schedule.fired(self)
 
     def _sampled_names(self) -> tuple[str, ...]:
-        names = ["tip_x", "tip_y", "d", "kinetic_energy", "elastic_energy", "surface_energy", "potential_energy",
-                 "dissipated_energy", "total_energy", "window_offset", "treadmill_energy", "ramp_work",
-                 "applied_eps_yy", "J_Ax", "J_Ay", "J_B",
-                 "J_Cx", "J_Cy", "branches"]
-        if self.geometry.two_tips:
-            names += ["left_tip_x", "left_tip_y"]
-        return tuple(names)
-
-    def _open_streams(self) -> None:
-        self.recorder.close_streams(remove=False)
-        if not self.cfg.output.path:
-            return
-        x, y = self.grid.coords()
-        self.recorder.open_streams(self.cfg.output.path, self._member_coords(), x.numpy(), y.numpy(),
-                                   OmegaConf.to_yaml(self.cfg, resolve=True), self._sampled_names(), self.run_attrs())
+        return sampled_names(self.geometry.two_tips)
 
     def _finish(self):
         """Build the Dataset; with an output path write the complete file (and PNG), then drop the streams."""
         ds = self.dataset()
         if self.cfg.output.path:
             save(ds, self.cfg.output.path, self.cfg.output.plot)
-            self.recorder.close_streams(remove=True)
-        else:
-            self.recorder.close_streams(remove=False)
+        self.streams.close(remove=bool(self.cfg.output.path))
         return ds
 
-    def _member_coords(self) -> dict[str, np.ndarray]:
-        return {
-            "G0_over_Gamma0": np.array([m.G0_over_Gamma0 for m in self.members]),
-            "ell0_over_xi": np.array([m.ell0_over_xi for m in self.members]),
-            "ec_over_mu": self.ec,
-            "beta": self.beta,
-            "seed": np.array([m.seed for m in self.members], dtype=np.int64),
-            "eps_yy": self.eps,
-        }
+    def member_coords(self) -> dict[str, np.ndarray]:
+        """The member coordinates of the run's files (:func:`torchfrac.build.member_coords`)."""
+        return member_coords(self)
 
     def run_attrs(self) -> dict[str, object]:
-        """The run's global attributes apart from its status (grid, scheme, numerics, start, command), as written
-        into run.nc and into the partial stream."""
-        cfg = self.cfg
-        attrs = {
-            "geometry": self.geometry.kind,
-            "dx": self.grid.dx, "H": self.grid.H, "W": self.grid.W, "nx": self.grid.nx, "ny": self.grid.ny,
-            "dt": self.dt, "elasticity": cfg.material.elasticity, "mass": cfg.material.mass,
-            "J_min": cfg.material.J_min, "J_guard": cfg.material.J_guard, "residual": cfg.material.residual,
-            "void_quench": int(cfg.material.void_quench), "phi_keep": cfg.time.phi_keep, "dtype": cfg.dtype,
-            "device": str(self.device), "scheme": "velocity Verlet (momentum form) + explicit midpoint phi",
-            "dt_limit_elastic": self.limits["elastic"], "dt_limit_compressed": self.limits["compressed"],
-            "dt_limit_phi": self.limits["phi"], "dt_limit_wake": self.wake_limit,
-            "J_half_length": self.J_half_length, "J_half_height": self.J_half_height,
-            "init_start": cfg.init.start, "init_preload": cfg.init.preload, "init_ramp_time": cfg.init.ramp_time,
-            "relax_iterations": int(self.relax_info["iterations"]),
-            "command": " ".join(sys.argv),
-        }
-        if self.geometry.moving_window:
-            attrs["tip_window"] = self.geometry.tip_window
-        if self.resumed_from:
-            attrs["resumed_from"] = self.resumed_from
-        return attrs
+        """The run's global attributes apart from its status (:func:`torchfrac.build.run_attrs`)."""
+        return run_attrs(self, self.relax_info, self.resumed_from)
 
     def dataset(self):
         """The run so far as an xarray Dataset (schema: docs/output.md), with its oscillations and regime
         (:func:`torchfrac.analysis.analyse_run`)."""
         from torchfrac.analysis import analyse_run
-        from torchfrac.output import RunRecord, build_dataset
+        from torchfrac.output import build_dataset
 
-        t, series, status = self.recorder.arrays(self.beta)
-        snaps = None
-        shots = self.recorder.snapshots
-        if shots:
-            x, y = self.grid.coords()
-            snaps = {"time": np.array([s[0] for s in shots]), "x": x.numpy(), "y": y.numpy()}
-            for k in ("phi", "strain_energy", "ux", "uy", "window_offset"):
-                snaps[k] = np.stack([s[1][k] for s in shots])
-        r = self.recorder
-        split = split_record(t, series["v"], r.member_state())
+        x, y = self.grid.coords()
         attrs = {**self.run_attrs(), "run_status": self.run_status, "steps": int(self.step)}
-        rec = RunRecord(time=t, members=self._member_coords(), series=series, status=status,
-                        diverged_time=r.diverged_time, split=split, snapshots=snaps,
-                        config_yaml=OmegaConf.to_yaml(self.cfg, resolve=True), attrs=attrs)
+        rec = run_record(self.recorder, self.beta, self.snapshots.frames, x.numpy(), y.numpy(), self.member_coords(),
+                         attrs, OmegaConf.to_yaml(self.cfg, resolve=True))
         return analyse_run(build_dataset(rec), split_samples=int(self.cfg.diagnostics.split_samples))
 
 
@@ -713,47 +368,3 @@ def simulate(cfg: Any, path: str | Path | None = None):
     if path is not None:
         cfg.output.path = str(path)
     return Simulation.from_config(cfg).run()
-
-
-def _check_output_path(path: str | None) -> None:
-    """A writable ``*.nc`` file path (its directory is created), checked before any work."""
-    if path is None:
-        return
-    p = Path(path)
-    if p.suffix != ".nc" or p.is_dir():
-        raise ConfigError(f"output.path={path!r} must name a .nc file (not a directory)")
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ConfigError(f"output.path={path!r}: cannot create its directory ({e.strerror})") from None
-    if not os.access(p.parent, os.W_OK):
-        raise ConfigError(f"output.path={path!r}: its directory is not writable")
-
-
-def estimate_sizes(sim: Simulation) -> dict[str, float]:
-    """Upper bounds (bytes, uncompressed) of what a run writes and holds in memory, before it starts."""
-    cfg, g = sim.cfg, sim.grid
-    B, nodes = len(sim.members), g.nx * g.ny
-    item = 4 if cfg.dtype == "float32" else 8
-    n_samples = math.ceil(cfg.time.t_end / cfg.output.interval) + 1
-    series = n_samples * B * 16 * 8
-    n_req = len(snapshot_schedule(cfg.output.snapshot_times, cfg.output.snapshot_interval, cfg.time.t_end))
-    snap_one = B * 4 * nodes * 4
-    final_file = series + (n_req + 1) * snap_one
-    checkpoint = B * 9 * nodes * item + series
-    streams = series + n_req * snap_one
-    writes_checkpoints = cfg.output.checkpoint_interval is not None or cfg.output.path is not None
-    output = final_file + streams + (2 * checkpoint if writes_checkpoints else 0)
-    work = max(STEP_FIELDS * item, RELAX_FIELDS * 8 if cfg.init.start != "released" and not cfg.resume else 0)
-    memory = B * nodes * work + (n_req + 1) * snap_one
-    return {"output_bytes": float(output), "file_bytes": float(final_file), "checkpoint_bytes": float(checkpoint),
-            "snapshot_bytes": float(snap_one), "memory_bytes": float(memory)}
-
-
-def _describe_sizes(sz: dict[str, float]) -> str:
-    def mb(x: float) -> str:
-        return f"{x / 1e6:.3g} MB"
-
-    return (f"output {mb(sz['output_bytes'])} on disk at most (NetCDF {mb(sz['file_bytes'])} before compression, "
-            f"{mb(sz['snapshot_bytes'])} per snapshot, checkpoint {mb(sz['checkpoint_bytes'])}), "
-            f"memory about {mb(sz['memory_bytes'])}")

@@ -3,18 +3,21 @@
 
 from torchfrac.callbacks.base import Callback, merge_states
 from torchfrac.callbacks.ramp import RAMP_BLOCK, LoadRamp
+from torchfrac.callbacks.sampler import Sampler
 from torchfrac.callbacks.schedules import (
     AnyOf,
     BlockInterval,
     EverySample,
+    SampleInterval,
     Schedule,
     SpecifiedTimes,
     TimeInterval,
     WallTimeInterval,
 )
 from torchfrac.callbacks.treadmill import SPONGE_BLOCK, Sponge, TreadmillWindow
-from torchfrac.callbacks.writers import Checkpointer, Snapshots
+from torchfrac.callbacks.watchdog import Watchdog, freeze
+from torchfrac.callbacks.writers import Checkpointer, Snapshots, Streams
 
 __all__ = ["RAMP_BLOCK", "SPONGE_BLOCK", "AnyOf", "BlockInterval", "Callback", "Checkpointer", "EverySample",
-           "LoadRamp", "Schedule", "Snapshots", "SpecifiedTimes", "Sponge", "TimeInterval", "TreadmillWindow",
-           "WallTimeInterval", "merge_states"]
+           "LoadRamp", "SampleInterval", "Sampler", "Schedule", "Snapshots", "SpecifiedTimes", "Sponge",
+           "Streams", "TimeInterval", "TreadmillWindow", "WallTimeInterval", "Watchdog", "freeze", "merge_states"]
