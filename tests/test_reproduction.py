@@ -316,16 +316,17 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     runs, archive, doc = tmp_path / "runs", tmp_path / "archive", tmp_path / "docs" / "reproduction.md"
     job = rep.campaign()[0]
     src, dst = job.directory(runs), job.directory(archive)
-    _campaign_run(src, 4000.0, 1200, "interrupted by SIGTERM")
+    T_END = rep.job_t_end(job)
+    _campaign_run(src, T_END, 1200, "interrupted by SIGTERM")
     assert rep.archive_job(job, runs, archive) == "partial"
     info = json.loads((dst / "reproduce.json").read_text())
     t1 = info["t"]
-    assert not info["complete"] and info["t_end"] == 4000.0 and info["wall_s"] == 3600.0
+    assert not info["complete"] and info["t_end"] == T_END and info["wall_s"] == 3600.0
     with xr.open_dataset(dst / "series.nc") as kept:
         assert kept.sizes["time"] == 1200 and "series so far" in kept.attrs["history"]
-    assert rep.reach_text(info) == f"to {t1:.0f} of 4000 tau"
+    assert rep.reach_text(info) == f"to {t1:.0f} of {T_END:.0f} tau"
     # the job was resumed on a new machine from the start: its shorter run does not replace the archive
-    _campaign_run(src, 4000.0, 600, "interrupted by SIGTERM")
+    _campaign_run(src, T_END, 600, "interrupted by SIGTERM")
     assert rep.archive_job(job, runs, archive) == "partial"
     assert json.loads((dst / "reproduce.json").read_text())["t"] == t1
     kink = archive / "figS2" / "kink" / "job0" / "sponge"  # scripts/studies/kink.py --archive
@@ -341,16 +342,16 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     text = doc.read_text()
     row = next(line for line in text.splitlines() if line.startswith("| lambda independent of H")).split(" | ")
     assert row[4].startswith("no oscillating") or row[4]  # the full-size measured column
-    assert row[5].strip(" |") == f"not shown (1 of 2 jobs; to {t1:.0f} of 4000 tau)"
+    assert row[5].strip(" |") == f"not shown (1 of 2 jobs; to {t1:.0f} of {T_END:.0f} tau)"
     assert "- Full-size run `figS2/base/job0`: `python -m torchfrac experiment=figS2`" in text
-    assert f"to {t1:.0f} of 4000 tau, " in text and "cell-updates/s" in text
+    assert f"to {t1:.0f} of {T_END:.0f} tau, " in text and "cell-updates/s" in text
     assert "  - G0/Gamma0 1.8, ell0/xi 0.29: straight; v(d) = " in text and "max |energy_error|" in text
     assert "Full size, not run yet: figS2/base/job1, figS2/dt2/job0, figS2/fine/job0" in text
     assert ("  - Kink study `figS2/kink/job0/sponge`: the path kicked 0.5 xi sideways at t = 1526 tau (d = 370 xi), "
             "sponges on, run on 600 tau: it settled 0.2 xi off its line") in text
     assert "(drop 30.4x; rate -0.0006 +- 0.0095 1/xi): **decays**; straight at 0.930 c_s" in text
     # completed: the complete run replaces the partial archive, and the job is done
-    _campaign_run(src, 4000.0, None, "completed")
+    _campaign_run(src, T_END, None, "completed")
     assert rep.archive_job(job, runs, archive) == "complete"
     info = json.loads((dst / "reproduce.json").read_text())
     assert info["complete"] and info["t"] > t1
@@ -368,7 +369,7 @@ def test_a_run_that_completed_after_its_partial_archive_is_archived_whole(tmp_pa
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     job = rep.campaign()[0]
     src = job.directory(runs)
-    _campaign_run(src, 4000.0, None, "running")
+    _campaign_run(src, rep.job_t_end(job), None, "running")
     assert rep.archive_job(job, runs, archive) == "partial"
     old = time.time() - 60
     os.utime(src / "run.nc", (old, old))
@@ -404,6 +405,39 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
     assert info["complete"] and info["t"] == pytest.approx(2.0) and info["exit_code"] == 0
     with xr.open_dataset(job.directory(archive) / "series.nc") as kept:
         np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
+
+
+def test_a_job_whose_end_moved_on_resumes_its_complete_run_from_the_final_checkpoint(tmp_path, monkeypatch):
+    """A run archived complete to t_end = 1 tau is not done once the job's end is 2 tau (the preset's t_end moved
+    on): run_job resumes it from its final checkpoint, the archive stays complete-to-1 until the longer run is
+    archived whole, and the wall times add up."""
+    rep = load_script("reproduce")
+    tiny = ["load.G0_over_Gamma0=1.5", "time.t_end=1", "output.interval=0.25", "output.checkpoint_interval=0.5",
+            "output.plot=false", "output.progress=false"]
+    monkeypatch.setattr(rep, "overrides", lambda job: tuple(tiny))
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = rep.Job("griffith", 0, (), "base")
+    rep.job_t_end.cache_clear()
+    assert rep.run_job(job, runs, archive, None).startswith("exit 0")
+    assert rep.run_job(job, runs, archive, None) == "done before"
+    first = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert first["complete"] and first["t_end"] == 1.0
+    tiny[1] = "time.t_end=2"
+    rep.job_t_end.cache_clear()
+    assert rep.job_t_end(job) == 2.0 and not rep.reaches(job, first)
+    assert rep.archive_job(job, runs, archive) == "partial"  # complete to 1 tau, not to the job's end
+    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["t"] == first["t"]
+    what = rep.run_job(job, runs, archive, None)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    d = job.directory(runs)
+    with xr.open_dataset(d / "run.nc") as ds:
+        assert ds.attrs["resumed_from"].endswith("checkpoint.pt") and ds.attrs["run_status"] == "completed"
+    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert info["complete"] and info["t"] == pytest.approx(2.0) and info["t_end"] == 2.0
+    assert info["wall_s"] > first["wall_s"]
+    with xr.open_dataset(job.directory(archive) / "series.nc") as kept:
+        np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
+    assert rep.run_job(job, runs, archive, None) == "done before"
 
 
 def test_one_reproduce_runs_jobs_in_a_run_directory_at_a_time_and_a_stop_reaches_the_job(tmp_path):

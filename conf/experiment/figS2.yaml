@@ -16,7 +16,9 @@ load:
 material:
   ell0_over_xi: 0.29
 time:
-  t_end: 4000.0
+  # 6000, not 4000: at H = 106.05 xi the path starts to oscillate only at t ~ 3800 tau (d ~ 950 xi = 9 H;
+  # docs/reproducing.md), so a run to 4000 ends at the onset
+  t_end: 6000.0
 output:
   interval: 2.0
 hydra:

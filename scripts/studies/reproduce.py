@@ -173,6 +173,19 @@ def overrides(job: Job) -> tuple[str, ...]:
     return tuple(merged.values())
 
 
+@functools.cache
+def job_t_end(job: Job) -> float:
+    """The job's end time (tau): its preset's ``time.t_end`` under its overrides. A run archived complete to an
+    earlier end (the preset's end moved on since) is resumed from its final checkpoint to this one."""
+    return float(compose([f"experiment={job.preset}", *overrides(job)]).time.t_end)
+
+
+def reaches(job: Job, info: dict) -> bool:
+    """Whether an archived manifest is of a complete run to the job's end (manifests without t_end are)."""
+    t_end = float(info.get("t_end", math.inf))
+    return is_complete(info) and (math.isnan(t_end) or t_end >= job_t_end(job) - 1e-9)
+
+
 def command(job: Job, runs: Path, resume: Path | None = None, threads: int | None = None) -> list[str]:
     """The job's ``python -m torchfrac`` command; ``threads`` adds ``solver.threads`` (free to change on
     resume)."""
@@ -205,7 +218,7 @@ def _archive_job(job: Job, runs: Path, archive: Path) -> str | None:
     src, dst = job.directory(runs), job.directory(archive)
     series = dst / "series.nc"
     have = _manifest(dst) if series.is_file() else None
-    if have is not None and have.get("complete", True) and (
+    if have is not None and reaches(job, have) and (
             not completed(src) or series.stat().st_mtime >= (src / "run.nc").stat().st_mtime):
         if completed(src):
             _refresh_manifest(src, dst)
@@ -230,11 +243,11 @@ def _archive_job(job: Job, runs: Path, archive: Path) -> str | None:
     if best is None:
         if have is not None:
             _refresh_manifest(src, dst)
-        return None if have is None else "partial"
+        return None if have is None else "complete" if reaches(job, have) else "partial"
     path, t, t_end, ds = best
     complete = completed(path.parent) and path.name == "run.nc"
-    if have is not None and not complete and t <= float(have.get("t", -math.inf)):
-        return "partial"
+    if have is not None and (not complete or t_end < job_t_end(job) - 1e-9) and t <= float(have.get("t", -math.inf)):
+        return "complete" if reaches(job, have) else "partial"
     kept = without_snapshots(ds)
     what = "the series" if complete else f"the series so far (to t = {t:g} of {t_end:g} tau)"
     kept.attrs["history"] = (str(ds.attrs.get("history", "")).rstrip("\n") + "\n"
@@ -245,7 +258,7 @@ def _archive_job(job: Job, runs: Path, archive: Path) -> str | None:
     manifest = {**_manifest(path.parent), "complete": complete, "t": t, "t_end": t_end,
                 "run_status": str(ds.attrs.get("run_status", ""))}
     (dst / "reproduce.json").write_text(json.dumps(manifest, indent=1))
-    return "complete" if complete else "partial"
+    return "complete" if reaches(job, manifest) else "partial"
 
 
 def _refresh_manifest(src: Path, dst: Path) -> None:
@@ -776,7 +789,9 @@ def main(argv: list[str] | None = None) -> int:
     if a.dry_run:
         for job in todo:
             rec = record(job, archive)
-            state = ("archived" if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])})" if rec
+            state = ("archived" if rec and reaches(job, rec[1]) else
+                     f"to extend (complete to {float(rec[1].get('t_end', math.nan)):.0f} of {job_t_end(job):.0f} tau)"
+                     if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])})" if rec
                      else "completed" if completed(job.directory(runs)) else "to run")
             print(f"{state:9s} {' '.join(command(job, runs, threads=a.threads)[1:])}")
         return 0
