@@ -407,6 +407,33 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
         np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
 
 
+def test_a_resume_stopped_before_its_first_checkpoint_resumes_from_the_part_again(tmp_path, monkeypatch):
+    """A stop in the seconds after a resume started (JOB moved to JOB.part, the new JOB without a checkpoint
+    yet) does not lose the run: the next run_job resumes from JOB.part's checkpoint, not from t = 0."""
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    rep = load_script("reproduce")
+    tiny = ("load.G0_over_Gamma0=1.5", "time.t_end=2", "output.interval=0.25", "output.checkpoint_interval=0.5",
+            "output.plot=false", "output.progress=false")
+    monkeypatch.setattr(rep, "overrides", lambda job: tiny)
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = rep.Job("griffith", 0, (), "base")
+    rep.job_t_end.cache_clear()
+    d = job.directory(runs)
+    cfg = compose(["experiment=griffith", *tiny])
+    cfg.output.path = str(d / "run.nc")
+    Simulation.from_config(cfg).run(t_end=1.0)
+    d.rename(d.with_name("job0.part"))  # what run_job does before it starts the resumed run ...
+    d.mkdir()
+    (d / "reproduce.log").write_text("")  # ... which was stopped before it wrote anything
+    what = rep.run_job(job, runs, archive, None)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    with xr.open_dataset(d / "run.nc") as ds:
+        assert ds.attrs["resumed_from"].endswith("job0.part/checkpoint.pt")
+    rep.job_t_end.cache_clear()
+
+
 def test_a_job_whose_end_moved_on_resumes_its_complete_run_from_the_final_checkpoint(tmp_path, monkeypatch):
     """A run archived complete to t_end = 1 tau is not done once the job's end is 2 tau (the preset's t_end moved
     on): run_job resumes it from its final checkpoint, the archive stays complete-to-1 until the longer run is

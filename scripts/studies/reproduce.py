@@ -327,15 +327,18 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     if stop.received:
         return f"not started ({stop.name})"
     resume, wall_before = None, 0.0
+    part = d.with_name(d.name + ".part")
     if (d / "checkpoint.pt").is_file():
-        part = d.with_name(d.name + ".part")
         if part.exists():
             shutil.rmtree(part)
         d.rename(part)
         resume = part
-        wall_before = float(_manifest(part).get("wall_s") or 0.0)
-    elif d.exists():
+    elif (part / "checkpoint.pt").is_file():  # a resume stopped before its first checkpoint: from JOB.part again
+        resume = part
+    if d.exists():
         shutil.rmtree(d)
+    if resume is not None:
+        wall_before = float(_manifest(part).get("wall_s") or 0.0)
     cmd = command(job, runs, resume, threads)
     d.mkdir(parents=True, exist_ok=True)
     print(f"[{datetime.now():%H:%M:%S}] {' '.join(cmd[1:])}", flush=True)
