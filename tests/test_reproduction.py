@@ -268,6 +268,11 @@ CAMPAIGN_ATTRS = {"geometry": "treadmill", "H": 106.05, "W": 298.83, "dx": 0.21,
                   "ny": 506, "steps": 800000}
 
 
+# a griffith run of 2 tau sampled every 0.25 and checkpointed every 0.5: run_job's resume logic on a real run
+TINY = ("load.G0_over_Gamma0=1.5", "time.t_end=2", "output.interval=0.25", "output.checkpoint_interval=0.5",
+        "output.plot=false", "output.progress=false")
+
+
 def _campaign_run(directory: Path, t_end: float, upto: int | None, status: str) -> None:
     """A synthetic full-size figS2 run in ``directory``: a straight crack sampled to index ``upto``, its config
     saying t_end, its status.json ``status``."""
@@ -385,8 +390,7 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
     from torchfrac.simulation import Simulation
 
     rep = load_script("reproduce")
-    tiny = ("load.G0_over_Gamma0=1.5", "time.t_end=2", "output.interval=0.25", "output.checkpoint_interval=0.5",
-            "output.plot=false", "output.progress=false")
+    tiny = TINY
     monkeypatch.setattr(rep, "overrides", lambda job: tiny)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     job = rep.Job("griffith", 0, (), "base")
@@ -414,8 +418,7 @@ def test_a_resume_stopped_before_its_first_checkpoint_resumes_from_the_part_agai
     from torchfrac.simulation import Simulation
 
     rep = load_script("reproduce")
-    tiny = ("load.G0_over_Gamma0=1.5", "time.t_end=2", "output.interval=0.25", "output.checkpoint_interval=0.5",
-            "output.plot=false", "output.progress=false")
+    tiny = TINY
     monkeypatch.setattr(rep, "overrides", lambda job: tiny)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     job = rep.Job("griffith", 0, (), "base")
@@ -439,8 +442,7 @@ def test_a_job_whose_end_moved_on_resumes_its_complete_run_from_the_final_checkp
     on): run_job resumes it from its final checkpoint, the archive stays complete-to-1 until the longer run is
     archived whole, and the wall times add up."""
     rep = load_script("reproduce")
-    tiny = ["load.G0_over_Gamma0=1.5", "time.t_end=1", "output.interval=0.25", "output.checkpoint_interval=0.5",
-            "output.plot=false", "output.progress=false"]
+    tiny = [o if not o.startswith("time.t_end=") else "time.t_end=1" for o in TINY]
     monkeypatch.setattr(rep, "overrides", lambda job: tuple(tiny))
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     job = rep.Job("griffith", 0, (), "base")
