@@ -295,9 +295,9 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     rep = load_script("reproduce")
     jobs = rep.campaign()
     names = [f"{j.preset}/{j.variant}/{j.name}" for j in jobs]
-    assert names[:5] == ["figS2/base/job0", "fig3a/base/job0-G2.6", "figS2/base/job1", "fig4a/base/job0-ell0.15",
-                         "fig4a/base/job0-ell2.9"]
-    assert names.index("figS2/dt2/job0") < names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
+    assert names[:8] == ["figS2/base/job0", "fig3a/base/job0-G2.6", "figS2/base/job1", "fig4a/base/job0-ell0.15",
+                         "figS2/dt2/job0", "figS2/fine/job0", "fig4a/base/job0-ell2.9", "figS2/w150/job0"]
+    assert names.index("fig4a/base/job0-ell1.45") < names.index("fig3a/base/job0-G1.8")
     assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
     for job in (jobs[0], jobs[1], jobs[3], jobs[names.index("figS2/dt2/job0")]):
         cfg = compose([f"experiment={job.preset}", *rep.overrides(job)])
@@ -305,6 +305,9 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     assert compose(["experiment=figS2", *rep.overrides(jobs[0])]).geometry.H == 106.05
     dt2 = compose(["experiment=figS2", *rep.overrides(jobs[names.index("figS2/dt2/job0")])])
     assert dt2.time.dt == 0.0025 and dt2.time.phi_keep == 0
+    w150 = compose(["experiment=figS2", *rep.overrides(jobs[names.index("figS2/w150/job0")])])
+    assert abs(w150.geometry.W - 150.0) <= w150.grid.dx / 2 and w150.geometry.H == 106.05 and w150.time.dt == 0.005
+    assert round(w150.geometry.W / w150.grid.dx, 6) == round(w150.geometry.W / w150.grid.dx)
     assert compose(["experiment=fig3a", *rep.overrides(jobs[1])]).load.G0_over_Gamma0 == 2.6
 
 

@@ -12,14 +12,14 @@ selected claim reads (a sweep's jobs one by one; ``--small``: the 2-core presets
 selected numerics variant (``reproduction.VARIANTS``: base; dt4 = dt/4 and time.phi_keep=0; fine = the next finer
 grid, Delta 0.21 -> 0.15 -> 0.105 xi, dt <= Delta/60 tau/xi, phi_keep=0; jmin = material.J_min=0.1; seeds =
 noise.seed=[0,1,2] as one batch, only for the presets whose crack oscillates, ``reproduction.ENSEMBLE_PRESETS``;
-dt2 = dt/2 and phi_keep=0, only when named) as
+dt2 = dt/2 and phi_keep=0, w150 = the window W = 150 xi, both only when named) as
 
     python -m torchfrac experiment=PRESET [job overrides] [variant overrides] hydra.run.dir=RUNS/PRESET/VARIANT/JOB
 
 one after another, the base runs first and each group cheapest first (members x nodes x steps). ``--campaign``
 runs instead the full-size campaign's jobs (:data:`CAMPAIGN`, issue 43's order: figS2 at H = 106 xi, fig3a's
-G0/Gamma0 = 2.6 member alone, figS2 at H = 212 xi, fig4a's members one by one, the dt/2 and finer-grid checks of
-the first, ...), in that order.
+G0/Gamma0 = 2.6 member alone, figS2 at H = 212 xi, fig4a's ell0/xi = 0.15 member, the dt/2 and finer-grid checks
+of the first, fig4a's other members one by one, ...), in that order.
 
 Long jobs. RUNS (``--runs``) defaults to ``$TORCHFRAC_RUNS``, else ``~/torchfrac-runs``: outside the checkout, so
 that a job outlives it. A job whose ``status.json`` says completed is not run again; one that stopped early (its
@@ -131,14 +131,18 @@ def _member_job(preset: str, key: str, value: float, variant: str = "base") -> J
 
 @functools.cache
 def campaign() -> tuple[Job, ...]:
-    """The full-size campaign of issue 43, in its order: 1. figS2 at H = 106.05 xi; 2. fig3a's G0/Gamma0 = 2.6
-    member; 3. figS2 at H = 211.89 xi; 4. fig4a's members, ell0/xi = 0.15 and 2.9 first; 5. run 1 at dt/2 without
-    the breaking-rate limit, then on Delta = 0.15 xi; 6. fig3a's other loads, fig3b's; 7. figS4's loads (the
-    centred crack's Gamma(v)), G0/Gamma0 = 3 first. Batch presets run one member per job."""
+    """The full-size campaign of issue 43, in its order (the issue's numbers): figS2 at H = 106.05 xi (1); fig3a's
+    G0/Gamma0 = 2.6 member (2); figS2 at H = 211.89 xi (3); fig4a's ell0/xi = 0.15 member (4); run 1 at dt/2
+    without the breaking-rate limit, then on Delta = 0.15 xi (5), ahead of fig4a's other members because run 1 is
+    the one full-size crack that oscillates and its onset counts only once checked; fig4a's ell0/xi = 2.9 member
+    (4); run 1 in a W = 150 xi window (the issue's cost halving, used only where it agrees with the paper's W);
+    fig4a's other members (4); fig3a's other loads, fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the
+    centred crack's Gamma(v)). Batch presets run one member per job."""
     G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
     return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1),
-            *(_member_job("fig4a", ell, e) for e in (0.15, 2.9, 0.29, 0.58, 1.45)),
-            _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "fine"),
+            _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "fine"),
+            _member_job("fig4a", ell, 2.9), _sweep_job("figS2", 0, "w150"),
+            *(_member_job("fig4a", ell, e) for e in (0.29, 0.58, 1.45)),
             *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
             *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
             *(_member_job("figS4", G, g) for g in (3.0, 2.0, 4.0, 6.0)))

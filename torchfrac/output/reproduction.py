@@ -51,8 +51,8 @@ class Variant:
     overrides: Callable[[float, float, float, float], list[str]]
     presets: tuple[str, ...] = ()
     default: bool = True
-    """Whether scripts/studies/reproduce.py runs it unless told which checks to run (``dt2`` is the full-size
-    campaign's own check, issue 43)."""
+    """Whether scripts/studies/reproduce.py runs it unless told which checks to run (``dt2`` and ``w150`` are the
+    full-size campaign's own checks, issue 43)."""
 
     def applies(self, preset: str) -> bool:
         """Whether this check is run for ``preset``."""
@@ -107,6 +107,11 @@ def _jmin(H: float, W: float, dx: float, dt: float) -> list[str]:
     return ["material.J_min=0.1", f"time.dt={dt:.6g}"]
 
 
+WINDOW_150 = 150.0
+"""The ``w150`` check's window length W (xi): issue 43's "a W = 150 xi window beside it may halve the later runs'
+cost", used only where the comparison with the paper's W shows the same v(d), onset and lambda."""
+
+
 ENSEMBLE_SEEDS = (0, 1, 2)
 """The noise seeds of the ``seeds`` check, run as one batch."""
 
@@ -129,6 +134,9 @@ VARIANTS: dict[str, Variant] = {
                    lambda H, W, dx, dt: [f"time.dt={dt / 4:.6g}", "time.phi_keep=0"]),
     "dt2": Variant("dt2", "dt/2, breaking-rate limit off (time.phi_keep=0)",
                    lambda H, W, dx, dt: [f"time.dt={dt / 2:.6g}", "time.phi_keep=0"], default=False),
+    "w150": Variant("w150", "the treadmill window shortened to W = 150 xi (whole cells), the tip at the same "
+                    "fraction of it: whether a window half the paper's gives the same v(d), onset and lambda",
+                    lambda H, W, dx, dt: [f"geometry.W={_cells(WINDOW_150, dx)}"], default=False),
     "fine": Variant("fine", "the next finer grid (Delta 0.21 -> 0.15 -> 0.105 xi), dt with Delta and <= Delta/60 "
                     "tau/xi, breaking-rate limit off", _fine),
     "seeds": Variant("seeds", f"noise seeds {', '.join(map(str, ENSEMBLE_SEEDS))} as one batch (seed 0 is the base "
