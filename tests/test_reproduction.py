@@ -396,18 +396,26 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
     tiny = TINY
     monkeypatch.setattr(rep, "overrides", lambda job: tiny)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
-    job = rep.Job("griffith", 0, (), "base")
-    cfg = compose(["experiment=griffith", *tiny])
+    job = rep.Job("griffith", 0, (), "base", snapshots=0.5)
+    assert job == rep.Job("griffith", 0, (), "base")  # the snapshot cadence is not part of the job's identity
+    cfg = compose(["experiment=griffith", *tiny, "output.snapshot_interval=0.5"])
     cfg.output.path = str(job.directory(runs) / "run.nc")
     Simulation.from_config(cfg).run(t_end=1.0)
     assert rep.archive_job(job, runs, archive) == "partial"
     assert json.loads((job.directory(archive) / "reproduce.json").read_text())["t"] == pytest.approx(1.0)
+    assert "output.snapshot_interval=0.5" in rep.command(job, runs)
     what = rep.run_job(job, runs, archive, None, archive_every=5.0)
     assert what.startswith("exit 0") and "archive: complete" in what, what
     d = job.directory(runs)
     assert (d.with_name("job0.part") / "checkpoint.pt").is_file()
     with xr.open_dataset(d / "run.nc") as ds:
         assert ds.attrs["resumed_from"].endswith("checkpoint.pt") and ds.attrs["run_status"] == "completed"
+        assert ds["snapshot_time"].values.min() > 1.0 and ds["snapshot_time"].values.max() == pytest.approx(2.0)
+    # the first segment's snapshots, which the resumed run.nc does not carry, are kept beside the job
+    kept = sorted(d.with_name("job0.snapshots").glob("segment*.nc"))
+    assert [k.name for k in kept] == ["segment00.nc"] and not (d.with_name("job0.part") / "run.nc").exists()
+    with xr.open_dataset(kept[0]) as first:
+        np.testing.assert_allclose(first["snapshot_time"].values[:2], [0.5, 1.0])
     info = json.loads((job.directory(archive) / "reproduce.json").read_text())
     assert info["complete"] and info["t"] == pytest.approx(2.0) and info["exit_code"] == 0
     with xr.open_dataset(job.directory(archive) / "series.nc") as kept:

@@ -64,7 +64,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -110,6 +110,9 @@ class Job:
     job: tuple[str, ...]
     variant: str
     label: str = ""
+    snapshots: float | None = field(default=None, compare=False)
+    """tau between field snapshots (``output.snapshot_interval``, free to change on resume; campaign jobs:
+    :data:`CAMPAIGN_SNAPSHOTS`), each run segment's kept in ``JOB.snapshots/`` when the next resume starts."""
 
     @property
     def name(self) -> str:
@@ -119,14 +122,20 @@ class Job:
         return runs / self.preset / self.variant / self.name
 
 
+CAMPAIGN_SNAPSHOTS = 100.0
+"""tau between the campaign jobs' field snapshots (phi, strain energy, u): the path's history in the material
+(where the band widens, when side branches form) that the series cannot give; 7-17 MB each at 0.7-2 M nodes."""
+
+
 def _sweep_job(preset: str, index: int, variant: str = "base") -> Job:
-    return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant)
+    """A campaign job: the preset's sweep job ``index``."""
+    return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS)
 
 
 def _member_job(preset: str, key: str, value: float, variant: str = "base") -> Job:
-    """One member of a batch preset as a job of its own (``key=value`` in place of the preset's list)."""
+    """A campaign job: one member of a batch preset (``key=value`` in place of the preset's list)."""
     short = {"load.G0_over_Gamma0": "G", "material.ell0_over_xi": "ell"}[key]
-    return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}")
+    return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}", snapshots=CAMPAIGN_SNAPSHOTS)
 
 
 @functools.cache
@@ -191,9 +200,10 @@ def reaches(job: Job, info: dict) -> bool:
 
 
 def command(job: Job, runs: Path, resume: Path | None = None, threads: int | None = None) -> list[str]:
-    """The job's ``python -m torchfrac`` command; ``threads`` adds ``solver.threads`` (free to change on
-    resume)."""
+    """The job's ``python -m torchfrac`` command; ``threads`` adds ``solver.threads``, the job's ``snapshots``
+    ``output.snapshot_interval`` (both free to change on resume)."""
     cmd = [sys.executable, "-m", "torchfrac", f"experiment={job.preset}", *overrides(job),
+           *([f"output.snapshot_interval={job.snapshots:g}"] if job.snapshots else []),
            *([f"solver.threads={threads}"] if threads else []), f"hydra.run.dir={shown(job.directory(runs))}"]
     return [*cmd, f"resume={shown(resume)}"] if resume else cmd
 
@@ -318,6 +328,34 @@ class Stop(StopOnSignals):
                 proc.send_signal(signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
 
 
+SNAPSHOT_FILES = ("run.nc", "run.snapshots.partial.nc")
+"""A run segment's files that hold its field snapshots: run.nc once it stopped, else the crash-safe stream."""
+
+
+def keep_snapshots(segment: Path, store: Path) -> Path | None:
+    """Move a run segment's snapshots (its run.nc, else its snapshot stream) into ``store`` as
+    ``segmentNN.nc`` (NN counting up), before the segment's directory is removed: a resumed run carries its
+    series on but not the earlier segments' snapshots. Returns the kept file (None: the segment had none)."""
+    import netCDF4
+
+    for name in SNAPSHOT_FILES:
+        src = segment / name
+        if not src.is_file():
+            continue
+        with _ARCHIVING:
+            try:
+                with netCDF4.Dataset(src) as nc:
+                    n = len(nc.dimensions["snapshot_time"]) if "snapshot_time" in nc.dimensions else 0
+            except OSError:
+                n = 0
+        if n:
+            store.mkdir(parents=True, exist_ok=True)
+            dst = store / f"segment{len(list(store.glob('segment*.nc'))):02d}.nc"
+            shutil.move(src, dst)
+            return dst
+    return None
+
+
 def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: Stop | None = None,
             threads: int | None = None, archive_every: float = ARCHIVE_EVERY) -> str:
     """Run (or resume) one job, archiving its series every ``archive_every`` s, at its stop and at its end;
@@ -332,14 +370,17 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         return f"not started ({stop.name})"
     resume, wall_before = None, 0.0
     part = d.with_name(d.name + ".part")
+    store = d.with_name(d.name + ".snapshots")
     if (d / "checkpoint.pt").is_file():
         if part.exists():
+            keep_snapshots(part, store)
             shutil.rmtree(part)
         d.rename(part)
         resume = part
     elif (part / "checkpoint.pt").is_file():  # a resume stopped before its first checkpoint: from JOB.part again
         resume = part
     if d.exists():
+        keep_snapshots(d, store)
         shutil.rmtree(d)
     if resume is not None:
         wall_before = float(_manifest(part).get("wall_s") or 0.0)
@@ -372,6 +413,8 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
                 archive_job(job, runs, archive)
         stop.procs.discard(proc)
     wall = note(rc)
+    if completed(d) and part.exists():
+        keep_snapshots(part, store)
     state = archive_job(job, runs, archive)
     return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
 
