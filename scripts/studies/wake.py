@@ -1,0 +1,96 @@
+"""The broken band behind a crack tip, from checkpoints or a run's field snapshots: width and off-path reach by
+distance behind the tip (torchfrac.analysis.wake), and a picture of phi around the path.
+
+    python scripts/studies/wake.py ~/torchfrac-runs/figS2/base/job0.t4000 ~/torchfrac-runs/figS2/base/job0
+    python scripts/studies/wake.py RUN/run.nc RUNS/JOB.snapshots/segment00.nc --member 0 --png wake.png
+
+Each source is a checkpoint (a checkpoint.pt or the run directory holding one: its phi at its time) or a run.nc
+with field snapshots (each snapshot). Prints, per source and time, band_width (the median broken length of a
+node column, xi) and band_span (the largest half-span of broken nodes, xi: side branches) in bins of ``--bin`` xi
+behind the tip, and with ``--png`` draws phi from ``--behind`` xi behind the tip to 20 xi ahead of it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+from omegaconf import OmegaConf
+
+from torchfrac.analysis.wake import band_profile
+from torchfrac.checkpoint import load_checkpoint
+
+
+def checkpoint_field(path: Path, member: int) -> tuple[float, float, xr.DataArray]:
+    """(t in tau, tip_x in xi, phi on material-frame coordinates in xi) of a checkpoint's member."""
+    ck = load_checkpoint(path)
+    cfg = OmegaConf.create(ck["config_yaml"])
+    dx = float(cfg.grid.dx)
+    phi = ck["state"]["phi"][member, 0].double().numpy()
+    ny, nx = phi.shape
+    offset = float(ck["host"]["window_columns"][member]) * dx if "window_columns" in ck["host"] else 0.0
+    x = np.arange(nx) * dx + offset
+    y = (np.arange(ny) - (ny - 1) / 2) * dx
+    tip = float(ck["host"]["last_tip_x"][member])
+    return float(ck["t"]), tip, xr.DataArray(phi, dims=("y", "x"), coords={"y": y, "x": x})
+
+
+def fields(source: Path, member: int) -> list[tuple[str, float, float, xr.DataArray]]:
+    """(label, t, tip_x, phi) of each field in a source (checkpoint, run directory or run.nc with snapshots)."""
+    if source.suffix == ".nc":
+        with xr.open_dataset(source) as ds:
+            if "phi" not in ds:
+                raise SystemExit(f"wake: {source} has no field snapshots")
+            t, tip = ds["time"].values, ds["tip_x"].isel(member=member).values
+            ok = np.isfinite(tip)
+            out = []
+            for k, ts in enumerate(ds["snapshot_time"].values):
+                snap = ds["phi"].isel(snapshot_time=k, member=member).load()
+                xm = ds["x_material"].isel(snapshot_time=k, member=member).values
+                out.append((f"{source.name}", float(ts), float(np.interp(ts, t[ok], tip[ok])),
+                            snap.assign_coords(x=("x", xm))))
+            return out
+    ck = source / "checkpoint.pt" if source.is_dir() else source
+    t, tip, phi = checkpoint_field(ck, member)
+    return [(str(ck.parent.name), t, tip, phi)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("sources", nargs="+", type=Path)
+    ap.add_argument("--member", type=int, default=0)
+    ap.add_argument("--bin", type=float, default=10.0, help="bin width behind the tip (xi)")
+    ap.add_argument("--behind", type=float, default=150.0, help="how far behind the tip to read and draw (xi)")
+    ap.add_argument("--png", type=Path, help="draw phi around the path of each field")
+    a = ap.parse_args(argv)
+    found = [f for s in a.sources for f in fields(s.expanduser(), a.member)]
+    for label, t, tip, phi in found:
+        prof = band_profile(phi, tip, a.bin, a.behind)
+        print(f"{label} t = {t:.0f} tau, tip at x = {tip:.1f} xi: behind (xi) / band_width (xi) / band_span (xi)")
+        for b, w, s in zip(prof["behind"].values, prof["band_width"].values, prof["band_span"].values):
+            print(f"  {b:6.0f} {w:6.2f} {s:6.2f}")
+    if a.png:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(len(found), 1, figsize=(12, 1.9 * len(found) + 0.5), squeeze=False)
+        for ax, (label, t, tip, phi) in zip(axes[:, 0], found):
+            near = phi.sel(x=slice(tip - a.behind, tip + 20.0), y=slice(-16.0, 16.0))
+            ax.imshow(near.values, origin="lower", cmap="gray", vmin=0, vmax=1, aspect="equal",
+                      extent=(float(near.x[0]) - tip, float(near.x[-1]) - tip, float(near.y[0]), float(near.y[-1])))
+            ax.set_title(f"{label}: phi at t = {t:.0f} tau", fontsize=9)
+            ax.set_ylabel("y (xi)")
+        axes[-1, 0].set_xlabel("x - tip_x (xi)")
+        fig.tight_layout()
+        fig.savefig(a.png, dpi=110)
+        print(f"wrote {a.png}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

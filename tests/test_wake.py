@@ -1,0 +1,74 @@
+"""torchfrac.analysis.wake: the broken band behind the tip, read from a phi field."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from torchfrac.analysis.wake import band_profile, snapshot_profiles
+
+DX = 0.2
+
+
+def _field(tip: float = 50.0, branch_at: float | None = 21.0, offset: float = 0.0) -> xr.DataArray:
+    """A band of 5 broken rows (|y| < 0.6 xi) from x = 0 to the tip, and a side branch 2 xi wide reaching
+    y = 6 xi at ``branch_at``; x in the material frame (window ``offset`` added)."""
+    x = np.arange(301) * DX + offset
+    y = (np.arange(101) - 50) * DX
+    phi = np.ones((y.size, x.size))
+    phi[np.ix_(np.abs(y) < 0.6, x < tip + offset)] = 0.0
+    if branch_at is not None:
+        cols = (x >= branch_at + offset) & (x < branch_at + offset + 2.0)
+        phi[np.ix_((y >= 0) & (y <= 6.0 + 1e-9), cols)] = 0.0
+    return xr.DataArray(phi, dims=("y", "x"), coords={"y": y, "x": x})
+
+
+def test_band_profile_reads_the_band_width_and_a_side_branch_span():
+    prof = band_profile(_field(), tip_x=50.0, bin_xi=10.0)
+    assert prof["behind"].values.tolist() == [5.0, 15.0, 25.0, 35.0, 45.0]
+    np.testing.assert_allclose(prof["band_width"].values, 1.0)  # 5 rows of 0.2 xi; the branch is 2 of 50 columns
+    np.testing.assert_allclose(prof["band_span"].values, [0.5, 0.5, 3.3, 0.5, 0.5])  # (6 + 0.4 + 0.2) / 2
+    assert prof["band_width"].attrs["units"] == "xi" and prof["behind"].attrs["units"] == "xi"
+    # nothing ahead of the tip counts, and behind_max cuts the bins
+    assert band_profile(_field(), tip_x=50.0, bin_xi=10.0, behind_max=20.0)["behind"].values.tolist() == [5.0, 15.0]
+    with pytest.raises(ValueError, match="dims"):
+        band_profile(_field().expand_dims("member"), tip_x=50.0)
+
+
+def test_snapshot_profiles_place_each_snapshot_in_the_material_frame():
+    """Two snapshots of a treadmill run: the window moved 10 xi between them, the tip with it (tip_x in the
+    material frame from the series); the branch, fixed in the material, is found at its distance behind the tip."""
+    a, b = _field(tip=50.0, branch_at=21.0), _field(tip=50.0, branch_at=11.0, offset=10.0)
+    phi = np.stack([a.values, b.values])[:, None]
+    x = a["x"].values
+    ds = xr.Dataset(
+        {"phi": (("snapshot_time", "member", "y", "x"), phi),
+         "tip_x": (("time", "member"), np.array([[50.0], [55.0], [60.0]]))},
+        coords={"time": [0.0, 5.0, 10.0], "snapshot_time": [0.0, 10.0], "y": a["y"].values, "x": x,
+                "x_material": (("snapshot_time", "member", "x"), np.stack([x, x + 10.0])[:, None])})
+    prof = snapshot_profiles(ds, bin_xi=10.0)
+    assert prof.sizes == {"snapshot_time": 2, "behind": 5}
+    np.testing.assert_allclose(prof["band_span"].sel(snapshot_time=0.0).values, [0.5, 0.5, 3.3, 0.5, 0.5])
+    np.testing.assert_allclose(prof["band_span"].sel(snapshot_time=10.0).values, [0.5, 0.5, 0.5, 3.3, 0.5])
+    with pytest.raises(ValueError, match="snapshots"):
+        snapshot_profiles(ds.drop_vars("phi"))
+
+
+def test_wake_script_reads_a_checkpoint_and_a_runs_snapshots(tmp_path, capsys):
+    """scripts/studies/wake.py on a tiny run: its checkpoint and its run.nc snapshots give the same band (the
+    last snapshot is the checkpoint's state), printed and drawn."""
+    from helpers import load_script
+
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    cfg = compose(["experiment=griffith", "load.G0_over_Gamma0=1.5", "time.t_end=2", "output.interval=0.25", "output.checkpoint_interval=1",
+                   "output.snapshot_interval=1", "output.plot=false", "output.progress=false",
+                   f"output.path={tmp_path / 'run.nc'}"])
+    Simulation.from_config(cfg).run()
+    wake = load_script("wake")
+    assert wake.main([str(tmp_path), str(tmp_path / "run.nc"), "--bin", "2", "--behind", "6",
+                      "--png", str(tmp_path / "wake.png")]) == 0
+    out = capsys.readouterr().out
+    blocks = [b for b in out.split("\n") if "tip at x" in b]
+    assert len(blocks) == 3 and blocks[0].split(" t = ")[1] == blocks[2].split(" t = ")[1]  # checkpoint, t = 1, 2
+    assert (tmp_path / "wake.png").stat().st_size > 1000

@@ -1,0 +1,82 @@
+"""The broken band behind a crack tip: how wide it is and how far damage reaches off the path, by distance behind
+the tip.
+
+A fast crack in these strips breaks its band a second time some way behind the tip (docs/numerics.md, "Where the
+energy goes"), and at the paper's sizes the widening grows for ~1500 tau before the path starts to oscillate, with
+side branches at the onset (docs/reproducing.md). The series show it only as the window's surface energy; this
+reads it off a field snapshot (a run.nc snapshot or a checkpoint's phi).
+
+For each node column behind the tip: the broken length (the number of nodes with phi < 1/2, times Delta; 1.26 xi
+for the band of a steady crack on Delta = 0.21 xi) and the broken span (half the distance between the highest and
+lowest broken node: width/2 for one band, much more with a side branch). Columns are binned by the distance behind
+the tip ``behind = tip_x - x`` (xi); per bin the median broken length and the largest span. xarray in and out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+BROKEN = 0.5
+"""phi below which a node counts as broken (the tip and branch diagnostics' level)."""
+
+
+def band_profile(phi: xr.DataArray, tip_x: float, bin_xi: float = 10.0, behind_max: float | None = None,
+                 threshold: float = BROKEN) -> xr.Dataset:
+    """The band behind the tip at ``tip_x`` (xi, the frame of ``phi``'s x) of one phi field (dims ``y``, ``x``,
+    coordinates in xi), in bins of ``bin_xi`` xi of the distance behind the tip up to ``behind_max`` (default:
+    the field's left edge). Returns ``band_width`` and ``band_span`` (xi) on ``behind`` (the bins' centres, xi)."""
+    if set(phi.dims) != {"y", "x"}:
+        raise ValueError(f"band_profile: phi must have dims (y, x), got {phi.dims}")
+    if not bin_xi > 0:
+        raise ValueError(f"band_profile: bin_xi={bin_xi} must be positive")
+    phi = phi.transpose("y", "x")
+    x = np.asarray(phi["x"].values, dtype=np.float64)
+    y = np.asarray(phi["y"].values, dtype=np.float64)
+    dy = float(np.median(np.diff(y))) if y.size > 1 else 1.0
+    broken = np.asarray(phi.values) < threshold
+    length = broken.sum(axis=0) * dy
+    hi = np.where(broken, y[:, None], -np.inf).max(axis=0)
+    lo = np.where(broken, y[:, None], np.inf).min(axis=0)
+    span = np.where(broken.any(axis=0), (hi - lo + dy) / 2, 0.0)
+    behind = tip_x - x
+    top = float(behind.max()) if behind_max is None else float(behind_max)
+    edges = np.arange(0.0, top + bin_xi, bin_xi)
+    centres, width, reach = [], [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        cols = (behind >= a) & (behind < b)
+        if not cols.any():
+            continue
+        centres.append((a + b) / 2)
+        width.append(float(np.median(length[cols])))
+        reach.append(float(span[cols].max()))
+    return xr.Dataset(
+        {"band_width": ("behind", np.array(width), {
+            "units": "xi", "long_name": f"broken length of a node column (phi < {threshold:g}), median over the bin"}),
+         "band_span": ("behind", np.array(reach), {
+             "units": "xi", "long_name": "half the y-span of a node column's broken nodes, largest in the bin"})},
+        coords={"behind": ("behind", np.array(centres), {
+            "units": "xi", "long_name": "distance behind the crack tip, bin centre"})},
+        attrs={"bin_xi": bin_xi, "tip_x": tip_x, "threshold": threshold})
+
+
+def snapshot_profiles(ds: xr.Dataset, member: int = 0, bin_xi: float = 10.0,
+                      behind_max: float | None = None) -> xr.Dataset:
+    """:func:`band_profile` of every field snapshot of a run.nc for one member, its tip at each snapshot's time
+    read from the series (tip_x, material frame) and the snapshot's nodes placed in the material frame
+    (``x_material``). Returns ``band_width``, ``band_span`` on (``snapshot_time``, ``behind``)."""
+    if "phi" not in ds or "snapshot_time" not in ds.dims:
+        raise ValueError("snapshot_profiles: the dataset has no field snapshots (output.snapshot_interval)")
+    t = ds["time"].values
+    tip = ds["tip_x"].isel(member=member).values
+    ok = np.isfinite(tip)
+    out = []
+    for k, ts in enumerate(ds["snapshot_time"].values):
+        snap = ds["phi"].isel(snapshot_time=k, member=member)
+        xm = ds["x_material"].isel(snapshot_time=k, member=member).values if "x_material" in ds else snap["x"].values
+        field = snap.assign_coords(x=("x", xm))
+        out.append(band_profile(field, float(np.interp(ts, t[ok], tip[ok])), bin_xi, behind_max))
+    behind = max((p["behind"].values for p in out), key=len)
+    out = [p.reindex(behind=behind) for p in out]
+    return xr.concat(out, dim=xr.DataArray(ds["snapshot_time"].values, dims="snapshot_time",
+                                           attrs={"units": "tau", "long_name": "simulated time of snapshot"}))
