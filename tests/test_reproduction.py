@@ -17,6 +17,7 @@ from helpers import load_script
 from test_figures import N, forked, oscillating, run, straight, treadmill_a
 
 from torchfrac.analysis import analyse_run
+from torchfrac.derived import GAMMA0_OVER_ECXI
 from torchfrac.output import write_netcdf
 from torchfrac.output.figures import members
 from torchfrac.output.reproduction import (
@@ -264,8 +265,8 @@ def test_a_claim_the_small_presets_cannot_show_says_what_would():
             assert c.full[0] in c.needs and "H = 300 xi" in c.needs or "figS2" in c.needs, c.key
 
 
-CAMPAIGN_ATTRS = {"geometry": "treadmill", "H": 106.05, "W": 298.83, "dx": 0.21, "dt": 0.005, "nx": 1424,
-                  "ny": 506, "steps": 800000}
+CAMPAIGN_ATTRS = {"geometry": "treadmill", "H": 106.05, "W": 298.83, "tip_window": 0.5, "dx": 0.21, "dt": 0.005,
+                  "nx": 1424, "ny": 506, "steps": 800000}
 
 
 # a griffith run of 2 tau sampled every 0.25 and checkpointed every 0.5: run_job's resume logic on a real run
@@ -280,6 +281,7 @@ def _campaign_run(directory: Path, t_end: float, upto: int | None, status: str) 
 
     n = T.size if upto is None else upto
     tr = {k: v[:n] for k, v in straight(1.8, 0).items()}
+    tr["surface_energy"] = np.full(n, 1.05 * GAMMA0_OVER_ECXI * 0.5 * 298.83)  # one band along the window's crack
     ds = analyse_run(run([tr], [1.8], [0.29], {**CAMPAIGN_ATTRS, "config": f"time:\n  t_end: {t_end}\n"},
                          time=T[:n]))
     directory.mkdir(parents=True, exist_ok=True)
@@ -354,6 +356,7 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     assert "- Full-size run `figS2/base/job0`: `python -m torchfrac experiment=figS2`" in text
     assert f"to {t1:.0f} of {T_END:.0f} tau, " in text and "cell-updates/s" in text
     assert "  - G0/Gamma0 1.8, ell0/xi 0.29: straight; v(d) = " in text and "max |energy_error|" in text
+    assert "; band 1.05 -> max 1.05 Gamma_0 per unit length, no widening; " in text
     assert "Full size, not run yet: figS2/base/job1, figS2/dt2/job0, figS2/fine/job0" in text
     assert ("  - Kink study `figS2/kink/job0/sponge`: the path kicked 0.5 xi sideways at t = 1526 tau (d = 370 xi), "
             "sponges on, run on 600 tau: it settled 0.2 xi off its line") in text

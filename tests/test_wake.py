@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from torchfrac.analysis.wake import band_profile, snapshot_profiles
+from torchfrac.analysis.wake import band_energy, band_profile, snapshot_profiles, widening
 
 DX = 0.2
 
@@ -27,7 +27,7 @@ def test_band_profile_reads_the_band_width_and_a_side_branch_span():
     assert prof["behind"].values.tolist() == [5.0, 15.0, 25.0, 35.0, 45.0]
     np.testing.assert_allclose(prof["band_width"].values, 1.0)  # 5 rows of 0.2 xi; the branch is 2 of 50 columns
     np.testing.assert_allclose(prof["band_span"].values, [0.5, 0.5, 3.3, 0.5, 0.5])  # (6 + 0.4 + 0.2) / 2
-    assert prof["band_width"].attrs["units"] == "xi" and prof["behind"].attrs["units"] == "xi"
+    assert prof["band_width"].attrs["units_scale"] == "xi" and prof["behind"].attrs["long_name"].endswith("of xi")
     # nothing ahead of the tip counts, and behind_max cuts the bins
     assert band_profile(_field(), tip_x=50.0, bin_xi=10.0, behind_max=20.0)["behind"].values.tolist() == [5.0, 15.0]
     with pytest.raises(ValueError, match="dims"):
@@ -72,3 +72,23 @@ def test_wake_script_reads_a_checkpoint_and_a_runs_snapshots(tmp_path, capsys):
     blocks = [b for b in out.split("\n") if "tip at x" in b]
     assert len(blocks) == 3 and blocks[0].split(" t = ")[1] == blocks[2].split(" t = ")[1]  # checkpoint, t = 1, 2
     assert (tmp_path / "wake.png").stat().st_size > 1000
+
+
+def test_widening_dates_the_rise_of_the_bands_surface_energy():
+    """A treadmill series whose window surface energy is one band's (1.05 Gamma_0 per unit length) for the
+    first 60 samples, then rises by 0.01 per sample: the widening (+0.05) is dated at the sixth sample of the
+    rise; a plain strip has no fixed crack length in its window, so NaN."""
+    from torchfrac.derived import GAMMA0_OVER_ECXI
+
+    t = np.arange(100.0) * 10
+    per_length = np.where(np.arange(100) < 60, 1.05, 1.05 + 0.01 * (np.arange(100) - 59))
+    L = 0.5 * 300.0
+    ds = xr.Dataset({"surface_energy": (("member", "time"), (per_length * GAMMA0_OVER_ECXI * L)[None]),
+                     "d": (("member", "time"), (0.25 * t)[None])},
+                    coords={"member": [0], "time": t}, attrs={"geometry": "treadmill", "tip_window": 0.5, "W": 300.0})
+    np.testing.assert_allclose(band_energy(ds).values[0], per_length)
+    w = widening(ds)
+    assert float(w["band_early"][0]) == pytest.approx(1.05) and float(w["band_max"][0]) == pytest.approx(1.45)
+    assert float(w["widening_time"][0]) == 650.0 and float(w["widening_d"][0]) == 162.5
+    assert w["widening_time"].attrs["units_scale"] == "tau"
+    assert np.isnan(widening(ds.assign_attrs(geometry="strip"))["widening_time"][0])

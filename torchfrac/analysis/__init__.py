@@ -10,14 +10,16 @@
 - :func:`analyse_run`: the run's Dataset with the variables of both added, ready to be written to NetCDF;
 - :func:`analyse_until`: the same on the run's samples up to a time only (runs of different lengths on one window);
 - :func:`band_profile`, :func:`snapshot_profiles`: the broken band behind the tip (its width, and how far side
-  branches reach off the path) by distance behind the tip, from a phi field or a run's snapshots.
+  branches reach off the path) by distance behind the tip, from a phi field or a run's snapshots;
+- :func:`band_energy`, :func:`widening`: the same from the series (a treadmill window's surface energy per unit
+  crack length), and when it rose.
 """
 
 from torchfrac.analysis.ensemble import ensemble
 from torchfrac.analysis.fracture_energy import fracture_energy, steady_fracture_energy
 from torchfrac.analysis.oscillations import oscillations
 from torchfrac.analysis.regime import REGIMES, analyse_run, analyse_until, regime
-from torchfrac.analysis.wake import band_profile, snapshot_profiles
+from torchfrac.analysis.wake import band_energy, band_profile, snapshot_profiles, widening
 
-__all__ = ["REGIMES", "analyse_run", "analyse_until", "band_profile", "ensemble", "fracture_energy", "oscillations",
-           "regime", "snapshot_profiles", "steady_fracture_energy"]
+__all__ = ["REGIMES", "analyse_run", "analyse_until", "band_energy", "band_profile", "ensemble", "fracture_energy",
+           "oscillations", "regime", "snapshot_profiles", "steady_fracture_energy", "widening"]

@@ -50,13 +50,15 @@ def band_profile(phi: xr.DataArray, tip_x: float, bin_xi: float = 10.0, behind_m
         centres.append((a + b) / 2)
         width.append(float(np.median(length[cols])))
         reach.append(float(span[cols].max()))
+    def xi(long_name: str) -> dict[str, str]:
+        return {"units": "1", "units_scale": "xi", "long_name": f"{long_name}, in units of xi"}
+
     return xr.Dataset(
-        {"band_width": ("behind", np.array(width), {
-            "units": "xi", "long_name": f"broken length of a node column (phi < {threshold:g}), median over the bin"}),
-         "band_span": ("behind", np.array(reach), {
-             "units": "xi", "long_name": "half the y-span of a node column's broken nodes, largest in the bin"})},
-        coords={"behind": ("behind", np.array(centres), {
-            "units": "xi", "long_name": "distance behind the crack tip, bin centre"})},
+        {"band_width": ("behind", np.array(width),
+                        xi(f"broken length of a node column (phi < {threshold:g}), median over the bin")),
+         "band_span": ("behind", np.array(reach),
+                       xi("half the y-span of a node column's broken nodes, largest in the bin"))},
+        coords={"behind": ("behind", np.array(centres), xi("distance behind the crack tip, bin centre"))},
         attrs={"bin_xi": bin_xi, "tip_x": tip_x, "threshold": threshold})
 
 
@@ -80,3 +82,55 @@ def snapshot_profiles(ds: xr.Dataset, member: int = 0, bin_xi: float = 10.0,
     out = [p.reindex(behind=behind) for p in out]
     return xr.concat(out, dim=xr.DataArray(ds["snapshot_time"].values, dims="snapshot_time",
                                            attrs={"units": "tau", "long_name": "simulated time of snapshot"}))
+
+
+WIDENING_RISE = 0.05
+"""Rise of :func:`band_energy` above its early level (Gamma_0 per unit length) that dates the band's widening."""
+
+
+def band_energy(ds: xr.Dataset) -> xr.DataArray:
+    """The window's surface energy per unit length of the crack in it, in Gamma_0 (member, time): in a treadmill
+    the crack fills ``tip_window`` x W of the window, and one band on Delta = 0.21 xi keeps 1.02-1.05 Gamma_0 per
+    unit length, so a rise is the band widening a second time or branching off the path. NaN where the run is not
+    a treadmill (its crack length in the window is not fixed)."""
+    from torchfrac.derived import GAMMA0_OVER_ECXI
+
+    S = ds["surface_energy"]
+    length = float(ds.attrs.get("tip_window", np.nan)) * float(ds.attrs.get("W", np.nan))
+    if ds.attrs.get("geometry") != "treadmill" or not length > 0:
+        length = np.nan
+    out = S / (GAMMA0_OVER_ECXI * length)
+    out.attrs = {"units": "1", "units_scale": "Gamma_0",
+                 "long_name": "surface energy of the window per unit length of the crack in it, in units of Gamma_0"}
+    return out
+
+
+def widening(ds: xr.Dataset, rise: float = WIDENING_RISE) -> xr.Dataset:
+    """Per member: ``band_early`` (the median of :func:`band_energy` over the run's first quarter), ``band_max``,
+    and the first time (tau) and crack length d (xi) at which it exceeds the early level by ``rise``
+    (``widening_time``, ``widening_d``; NaN where it never does)."""
+    e = band_energy(ds).transpose("member", "time").values
+    t = ds["time"].values
+    d = ds["d"].transpose("member", "time").values
+    early, top, when, where = [], [], [], []
+    for k in range(e.shape[0]):
+        ok = np.isfinite(e[k])
+        first = ok & (np.arange(t.size) < max(1, t.size // 4))
+        base = float(np.median(e[k][first])) if first.any() else np.nan
+        above = np.flatnonzero(ok & (e[k] > base + rise))
+        early.append(base)
+        top.append(float(np.nanmax(e[k])) if ok.any() else np.nan)
+        when.append(float(t[above[0]]) if above.size else np.nan)
+        where.append(float(d[k][above[0]]) if above.size else np.nan)
+
+    def var(values: list[float], units: str, scale: str, long_name: str):
+        return ("member", np.array(values), {"units": units, "units_scale": scale, "long_name": long_name})
+
+    return xr.Dataset({
+        "band_early": var(early, "1", "Gamma_0", "band surface energy per unit length over the run's first "
+                          "quarter, in units of Gamma_0"),
+        "band_max": var(top, "1", "Gamma_0", "largest band surface energy per unit length, in units of Gamma_0"),
+        "widening_time": var(when, "1", "tau", f"first time the band's surface energy per unit length exceeds "
+                             f"its early level by {rise:g} Gamma_0, in units of tau"),
+        "widening_d": var(where, "1", "xi", "crack length at widening_time, in units of xi")},
+        coords={"member": ds["member"].values} if "member" in ds.coords else None, attrs={"rise": rise})

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis import fracture_energy, steady_fracture_energy
+from torchfrac.analysis import fracture_energy, steady_fracture_energy, widening
 from torchfrac.output.figures import Member, MissingData, linear_fit, members, wavelength_points
 
 Runs = Mapping[str, Sequence[xr.Dataset]]
@@ -438,9 +438,12 @@ def run_summary(ds: xr.Dataset) -> list[str]:
     """One line per member of a (full-size) run: its regime, v(d) at d = H/2, H, 2H, 4H, ... up to the
     crack length reached, the oscillation's onset_d, v_c, A_sat and lambda_sat, the treadmill's Gamma(v_ss) = G0
     where the crack runs steadily (:func:`torchfrac.analysis.steady_fracture_energy`, with its J-integral G) and
-    the largest |energy_error| (issue 43's list). Units: xi, c_s, Gamma_0."""
+    the largest |energy_error| (issue 43's list), and in a treadmill the band's surface energy per unit length early
+    and at most, and when it rose (torchfrac.analysis.wake.widening: the band widening a second time, side
+    branches). Units: xi, c_s, Gamma_0."""
     ms = members({"run": ds})
     ss = steady_fracture_energy(ds) if "v" in ds and "G0_over_Gamma0" in ds else None
+    wide = widening(ds) if "surface_energy" in ds and ds.attrs.get("geometry") == "treadmill" else None
     H = float(ds.attrs.get("H", float("nan")))
     lines = []
     for m in ms:
@@ -460,8 +463,16 @@ def run_summary(ds: xr.Dataset) -> list[str]:
         err = m.series("energy_error")
         worst = float(np.nanmax(np.abs(err))) if np.isfinite(err).any() else float("nan")
         label = f"G0/Gamma0 {m.G0:g}, ell0/xi {m.ell0:g}"
+        band = ""
+        if wide is not None:
+            early, top, when, where = (float(wide[k].values[m.index]) for k in
+                                       ("band_early", "band_max", "widening_time", "widening_d"))
+            band = "" if not math.isfinite(early) else (
+                f"; band {_num(early)} -> max {_num(top)} Gamma_0 per unit length, "
+                + (f"widening (+{wide.attrs['rise']:g}) from t = {when:.0f} tau (d = {where:.0f} xi)"
+                   if math.isfinite(when) else "no widening"))
         lines.append(
             f"{label}: {m.regime}; v(d) = {vd} (c_s at d in xi); onset_d {_num(m.value('onset_d'))} xi, "
             f"v_c {_num(m.value('v_c'))} c_s, A_sat {_num(m.value('amplitude_sat'))} xi, lambda_sat "
-            f"{_num(m.value('wavelength_sat'))} xi; {gamma}; max |energy_error| {_num(100 * worst, '.2g')} %")
+            f"{_num(m.value('wavelength_sat'))} xi; {gamma}{band}; max |energy_error| {_num(100 * worst, '.2g')} %")
     return lines
