@@ -14,6 +14,8 @@ the tip ``behind = tip_x - x`` (xi); per bin the median broken length and the la
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import xarray as xr
 
@@ -43,7 +45,7 @@ def band_profile(phi: xr.DataArray, tip_x: float, bin_xi: float = 10.0, behind_m
     top = float(behind.max()) if behind_max is None else float(behind_max)
     edges = np.arange(0.0, top + bin_xi, bin_xi)
     centres, width, reach = [], [], []
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in itertools.pairwise(edges):
         cols = (behind >= a) & (behind < b)
         if not cols.any():
             continue
