@@ -72,6 +72,14 @@ def test_wake_script_reads_a_checkpoint_and_a_runs_snapshots(tmp_path, capsys):
     blocks = [b for b in out.split("\n") if "tip at x" in b]
     assert len(blocks) == 3 and blocks[0].split(" t = ")[1] == blocks[2].split(" t = ")[1]  # checkpoint, t = 1, 2
     assert (tmp_path / "wake.png").stat().st_size > 1000
+    # a snapshot stream (run.snapshots.partial.nc: fields and window offset, no series) places its tip from phi
+    with xr.open_dataset(tmp_path / "run.nc") as ds:
+        stream = xr.Dataset({"phi": ds["phi"], "window_offset": ds["snapshot_window_offset"].variable},
+                            coords={"snapshot_time": ds["snapshot_time"], "x": ds["x"], "y": ds["y"]})
+        stream.to_netcdf(tmp_path / "run.snapshots.partial.nc")
+        ((_, t0, tip0, _), *_) = wake.fields(tmp_path / "run.nc", 0)
+    ((_, t1, tip1, _), *_) = wake.fields(tmp_path / "run.snapshots.partial.nc", 0)
+    assert t1 == t0 and abs(tip1 - tip0) <= 2 * float(cfg.grid.dx)
 
 
 def test_widening_dates_the_rise_of_the_bands_surface_energy():
