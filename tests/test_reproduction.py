@@ -530,3 +530,16 @@ def test_slots_run_jobs_side_by_side_in_their_order_and_a_stop_starts_no_further
         stop.received = 15
         rep.run_jobs(jobs, tmp_path, tmp_path, None, stop, slots=2)
     assert log == []
+
+
+def test_run_job_starts_nothing_on_a_nearly_full_disk(tmp_path, monkeypatch):
+    """Below MIN_FREE_GB free in RUNS a job is not started (a checkpoint write that fails for lack of space would
+    lose the run's last stretch), and the reason says how much is free."""
+    rep = load_script("reproduce")
+    monkeypatch.setattr(rep, "overrides", lambda job: TINY)
+    monkeypatch.setattr(rep.shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(100 * 2**30, 99 * 2**30,
+                                                                                        2**30))
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    runs.mkdir()
+    what = rep.run_job(rep.Job("griffith", 0, (), "base"), runs, archive, None)
+    assert what.startswith("not started (disk: 1.0 GB free in") and not (runs / "griffith").exists()

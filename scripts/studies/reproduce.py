@@ -328,6 +328,11 @@ class Stop(StopOnSignals):
                 proc.send_signal(signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
 
 
+MIN_FREE_GB = 5.0
+"""Free space (GiB) in RUNS below which no job starts: a full-size job's checkpoints (26-74 MB, written beside the
+old one) and its snapshots (7-33 MB each, uncompressed in the stream) need room, and a write that fails for lack
+of it stops the run without its last checkpoint."""
+
 SNAPSHOT_FILES = ("run.nc", "run.snapshots.partial.nc")
 """A run segment's files that hold its field snapshots: run.nc once it stopped, else the crash-safe stream."""
 
@@ -368,6 +373,9 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         return "not started (deadline)"
     if stop.received:
         return f"not started ({stop.name})"
+    free = shutil.disk_usage(runs if runs.exists() else runs.parent).free / 2**30
+    if free < MIN_FREE_GB:
+        return f"not started (disk: {free:.1f} GB free in {runs}, a job needs {MIN_FREE_GB:g})"
     resume, wall_before = None, 0.0
     part = d.with_name(d.name + ".part")
     store = d.with_name(d.name + ".snapshots")
