@@ -346,6 +346,11 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
             {"t_kick": 1526.0, "d_kick": 370.5, "offset": 0.204, "kick_window": 0.157, "initial": 0.0052,
              "final": 0.0031, "windows": 5, "drop": 30.4, "rate": -6e-4, "rate_err": 9.5e-3, "verdict": "decays",
              "regime": "straight", "v_end": 0.93}]}))
+    check = archive / "figS2" / "checks" / "job0-dt4-from-t4000"  # a check from a checkpoint, kept by hand
+    check.mkdir(parents=True)
+    (check / "reproduce.json").write_text(json.dumps({
+        "command": "python -m torchfrac experiment=figS2 time.dt=0.00125", "what": "dt/4 from t = 4000 tau",
+        "result": "tip_y within 0.0084 xi of the base run", "wall_s": 2785, "machine": "test CPU, 2 cores"}))
     r = rep.main(["--report", "--claims", "lambda_H", "--checks", "--runs", str(runs), "--archive", str(archive),
                   "--doc", str(doc)])
     assert r == 0
@@ -361,6 +366,8 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     assert ("  - Kink study `figS2/kink/job0/sponge`: the path kicked 0.5 xi sideways at t = 1526 tau (d = 370 xi), "
             "sponges on, run on 600 tau: it settled 0.2 xi off its line") in text
     assert "(drop 30.4x; rate -0.0006 +- 0.0095 1/xi): **decays**; straight at 0.930 c_s" in text
+    assert ("  - Check `figS2/checks/job0-dt4-from-t4000`: dt/4 from t = 4000 tau: tip_y within 0.0084 xi of the "
+            "base run (`python -m torchfrac experiment=figS2 time.dt=0.00125`; 2785 s wall on test CPU, 2 cores)") in text
     # completed: the complete run replaces the partial archive, and the job is done
     _campaign_run(src, T_END, None, "completed")
     assert rep.archive_job(job, runs, archive) == "complete"

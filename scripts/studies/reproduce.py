@@ -658,7 +658,20 @@ def run_lines(claim: Claim, side: Side, archive: Path, label: str = "Run") -> li
                      + "".join(f"; {e}" for e in extra))
         lines += [f"  - {m}" for m in summary]
         if not side.small:
-            lines += [f"  - {text}" for text in kink_lines(job, archive)]
+            lines += [f"  - {text}" for text in kink_lines(job, archive) + check_lines(job, archive)]
+    return lines
+
+
+def check_lines(job: Job, archive: Path) -> list[str]:
+    """The checks run from one of the job's checkpoints, kept by hand in ARCHIVE/PRESET/checks/JOB-LABEL/
+    (series.nc and a reproduce.json with ``what``, ``result``, ``command``, ``wall_s``, ``machine``), one line
+    each."""
+    lines = []
+    for f in sorted((archive / job.preset / "checks").glob(f"{job.name}-*/reproduce.json")):
+        info = json.loads(f.read_text())
+        lines.append(f"Check `{f.parent.relative_to(archive).as_posix()}`: {info.get('what', '?')}: "
+                     f"{info.get('result', '?')} (`{info.get('command', '?')}`; "
+                     f"{float(info.get('wall_s') or 'nan'):.0f} s wall on {info.get('machine', '?')})")
     return lines
 
 
