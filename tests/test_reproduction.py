@@ -550,3 +550,18 @@ def test_run_job_starts_nothing_on_a_nearly_full_disk(tmp_path, monkeypatch):
     runs.mkdir()
     what = rep.run_job(rep.Job("griffith", 0, (), "base"), runs, archive, None)
     assert what.startswith("not started (disk: 1.0 GB free in") and not (runs / "griffith").exists()
+
+
+def test_energy_drift_is_the_identitys_change_per_unit_advance_against_G0():
+    """A run whose energy identity loses 0.02 G0 per unit crack advance (with energy entering the treadmill and
+    ramp work that the identity books) reads -2 %; a crack that did not move reads NaN."""
+    from torchfrac.output.reproduction import energy_drift
+
+    d = np.linspace(0.0, 500.0, 51)
+    G0 = 1.8
+    treadmill = 3.0 * d
+    ramp = np.full_like(d, 10.0)
+    total = 800.0 + ramp + treadmill - 0.02 * G0 * GAMMA0_OVER_ECXI * d
+    total[-1] = np.nan  # the last sample lost: the last finite one counts
+    assert energy_drift(total, ramp, treadmill, d, G0) == pytest.approx(-0.02)
+    assert math.isnan(energy_drift(total, ramp, treadmill, np.zeros_like(d), G0))

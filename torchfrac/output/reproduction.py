@@ -30,6 +30,7 @@ import numpy as np
 import xarray as xr
 
 from torchfrac.analysis import fracture_energy, steady_fracture_energy, widening
+from torchfrac.derived import GAMMA0_OVER_ECXI, energy_balance
 from torchfrac.output.figures import Member, MissingData, linear_fit, members, wavelength_points
 
 Runs = Mapping[str, Sequence[xr.Dataset]]
@@ -462,6 +463,8 @@ def run_summary(ds: xr.Dataset) -> list[str]:
             gamma = "Gamma(v): no speed series"
         err = m.series("energy_error")
         worst = float(np.nanmax(np.abs(err))) if np.isfinite(err).any() else float("nan")
+        drift = energy_drift(m.series("total_energy"), m.series("ramp_work"), m.series("treadmill_energy"), dd,
+                             m.G0) if {"total_energy", "ramp_work", "treadmill_energy"} <= set(ds) else float("nan")
         label = f"G0/Gamma0 {m.G0:g}, ell0/xi {m.ell0:g}"
         band = ""
         if wide is not None:
@@ -474,5 +477,20 @@ def run_summary(ds: xr.Dataset) -> list[str]:
         lines.append(
             f"{label}: {m.regime}; v(d) = {vd} (c_s at d in xi); onset_d {_num(m.value('onset_d'))} xi, "
             f"v_c {_num(m.value('v_c'))} c_s, A_sat {_num(m.value('amplitude_sat'))} xi, lambda_sat "
-            f"{_num(m.value('wavelength_sat'))} xi; {gamma}{band}; max |energy_error| {_num(100 * worst, '.2g')} %")
+            f"{_num(m.value('wavelength_sat'))} xi; {gamma}{band}; max |energy_error| {_num(100 * worst, '.2g')} %"
+            + (f" (the identity drifts {_num(100 * drift, '.2g')} % of G0 per unit crack advance)"
+               if math.isfinite(drift) else ""))
     return lines
+
+
+def energy_drift(total: np.ndarray, ramp_work: np.ndarray, treadmill_energy: np.ndarray, d: np.ndarray,
+                 G0: float) -> float:
+    """The energy identity's change from the first sample to the last finite one per unit crack advance, as a
+    fraction of the energy G0 flowing to the tip per unit advance: a run-length-free measure of the scheme's
+    energy error (energy_error is relative to the window's initial energy, so it grows with the run). NaN where
+    the crack did not advance."""
+    E = energy_balance(total, ramp_work, treadmill_energy)
+    ok = np.flatnonzero(np.isfinite(E) & np.isfinite(d))
+    if ok.size < 2 or not d[ok[-1]] - d[ok[0]] > 0 or not G0 > 0:
+        return float("nan")
+    return float((E[ok[-1]] - E[ok[0]]) / (d[ok[-1]] - d[ok[0]]) / (G0 * GAMMA0_OVER_ECXI))
