@@ -72,6 +72,12 @@ def test_wake_script_reads_a_checkpoint_and_a_runs_snapshots(tmp_path, capsys):
     blocks = [b for b in out.split("\n") if "tip at x" in b]
     assert len(blocks) == 3 and blocks[0].split(" t = ")[1] == blocks[2].split(" t = ")[1]  # checkpoint, t = 1, 2
     assert (tmp_path / "wake.png").stat().st_size > 1000
+    assert wake.main([str(tmp_path / "run.nc"), "--times", "2"]) == 0
+    times = [b.split(" t = ")[1].split(" tau")[0] for b in capsys.readouterr().out.split("\n") if "tip at x" in b]
+    assert times == ["2"], times
+    assert wake.main([str(tmp_path / "run.nc"), "--times", "0.9", "7"]) == 0  # the nearest field to each
+    times = [b.split(" t = ")[1].split(" tau")[0] for b in capsys.readouterr().out.split("\n") if "tip at x" in b]
+    assert times == ["1", "2"], times
     # a snapshot stream (run.snapshots.partial.nc: fields and window offset, no series) places its tip from phi
     with xr.open_dataset(tmp_path / "run.nc") as ds:
         stream = xr.Dataset({"phi": ds["phi"], "window_offset": ds["snapshot_window_offset"].variable},

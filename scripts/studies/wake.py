@@ -3,6 +3,7 @@ distance behind the tip (torchfrac.analysis.wake), and a picture of phi around t
 
     python scripts/studies/wake.py ~/torchfrac-runs/figS2/base/job0.t4000 ~/torchfrac-runs/figS2/base/job0
     python scripts/studies/wake.py RUN/run.nc RUNS/JOB.snapshots/segment00.nc --member 0 --png wake.png
+    python scripts/studies/wake.py RUNS/JOB/run.nc --times 2000 2200 2300 --png split.png
 
 Each source is a checkpoint (a checkpoint.pt or the run directory holding one: its phi at its time) or a run.nc
 with field snapshots (each snapshot). Prints, per source and time, band_width (the median broken length of a
@@ -77,8 +78,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bin", type=float, default=10.0, help="bin width behind the tip (xi)")
     ap.add_argument("--behind", type=float, default=150.0, help="how far behind the tip to read and draw (xi)")
     ap.add_argument("--png", type=Path, help="draw phi around the path of each field")
+    ap.add_argument("--times", type=float, nargs="+", help="only the field nearest each of these times (tau)")
     a = ap.parse_args(argv)
     found = [f for s in a.sources for f in fields(s.expanduser(), a.member)]
+    if a.times:
+        if not found:
+            raise SystemExit("wake: no field in the sources")
+        keep = sorted({min(range(len(found)), key=lambda i, t=t: abs(found[i][1] - t)) for t in a.times})
+        found = [found[i] for i in keep]
     for label, t, tip, phi in found:
         prof = band_profile(phi, tip, a.bin, a.behind)
         print(f"{label} t = {t:.0f} tau, tip at x = {tip:.1f} xi: behind (xi) / band_width (xi) / band_span (xi)")
