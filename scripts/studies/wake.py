@@ -99,7 +99,11 @@ def main(argv: list[str] | None = None) -> int:
 
         fig, axes = plt.subplots(len(found), 1, figsize=(12, 1.9 * len(found) + 0.5), squeeze=False)
         for ax, (label, t, tip, phi) in zip(axes[:, 0], found):
-            near = phi.sel(x=slice(tip - a.behind, tip + 20.0), y=slice(-16.0, 16.0))
+            near = phi.sel(x=slice(tip - a.behind, tip + 20.0))
+            head = near.sel(x=slice(tip - 2.0, tip + 0.5))
+            rows = head["y"].values[(head.values < 0.5).any(axis=1)]
+            yc = float(np.median(rows)) if rows.size else 0.0  # centred on the tip (a branch may run far off y = 0)
+            near = near.sel(y=slice(yc - 16.0, yc + 16.0))
             ax.imshow(near.values, origin="lower", cmap="gray", vmin=0, vmax=1, aspect="equal",
                       extent=(float(near.x[0]) - tip, float(near.x[-1]) - tip, float(near.y[0]), float(near.y[-1])))
             ax.set_title(f"{label}: phi at t = {t:.0f} tau", fontsize=9)
