@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -565,3 +566,26 @@ def test_energy_drift_is_the_identitys_change_per_unit_advance_against_G0():
     total[-1] = np.nan  # the last sample lost: the last finite one counts
     assert energy_drift(total, ramp, treadmill, d, G0) == pytest.approx(-0.02)
     assert math.isnan(energy_drift(total, ramp, treadmill, np.zeros_like(d), G0))
+
+
+def test_the_deadline_sends_one_sigterm_and_waits_for_the_run_to_stop(tmp_path, monkeypatch):
+    """At the deadline run_job sends SIGTERM once and waits: a run that takes seconds to checkpoint and write
+    run.nc must not get a second SIGTERM (torchfrac's "stop at once", which skips both)."""
+    rep = load_script("reproduce")
+    count = tmp_path / "sigterms"
+    child = ("import signal, sys, time\n"
+             "n = 0\n"
+             "def on(sig, frame):\n"
+             "    global n\n"
+             "    n += 1\n"
+             "signal.signal(signal.SIGTERM, on)\n"
+             "t0 = time.time()\n"
+             "while not n and time.time() - t0 < 30: time.sleep(0.05)\n"
+             "time.sleep(3.5)\n"
+             f"open({str(count)!r}, 'w').write(str(n))\n"
+             "sys.exit(143)\n")
+    monkeypatch.setattr(rep, "command", lambda job, runs, resume=None, threads=None: [sys.executable, "-c", child])
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    what = rep.run_job(rep.Job("griffith", 0, (), "base"), runs, archive, time.time() + 1.0)
+    assert what.startswith("exit 143"), what
+    assert count.read_text() == "1"

@@ -408,6 +408,7 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     with open(d / "reproduce.log", "w") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
         stop.procs.add(proc)
+        signalled = False
         while True:
             wait = archive_every if stop_at is None else min(archive_every, max(1.0, stop_at - time.time()))
             try:
@@ -415,7 +416,11 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
                 break
             except subprocess.TimeoutExpired:
                 if stop_at is not None and time.time() >= stop_at:
-                    proc.send_signal(signal.SIGTERM)
+                    # once: the run checkpoints and writes run.nc (seconds with snapshots), and a second SIGTERM
+                    # tells it to stop at once, without them
+                    if not signalled:
+                        proc.send_signal(signal.SIGTERM)
+                        signalled = True
                     continue
                 note(None)
                 archive_job(job, runs, archive)
