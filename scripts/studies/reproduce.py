@@ -416,8 +416,8 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
                 break
             except subprocess.TimeoutExpired:
                 if stop_at is not None and time.time() >= stop_at:
-                    # once: the run checkpoints and writes run.nc (seconds with snapshots), and a second SIGTERM
-                    # tells it to stop at once, without them
+                    # once: the run stops at the end of its output interval (5-20 s at full size) with its
+                    # checkpoint and run.nc, and a second SIGTERM tells it to stop at once, without them
                     if not signalled:
                         proc.send_signal(signal.SIGTERM)
                         signalled = True
