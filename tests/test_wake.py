@@ -38,13 +38,13 @@ def test_snapshot_profiles_place_each_snapshot_in_the_material_frame():
     """Two snapshots of a treadmill run: the window moved 10 xi between them, the tip with it (tip_x in the
     material frame from the series); the branch, fixed in the material, is found at its distance behind the tip."""
     a, b = _field(tip=50.0, branch_at=21.0), _field(tip=50.0, branch_at=11.0, offset=10.0)
-    phi = np.stack([a.values, b.values])[:, None]
+    phi = np.stack([a.values, b.values])[:, None]  # on the window's nodes: b's x less its offset
     x = a["x"].values
     ds = xr.Dataset(
         {"phi": (("snapshot_time", "member", "y", "x"), phi),
          "tip_x": (("time", "member"), np.array([[50.0], [55.0], [60.0]]))},
         coords={"time": [0.0, 5.0, 10.0], "snapshot_time": [0.0, 10.0], "y": a["y"].values, "x": x,
-                "x_material": (("snapshot_time", "member", "x"), np.stack([x, x + 10.0])[:, None])})
+                "snapshot_window_offset": (("snapshot_time", "member"), [[0.0], [10.0]])})
     prof = snapshot_profiles(ds, bin_xi=10.0)
     assert prof.sizes == {"snapshot_time": 2, "behind": 5}
     np.testing.assert_allclose(prof["band_span"].sel(snapshot_time=0.0).values, [0.5, 0.5, 3.3, 0.5, 0.5])

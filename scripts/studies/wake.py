@@ -21,7 +21,7 @@ import numpy as np
 import xarray as xr
 from omegaconf import OmegaConf
 
-from torchfrac.analysis.wake import band_profile
+from torchfrac.analysis.wake import band_profile, snapshot_fields
 from torchfrac.checkpoint import load_checkpoint
 
 
@@ -39,33 +39,14 @@ def checkpoint_field(path: Path, member: int) -> tuple[float, float, xr.DataArra
     return float(ck["t"]), tip, xr.DataArray(phi, dims=("y", "x"), coords={"y": y, "x": x})
 
 
-def tip_of(ds: xr.Dataset, member: int, t: float, phi: xr.DataArray) -> float:
-    """The tip's x (xi, material frame) at time ``t``: from the run's series where the file has them, else (a
-    snapshot stream, run.snapshots.partial.nc) the most advanced broken node's x."""
-    if "tip_x" in ds and "time" in ds.dims:
-        tip = ds["tip_x"].isel(member=member).values
-        ok = np.isfinite(tip)
-        if ok.any():
-            return float(np.interp(t, ds["time"].values[ok], tip[ok]))
-    broken = (phi.values < 0.5).any(axis=0)
-    return float(phi["x"].values[broken].max()) if broken.any() else float("nan")
-
-
 def fields(source: Path, member: int) -> list[tuple[str, float, float, xr.DataArray]]:
     """(label, t, tip_x, phi) of each field in a source (checkpoint, run directory or run.nc with snapshots)."""
     if source.suffix == ".nc":
         with xr.open_dataset(source) as ds:
-            if "phi" not in ds:
-                raise SystemExit(f"wake: {source} has no field snapshots")
-            out = []
-            for k, ts in enumerate(ds["snapshot_time"].values):
-                snap = ds["phi"].isel(snapshot_time=k, member=member).load()
-                offset = next((ds[n].values[k, member] for n in ("snapshot_window_offset", "window_offset")
-                               if n in ds and ds[n].dims == ("snapshot_time", "member")), 0.0)
-                xm = snap["x"].values + float(offset)  # the material frame (a stream has no x_material)
-                field = snap.assign_coords(x=("x", xm))
-                out.append((f"{source.name}", float(ts), tip_of(ds, member, float(ts), field), field))
-            return out
+            try:
+                return [(source.name, t, tip, phi) for t, tip, phi in snapshot_fields(ds, member)]
+            except ValueError as e:
+                raise SystemExit(f"wake: {source}: {e}") from None
     ck = source / "checkpoint.pt" if source.is_dir() else source
     t, tip, phi = checkpoint_field(ck, member)
     return [(str(ck.parent.name), t, tip, phi)]

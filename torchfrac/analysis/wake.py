@@ -19,6 +19,8 @@ import itertools
 import numpy as np
 import xarray as xr
 
+from torchfrac.derived import GAMMA0_OVER_ECXI
+
 BROKEN = 0.5
 """phi below which a node counts as broken (the tip and branch diagnostics' level)."""
 
@@ -64,26 +66,44 @@ def band_profile(phi: xr.DataArray, tip_x: float, bin_xi: float = 10.0, behind_m
         attrs={"bin_xi": bin_xi, "tip_x": tip_x, "threshold": threshold})
 
 
-def snapshot_profiles(ds: xr.Dataset, member: int = 0, bin_xi: float = 10.0,
-                      behind_max: float | None = None) -> xr.Dataset:
-    """:func:`band_profile` of every field snapshot of a run.nc for one member, its tip at each snapshot's time
-    read from the series (tip_x, material frame) and the snapshot's nodes placed in the material frame
-    (``x_material``). Returns ``band_width``, ``band_span`` on (``snapshot_time``, ``behind``)."""
+def tip_at(ds: xr.Dataset, member: int, t: float, phi: xr.DataArray) -> float:
+    """The tip's x (xi, material frame) at time ``t``: from the run's series (tip_x) where the file has them, else
+    (a snapshot stream, run.snapshots.partial.nc, holds no series) the most advanced broken node of ``phi``."""
+    if "tip_x" in ds and "time" in ds.dims:
+        tip = ds["tip_x"].isel(member=member).values
+        ok = np.isfinite(tip)
+        if ok.any():
+            return float(np.interp(t, ds["time"].values[ok], tip[ok]))
+    broken = (phi.values < BROKEN).any(axis=phi.dims.index("y"))
+    return float(phi["x"].values[broken].max()) if broken.any() else float("nan")
+
+
+def snapshot_fields(ds: xr.Dataset, member: int = 0) -> list[tuple[float, float, xr.DataArray]]:
+    """``(t, tip_x, phi)`` of every field snapshot of one member (a run.nc or a snapshot stream): t in tau, the
+    tip's x and phi's x coordinate in the material frame (xi; the window offset added: ``snapshot_window_offset``
+    of a run.nc, ``window_offset`` of a stream)."""
     if "phi" not in ds or "snapshot_time" not in ds.dims:
-        raise ValueError("snapshot_profiles: the dataset has no field snapshots (output.snapshot_interval)")
-    t = ds["time"].values
-    tip = ds["tip_x"].isel(member=member).values
-    ok = np.isfinite(tip)
+        raise ValueError("the dataset has no field snapshots (output.snapshot_interval)")
+    offset = next((ds[n] for n in ("snapshot_window_offset", "window_offset")
+                   if n in ds and ds[n].dims == ("snapshot_time", "member")), None)
     out = []
     for k, ts in enumerate(ds["snapshot_time"].values):
-        snap = ds["phi"].isel(snapshot_time=k, member=member)
-        xm = ds["x_material"].isel(snapshot_time=k, member=member).values if "x_material" in ds else snap["x"].values
-        field = snap.assign_coords(x=("x", xm))
-        out.append(band_profile(field, float(np.interp(ts, t[ok], tip[ok])), bin_xi, behind_max))
+        snap = ds["phi"].isel(snapshot_time=k, member=member).load()
+        shift = 0.0 if offset is None else float(offset.values[k, member])
+        field = snap.assign_coords(x=("x", snap["x"].values + shift))
+        out.append((float(ts), tip_at(ds, member, float(ts), field), field))
+    return out
+
+
+def snapshot_profiles(ds: xr.Dataset, member: int = 0, bin_xi: float = 10.0,
+                      behind_max: float | None = None) -> xr.Dataset:
+    """:func:`band_profile` of every field snapshot of one member (:func:`snapshot_fields`). Returns
+    ``band_width``, ``band_span`` on (``snapshot_time``, ``behind``)."""
+    out = [band_profile(phi, tip, bin_xi, behind_max) for _, tip, phi in snapshot_fields(ds, member)]
     behind = max((p["behind"].values for p in out), key=len)
     out = [p.reindex(behind=behind) for p in out]
-    return xr.concat(out, dim=xr.DataArray(ds["snapshot_time"].values, dims="snapshot_time",
-                                           attrs={"units": "tau", "long_name": "simulated time of snapshot"}))
+    return xr.concat(out, dim=xr.DataArray(ds["snapshot_time"].values, dims="snapshot_time", attrs={
+        "units": "1", "units_scale": "tau", "long_name": "simulated time of snapshot, in units of tau"}))
 
 
 WIDENING_RISE = 0.05
@@ -95,8 +115,6 @@ def band_energy(ds: xr.Dataset) -> xr.DataArray:
     the crack fills ``tip_window`` x W of the window, and one band on Delta = 0.21 xi keeps 1.02-1.05 Gamma_0 per
     unit length, so a rise is the band widening a second time or branching off the path. NaN where the run is not
     a treadmill (its crack length in the window is not fixed)."""
-    from torchfrac.derived import GAMMA0_OVER_ECXI
-
     S = ds["surface_energy"]
     length = float(ds.attrs.get("tip_window", np.nan)) * float(ds.attrs.get("W", np.nan))
     if ds.attrs.get("geometry") != "treadmill" or not length > 0:
@@ -125,14 +143,14 @@ def widening(ds: xr.Dataset, rise: float = WIDENING_RISE) -> xr.Dataset:
         when.append(float(t[above[0]]) if above.size else np.nan)
         where.append(float(d[k][above[0]]) if above.size else np.nan)
 
-    def var(values: list[float], units: str, scale: str, long_name: str):
-        return ("member", np.array(values), {"units": units, "units_scale": scale, "long_name": long_name})
+    def var(values: list[float], scale: str, long_name: str):
+        return ("member", np.array(values), {"units": "1", "units_scale": scale,
+                                             "long_name": f"{long_name}, in units of {scale}"})
 
     return xr.Dataset({
-        "band_early": var(early, "1", "Gamma_0", "band surface energy per unit length over the run's first "
-                          "quarter, in units of Gamma_0"),
-        "band_max": var(top, "1", "Gamma_0", "largest band surface energy per unit length, in units of Gamma_0"),
-        "widening_time": var(when, "1", "tau", f"first time the band's surface energy per unit length exceeds "
-                             f"its early level by {rise:g} Gamma_0, in units of tau"),
-        "widening_d": var(where, "1", "xi", "crack length at widening_time, in units of xi")},
+        "band_early": var(early, "Gamma_0", "band surface energy per unit length over the run's first quarter"),
+        "band_max": var(top, "Gamma_0", "largest band surface energy per unit length"),
+        "widening_time": var(when, "tau", "first time the band's surface energy per unit length exceeds its "
+                             f"early level by {rise:g} Gamma_0"),
+        "widening_d": var(where, "xi", "crack length at widening_time")},
         coords={"member": ds["member"].values} if "member" in ds.coords else None, attrs={"rise": rise})
