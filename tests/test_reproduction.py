@@ -312,6 +312,20 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     assert abs(w150.geometry.W - 150.0) <= w150.grid.dx / 2 and w150.geometry.H == 106.05 and w150.time.dt == 0.005
     assert round(w150.geometry.W / w150.grid.dx, 6) == round(w150.geometry.W / w150.grid.dx)
     assert compose(["experiment=fig3a", *rep.overrides(jobs[1])]).load.G0_over_Gamma0 == 2.6
+    run3 = compose(["experiment=figS2", *rep.overrides(jobs[2])])
+    assert run3.geometry.H == 211.89 and run3.time.t_end == rep.FIGS2_H212_T_END > 6000.0
+    assert rep.job_t_end(jobs[2]) == rep.FIGS2_H212_T_END and rep.job_t_end(jobs[0]) == 6000.0
+
+
+def test_the_full_side_keeps_one_job_per_archived_directory(tmp_path):
+    """figS2's job 1 runs to its own end in the campaign; its archive is the campaign's job, not a second job of
+    the preset's sweep at the preset's end."""
+    rep = load_script("reproduce")
+    _campaign_run(tmp_path / "figS2" / "base" / "job1", 6000.0, None, "completed")
+    (tmp_path / "figS2" / "base" / "job1" / "run.nc").rename(tmp_path / "figS2" / "base" / "job1" / "series.nc")
+    side = rep.full_side([c for c in rep.paper_claims() if "figS2" in c.full], tmp_path)
+    named = [j for j in side.jobs if j.directory(tmp_path) == tmp_path / "figS2" / "base" / "job1"]
+    assert named == [rep.campaign()[2]] and named[0].t_end == rep.FIGS2_H212_T_END
 
 
 def test_runs_default_outside_the_checkout(monkeypatch, tmp_path):

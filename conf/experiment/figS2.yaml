@@ -18,6 +18,8 @@ material:
 time:
   # 6000, not 4000: at H = 106.05 xi the path starts to oscillate only at t ~ 3800 tau (d ~ 950 xi = 9 H;
   # docs/reproducing.md), so a run to 4000 ends at the onset
+  # the band's widening before it comes at d ~ 6 H, so the larger strips need longer: the full-size campaign
+  # runs H = 211.89 xi to 10000 (FIGS2_H212_T_END in scripts/studies/reproduce.py)
   t_end: 6000.0
 output:
   interval: 2.0

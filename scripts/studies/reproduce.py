@@ -113,6 +113,9 @@ class Job:
     snapshots: float | None = field(default=None, compare=False)
     """tau between field snapshots (``output.snapshot_interval``, free to change on resume; campaign jobs:
     :data:`CAMPAIGN_SNAPSHOTS`), each run segment's kept in ``JOB.snapshots/`` when the next resume starts."""
+    t_end: float | None = None
+    """tau the job runs to where that is not its preset's ``time.t_end`` (a longer end resumes a complete run
+    from its final checkpoint)."""
 
     @property
     def name(self) -> str:
@@ -122,14 +125,19 @@ class Job:
         return runs / self.preset / self.variant / self.name
 
 
+FIGS2_H212_T_END = 10000.0
+"""tau figS2's H = 211.89 xi strip (run 3) runs to, past the preset's 6000: at H = 106.05 xi the band widened at
+d ~ 6 H and the path oscillated from d ~ 10 H; run 3's band widened at 5.9 H (t ~ 5100), so an onset at ~10 H
+(d ~ 2100 xi) comes at t ~ 8600, and 10000 leaves ~350 xi of path after it, as run 1 had 460 xi for A and lambda."""
+
 CAMPAIGN_SNAPSHOTS = 100.0
 """tau between the campaign jobs' field snapshots (phi, strain energy, u): the path's history in the material
 (where the band widens, when side branches form) that the series cannot give; 7-17 MB each at 0.7-2 M nodes."""
 
 
-def _sweep_job(preset: str, index: int, variant: str = "base") -> Job:
-    """A campaign job: the preset's sweep job ``index``."""
-    return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS)
+def _sweep_job(preset: str, index: int, variant: str = "base", t_end: float | None = None) -> Job:
+    """A campaign job: the preset's sweep job ``index`` (to ``t_end`` tau where given)."""
+    return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS, t_end=t_end)
 
 
 def _member_job(preset: str, key: str, value: float, variant: str = "base") -> Job:
@@ -141,14 +149,14 @@ def _member_job(preset: str, key: str, value: float, variant: str = "base") -> J
 @functools.cache
 def campaign() -> tuple[Job, ...]:
     """The full-size campaign of issue 43, in its order (the issue's numbers): figS2 at H = 106.05 xi (1); fig3a's
-    G0/Gamma0 = 2.6 member (2); figS2 at H = 211.89 xi (3); fig4a's ell0/xi = 0.15 member (4); run 1 at dt/2
+    G0/Gamma0 = 2.6 member (2); figS2 at H = 211.89 xi (3), to :data:`FIGS2_H212_T_END`; fig4a's ell0/xi = 0.15 member (4); run 1 at dt/2
     without the breaking-rate limit, then on Delta = 0.15 xi (5), ahead of fig4a's other members because run 1 is
     the one full-size crack that oscillates and its onset counts only once checked; fig4a's ell0/xi = 2.9 member
     (4); run 1 in a W = 150 xi window (the issue's cost halving, used only where it agrees with the paper's W);
     fig4a's other members (4); fig3a's other loads, fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the
     centred crack's Gamma(v)). Batch presets run one member per job."""
     G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
-    return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1),
+    return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1, t_end=FIGS2_H212_T_END),
             _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "fine"),
             _member_job("fig4a", ell, 2.9), _sweep_job("figS2", 0, "w150"),
             *(_member_job("fig4a", ell, e) for e in (0.29, 0.58, 1.45)),
@@ -177,12 +185,14 @@ def job_config(job: Job):
 
 @functools.cache
 def overrides(job: Job) -> tuple[str, ...]:
-    """The job's overrides and its variant's, the variant winning where both set a key."""
+    """The job's overrides and its variant's, the variant winning where both set a key, and its ``t_end``."""
     cfg = job_config(job)
     extra = VARIANTS[job.variant].overrides(float(cfg.geometry.H), float(cfg.geometry.W), float(cfg.grid.dx),
                                             float(cfg.time.dt))
     merged = {o.split("=", 1)[0]: o for o in job.job}
     merged.update({o.split("=", 1)[0]: o for o in extra})
+    if job.t_end is not None:
+        merged["time.t_end"] = f"time.t_end={job.t_end:g}"
     return tuple(merged.values())
 
 
@@ -792,7 +802,8 @@ def full_side(claims: Sequence[Claim], archive: Path) -> Side:
         for i, job in enumerate(sweep_jobs(p)):
             for v in VARIANTS:
                 j = Job(p, i, tuple(job), v)
-                if j not in jobs and VARIANTS[v].applies(p) and record(j, archive) is not None:
+                if (all(k.directory(archive) != j.directory(archive) for k in jobs) and VARIANTS[v].applies(p)
+                        and record(j, archive) is not None):
                     jobs.append(j)
                     variants += [v] if v not in variants else []
     return Side(False, tuple(jobs), tuple(variants))
