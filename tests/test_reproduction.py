@@ -567,6 +567,28 @@ def test_run_job_starts_nothing_on_a_nearly_full_disk(tmp_path, monkeypatch):
     assert what.startswith("not started (disk: 1.0 GB free in") and not (runs / "griffith").exists()
 
 
+def test_a_check_is_compared_with_its_base_run_over_the_span_both_reached(osc):
+    """against_base: a partial check that stops before the base run's onset is judged on the base run cut to the
+    same span (no onset in either), not against the base run's end; where its path leaves the base's, it says
+    when."""
+    from torchfrac.output.reproduction import against_base
+
+    osc = osc.isel(member=[0])
+    t = osc["time"].values
+    onset_t = float(np.interp(float(osc["onset_d"].values[0]), osc["d"].values[0], t))
+    assert 0.2 * t[-1] < onset_t < t[-1]
+    (whole,) = against_base(osc, osc)
+    assert "the paths never part" in whole and f"onset_d {float(osc['onset_d'].values[0]):.0f} xi" in whole
+    early = osc.isel(time=t <= 0.5 * onset_t)
+    (line,) = against_base(early, osc)
+    assert f"t = 0-{t[t <= 0.5 * onset_t][-1]:.0f} tau" in line and "no onset in either" in line
+    moved_path = osc.copy(deep=True)
+    k = np.flatnonzero(t >= onset_t)[0]
+    moved_path["tip_y"].values[0, k:] += 0.3
+    (line,) = against_base(moved_path, osc)
+    assert f"until the paths part (by 0.1 xi) at t = {t[k]:.0f} tau" in line
+
+
 def test_energy_drift_is_the_identitys_change_per_unit_advance_against_G0():
     """A run whose energy identity loses 0.02 G0 per unit crack advance (with energy entering the treadmill and
     ramp work that the identity books) reads -2 %; a crack that did not move reads NaN."""

@@ -52,6 +52,7 @@ presets' node-steps and their cost at the cell-update rate the small runs measur
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import fcntl
 import functools
 import json
@@ -79,7 +80,16 @@ from torchfrac.interrupt import StopOnSignals
 from torchfrac.output.collect import open_run, without_snapshots
 from torchfrac.output.figures import DPI, FIGURES, MissingData, prepare
 from torchfrac.output.netcdf import write_netcdf
-from torchfrac.output.reproduction import VARIANTS, Claim, Measurement, measure, moved, paper_claims, run_summary
+from torchfrac.output.reproduction import (
+    VARIANTS,
+    Claim,
+    Measurement,
+    against_base,
+    measure,
+    moved,
+    paper_claims,
+    run_summary,
+)
 from torchfrac.progress import cpu_model
 
 STRAIN_LOADS = (("fig3a", 2.6, 3.62), ("fig3b", 3.0, 8.90))
@@ -672,13 +682,25 @@ def run_lines(claim: Claim, side: Side, archive: Path, label: str = "Run") -> li
                      + (f", finished {info['finished'][:10]}" if info.get("finished") and is_complete(info) else "")
                      + "".join(f"; {e}" for e in extra))
         lines += [f"  - {m}" for m in summary]
-        if not side.small:
+        if not side.small and job.variant == "base":
             lines += [f"  - {text}" for text in kink_lines(job, archive) + check_lines(job, archive)]
+        elif not side.small:
+            lines += [f"  - {text}" for text in base_lines(job, path, archive)]
     return lines
 
 
+def base_lines(job: Job, path: Path, archive: Path) -> list[str]:
+    """A full-size numerics check's run (series ``path``) against its base run where that is archived, over the
+    span both reached (:func:`torchfrac.output.reproduction.against_base`)."""
+    base = record(dataclasses.replace(job, variant="base"), archive)
+    if base is None:
+        return []
+    with open_run(path, load=True) as ds, open_run(base[0], load=True) as b:
+        return against_base(ds, b)
+
+
 def check_lines(job: Job, archive: Path) -> list[str]:
-    """The checks run from one of the job's checkpoints, kept by hand in ARCHIVE/PRESET/checks/JOB-LABEL/
+    """The checks run from one of the (base) job's checkpoints, kept by hand in ARCHIVE/PRESET/checks/JOB-LABEL/
     (series.nc and a reproduce.json with ``what``, ``result``, ``command``, ``wall_s``, ``machine``), one line
     each."""
     lines = []
@@ -691,7 +713,7 @@ def check_lines(job: Job, archive: Path) -> list[str]:
 
 
 def kink_lines(job: Job, archive: Path) -> list[str]:
-    """The kink studies kept for this job (scripts/studies/kink.py --archive into
+    """The kink studies kept for this (base) job (scripts/studies/kink.py --archive into
     ARCHIVE/PRESET/kink/JOB/LABEL/kink.json), one line each."""
     lines = []
     for f in sorted((archive / job.preset / "kink" / job.name).glob("*/kink.json")):

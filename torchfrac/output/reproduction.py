@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis import fracture_energy, steady_fracture_energy, widening
+from torchfrac.analysis import analyse_until, fracture_energy, steady_fracture_energy, widening
 from torchfrac.derived import GAMMA0_OVER_ECXI, energy_balance
 from torchfrac.output.figures import Member, MissingData, linear_fit, members, wavelength_points
 
@@ -480,6 +480,53 @@ def run_summary(ds: xr.Dataset) -> list[str]:
             f"{_num(m.value('wavelength_sat'))} xi; {gamma}{band}; max |energy_error| {_num(100 * worst, '.2g')} %"
             + (f" (the identity drifts {_num(100 * drift, '.2g')} % of G0 per unit crack advance)"
                if math.isfinite(drift) else ""))
+    return lines
+
+
+PATHS_PART = 0.1
+"""|tip_y - tip_y of the base run| (xi) past which :func:`against_base` says two runs' paths have parted."""
+
+
+def _time_at(t: np.ndarray, d: np.ndarray, d_at: float) -> float:
+    """The first time (tau) the crack length ``d`` reaches ``d_at`` (xi); NaN where it never does."""
+    past = np.flatnonzero(np.isfinite(d) & (d >= d_at))
+    return float(t[past[0]]) if math.isfinite(d_at) and past.size else float("nan")
+
+
+def against_base(ds: xr.Dataset, base: xr.Dataset, part: float = PATHS_PART) -> list[str]:
+    """One line per member of a numerics check's run ``ds`` against its base run ``base``, over the times both
+    reached (a partial check compares with the base run's same span, not with its end): how far the tip's
+    paths and crack lengths differ and when the paths part (by ``part`` xi), when the band widens (both
+    measured on the common span), and the oscillation's onset and numbers of each. Units: xi, tau, c_s."""
+    end = float(min(ds["time"].values[-1], base["time"].values[-1]))
+    ds, base = analyse_until(ds, end), analyse_until(base, end)
+    t, tb = ds["time"].values, base["time"].values
+    wide = ((widening(ds), widening(base)) if "surface_energy" in ds and ds.attrs.get("geometry") == "treadmill"
+            else None)
+    lines = []
+    for m, mb in zip(members({"run": ds}), members({"run": base}), strict=False):
+        yb, db = (np.interp(t, tb, mb.series(k)) for k in ("tip_y", "d"))
+        dy, dd = np.abs(m.series("tip_y") - yb), np.abs(m.series("d") - db)
+        parted = np.flatnonzero(dy > part)
+        before = slice(None, parted[0] if parted.size else None)
+        text = (f"against the base run over t = 0-{end:.0f} tau: tip_y within {_num(float(np.nanmax(dy[before])), '.2g')}"
+                f" xi and d within {_num(float(np.nanmax(dd[before])), '.2g')} xi"
+                + (f" until the paths part (by {part:g} xi) at t = {t[parted[0]]:.0f} tau" if parted.size
+                   else f", the paths never part by {part:g} xi"))
+        if wide is not None:
+            when = [float(w["widening_time"].values[m.index]) for w in wide]
+            text += (f"; band widening from t = {_num(when[0], '.0f')} tau (base {_num(when[1], '.0f')})"
+                     if np.isfinite(when).any() else "; no band widening in either")
+        onset = [(x.value("onset_d"), _time_at(x.time, x.series("d"), x.value("onset_d"))) for x in (m, mb)]
+        base_onset = f"base {_num(onset[1][0], '.0f')} xi at t = {_num(onset[1][1], '.0f')} tau"
+        text += (f"; onset_d {_num(onset[0][0], '.0f')} xi at t = {_num(onset[0][1], '.0f')} tau ({base_onset})"
+                 if math.isfinite(onset[0][0]) else f"; no onset ({base_onset})" if math.isfinite(onset[1][0])
+                 else "; no onset in either")
+        if math.isfinite(onset[0][0]) and math.isfinite(onset[1][0]):
+            text += "".join(f"; {name} {_num(m.value(key))} (base {_num(mb.value(key))}) {unit}" for name, key, unit in
+                            (("v_c", "v_c", "c_s"), ("A_sat", "amplitude_sat", "xi"),
+                             ("lambda_sat", "wavelength_sat", "xi")))
+        lines.append(f"G0/Gamma0 {m.G0:g}, ell0/xi {m.ell0:g}: {text}")
     return lines
 
 
