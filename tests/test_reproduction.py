@@ -589,6 +589,32 @@ def test_a_check_is_compared_with_its_base_run_over_the_span_both_reached(osc):
     assert f"until the paths part (by 0.1 xi) at t = {t[k]:.0f} tau" in line
 
 
+def test_a_partial_check_is_judged_against_the_base_runs_over_its_span(tmp_path, osc):
+    """A full-size check stopped before the base run's onset (no v_c yet) is *same* against the base run cut to
+    its span; against the base run's end it would read **moves**. figS2 (ell0/xi = 0.29) counts for v_c."""
+    from torchfrac.analysis import analyse_until
+
+    rep = load_script("reproduce")
+    one = osc.isel(member=[0])
+    assert float(one["ell0_over_xi"].values[0]) == 0.29 and np.isfinite(one["v_c"].values[0])
+    t = one["time"].values
+    t_stop = 0.5 * float(np.interp(float(one["onset_d"].values[0]), one["d"].values[0], t))
+    for variant, ds, info in (("base", one, {"complete": True}),
+                              ("dt2", analyse_until(one, t_stop), {"complete": False, "t": t_stop, "t_end": t[-1]})):
+        d = tmp_path / "figS2" / variant / "job0"
+        d.mkdir(parents=True)
+        write_netcdf(ds, d / "series.nc")
+        (d / "reproduce.json").write_text(json.dumps({**info, "command": "python -m torchfrac experiment=figS2"}))
+    claim = next(c for c in paper_claims() if c.key == "vc_029")
+    side = rep.full_side([claim], tmp_path)
+    _, results, shares = rep.side_results([claim], side, tmp_path)
+    r = results["vc_029"]
+    assert r["base"].verdict in ("agrees", "disagrees") and r["dt2"].verdict == "not shown"
+    assert r["base-until-dt2"].verdict == "not shown" and moved(claim, r["base"], r["dt2"])
+    marks = dict(zip(side.checks, rep.check_marks(claim, side, results, shares), strict=True))
+    assert marks["dt2"] == f"same (to {t_stop:.0f} of {t[-1]:.0f} tau)"
+
+
 def test_energy_drift_is_the_identitys_change_per_unit_advance_against_G0():
     """A run whose energy identity loses 0.02 G0 per unit crack advance (with energy entering the treadmill and
     ramp work that the identity books) reads -2 %; a crack that did not move reads NaN."""

@@ -74,6 +74,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 
 from torchfrac import __version__
+from torchfrac.analysis import analyse_until
 from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.geometry import background_strain, grid_from_lengths
 from torchfrac.interrupt import StopOnSignals
@@ -641,22 +642,48 @@ class Side:
         return f" ({'; '.join(notes)})" if notes else ""
 
 
+def base_runs_until(jobs: Sequence[Job], archive: Path, variant: str) -> dict[str, list] | None:
+    """The archived base runs by preset, each cut to the time its ``variant`` run reached where that run is
+    partial (analysis.analyse_until), so that a check still in progress is compared with the base run over the
+    same span, not with its end; None where no archived run of ``variant`` is partial."""
+    out: dict[str, list] = {}
+    cut = False
+    for job in jobs:
+        rec = record(job, archive) if job.variant == "base" else None
+        if rec is None:
+            continue
+        ds = open_run(rec[0])
+        other = record(dataclasses.replace(job, variant=variant), archive)
+        if other is not None and not is_complete(other[1]):
+            ds, cut = analyse_until(ds, float(other[1]["t"])), True
+        out.setdefault(job.preset, []).append(ds)
+    return out if cut else None
+
+
 def side_results(claims: Sequence[Claim], side: Side, archive: Path):
-    """(opened runs by variant, measurements by claim and variant, share texts by claim and variant)."""
+    """(opened runs by variant, measurements by claim and variant, share texts by claim and variant); under
+    ``(claim, "base-until-" + variant)`` the base runs' measurement over the span of the variant's partial runs
+    (:func:`base_runs_until`), where it has any."""
     opened = {v: open_runs(side.jobs, archive, v) for v in side.variants}
     results = {c.key: {v: measure(c, opened[v], side.small) for v in side.variants} for c in claims}
+    for v in side.checks:
+        until = base_runs_until(side.jobs, archive, v)
+        if until is not None:
+            for c in claims:
+                results[c.key][f"base-until-{v}"] = measure(c, until, side.small)
     shares = {(c.key, v): side.share(c, v, archive) for c in claims for v in side.variants}
     return opened, results, shares
 
 
 def check_marks(claim: Claim, side: Side, results, shares) -> list[str]:
-    """Per check of the side: same / **moves** / not run (with its share), or - where it does not apply."""
+    """Per check of the side: same / **moves** / not run (with its share; a partial check against the base runs
+    over its span), or - where it does not apply."""
     r, marks = results[claim.key], []
     for v in side.checks:
         if not side.applies(claim, v):
             marks.append("-")
             continue
-        m = moved(claim, r["base"], r[v])
+        m = moved(claim, r.get(f"base-until-{v}", r["base"]), r[v])
         marks.append(("not run" if m is None else "**moves**" if m else "same") + shares[claim.key, v])
     return marks
 

@@ -384,7 +384,7 @@ def paper_claims() -> list[Claim]:
               "Gamma(0.92) within 10 % of 1.2 Gamma_0 and the loads' curves within 10 %", "figS4", 0.05,
               measure_gamma),
         Claim("vc_029", "v_c for ell0/xi = 0.29, independent of load", "~ 0.92 c_s",
-              ("fig3a_small", "fig2_small_fine"), ("fig3a", "fig2"), "|v_c - 0.92| <= 0.02 c_s + its spread",
+              ("fig3a_small", "fig2_small_fine"), ("fig3a", "fig2", "figS2"), "|v_c - 0.92| <= 0.02 c_s + its spread",
               "fig3", 0.01, lambda ms: measure_vc(ms, 0.29, _vc_029),
               "oscillating cracks at several loads. On Delta = 0.21 xi no small preset oscillated (H <= 80 xi, "
               "G0/Gamma0 1.4-2.6: straight, or tip_split at 2.6); on Delta = 0.15 xi strips of H = 20-40 xi "
