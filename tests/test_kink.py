@@ -108,3 +108,8 @@ def test_the_kink_study_runs_on_from_a_checkpoint_with_and_without_sponges(tmp_p
     assert again["window_xi"] == 0.5 and before["window_xi"] == pytest.approx(10.29 / 4)
     assert {k: again["members"][0][k] for k in ("t_kick", "d_kick", "y_line")} == \
         {k: before["members"][0][k] for k in ("t_kick", "d_kick", "y_line")}
+    png = tmp_path / "kinks.png"
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "studies" / "kink.py"), "--plot", str(png),
+                        "--studies", str(tmp_path / "kink"), str(tmp_path / "kink_nosponge")],
+                       capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0 and png.stat().st_size > 10_000, r.stderr[-3000:]

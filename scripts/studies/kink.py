@@ -3,6 +3,7 @@
     python scripts/studies/kink.py ~/torchfrac-runs/figS2/base/job0 --offset 0.5 --run-for 400 --out kink05
     python scripts/studies/kink.py RUN_DIR --offset 0.5 --run-for 400 --no-sponge --out kink05_nosponge
     python scripts/studies/kink.py --reanalyse --out kink05 --window 13    # fit the run again, run nothing
+    python scripts/studies/kink.py --plot kinks.png --studies kink05 kink05_nosponge   # draw studies, run nothing
 
 Issue 43: a crack that runs straight at the paper's size may be stable, or unstable with a growth too slow to
 show in the run. From the run's checkpoint (a steady crack), the fields around the tip are moved sideways by
@@ -71,6 +72,42 @@ def archive(out: Path, dest: Path) -> None:
     print(f"archived {out} in {dest}")
 
 
+def plot(png: Path, studies: list[Path], bin_xi: float = 20.0) -> int:
+    """Draw each study's path after the kick (tip_y about the line it ran on before, against the crack length
+    gained since the kick) and its rms wiggle about the local mean in ``bin_xi`` bins, one line per member."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    fig, (top, low) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for study in studies:
+        info = json.loads((study / "kink.json").read_text())
+        series = study / "series.nc" if (study / "series.nc").is_file() else study / "run.nc"
+        with xr.open_dataset(series) as ds:
+            for r in info["members"]:
+                after = ds["time"].values > r["t_kick"]
+                x = ds["d"].values[r["member"]][after] - r["d_kick"]
+                y = ds["tip_y"].values[r["member"]][after] - r["y_line"]
+                label = (f"{study.parent.name}/{study.name}: t = {r['t_kick']:.0f} tau, d = {r['d_kick']:.0f} xi, sponges "
+                         f"{'on' if info['sponge'] else 'off'}")
+                top.plot(x, y, lw=0.8, label=label)
+                edges = np.arange(0.0, np.nanmax(x) + bin_xi, bin_xi)
+                rms = [np.std(y[(x >= a) & (x < a + bin_xi)]) if ((x >= a) & (x < a + bin_xi)).any() else np.nan
+                       for a in edges[:-1]]
+                low.semilogy(edges[:-1] + bin_xi / 2, rms, "o-", ms=3, label=label)
+    top.set_ylabel("tip_y - line (xi)")
+    low.set_ylabel(f"rms wiggle per {bin_xi:g} xi (xi)")
+    low.set_xlabel("crack length since the kick (xi)")
+    top.legend(fontsize=7)
+    fig.suptitle("kink studies: the path after a sideways kick")
+    fig.tight_layout()
+    fig.savefig(png, dpi=120)
+    print(f"wrote {png}")
+    return 0
+
+
 def report(info: dict) -> None:
     for r in info["members"]:
         print(f"member {r['member']} (G0/Gamma0 {r['G0_over_Gamma0']:g}): kick {info['offset_xi']:g} xi at d = "
@@ -91,13 +128,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-sponge", action="store_true", help="treadmill's absorbing end layers off")
     ap.add_argument("--window", type=float, default=None, help="envelope window of crack length (xi; default H/4)")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
-    ap.add_argument("--out", type=Path, required=True, help="output directory")
+    ap.add_argument("--out", type=Path, default=None, help="output directory (required but with --plot)")
     ap.add_argument("--archive", type=Path, default=None,
                     help="also keep kink.json and the series (run.nc without snapshots) in this directory, e.g. "
                          "docs/reproduction/runs/figS2/kink/job0/sponge (scripts/studies/reproduce.py reports it)")
     ap.add_argument("--reanalyse", action="store_true",
                     help="run nothing: fit OUT/run.nc again with the kick recorded in OUT/kink.json")
+    ap.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                    help="run nothing: draw the --studies (directories with kink.json and series.nc or run.nc)")
+    ap.add_argument("--studies", type=Path, nargs="+", default=[], help="with --plot: the studies to draw")
     a = ap.parse_args(argv)
+    if a.plot:
+        if not a.studies:
+            ap.error("--plot needs --studies")
+        return plot(a.plot, a.studies)
+    if a.out is None:
+        ap.error("--out is required")
     if a.reanalyse:
         rc = reanalyse(a.out, a.window)
         if a.archive:
