@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from torchfrac.analysis.wake import band_energy, band_profile, snapshot_profiles, widening
+from torchfrac.analysis.wake import (
+    band_energy,
+    band_profile,
+    opening_profile,
+    snapshot_openings,
+    snapshot_profiles,
+    widening,
+)
 
 DX = 0.2
 
@@ -53,6 +60,45 @@ def test_snapshot_profiles_place_each_snapshot_in_the_material_frame():
         snapshot_profiles(ds.drop_vars("phi"))
 
 
+def _opened(tip: float, bump_at: float, offset: float = 0.0, eps_h: float = 4.0) -> np.ndarray:
+    """uy of a crack along y = 0 up to ``tip`` whose halves stand eps_h / 2 apart from the middle, with an opening
+    bump of 3 xi (Gaussian, 2 xi wide) at ``bump_at`` xi behind the tip; x in the window (``offset`` off the
+    material frame)."""
+    x = np.arange(301) * DX + offset
+    y = (np.arange(101) - 50) * DX
+    half = eps_h / 2 + 1.5 * np.exp(-(((tip - x) - bump_at) / 2.0) ** 2)
+    return np.sign(y)[:, None] * np.where(x < tip, half, 0.0)[None, :]
+
+
+def test_the_opening_behind_the_tip_and_its_peak_per_snapshot_in_the_material_frame():
+    """opening_profile reads uy(+gauge) - uy(-gauge) behind the tip; snapshot_openings finds each snapshot's
+    peak at its distance behind the tip (the window moved 10 xi and the bump with the tip) and its overshoot
+    over eps_yy H."""
+    a = xr.DataArray(_opened(50.0, 12.0), dims=("y", "x"),
+                     coords={"y": (np.arange(101) - 50) * DX, "x": np.arange(301) * DX})
+    op = opening_profile(a, 50.0, gauge=5.0)
+    assert op["behind"].values[0] == pytest.approx(0.0, abs=1e-9) and np.all(np.diff(op["behind"].values) > 0)
+    assert float(op.sel(behind=12.0, method="nearest")) == pytest.approx(7.0, abs=1e-6)
+    assert float(op.sel(behind=40.0, method="nearest")) == pytest.approx(4.0, abs=1e-3)
+    with pytest.raises(ValueError, match="gauge"):
+        opening_profile(a, 50.0, gauge=20.0)
+    uy = np.stack([_opened(50.0, 12.0), _opened(50.0, 20.0)])[:, None]  # the second window 10 xi on
+    ds = xr.Dataset(
+        {"uy": (("snapshot_time", "member", "y", "x"), uy), "phi": (("snapshot_time", "member", "y", "x"),
+                                                                   np.ones_like(uy)),
+         "tip_x": (("time", "member"), np.array([[50.0], [55.0], [60.0]]))},
+        coords={"time": [0.0, 5.0, 10.0], "snapshot_time": [0.0, 10.0], "y": (np.arange(101) - 50) * DX,
+                "x": np.arange(301) * DX, "eps_yy": ("member", [0.04]),
+                "snapshot_window_offset": (("snapshot_time", "member"), [[0.0], [10.0]])}, attrs={"H": 100.0})
+    out = snapshot_openings(ds, gauge=5.0)
+    np.testing.assert_allclose(out["peak_behind"].values, [12.0, 20.0], atol=DX)
+    np.testing.assert_allclose(out["peak_opening"].values, 7.0, atol=1e-3)
+    np.testing.assert_allclose(out["overshoot"].values, 7.0 / 4.0, atol=1e-3)
+    assert out["peak_opening"].attrs["units_scale"] == "xi"
+    with pytest.raises(ValueError, match="uy"):
+        snapshot_openings(ds.drop_vars("uy"))
+
+
 def test_wake_script_reads_a_checkpoint_and_a_runs_snapshots(tmp_path, capsys):
     """scripts/studies/wake.py on a tiny run: its checkpoint and its run.nc snapshots give the same band (the
     last snapshot is the checkpoint's state), printed and drawn."""
@@ -86,6 +132,12 @@ def test_wake_script_reads_a_checkpoint_and_a_runs_snapshots(tmp_path, capsys):
         ((_, t0, tip0, _), *_) = wake.fields(tmp_path / "run.nc", 0)
     ((_, t1, tip1, _), *_) = wake.fields(tmp_path / "run.snapshots.partial.nc", 0)
     assert t1 == t0 and abs(tip1 - tip0) <= 2 * float(cfg.grid.dx)
+    capsys.readouterr()
+    assert wake.main([str(tmp_path / "run.nc"), "--opening", "--times", "2"]) == 0  # its uy snapshots
+    rows = [r.split() for r in capsys.readouterr().out.split("\n")[1:] if r.strip()]
+    assert len(rows) == 1 and float(rows[0][0]) == 2.0 and float(rows[0][3]) > 0  # t, peak, behind, overshoot
+    with pytest.raises(SystemExit, match="uy"):
+        wake.main([str(tmp_path / "run.snapshots.partial.nc"), "--opening"])  # the stream above kept phi only
 
 
 def test_widening_dates_the_rise_of_the_bands_surface_energy():

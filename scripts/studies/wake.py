@@ -9,6 +9,8 @@ Each source is a checkpoint (a checkpoint.pt or the run directory holding one: i
 with field snapshots (each snapshot). Prints, per source and time, band_width (the median broken length of a
 node column, xi) and band_span (the largest half-span of broken nodes, xi: side branches) in bins of ``--bin`` xi
 behind the tip, and with ``--png`` draws phi from ``--behind`` xi behind the tip to 20 xi ahead of it.
+``--opening`` adds, per snapshot of a run.nc (its uy), the crack's largest opening across +-5 xi behind the tip,
+where it is, and its ratio to eps_yy H, the relaxed halves' opening (torchfrac.analysis.wake.snapshot_openings).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 import xarray as xr
 from omegaconf import OmegaConf
 
-from torchfrac.analysis.wake import band_profile, snapshot_fields
+from torchfrac.analysis.wake import band_profile, snapshot_fields, snapshot_openings
 from torchfrac.checkpoint import load_checkpoint
 
 
@@ -52,6 +54,27 @@ def fields(source: Path, member: int) -> list[tuple[str, float, float, xr.DataAr
     return [(str(ck.parent.name), t, tip, phi)]
 
 
+def openings(sources: list[Path], member: int, times: list[float] | None) -> int:
+    """Print each snapshot's largest opening behind the tip (snapshot_openings) of the run.nc sources."""
+    for source in sources:
+        if source.suffix != ".nc":
+            raise SystemExit(f"wake: --opening reads a run.nc's uy snapshots, not {source}")
+        with xr.open_dataset(source.expanduser()) as ds:
+            try:
+                out = snapshot_openings(ds, member)
+            except ValueError as e:
+                raise SystemExit(f"wake: {source}: {e}") from None
+        print(f"{source.name}: opening across +-{out.attrs['gauge']:g} xi; eps_yy H = "
+              f"{out.attrs['static_opening']:.3g} xi: t (tau) / peak opening (xi) / behind the tip (xi) / overshoot")
+        ts = out["snapshot_time"].values
+        keep = (range(ts.size) if not times
+                else sorted({int(np.argmin(np.abs(ts - t))) for t in times}))
+        for k in keep:
+            print(f"  {ts[k]:6.0f} {out['peak_opening'].values[k]:7.2f} {out['peak_behind'].values[k]:7.1f} "
+                  f"{out['overshoot'].values[k]:6.3f}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sources", nargs="+", type=Path)
@@ -60,7 +83,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--behind", type=float, default=150.0, help="how far behind the tip to read and draw (xi)")
     ap.add_argument("--png", type=Path, help="draw phi around the path of each field")
     ap.add_argument("--times", type=float, nargs="+", help="only the field nearest each of these times (tau)")
+    ap.add_argument("--opening", action="store_true",
+                    help="the crack's opening behind the tip per snapshot (run.nc sources with uy)")
     a = ap.parse_args(argv)
+    if a.opening:
+        return openings(a.sources, a.member, a.times)
     found = [f for s in a.sources for f in fields(s.expanduser(), a.member)]
     if a.times:
         if not found:

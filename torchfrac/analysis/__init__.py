@@ -12,14 +12,24 @@
 - :func:`band_profile`, :func:`snapshot_profiles`: the broken band behind the tip (its width, and how far side
   branches reach off the path) by distance behind the tip, from a phi field or a run's snapshots;
 - :func:`band_energy`, :func:`widening`: the same from the series (a treadmill window's surface energy per unit
-  crack length), and when it rose.
+  crack length), and when it rose;
+- :func:`opening_profile`, :func:`snapshot_openings`: the crack's opening behind the tip from a uy field or a
+  run's snapshots, its largest value, where, and its ratio to the relaxed halves' opening eps_yy H.
 """
 
 from torchfrac.analysis.ensemble import ensemble
 from torchfrac.analysis.fracture_energy import fracture_energy, steady_fracture_energy
 from torchfrac.analysis.oscillations import oscillations
 from torchfrac.analysis.regime import REGIMES, analyse_run, analyse_until, regime
-from torchfrac.analysis.wake import band_energy, band_profile, snapshot_profiles, widening
+from torchfrac.analysis.wake import (
+    band_energy,
+    band_profile,
+    opening_profile,
+    snapshot_openings,
+    snapshot_profiles,
+    widening,
+)
 
 __all__ = ["REGIMES", "analyse_run", "analyse_until", "band_energy", "band_profile", "ensemble", "fracture_energy",
-           "oscillations", "regime", "snapshot_profiles", "steady_fracture_energy", "widening"]
+           "opening_profile", "oscillations", "regime", "snapshot_openings", "snapshot_profiles",
+           "steady_fracture_energy", "widening"]

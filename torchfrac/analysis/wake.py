@@ -15,6 +15,7 @@ the tip ``behind = tip_x - x`` (xi); per bin the median broken length and the la
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import xarray as xr
@@ -78,21 +79,80 @@ def tip_at(ds: xr.Dataset, member: int, t: float, phi: xr.DataArray) -> float:
     return float(phi["x"].values[broken].max()) if broken.any() else float("nan")
 
 
-def snapshot_fields(ds: xr.Dataset, member: int = 0) -> list[tuple[float, float, xr.DataArray]]:
-    """``(t, tip_x, phi)`` of every field snapshot of one member (a run.nc or a snapshot stream): t in tau, the
-    tip's x and phi's x coordinate in the material frame (xi; the window offset added: ``snapshot_window_offset``
-    of a run.nc, ``window_offset`` of a stream)."""
-    if "phi" not in ds or "snapshot_time" not in ds.dims:
-        raise ValueError("the dataset has no field snapshots (output.snapshot_interval)")
+def snapshot_fields(ds: xr.Dataset, member: int = 0, name: str = "phi") -> list[tuple[float, float, xr.DataArray]]:
+    """``(t, tip_x, field)`` of every field snapshot of one member (a run.nc or a snapshot stream) of the snapshot
+    variable ``name`` (phi, uy, ...): t in tau, the tip's x and the field's x coordinate in the material frame
+    (xi; the window offset added: ``snapshot_window_offset`` of a run.nc, ``window_offset`` of a stream)."""
+    if "phi" not in ds or name not in ds or "snapshot_time" not in ds.dims:
+        raise ValueError(f"the dataset has no field snapshots of phi and {name} (output.snapshot_interval)")
     offset = next((ds[n] for n in ("snapshot_window_offset", "window_offset")
                    if n in ds and ds[n].dims == ("snapshot_time", "member")), None)
     out = []
     for k, ts in enumerate(ds["snapshot_time"].values):
-        snap = ds["phi"].isel(snapshot_time=k, member=member).load()
         shift = 0.0 if offset is None else float(offset.values[k, member])
-        field = snap.assign_coords(x=("x", snap["x"].values + shift))
-        out.append((float(ts), tip_at(ds, member, float(ts), field), field))
+
+        def placed(var: str, k: int = k, shift: float = shift) -> xr.DataArray:
+            snap = ds[var].isel(snapshot_time=k, member=member)
+            return snap.assign_coords(x=("x", snap["x"].values + shift))
+
+        field = placed(name).load()
+        out.append((float(ts), tip_at(ds, member, float(ts), field if name == "phi" else placed("phi")), field))
     return out
+
+
+OPENING_GAUGE = 5.0
+"""Half the height (xi) across which :func:`opening_profile` reads the crack's opening: above the widest band
+(~3 xi) and far inside the strip (H/2 >= 53 xi)."""
+
+
+def opening_profile(uy: xr.DataArray, tip_x: float, gauge: float = OPENING_GAUGE) -> xr.DataArray:
+    """The crack's opening uy(y = +gauge) - uy(y = -gauge) (xi) of one displacement field ``uy`` (dims ``y``,
+    ``x``, coordinates in xi, x in the frame of ``tip_x``), on ``behind`` = tip_x - x (xi) for the node columns
+    behind the tip, nearest first. Far behind a crack between fixed grips it tends to eps_yy H, the grips'
+    separation less the strip's height (the halves relaxed)."""
+    if set(uy.dims) != {"y", "x"}:
+        raise ValueError(f"opening_profile: uy must have dims (y, x), got {uy.dims}")
+    uy = uy.transpose("y", "x")
+    y = np.asarray(uy["y"].values, dtype=np.float64)
+    if not (y.min() < -gauge and gauge < y.max()):
+        raise ValueError(f"opening_profile: the gauge +-{gauge:g} xi is outside the field's y range")
+    top, bottom = int(np.argmin(np.abs(y - gauge))), int(np.argmin(np.abs(y + gauge)))
+    values = np.asarray(uy.values, dtype=np.float64)
+    behind = tip_x - np.asarray(uy["x"].values, dtype=np.float64)
+    keep = np.flatnonzero(behind >= 0)
+    keep = keep[np.argsort(behind[keep])]
+    xi = {"units": "1", "units_scale": "xi"}
+    return xr.DataArray(values[top, keep] - values[bottom, keep], dims="behind", name="opening",
+                        coords={"behind": ("behind", behind[keep], {**xi, "long_name": "distance behind the crack "
+                                                                         "tip, in units of xi"})},
+                        attrs={**xi, "long_name": f"crack opening uy(+{gauge:g} xi) - uy(-{gauge:g} xi), in units "
+                                                  "of xi", "gauge": gauge})
+
+
+def snapshot_openings(ds: xr.Dataset, member: int = 0, gauge: float = OPENING_GAUGE) -> xr.Dataset:
+    """Per field snapshot of one member (uy snapshots, :func:`snapshot_fields`): the largest opening behind the
+    tip (``peak_opening``, xi, :func:`opening_profile`), its distance behind the tip (``peak_behind``, xi) and
+    ``overshoot`` = peak_opening / (eps_yy H): 1 where the faces stand at the relaxed halves' separation, 2 for
+    the undamped ringing of halves released at once. On ``snapshot_time`` (tau)."""
+    static = (float(ds["eps_yy"].values[member]) if "eps_yy" in ds.variables else math.nan) * float(
+        ds.attrs.get("H", math.nan))  # a raw snapshot stream has neither: overshoot NaN
+    peak, where = [], []
+    for _, tip, uy in snapshot_fields(ds, member, "uy"):
+        op = opening_profile(uy, tip, gauge)
+        i = int(np.argmax(op.values))
+        peak.append(float(op.values[i]))
+        where.append(float(op["behind"].values[i]))
+
+    def var(values: list[float], unit: str, long_name: str):
+        return ("snapshot_time", np.array(values), {"units": "1", "units_scale": unit,
+                                                    "long_name": f"{long_name}, in units of {unit}"})
+
+    return xr.Dataset(
+        {"peak_opening": var(peak, "xi", f"largest crack opening across +-{gauge:g} xi behind the tip"),
+         "peak_behind": var(where, "xi", "distance behind the tip of the largest opening"),
+         "overshoot": ("snapshot_time", np.array(peak) / static,
+                       {"units": "1", "long_name": "largest opening over eps_yy H (the relaxed halves' opening)"})},
+        coords={"snapshot_time": ds["snapshot_time"].values}, attrs={"gauge": gauge, "static_opening": static})
 
 
 def snapshot_profiles(ds: xr.Dataset, member: int = 0, bin_xi: float = 10.0,
