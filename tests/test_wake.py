@@ -136,6 +136,8 @@ def test_wake_script_reads_a_checkpoint_and_a_runs_snapshots(tmp_path, capsys):
     assert wake.main([str(tmp_path / "run.nc"), "--opening", "--times", "2"]) == 0  # its uy snapshots
     rows = [r.split() for r in capsys.readouterr().out.split("\n")[1:] if r.strip()]
     assert len(rows) == 1 and float(rows[0][0]) == 2.0 and float(rows[0][3]) > 0  # t, peak, behind, overshoot
+    assert wake.main([str(tmp_path / "run.nc"), "--opening", "--png", str(tmp_path / "opening.png")]) == 0
+    assert (tmp_path / "opening.png").stat().st_size > 1000
     with pytest.raises(SystemExit, match="uy"):
         wake.main([str(tmp_path / "run.snapshots.partial.nc"), "--opening"])  # the stream above kept phi only
 

@@ -23,7 +23,7 @@ import numpy as np
 import xarray as xr
 from omegaconf import OmegaConf
 
-from torchfrac.analysis.wake import band_profile, snapshot_fields, snapshot_openings
+from torchfrac.analysis.wake import band_profile, opening_profile, snapshot_fields, snapshot_openings
 from torchfrac.checkpoint import load_checkpoint
 
 
@@ -54,8 +54,10 @@ def fields(source: Path, member: int) -> list[tuple[str, float, float, xr.DataAr
     return [(str(ck.parent.name), t, tip, phi)]
 
 
-def openings(sources: list[Path], member: int, times: list[float] | None) -> int:
-    """Print each snapshot's largest opening behind the tip (snapshot_openings) of the run.nc sources."""
+def openings(sources: list[Path], member: int, times: list[float] | None, png: Path | None = None) -> int:
+    """Print each snapshot's largest opening behind the tip (snapshot_openings) of the run.nc sources; ``png``:
+    draw their opening profiles (over eps_yy H, against the distance behind the tip over H), a panel a source."""
+    panels = []
     for source in sources:
         if source.suffix != ".nc":
             raise SystemExit(f"wake: --opening reads a run.nc's uy snapshots, not {source}")
@@ -72,6 +74,30 @@ def openings(sources: list[Path], member: int, times: list[float] | None) -> int
         for k in keep:
             print(f"  {ts[k]:6.0f} {out['peak_opening'].values[k]:7.2f} {out['peak_behind'].values[k]:7.1f} "
                   f"{out['overshoot'].values[k]:6.3f}")
+        if png:
+            with xr.open_dataset(source.expanduser()) as ds:
+                shots = snapshot_fields(ds, member, "uy")
+                H = float(ds.attrs.get("H", np.nan))
+                panels.append((source, H, out.attrs["static_opening"],
+                               [(shots[k][0], opening_profile(shots[k][2], shots[k][1])) for k in keep]))
+    if png:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.6 * len(panels) + 0.4), squeeze=False)
+        for ax, (source, H, static, profiles) in zip(axes[:, 0], panels):
+            for t, op in profiles:
+                ax.plot(op["behind"].values / H, op.values / static, lw=0.9, label=f"t = {t:.0f} tau")
+            ax.axhline(1.0, color="k", lw=0.5)
+            ax.set_title(f"{'/'.join(source.parts[-4:])}: H = {H:g} xi, eps_yy H = {static:.3g} xi", fontsize=8)
+            ax.set_ylabel("opening / (eps_yy H)")
+            ax.legend(fontsize=6, ncol=2)
+        axes[-1, 0].set_xlabel("distance behind the tip / H")
+        fig.tight_layout()
+        fig.savefig(png, dpi=110)
+        print(f"wrote {png}")
     return 0
 
 
@@ -87,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="the crack's opening behind the tip per snapshot (run.nc sources with uy)")
     a = ap.parse_args(argv)
     if a.opening:
-        return openings(a.sources, a.member, a.times)
+        return openings(a.sources, a.member, a.times, a.png)
     found = [f for s in a.sources for f in fields(s.expanduser(), a.member)]
     if a.times:
         if not found:
