@@ -377,7 +377,7 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     assert f"to {t1:.0f} of {T_END:.0f} tau, " in text and "cell-updates/s" in text
     assert "  - G0/Gamma0 1.8, ell0/xi 0.29: straight; v(d) = " in text and "max |energy_error|" in text
     assert "; band 1.05 -> max 1.05 Gamma_0 per unit length, no widening; " in text
-    assert "Full size, not run yet: figS2/base/job1, figS2/dt2/job0, figS2/fine/job0" in text
+    assert "Full size, not run yet: figS2/base/job1, figS2/dt2/job0, figS2/w150/job0, figS2/fine/job0" in text
     assert ("  - Kink study `figS2/kink/job0/sponge`: the path kicked 0.5 xi sideways at t = 1526 tau (d = 370 xi), "
             "sponges on, run on 600 tau: it settled 0.2 xi off its line") in text
     assert "(drop 30.4x; rate -0.0006 +- 0.0095 1/xi): **decays**; straight at 0.930 c_s" in text
