@@ -54,6 +54,13 @@ def fields(source: Path, member: int) -> list[tuple[str, float, float, xr.DataAr
     return [(str(ck.parent.name), t, tip, phi)]
 
 
+def nearest(times: np.ndarray, wanted: list[float] | None) -> list[int]:
+    """Indices of the fields nearest each of the ``wanted`` times (tau), in order, once each; all without."""
+    if not wanted:
+        return list(range(len(times)))
+    return sorted({int(np.argmin(np.abs(times - t))) for t in wanted})
+
+
 def openings(sources: list[Path], member: int, times: list[float] | None, png: Path | None = None) -> int:
     """Print each snapshot's largest opening behind the tip (snapshot_openings) of the run.nc sources; ``png``:
     draw their opening profiles (over eps_yy H, against the distance behind the tip over H), a panel a source."""
@@ -69,8 +76,7 @@ def openings(sources: list[Path], member: int, times: list[float] | None, png: P
         print(f"{source.name}: opening across +-{out.attrs['gauge']:g} xi; eps_yy H = "
               f"{out.attrs['static_opening']:.3g} xi: t (tau) / peak opening (xi) / behind the tip (xi) / overshoot")
         ts = out["snapshot_time"].values
-        keep = (range(ts.size) if not times
-                else sorted({int(np.argmin(np.abs(ts - t))) for t in times}))
+        keep = nearest(ts, times)
         for k in keep:
             print(f"  {ts[k]:6.0f} {out['peak_opening'].values[k]:7.2f} {out['peak_behind'].values[k]:7.1f} "
                   f"{out['overshoot'].values[k]:6.3f}")
@@ -118,8 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.times:
         if not found:
             raise SystemExit("wake: no field in the sources")
-        keep = sorted({min(range(len(found)), key=lambda i, t=t: abs(found[i][1] - t)) for t in a.times})
-        found = [found[i] for i in keep]
+        found = [found[i] for i in nearest(np.array([f[1] for f in found]), a.times)]
     for label, t, tip, phi in found:
         prof = band_profile(phi, tip, a.bin, a.behind)
         print(f"{label} t = {t:.0f} tau, tip at x = {tip:.1f} xi: behind (xi) / band_width (xi) / band_span (xi)")
