@@ -245,7 +245,8 @@ def test_report_archives_the_runs_there_and_writes_the_document_from_the_archive
     assert rows["linear-elastic control"].split(" | ")[3] == "not run"
     assert f_one[5].strip(" |") == "-"  # the seed ensemble is run only for presets that oscillate
     a_lambda = [x.strip(" |") for x in rows["saturated amplitude against wavelength"].split(" | ")]
-    assert a_lambda[3:6] == ["not run"] * 3 and a_lambda[6:] == ["no run of fig2", "not run", "-"]  # full size
+    assert a_lambda[3:6] == ["not run"] * 3  # full size: figS2's numerics checks are listed, none run
+    assert a_lambda[6:] == ["no run of fig2, fig3a, figS2", "not run", "dt2: not run; w150: not run; fine: not run"]
     assert text.count("- Measured (seeds):") == 1 and "Not run yet: fig2_small_fine/base/job0, " \
         "fig2_small_fine/dt4/job0, fig2_small_fine/seeds/job0" in text
     assert "test CPU, 2 cores" in text and "400 s wall" in text and "Not run yet: f_one_small/dt4/job0" in text
@@ -651,3 +652,22 @@ def test_the_deadline_sends_one_sigterm_and_waits_for_the_run_to_stop(tmp_path, 
     what = rep.run_job(rep.Job("griffith", 0, (), "base"), runs, archive, time.time() + 1.0)
     assert what.startswith("exit 143"), what
     assert count.read_text() == "1"
+
+
+def test_figS2s_saturated_oscillation_counts_for_the_full_size_amplitude_row(tmp_path, osc):
+    """The paper states lambda/A ~ 10 for Fig. 2's crack; at full size any saturated oscillation of the
+    ell0/xi = 0.29 strips (figS2, fig3a, fig2) measures it, so an archived figS2 run fills the row."""
+    rep = load_script("reproduce")
+    one = osc.isel(member=[0])
+    lam, amp = float(one["wavelength_sat"].values[0]), float(one["amplitude_sat"].values[0])
+    assert np.isfinite(lam) and amp > 0
+    d = tmp_path / "figS2" / "base" / "job0"
+    d.mkdir(parents=True)
+    write_netcdf(one, d / "series.nc")
+    (d / "reproduce.json").write_text(json.dumps({"complete": True, "command": "python -m torchfrac experiment=figS2"}))
+    claim = next(c for c in paper_claims() if c.key == "a_lambda")
+    _, results, _ = rep.side_results([claim], rep.full_side([claim], tmp_path), tmp_path)
+    r = results["a_lambda"]["base"]
+    assert r.number == pytest.approx(lam / amp)
+    assert r.verdict == ("agrees" if 5.0 <= lam / amp <= 20.0 else "disagrees")
+    assert f"lambda = {lam:.1f}" in r.value

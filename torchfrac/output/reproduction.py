@@ -397,7 +397,7 @@ def paper_claims() -> list[Claim]:
               "H = 60 xi: straight at G0/Gamma0 1.4-2.6; phase_diagram_small, H = 20-40 xi: straight or tip_split "
               "up to 3.5); the paper's H = 300 xi (fig3b)"),
         Claim("a_lambda", "saturated amplitude against wavelength", "A about 10 x smaller than lambda",
-              ("fig2_small_fine",), ("fig2",), "lambda_sat / A_sat between 5 and 20", "fig2d", 2.0,
+              ("fig2_small_fine",), ("fig2", "fig3a", "figS2"), "lambda_sat / A_sat between 5 and 20", "fig2d", 2.0,
               measure_amplitude_ratio),
         Claim("lambda_gamma", "lambda against Gamma(v_c)/mu", "linear with finite intercept",
               ("fig4a_small",), ("fig4a",), "slope > 0, intercept above its fit error (>= 3 members)", "fig4a", 2.0,
