@@ -18,8 +18,9 @@ dt2 = dt/2 and phi_keep=0, w150 = the window W = 150 xi, both only when named) a
 
 one after another, the base runs first and each group cheapest first (members x nodes x steps). ``--campaign``
 runs instead the full-size campaign's jobs (:data:`CAMPAIGN`, issue 43's order: figS2 at H = 106 xi, fig3a's
-G0/Gamma0 = 2.6 member alone, figS2 at H = 212 xi, fig4a's ell0/xi = 0.15 member, the dt/2 and finer-grid checks
-of the first, fig4a's other members one by one, ...), in that order.
+G0/Gamma0 = 2.6 member alone, figS2 at H = 212 xi, fig4a's ell0/xi = 0.15 member, the dt/2 and W = 150 xi checks
+of the first, fig4a's ell0/xi = 2.9 member, the first's finer-grid check, fig4a's other members one by one, ...),
+in that order.
 
 Long jobs. RUNS (``--runs``) defaults to ``$TORCHFRAC_RUNS``, else ``~/torchfrac-runs``: outside the checkout, so
 that a job outlives it. A job whose ``status.json`` says completed is not run again; one that stopped early (its
