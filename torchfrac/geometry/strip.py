@@ -22,6 +22,7 @@ import torch
 from torchfrac.errors import ConfigError
 from torchfrac.geometry.profile import crack_profile
 from torchfrac.grid import Grid
+from torchfrac.relax import strip_free
 
 
 def segment_phi(grid: Grid, x0: float, x1: float) -> np.ndarray:
@@ -41,14 +42,7 @@ def seed_crack_phi(grid: Grid, tip_x: float) -> np.ndarray:
 def free_mask(grid: Grid, dtype: torch.dtype, device, hold_right: bool = False) -> torch.Tensor:
     """``[1, 2, ny, nx]``: 1 on free DOF; top/bottom rows held, left/right columns ``u_x`` held (rollers);
     with ``hold_right`` the right column's ``u_y`` too (a treadmill's grip at the background state)."""
-    m = torch.ones(1, 2, grid.ny, grid.nx, dtype=dtype, device=device)
-    m[:, :, 0, :] = 0
-    m[:, :, -1, :] = 0
-    m[:, 0, :, 0] = 0
-    m[:, 0, :, -1] = 0
-    if hold_right:
-        m[:, 1, :, -1] = 0
-    return m
+    return strip_free(grid.nx, grid.ny, torch.empty((), dtype=dtype, device=device), hold_right)
 
 
 def stretched_u(grid: Grid, eps: torch.Tensor) -> torch.Tensor:
