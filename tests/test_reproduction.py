@@ -611,7 +611,7 @@ def test_a_partial_check_is_judged_against_the_base_runs_over_its_span(tmp_path,
     _, results, shares = rep.side_results([claim], side, tmp_path)
     r = results["vc_029"]
     assert r["base"].verdict in ("agrees", "disagrees") and r["dt2"].verdict == "not shown"
-    assert r["base-until-dt2"].verdict == "not shown" and moved(claim, r["base"], r["dt2"])
+    assert r["base-for-dt2"].verdict == "not shown" and moved(claim, r["base"], r["dt2"])
     marks = dict(zip(side.checks, rep.check_marks(claim, side, results, shares), strict=True))
     assert marks["dt2"] == f"same (to {t_stop:.0f} of {t[-1]:.0f} tau)"
 
@@ -671,3 +671,26 @@ def test_figS2s_saturated_oscillation_counts_for_the_full_size_amplitude_row(tmp
     assert r.number == pytest.approx(lam / amp)
     assert r.verdict == ("agrees" if 5.0 <= lam / amp <= 20.0 else "disagrees")
     assert f"lambda = {lam:.1f}" in r.value
+
+
+def test_a_check_is_judged_against_the_base_runs_of_its_own_jobs(tmp_path, osc):
+    """Run 1's dt/2 check (figS2 job0, straight here) is compared with run 1 alone: run 3 (job1), which
+    oscillates and has no dt/2 counterpart, must not make the check read **moves** for v_c."""
+    rep = load_script("reproduce")
+    for variant in ("base", "dt2"):
+        d = tmp_path / "figS2" / variant / "job0"
+        _campaign_run(d, 6000.0, None, "completed")
+        (d / "run.nc").rename(d / "series.nc")
+        (d / "reproduce.json").write_text(json.dumps({"complete": True, "command": "python -m torchfrac"}))
+    d = tmp_path / "figS2" / "base" / "job1"
+    d.mkdir(parents=True)
+    write_netcdf(osc.isel(member=[0]), d / "series.nc")
+    (d / "reproduce.json").write_text(json.dumps({"complete": True, "command": "python -m torchfrac"}))
+    claim = next(c for c in paper_claims() if c.key == "vc_029")
+    side = rep.full_side([claim], tmp_path)
+    _, results, shares = rep.side_results([claim], side, tmp_path)
+    r = results["vc_029"]
+    assert r["base"].verdict in ("agrees", "disagrees") and r["dt2"].verdict == "not shown"
+    assert r["base-for-dt2"].verdict == "not shown"
+    marks = dict(zip(side.checks, rep.check_marks(claim, side, results, shares), strict=True))
+    assert marks["dt2"] == "same" and marks["fine"].startswith("not run")

@@ -646,48 +646,52 @@ class Side:
         return f" ({'; '.join(notes)})" if notes else ""
 
 
-def base_runs_until(jobs: Sequence[Job], archive: Path, variant: str) -> dict[str, list] | None:
-    """The archived base runs by preset, each cut to the time its ``variant`` run reached where that run is
-    partial (analysis.analyse_until), so that a check still in progress is compared with the base run over the
-    same span, not with its end; None where no archived run of ``variant`` is partial."""
+def base_runs_for(jobs: Sequence[Job], archive: Path, variant: str) -> dict[str, list] | None:
+    """The archived base runs by preset of the jobs that ``variant`` ran too, each cut to the time the variant's
+    run reached where that run is partial (analysis.analyse_until): a check is compared with the base runs over
+    the same jobs and span, not with runs it has no counterpart of (run 1's dt/2 check with run 3's onset) or
+    with their end. None where that is every archived base run, uncut (the base measurement serves)."""
     out: dict[str, list] = {}
-    cut = False
+    differs = False
     for job in jobs:
         rec = record(job, archive) if job.variant == "base" else None
         if rec is None:
             continue
-        ds = open_run(rec[0])
         other = record(dataclasses.replace(job, variant=variant), archive)
-        if other is not None and not is_complete(other[1]):
-            ds, cut = analyse_until(ds, float(other[1]["t"])), True
+        if other is None:
+            differs = True
+            continue
+        ds = open_run(rec[0])
+        if not is_complete(other[1]):
+            ds, differs = analyse_until(ds, float(other[1]["t"])), True
         out.setdefault(job.preset, []).append(ds)
-    return out if cut else None
+    return out if differs and out else None
 
 
 def side_results(claims: Sequence[Claim], side: Side, archive: Path):
     """(opened runs by variant, measurements by claim and variant, share texts by claim and variant); under
-    ``(claim, "base-until-" + variant)`` the base runs' measurement over the span of the variant's partial runs
-    (:func:`base_runs_until`), where it has any."""
+    ``(claim, "base-for-" + variant)`` the base runs' measurement over the variant's jobs and span
+    (:func:`base_runs_for`), where those differ from the base runs."""
     opened = {v: open_runs(side.jobs, archive, v) for v in side.variants}
     results = {c.key: {v: measure(c, opened[v], side.small) for v in side.variants} for c in claims}
     for v in side.checks:
-        until = base_runs_until(side.jobs, archive, v)
-        if until is not None:
+        like = base_runs_for(side.jobs, archive, v)
+        if like is not None:
             for c in claims:
-                results[c.key][f"base-until-{v}"] = measure(c, until, side.small)
+                results[c.key][f"base-for-{v}"] = measure(c, like, side.small)
     shares = {(c.key, v): side.share(c, v, archive) for c in claims for v in side.variants}
     return opened, results, shares
 
 
 def check_marks(claim: Claim, side: Side, results, shares) -> list[str]:
-    """Per check of the side: same / **moves** / not run (with its share; a partial check against the base runs
-    over its span), or - where it does not apply."""
+    """Per check of the side: same / **moves** / not run (with its share; against the base runs of the check's
+    jobs over its span, :func:`base_runs_for`), or - where it does not apply."""
     r, marks = results[claim.key], []
     for v in side.checks:
         if not side.applies(claim, v):
             marks.append("-")
             continue
-        m = moved(claim, r.get(f"base-until-{v}", r["base"]), r[v])
+        m = moved(claim, r.get(f"base-for-{v}", r["base"]), r[v])
         marks.append(("not run" if m is None else "**moves**" if m else "same") + shares[claim.key, v])
     return marks
 
