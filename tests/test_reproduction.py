@@ -694,3 +694,24 @@ def test_a_check_is_judged_against_the_base_runs_of_its_own_jobs(tmp_path, osc):
     assert r["base-for-dt2"].verdict == "not shown"
     marks = dict(zip(side.checks, rep.check_marks(claim, side, results, shares), strict=True))
     assert marks["dt2"] == "same" and marks["fine"].startswith("not run")
+
+
+def test_wavelengths_too_ragged_to_test_ten_percent_do_not_decide_lambda_against_H(osc):
+    """Two heights whose lambda_sat differ by 30 % disagree when each is known to 2 %, agree when the difference
+    lies within 10 % plus their spreads, and cannot decide the claim (*not shown*) when those spreads together
+    exceed 10 % (run 3's first cycles: 24.6 +- 13.5 xi against run 1's 18.3 +- 2.6)."""
+    def at(H, lam, std):
+        ds = osc.isel(member=[0]).copy()
+        ds["wavelength_sat"] = ("member", [lam])
+        ds["wavelength_sat_std"] = ("member", [std])
+        ds.attrs = {**ds.attrs, "H": H}
+        return ds
+
+    def judge(a, b):
+        return measure_lambda_H(members([at(106.05, *a), at(211.89, *b)]))
+
+    assert judge((18.0, 0.36), (24.0, 0.48)).verdict == "disagrees"
+    assert judge((18.0, 0.3), (19.9, 0.3)).verdict == "agrees"
+    assert judge((18.0, 1.0), (21.0, 1.2)).verdict == "agrees"  # 16 % apart, within 10 % + 7.6 %
+    ragged = judge((18.3, 2.6), (24.6, 13.5))
+    assert ragged.verdict == "not shown" and "exceed the 10 %" in ragged.value

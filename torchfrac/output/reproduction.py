@@ -325,7 +325,9 @@ def measure_lambda_gamma(ms: list[Member]) -> Measurement:
 
 
 def measure_lambda_H(ms: list[Member]) -> Measurement:
-    """lambda_sat against H: the relative spread between the widths' wavelengths (agreement below 10 %)."""
+    """lambda_sat against H: the relative spread between the widths' wavelengths, agreement below 10 % plus the
+    longest and shortest wavelengths' own spreads (their cycle-to-cycle std, in quadrature); where those exceed
+    10 % the runs cannot test the claim (*not shown*)."""
     osc = _finite([m for m in ms if not m.centred], "wavelength_sat")
     widths = sorted({round(m.H, 3) for m in osc})
     if len(widths) < 2:
@@ -334,10 +336,17 @@ def measure_lambda_H(ms: list[Member]) -> Measurement:
         return Measurement("not shown", f"a crack oscillates {where} of H = {every} xi; lambda against H needs two "
                            f"or more ({_regimes(ms)}, {_straight_speeds(ms)})", members=len(ms))
     lam = np.array([m.value("wavelength_sat") for m in osc])
+    std = np.array([m.value("wavelength_sat_std") for m in osc])
     spread = float((lam.max() - lam.min()) / lam.mean())
-    text = ", ".join(f"H = {m.H:.4g}: {m.value('wavelength_sat'):.1f} xi" for m in osc)
-    return Measurement("agrees" if spread <= 0.1 else "disagrees", f"lambda_sat spread {spread:.0%} ({text})",
-                       spread, float("nan"), len(ms))
+    resolution = float(np.hypot(std[lam.argmax()], std[lam.argmin()]) / lam.mean())
+    text = ", ".join(f"H = {m.H:.4g}: {m.value('wavelength_sat'):.1f} +- {m.value('wavelength_sat_std'):.1f} xi"
+                     for m in osc)
+    if not resolution <= 0.1:
+        return Measurement("not shown", f"lambda_sat spread {spread:.0%}, but the wavelengths' own spreads "
+                           f"({resolution:.0%} together) exceed the 10 % the claim is tested at ({text})",
+                           spread, resolution, len(ms))
+    return Measurement("agrees" if spread <= 0.1 + resolution else "disagrees",
+                       f"lambda_sat spread {spread:.0%} +- {resolution:.0%} ({text})", spread, resolution, len(ms))
 
 
 def split_speed(m: Member) -> float:
@@ -408,7 +417,8 @@ def paper_claims() -> list[Claim]:
               "oscillates at ell0/xi = 0.15 and 0.29 with lambda 13.5 and 15.7 xi, set by the strip rather than by "
               "Gamma/mu, and runs straight at 0.58; the paper's H = 300 xi (fig4a)"),
         Claim("lambda_H", "lambda independent of H (fourfold change)", "negligible variation",
-              ("figS2_small",), ("figS2",), "lambda_sat within 10 % across H", "figS2", 0.05, measure_lambda_H,
+              ("figS2_small",), ("figS2",), "lambda_sat within 10 % across H, plus their spreads (below 10 %)",
+              "figS2", 0.05, measure_lambda_H,
               "oscillations at H a factor 4 apart: figS2_small (H = 40-80 xi at G0/Gamma0 = 1.8, Delta = 0.21 xi) "
               "runs straight, and so it does on Delta = 0.15 xi (its fine check: 0.939-0.946 c_s); the "
               "oscillating small strips (Delta = 0.15 xi, G0/Gamma0 = 2.2) give lambda = 16.8 +- 5.2 xi at H = 20.1 "
