@@ -715,3 +715,5 @@ def test_wavelengths_too_ragged_to_test_ten_percent_do_not_decide_lambda_against
     assert judge((18.0, 1.0), (21.0, 1.2)).verdict == "agrees"  # 16 % apart, within 10 % + 7.6 %
     ragged = judge((18.3, 2.6), (24.6, 13.5))
     assert ragged.verdict == "not shown" and "exceed the 10 %" in ragged.value
+    unknown = judge((18.0, float("nan")), (18.5, 0.3))
+    assert unknown.verdict == "not shown" and "not recorded" in unknown.value

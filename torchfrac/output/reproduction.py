@@ -342,9 +342,10 @@ def measure_lambda_H(ms: list[Member]) -> Measurement:
     text = ", ".join(f"H = {m.H:.4g}: {m.value('wavelength_sat'):.1f} +- {m.value('wavelength_sat_std'):.1f} xi"
                      for m in osc)
     if not resolution <= 0.1:
-        return Measurement("not shown", f"lambda_sat spread {spread:.0%}, but the wavelengths' own spreads "
-                           f"({resolution:.0%} together) exceed the 10 % the claim is tested at ({text})",
-                           spread, resolution, len(ms))
+        why = (f"the wavelengths' own spreads ({resolution:.0%} together) exceed" if math.isfinite(resolution)
+               else "the wavelengths' own spreads are not recorded, so they may exceed")
+        return Measurement("not shown", f"lambda_sat spread {spread:.0%}, but {why} the 10 % the claim is tested at "
+                           f"({text})", spread, resolution, len(ms))
     return Measurement("agrees" if spread <= 0.1 + resolution else "disagrees",
                        f"lambda_sat spread {spread:.0%} +- {resolution:.0%} ({text})", spread, resolution, len(ms))
 
