@@ -300,8 +300,9 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     jobs = rep.campaign()
     names = [f"{j.preset}/{j.variant}/{j.name}" for j in jobs]
     assert names[:8] == ["figS2/base/job0", "fig3a/base/job0-G2.6", "figS2/base/job1", "fig4a/base/job0-ell0.15",
-                         "figS2/dt2/job0", "figS2/w150/job0", "fig4a/base/job0-ell2.9", "figS2/fine/job0"]
-    assert names.index("fig4a/base/job0-ell1.45") < names.index("fig3a/base/job0-G1.8")
+                         "figS2/dt2/job0", "figS2/w150/job0", "fig4a/base/job0-ell2.9", "fig4a/base/job0-ell0.29"]
+    assert names[8:11] == ["fig4a/base/job0-ell0.58", "fig4a/base/job0-ell1.45", "figS2/fine/job0"]
+    assert names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
     assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
     for job in (jobs[0], jobs[1], jobs[3], jobs[names.index("figS2/dt2/job0")]):
         cfg = compose([f"experiment={job.preset}", *rep.overrides(job)])

@@ -19,7 +19,7 @@ dt2 = dt/2 and phi_keep=0, w150 = the window W = 150 xi, both only when named) a
 one after another, the base runs first and each group cheapest first (members x nodes x steps). ``--campaign``
 runs instead the full-size campaign's jobs (:data:`CAMPAIGN`, issue 43's order: figS2 at H = 106 xi, fig3a's
 G0/Gamma0 = 2.6 member alone, figS2 at H = 212 xi, fig4a's ell0/xi = 0.15 member, the dt/2 and W = 150 xi checks
-of the first, fig4a's ell0/xi = 2.9 member, the first's finer-grid check, fig4a's other members one by one, ...),
+of the first, fig4a's ell0/xi = 2.9 member, fig4a's other members one by one, the first's finer-grid check, ...),
 in that order.
 
 Long jobs. RUNS (``--runs``) defaults to ``$TORCHFRAC_RUNS``, else ``~/torchfrac-runs``: outside the checkout, so
@@ -166,15 +166,15 @@ def campaign() -> tuple[Job, ...]:
     oscillates and its onset counts only once checked: dt/2 without the breaking-rate limit (5), a W = 150 xi
     window (the issue's cost halving, used only where it agrees with the paper's W; it is also the test of
     whether waves from the window's ends set the onset, and costs half of run 1); fig4a's ell0/xi = 2.9 member
-    (4, the second point of lambda against Gamma/mu); then Delta = 0.15 xi (5, "if the budget allows": four times
-    run 1's cost, run in one slot beside fig4a's other members in the other); fig4a's others (4); fig3a's other
-    loads, fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the centred crack's Gamma(v)). Batch presets run
-    one member per job."""
+    (4, the second point of lambda against Gamma/mu); fig4a's others (4: run 4 is whole only with all five, so
+    they take both slots); then Delta = 0.15 xi (5, "if the budget allows": four times run 1's cost); fig3a's
+    other loads, fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the centred crack's Gamma(v)). Batch presets
+    run one member per job."""
     G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
     return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1, t_end=FIGS2_H212_T_END),
             _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "w150"),
-            _member_job("fig4a", ell, 2.9), _sweep_job("figS2", 0, "fine"),
-            *(_member_job("fig4a", ell, e) for e in (0.29, 0.58, 1.45)),
+            _member_job("fig4a", ell, 2.9), *(_member_job("fig4a", ell, e) for e in (0.29, 0.58, 1.45)),
+            _sweep_job("figS2", 0, "fine"),
             *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
             *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
             *(_member_job("figS4", G, g) for g in (3.0, 2.0, 4.0, 6.0)))
