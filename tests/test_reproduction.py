@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+import yaml
 from helpers import load_script
 from test_figures import N, forked, oscillating, run, straight, treadmill_a
 
@@ -301,7 +302,14 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     names = [f"{j.preset}/{j.variant}/{j.name}" for j in jobs]
     assert names[:8] == ["figS2/base/job0", "fig3a/base/job0-G2.6", "figS2/base/job1", "fig4a/base/job0-ell0.15",
                          "figS2/dt2/job0", "figS2/w150/job0", "fig4a/base/job0-ell2.9", "fig4a/base/job0-ell0.29"]
-    assert names[8:11] == ["fig4a/base/job0-ell0.58", "fig4a/base/job0-ell1.45", "figS2/fine/job0"]
+    assert names[8:12] == ["fig4a/base/job0-ell0.58", "fig4a/base/job0-ell1.45", "fig3a/dt2/job0-G2.6",
+                           "fig4a/dt2/job0-ell0.15"]
+    assert names[12] == "figS2/fine/job0"
+    for job in jobs[10:12]:  # the splits' checks start from their base runs' checkpoints ahead of the splits
+        cfg = compose([f"experiment={job.preset}", *rep.overrides(job)])
+        assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and job.start == rep.SPLIT_CHECK_STARTS[job.preset]
+        assert job.start_checkpoint(Path("/r")) == Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
+    assert rep.job_t_end(jobs[10]) == 3000.0 and rep.job_t_end(jobs[11]) == 2700.0
     assert names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
     assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
     for job in (jobs[0], jobs[1], jobs[3], jobs[names.index("figS2/dt2/job0")]):
@@ -449,6 +457,39 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
         np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
 
 
+def test_a_check_from_a_checkpoint_starts_at_the_base_runs_kept_checkpoint_and_not_without_it(tmp_path, monkeypatch):
+    """A job with ``start`` (a numerics check from a point of its base run) starts from
+    RUNS/PRESET/base/JOB.tSTART/checkpoint.pt at the check's dt, carries the base run's series before it and is
+    archived whole; where that checkpoint is not there it is not started (and nothing is removed)."""
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    rep = load_script("reproduce")
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    base, check = rep.Job("griffith", 0, (), "base"), rep.Job("griffith", 0, (), "dt2", start=1.0)
+    monkeypatch.setattr(rep, "overrides", lambda job: (*TINY, *(("time.dt=0.0025",) if job.variant == "dt2" else ())))
+    rep.job_t_end.cache_clear()
+    what = rep.run_job(check, runs, archive, None)
+    assert what.startswith("not started") and "t = 1 tau" in what and "griffith/base/job0.t1" in what, what
+    assert not check.directory(runs).exists() and rep.record(check, archive) is None
+    cfg = compose(["experiment=griffith", *TINY])
+    cfg.output.path = str(base.directory(runs) / "run.nc")
+    Simulation.from_config(cfg).run(t_end=1.0)
+    kept = check.start_checkpoint(runs)
+    kept.parent.mkdir(parents=True)
+    shutil.copy(base.directory(runs) / "checkpoint.pt", kept)
+    what = rep.run_job(check, runs, archive, None)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    with xr.open_dataset(check.directory(runs) / "run.nc") as ds:
+        assert ds.attrs["resumed_from"] == str(kept) and ds.attrs["run_status"] == "completed"
+        assert yaml.safe_load(ds.attrs["config"])["time"]["dt"] == 0.0025
+        np.testing.assert_allclose(ds["time"].values, np.arange(9) * 0.25)
+    info = json.loads((check.directory(archive) / "reproduce.json").read_text())
+    assert info["complete"] and f"resume={kept}" in info["command"] and info["wall_s"] < 600
+    assert rep.run_job(check, runs, archive, None) == "done before"
+    rep.job_t_end.cache_clear()
+
+
 def test_a_resume_stopped_before_its_first_checkpoint_resumes_from_the_part_again(tmp_path, monkeypatch):
     """A stop in the seconds after a resume started (JOB moved to JOB.part, the new JOB without a checkpoint
     yet) does not lose the run: the next run_job resumes from JOB.part's checkpoint, not from t = 0."""
@@ -589,6 +630,36 @@ def test_a_check_is_compared_with_its_base_run_over_the_span_both_reached(osc):
     moved_path["tip_y"].values[0, k:] += 0.3
     (line,) = against_base(moved_path, osc)
     assert f"until the paths part (by 0.1 xi) at t = {t[k]:.0f} tau" in line
+    # a check that started from the base run's checkpoint is compared from there on: a difference before it
+    # (the base's own series, which the check's run carries) is not the check's
+    moved_path["tip_y"].values[0, 3] += 0.5
+    (line,) = against_base(moved_path, osc)
+    assert f"until the paths part (by 0.1 xi) at t = {t[3]:.0f} tau" in line
+    start = float(t[k - 5])
+    (line,) = against_base(moved_path, osc, start=start)
+    assert f"over t = {start:.0f}-{t[-1]:.0f} tau, from the base run's t = {start:.0f} tau checkpoint" in line
+    assert f"until the paths part (by 0.1 xi) at t = {t[k]:.0f} tau" in line
+    assert "oscillating (base oscillating)" in line and "split at" not in line
+    (line,) = against_base(moved_path, osc, start=float(t[k + 2]))
+    assert "the paths more than 0.1 xi apart from its start" in line
+
+
+def test_a_check_of_a_tip_split_says_when_each_split():
+    from torchfrac.output.reproduction import against_base
+
+    runs = []
+    for fork in (1000, 1100):
+        ds = strip([split_straight(2.6, 1, fork=fork)], [2.6], [0.29])
+        ds["split_time"] = ("member", [float(ds["time"].values[fork])], {"units": "tau"})
+        runs.append(ds)
+    check, base = runs
+    (line,) = against_base(check, base)
+    assert "tip_split (base tip_split)" in line
+    assert f"split at t = {check['split_time'].values[0]:.0f} tau (base {base['split_time'].values[0]:.0f})" in line
+    # cut before the base run split, the base's split is not counted
+    end = float(base["split_time"].values[0]) - 1.0
+    (line,) = against_base(check.isel(time=check["time"].values <= end), base)
+    assert "(base straight)" in line and "(base -)" in line
 
 
 def test_a_partial_check_is_judged_against_the_base_runs_over_its_span(tmp_path, osc):
@@ -614,7 +685,9 @@ def test_a_partial_check_is_judged_against_the_base_runs_over_its_span(tmp_path,
     assert r["base"].verdict in ("agrees", "disagrees") and r["dt2"].verdict == "not shown"
     assert r["base-for-dt2"].verdict == "not shown" and moved(claim, r["base"], r["dt2"])
     marks = dict(zip(side.checks, rep.check_marks(claim, side, results, shares), strict=True))
-    assert marks["dt2"] == f"same (to {t_stop:.0f} of {t[-1]:.0f} tau)"
+    # the campaign's other dt/2 check of a v_c preset (fig3a's split, from a checkpoint) is not archived here
+    assert len([j for j in side.jobs if j.variant == "dt2" and j.preset in side.presets(claim)]) == 2
+    assert marks["dt2"] == f"same (1 of 2 jobs; to {t_stop:.0f} of {t[-1]:.0f} tau)"
 
 
 def test_energy_drift_is_the_identitys_change_per_unit_advance_against_G0():
@@ -694,7 +767,7 @@ def test_a_check_is_judged_against_the_base_runs_of_its_own_jobs(tmp_path, osc):
     assert r["base"].verdict in ("agrees", "disagrees") and r["dt2"].verdict == "not shown"
     assert r["base-for-dt2"].verdict == "not shown"
     marks = dict(zip(side.checks, rep.check_marks(claim, side, results, shares), strict=True))
-    assert marks["dt2"] == "same" and marks["fine"].startswith("not run")
+    assert marks["dt2"] == "same (1 of 2 jobs)" and marks["fine"].startswith("not run")
 
 
 def test_wavelengths_too_ragged_to_test_ten_percent_do_not_decide_lambda_against_H(osc):

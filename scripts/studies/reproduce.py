@@ -19,7 +19,8 @@ dt2 = dt/2 and phi_keep=0, w150 = the window W = 150 xi, both only when named) a
 one after another, the base runs first and each group cheapest first (members x nodes x steps). ``--campaign``
 runs instead the full-size campaign's jobs (:data:`CAMPAIGN`, issue 43's order: figS2 at H = 106 xi, fig3a's
 G0/Gamma0 = 2.6 member alone, figS2 at H = 212 xi, fig4a's ell0/xi = 0.15 member, the dt/2 and W = 150 xi checks
-of the first, fig4a's ell0/xi = 2.9 member, fig4a's other members one by one, the first's finer-grid check, ...),
+of the first, fig4a's ell0/xi = 2.9 member, fig4a's other members one by one, the checks of the two tip-splits
+from their base runs' checkpoints (a job's ``start``), the first's finer-grid check, ...),
 in that order.
 
 Long jobs. RUNS (``--runs``) defaults to ``$TORCHFRAC_RUNS``, else ``~/torchfrac-runs``: outside the checkout, so
@@ -128,6 +129,10 @@ class Job:
     t_end: float | None = None
     """tau the job runs to where that is not its preset's ``time.t_end`` (a longer end resumes a complete run
     from its final checkpoint)."""
+    start: float | None = None
+    """tau of the base run's checkpoint a numerics check starts from while it has no checkpoint of its own
+    (:meth:`start_checkpoint`): a check from a point ahead of the event it checks, where one from t = 0 would
+    cost the whole base run again. The series up to ``start`` is the base run's (the checkpoint carries it)."""
 
     @property
     def name(self) -> str:
@@ -135,6 +140,13 @@ class Job:
 
     def directory(self, runs: Path) -> Path:
         return runs / self.preset / self.variant / self.name
+
+    def start_checkpoint(self, runs: Path) -> Path | None:
+        """``RUNS/PRESET/base/JOB.tSTART/checkpoint.pt``: the base run's checkpoint at ``start`` tau, kept by hand
+        (a copy of ``JOB.part/checkpoint.pt`` after a stop at that time; the same machine's RUNS only)."""
+        if self.start is None:
+            return None
+        return runs / self.preset / "base" / f"{self.name}.t{self.start:g}" / "checkpoint.pt"
 
 
 FIGS2_H212_T_END = 10000.0
@@ -147,15 +159,24 @@ CAMPAIGN_SNAPSHOTS = 100.0
 (where the band widens, when side branches form) that the series cannot give; 7-17 MB each at 0.7-2 M nodes."""
 
 
+SPLIT_CHECK_STARTS = {"fig3a": 1482.0, "fig4a": 1056.0}
+"""tau of the base runs' checkpoints the tip-split checks start from (run 2's, split at t = 2568 and band
+widening from 2430; fig4a ell0/xi = 0.15's, split at 2216 and widening from 2156): the stops' checkpoints
+(``JOB.part``), the latest ones kept ahead of the splits, straight cracks at 0.89-0.90 c_s there."""
+
+
 def _sweep_job(preset: str, index: int, variant: str = "base", t_end: float | None = None) -> Job:
     """A campaign job: the preset's sweep job ``index`` (to ``t_end`` tau where given)."""
     return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS, t_end=t_end)
 
 
-def _member_job(preset: str, key: str, value: float, variant: str = "base") -> Job:
-    """A campaign job: one member of a batch preset (``key=value`` in place of the preset's list)."""
+def _member_job(preset: str, key: str, value: float, variant: str = "base", t_end: float | None = None,
+                start: float | None = None) -> Job:
+    """A campaign job: one member of a batch preset (``key=value`` in place of the preset's list), to ``t_end``
+    tau and from the base run's checkpoint at ``start`` tau where given."""
     short = {"load.G0_over_Gamma0": "G", "material.ell0_over_xi": "ell"}[key]
-    return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}", snapshots=CAMPAIGN_SNAPSHOTS)
+    return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}", snapshots=CAMPAIGN_SNAPSHOTS,
+               t_end=t_end, start=start)
 
 
 @functools.cache
@@ -167,13 +188,18 @@ def campaign() -> tuple[Job, ...]:
     window (the issue's cost halving, used only where it agrees with the paper's W; it is also the test of
     whether waves from the window's ends set the onset, and costs half of run 1); fig4a's ell0/xi = 2.9 member
     (4, the second point of lambda against Gamma/mu); fig4a's others (4: run 4 is whole only with all five, so
-    they take both slots); then Delta = 0.15 xi (5, "if the budget allows": four times run 1's cost); fig3a's
+    they take both slots); the checks of the two tip-splits where the paper oscillates (run 2, fig4a's
+    ell0/xi = 0.15), dt/2 without the breaking-rate limit from the base run's last checkpoint ahead of the
+    split (:data:`SPLIT_CHECK_STARTS`; ~3 h each, where from t = 0 they would cost 5 h); then Delta = 0.15 xi
+    (5, "if the budget allows": four times run 1's cost); fig3a's
     other loads, fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the centred crack's Gamma(v)). Batch presets
     run one member per job."""
     G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
     return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1, t_end=FIGS2_H212_T_END),
             _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "w150"),
             _member_job("fig4a", ell, 2.9), *(_member_job("fig4a", ell, e) for e in (0.29, 0.58, 1.45)),
+            _member_job("fig3a", G, 2.6, "dt2", start=SPLIT_CHECK_STARTS["fig3a"]),
+            _member_job("fig4a", ell, 0.15, "dt2", t_end=2700.0, start=SPLIT_CHECK_STARTS["fig4a"]),
             _sweep_job("figS2", 0, "fine"),
             *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
             *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
@@ -412,10 +438,15 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         resume = part
     elif (part / "checkpoint.pt").is_file():  # a resume stopped before its first checkpoint: from JOB.part again
         resume = part
+    elif job.start is not None:
+        resume = job.start_checkpoint(runs)
+        if not resume.is_file():
+            return (f"not started (it starts from the base run's checkpoint at t = {job.start:g} tau, "
+                    f"{shown(resume)}, which is not here)")
     if d.exists():
         keep_snapshots(d, store)
         shutil.rmtree(d)
-    if resume is not None:
+    if resume == part:
         wall_before = float(_manifest(part).get("wall_s") or 0.0)
     cmd = command(job, runs, resume, threads)
     d.mkdir(parents=True, exist_ok=True)
@@ -731,7 +762,7 @@ def base_lines(job: Job, path: Path, archive: Path) -> list[str]:
     if base is None:
         return []
     with open_run(path, load=True) as ds, open_run(base[0], load=True) as b:
-        return against_base(ds, b)
+        return against_base(ds, b, start=job.start or 0.0)
 
 
 def check_lines(job: Job, archive: Path) -> list[str]:

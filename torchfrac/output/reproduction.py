@@ -504,30 +504,43 @@ def _time_at(t: np.ndarray, d: np.ndarray, d_at: float) -> float:
     return float(t[past[0]]) if math.isfinite(d_at) and past.size else float("nan")
 
 
-def against_base(ds: xr.Dataset, base: xr.Dataset, part: float = PATHS_PART) -> list[str]:
+def against_base(ds: xr.Dataset, base: xr.Dataset, part: float = PATHS_PART, start: float = 0.0) -> list[str]:
     """One line per member of a numerics check's run ``ds`` against its base run ``base``, over the times both
-    reached (a partial check compares with the base run's same span, not with its end): how far the tip's
-    paths and crack lengths differ and when the paths part (by ``part`` xi), when the band widens (both
-    measured on the common span), and the oscillation's onset and numbers of each. Units: xi, tau, c_s."""
+    reached (a partial check compares with the base run's same span, not with its end) from ``start`` tau (a
+    check that started from the base run's checkpoint there carries the base's series before it): how far the
+    tip's paths and crack lengths differ and when the paths part (by ``part`` xi), when the band widens (both
+    measured on the common span), the regimes and when each tip split, and the oscillation's onset and
+    numbers of each. Units: xi, tau, c_s."""
     end = float(min(ds["time"].values[-1], base["time"].values[-1]))
     ds, base = analyse_until(ds, end), analyse_until(base, end)
     t, tb = ds["time"].values, base["time"].values
+    own = t >= start - 1e-9
     wide = ((widening(ds), widening(base)) if "surface_energy" in ds and ds.attrs.get("geometry") == "treadmill"
             else None)
     lines = []
     for m, mb in zip(members({"run": ds}), members({"run": base}), strict=False):
         yb, db = (np.interp(t, tb, mb.series(k)) for k in ("tip_y", "d"))
-        dy, dd = np.abs(m.series("tip_y") - yb), np.abs(m.series("d") - db)
+        dy, dd = (np.abs(m.series("tip_y") - yb)[own], np.abs(m.series("d") - db)[own])
         parted = np.flatnonzero(dy > part)
         before = slice(None, parted[0] if parted.size else None)
-        text = (f"against the base run over t = 0-{end:.0f} tau: tip_y within {_num(float(np.nanmax(dy[before])), '.2g')}"
-                f" xi and d within {_num(float(np.nanmax(dd[before])), '.2g')} xi"
-                + (f" until the paths part (by {part:g} xi) at t = {t[parted[0]]:.0f} tau" if parted.size
-                   else f", the paths never part by {part:g} xi"))
+        span = (f"t = {start:.0f}-{end:.0f} tau, from the base run's t = {start:.0f} tau checkpoint" if start > 0
+                else f"t = 0-{end:.0f} tau")
+        if not dy[before].size:
+            text = f"against the base run over {span}: the paths more than {part:g} xi apart from its start"
+        else:
+            text = (f"against the base run over {span}: tip_y within {_num(float(np.nanmax(dy[before])), '.2g')}"
+                    f" xi and d within {_num(float(np.nanmax(dd[before])), '.2g')} xi"
+                    + (f" until the paths part (by {part:g} xi) at t = {t[own][parted[0]]:.0f} tau" if parted.size
+                       else f", the paths never part by {part:g} xi"))
         if wide is not None:
             when = [float(w["widening_time"].values[m.index]) for w in wide]
             text += (f"; band widening from t = {_num(when[0], '.0f')} tau (base {_num(when[1], '.0f')})"
                      if np.isfinite(when).any() else "; no band widening in either")
+        text += f"; {m.regime} (base {mb.regime})"
+        split = [x.value("split_time") if x.regime == "tip_split" and x.value("split_time") <= end + 1e-9
+                 else math.nan for x in (m, mb)]
+        if np.isfinite(split).any():
+            text += f", split at t = {_num(split[0], '.0f')} tau (base {_num(split[1], '.0f')})"
         onset = [(x.value("onset_d"), _time_at(x.time, x.series("d"), x.value("onset_d"))) for x in (m, mb)]
         base_onset = f"base {_num(onset[1][0], '.0f')} xi at t = {_num(onset[1][1], '.0f')} tau"
         text += (f"; onset_d {_num(onset[0][0], '.0f')} xi at t = {_num(onset[0][1], '.0f')} tau ({base_onset})"
