@@ -187,6 +187,10 @@ def test_an_ensemble_over_seeds_gives_the_spread_between_them():
     assert ratio.number == pytest.approx(np.mean(r)) and ratio.error == pytest.approx(np.std(r, ddof=1))
     one = measure_vc(ms[:1], 0.29, lambda v, e: True)
     assert "seed" not in one.value and one.error == pytest.approx(ms[0].value("v_c_err"))
+    # members at one load in strips of two widths (runs 1 and 3) are told apart by H, not by their (equal) seeds
+    two = members([strip([oscillating(1.8, 0.29, seed=0)], [1.8], [0.29], H=h) for h in (106.05, 211.89)])
+    got = measure_vc(two, 0.29, lambda v, e: True)
+    assert "1.8 H = 106: " in got.value and "1.8 H = 211.9: " in got.value and "seed" not in got.value
 
 
 def test_every_small_preset_job_composes_under_every_variant():

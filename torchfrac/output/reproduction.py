@@ -217,9 +217,12 @@ def _regimes(ms: Sequence[Member]) -> str:
 
 
 def _seed_text(m: Member, ms: Sequence[Member]) -> str:
-    """' seed 1' where another of ``ms`` has the same load (an ensemble over noise seeds), else ''."""
-    same = [o for o in ms if o.G0 == m.G0]
-    return f" seed {int(m.value('seed'))}" if len(same) > 1 and math.isfinite(m.value("seed")) else ""
+    """What tells ``m`` apart from the others of ``ms`` at its load: ' H = 212' where they differ in H (the strip
+    width, xi), ' seed 1' where in the noise seed (an ensemble), else ''."""
+    same = [o for o in ms if o.G0 == m.G0 and o is not m]
+    same_h = [o for o in same if not (math.isfinite(o.H) and math.isfinite(m.H)) or o.H == m.H]
+    text = f" H = {m.H:.4g}" if len(same_h) < len(same) else ""
+    return text + (f" seed {int(m.value('seed'))}" if same_h and math.isfinite(m.value("seed")) else "")
 
 
 def _finite(ms: Sequence[Member], name: str) -> list[Member]:
