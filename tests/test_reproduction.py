@@ -312,7 +312,8 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     for job in jobs[10:12]:  # the splits' checks start from their base runs' checkpoints ahead of the splits
         cfg = compose([f"experiment={job.preset}", *rep.overrides(job)])
         assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and job.start == rep.SPLIT_CHECK_STARTS[job.preset]
-        assert job.start_checkpoint(Path("/r")) == Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
+        assert job.start_checkpoints(Path("/r"))[-1] == Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
+    assert all(j.keep == rep.CAMPAIGN_KEEP for j in jobs)
     assert rep.job_t_end(jobs[10]) == 3000.0 and rep.job_t_end(jobs[11]) == 2700.0
     assert names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
     assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
@@ -435,9 +436,9 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
     tiny = TINY
     monkeypatch.setattr(rep, "overrides", lambda job: tiny)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
-    job = rep.Job("griffith", 0, (), "base", snapshots=0.5)
-    assert job == rep.Job("griffith", 0, (), "base")  # the snapshot cadence is not part of the job's identity
-    cfg = compose(["experiment=griffith", *tiny, "output.snapshot_interval=0.5"])
+    job = rep.Job("griffith", 0, (), "base", snapshots=0.5, keep=0.5)
+    assert job == rep.Job("griffith", 0, (), "base")  # the snapshot and keep cadences are not the job's identity
+    cfg = compose(["experiment=griffith", *tiny, "output.snapshot_interval=0.5", "output.checkpoint_keep_interval=0.5"])
     cfg.output.path = str(job.directory(runs) / "run.nc")
     Simulation.from_config(cfg).run(t_end=1.0)
     assert rep.archive_job(job, runs, archive) == "partial"
@@ -453,6 +454,10 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
     # the first segment's snapshots, which the resumed run.nc does not carry, are kept beside the job
     kept = sorted(d.with_name("job0.snapshots").glob("segment*.nc"))
     assert [k.name for k in kept] == ["segment00.nc"] and not (d.with_name("job0.part") / "run.nc").exists()
+    # and its kept checkpoints; the resumed run keeps its own beside it
+    assert "output.checkpoint_keep_interval=0.5" in rep.command(job, runs)
+    assert sorted(p.name for p in d.with_name("job0.checkpoints").iterdir()) == ["checkpoint-t0.5.pt", "checkpoint-t1.pt"]
+    assert sorted(p.name for p in d.glob("checkpoint-t*.pt")) == ["checkpoint-t1.5.pt", "checkpoint-t2.pt"]
     with xr.open_dataset(kept[0]) as first:
         np.testing.assert_allclose(first["snapshot_time"].values[:2], [0.5, 1.0])
     info = json.loads((job.directory(archive) / "reproduce.json").read_text())
@@ -479,7 +484,8 @@ def test_a_check_from_a_checkpoint_starts_at_the_base_runs_kept_checkpoint_and_n
     cfg = compose(["experiment=griffith", *TINY])
     cfg.output.path = str(base.directory(runs) / "run.nc")
     Simulation.from_config(cfg).run(t_end=1.0)
-    kept = check.start_checkpoint(runs)
+    kept = check.start_checkpoints(runs)[-1]  # kept by hand
+    assert kept == runs / "griffith" / "base" / "job0.t1" / "checkpoint.pt"
     kept.parent.mkdir(parents=True)
     shutil.copy(base.directory(runs) / "checkpoint.pt", kept)
     what = rep.run_job(check, runs, archive, None)
@@ -491,6 +497,15 @@ def test_a_check_from_a_checkpoint_starts_at_the_base_runs_kept_checkpoint_and_n
     info = json.loads((check.directory(archive) / "reproduce.json").read_text())
     assert info["complete"] and f"resume={kept}" in info["command"] and info["wall_s"] < 600
     assert rep.run_job(check, runs, archive, None) == "done before"
+    # a checkpoint the base run kept itself (output.checkpoint_keep_interval, moved to JOB.checkpoints/) serves
+    for d in (check.directory(runs), check.directory(archive), kept.parent):
+        shutil.rmtree(d)
+    store = runs / "griffith" / "base" / "job0.checkpoints"
+    store.mkdir()
+    shutil.copy(base.directory(runs) / "checkpoint.pt", store / "checkpoint-t1.pt")
+    assert rep.run_job(check, runs, archive, None).startswith("exit 0")
+    with xr.open_dataset(check.directory(runs) / "run.nc") as ds:
+        assert ds.attrs["resumed_from"] == str(store / "checkpoint-t1.pt")
     rep.job_t_end.cache_clear()
 
 

@@ -135,6 +135,29 @@ def test_wall_clock_cadence_checkpoints_at_the_first_sample_after_the_interval(t
     assert [c["t"] for c in off.checkpoints] == [pytest.approx(2.0)]
 
 
+def test_kept_checkpoints_stay_beside_the_run_and_resume_bitwise(tmp_path):
+    """output.checkpoint_keep_interval: a checkpoint every 1.5 tau is kept as checkpoint-tT.pt (a link to
+    checkpoint.pt where that was written at the same sample, here at 3 tau; its own write at 1.5); a run
+    resumed from the kept 1.5 tau one ends where the uninterrupted run does, bitwise."""
+    full = Simulation.from_config(_cfg(tmp_path / "full/run.nc", output__checkpoint_keep_interval=1.5))
+    full.run()
+    kept = sorted(p.name for p in (tmp_path / "full").glob("checkpoint-t*.pt"))
+    assert kept == ["checkpoint-t1.5.pt", "checkpoint-t3.pt"]
+    for name, t in (("checkpoint-t1.5.pt", 1.5), ("checkpoint-t3.pt", 3.0)):
+        ck = torch.load(tmp_path / "full" / name, weights_only=True)
+        assert ck["t"] == pytest.approx(t)
+    assert (tmp_path / "full/checkpoint.pt").stat().st_ino != (tmp_path / "full/checkpoint-t3.pt").stat().st_ino
+    second = Simulation.from_config(_cfg(tmp_path / "second/run.nc",
+                                         resume=str(tmp_path / "full/checkpoint-t1.5.pt")))
+    assert second.t == pytest.approx(1.5)
+    second.run()
+    for name in STATE_FIELDS:
+        assert torch.equal(getattr(full.state, name), getattr(second.state, name)), name
+    off = Simulation.from_config(_cfg(tmp_path / "off/run.nc"))
+    off.run()
+    assert not list((tmp_path / "off").glob("checkpoint-t*.pt"))
+
+
 def test_checkpoint_holds_plain_data_only(tmp_path):
     sim = Simulation.from_config(_cfg(tmp_path / "run.nc", time__t_end=0.5))
     path = sim.save_checkpoint(tmp_path / "ck.pt")

@@ -159,6 +159,7 @@ class OutputConfig:
     summary: bool = True
     checkpoint_interval: float | None = 25.0
     checkpoint_wall_interval: float | None = 600.0
+    checkpoint_keep_interval: float | None = None
     max_bytes: float | None = 2.0e10
 
 
@@ -369,6 +370,8 @@ def _validate_scalars(cfg: DictConfig) -> None:
         _number("output.checkpoint_interval", o.checkpoint_interval, 0.0)
     if o.checkpoint_wall_interval is not None:
         _number("output.checkpoint_wall_interval", o.checkpoint_wall_interval, 0.0)
+    if o.checkpoint_keep_interval is not None:
+        _number("output.checkpoint_keep_interval", o.checkpoint_keep_interval, 0.0)
     if o.max_bytes is not None:
         _number("output.max_bytes", o.max_bytes, 0.0)
     if cfg.resume is not None and not Path(cfg.resume).exists():

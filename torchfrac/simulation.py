@@ -28,6 +28,7 @@ from torchfrac.callbacks import (
     SPONGE_BLOCK,
     Callback,
     Checkpointer,
+    CheckpointKeeper,
     LoadRamp,
     Snapshots,
     Sponge,
@@ -92,7 +93,9 @@ class Simulation:
         self.snapshots = Snapshots(snapshot_schedule(out.snapshot_times, out.snapshot_interval, cfg.time.t_end))
         self.streams = Streams(out.path)
         self.checkpointer = Checkpointer(out.checkpoint_interval, out.checkpoint_wall_interval, out.path)
-        self.callbacks: list[Callback] = [self.window, self.snapshots, self.streams, self.checkpointer]
+        self.keeper = CheckpointKeeper(out.checkpoint_keep_interval, out.path)
+        self.callbacks: list[Callback] = [self.window, self.snapshots, self.streams, self.checkpointer,
+                                          self.keeper]
         self.run_status = "not started"
         self.wall_time = 0.0
         self.cpu_steal: float | None = None  # the hypervisor's share of the CPU time during run() (progress.StealMeter)

@@ -77,6 +77,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 from torchfrac import __version__
 from torchfrac.analysis import analyse_until
+from torchfrac.callbacks.writers import KEPT_CHECKPOINT, KEPT_CHECKPOINTS
 from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.geometry import background_strain, grid_from_lengths
 from torchfrac.interrupt import StopOnSignals
@@ -126,12 +127,16 @@ class Job:
     snapshots: float | None = field(default=None, compare=False)
     """tau between field snapshots (``output.snapshot_interval``, free to change on resume; campaign jobs:
     :data:`CAMPAIGN_SNAPSHOTS`), each run segment's kept in ``JOB.snapshots/`` when the next resume starts."""
+    keep: float | None = field(default=None, compare=False)
+    """tau between the checkpoints kept (``output.checkpoint_keep_interval``, free to change on resume; campaign
+    jobs: :data:`CAMPAIGN_KEEP`), each run segment's moved to ``JOB.checkpoints/`` as ``checkpoint-tT.pt``
+    before the segment is removed: where a later check (:attr:`start`) can start from."""
     t_end: float | None = None
     """tau the job runs to where that is not its preset's ``time.t_end`` (a longer end resumes a complete run
     from its final checkpoint)."""
     start: float | None = None
     """tau of the base run's checkpoint a numerics check starts from while it has no checkpoint of its own
-    (:meth:`start_checkpoint`): a check from a point ahead of the event it checks, where one from t = 0 would
+    (:meth:`start_checkpoints`): a check from a point ahead of the event it checks, where one from t = 0 would
     cost the whole base run again. The series up to ``start`` is the base run's (the checkpoint carries it)."""
 
     @property
@@ -141,18 +146,27 @@ class Job:
     def directory(self, runs: Path) -> Path:
         return runs / self.preset / self.variant / self.name
 
-    def start_checkpoint(self, runs: Path) -> Path | None:
-        """``RUNS/PRESET/base/JOB.tSTART/checkpoint.pt``: the base run's checkpoint at ``start`` tau, kept by hand
-        (a copy of ``JOB.part/checkpoint.pt`` after a stop at that time; the same machine's RUNS only)."""
+    def start_checkpoints(self, runs: Path) -> list[Path]:
+        """Where the base run's checkpoint at ``start`` tau may be, in RUNS/PRESET/base/ (the same machine's RUNS
+        only): kept by the run (:attr:`keep`) in ``JOB.checkpoints/`` or still in ``JOB/``, as
+        ``checkpoint-tSTART.pt``, or kept by hand as ``JOB.tSTART/checkpoint.pt`` (a copy of
+        ``JOB.part/checkpoint.pt`` after a stop at that time). Empty without ``start``."""
         if self.start is None:
-            return None
-        return runs / self.preset / "base" / f"{self.name}.t{self.start:g}" / "checkpoint.pt"
+            return []
+        base, kept = runs / self.preset / "base", KEPT_CHECKPOINT.format(t=self.start)
+        return [base / f"{self.name}.checkpoints" / kept, base / self.name / kept,
+                base / f"{self.name}.t{self.start:g}" / "checkpoint.pt"]
 
 
 FIGS2_H212_T_END = 10000.0
 """tau figS2's H = 211.89 xi strip (run 3) runs to, past the preset's 6000: at H = 106.05 xi the band widened at
 d ~ 6 H and the path oscillated from d ~ 10 H; run 3's band widened at 5.9 H (t ~ 5100), so an onset at ~10 H
 (d ~ 2100 xi) comes at t ~ 8600, and 10000 leaves ~350 xi of path after it, as run 1 had 460 xi for A and lambda."""
+
+CAMPAIGN_KEEP = 250.0
+"""tau between the campaign jobs' kept checkpoints: a check of an event (a split, an onset) can start from
+within 250 tau ahead of it (~1 h at dt/2 on 2 M nodes, where from t = 0 it costs the whole run again); 26-74 MB
+each, 0.3-1.8 GB a job."""
 
 CAMPAIGN_SNAPSHOTS = 100.0
 """tau between the campaign jobs' field snapshots (phi, strain energy, u): the path's history in the material
@@ -167,7 +181,8 @@ widening from 2430; fig4a ell0/xi = 0.15's, split at 2216 and widening from 2156
 
 def _sweep_job(preset: str, index: int, variant: str = "base", t_end: float | None = None) -> Job:
     """A campaign job: the preset's sweep job ``index`` (to ``t_end`` tau where given)."""
-    return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS, t_end=t_end)
+    return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS,
+               keep=CAMPAIGN_KEEP, t_end=t_end)
 
 
 def _member_job(preset: str, key: str, value: float, variant: str = "base", t_end: float | None = None,
@@ -176,7 +191,7 @@ def _member_job(preset: str, key: str, value: float, variant: str = "base", t_en
     tau and from the base run's checkpoint at ``start`` tau where given."""
     short = {"load.G0_over_Gamma0": "G", "material.ell0_over_xi": "ell"}[key]
     return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}", snapshots=CAMPAIGN_SNAPSHOTS,
-               t_end=t_end, start=start)
+               keep=CAMPAIGN_KEEP, t_end=t_end, start=start)
 
 
 @functools.cache
@@ -252,9 +267,11 @@ def reaches(job: Job, info: dict) -> bool:
 
 def command(job: Job, runs: Path, resume: Path | None = None, threads: int | None = None) -> list[str]:
     """The job's ``python -m torchfrac`` command; ``threads`` adds ``solver.threads``, the job's ``snapshots``
-    ``output.snapshot_interval`` (both free to change on resume)."""
+    ``output.snapshot_interval`` and its ``keep`` ``output.checkpoint_keep_interval`` (all free to change on
+    resume)."""
     cmd = [sys.executable, "-m", "torchfrac", f"experiment={job.preset}", *overrides(job),
            *([f"output.snapshot_interval={job.snapshots:g}"] if job.snapshots else []),
+           *([f"output.checkpoint_keep_interval={job.keep:g}"] if job.keep else []),
            *([f"solver.threads={threads}"] if threads else []), f"hydra.run.dir={shown(job.directory(runs))}"]
     return [*cmd, f"resume={shown(resume)}"] if resume else cmd
 
@@ -412,6 +429,22 @@ def keep_snapshots(segment: Path, store: Path) -> Path | None:
     return None
 
 
+def keep_checkpoints(segment: Path, store: Path) -> list[Path]:
+    """Move a run segment's kept checkpoints (``checkpoint-tT.pt``, :class:`torchfrac.callbacks.CheckpointKeeper`)
+    into ``store`` before the segment's directory is removed (a later one of the same time replaces it)."""
+    moved = []
+    for src in sorted(segment.glob(KEPT_CHECKPOINTS)):
+        store.mkdir(parents=True, exist_ok=True)
+        moved.append(Path(shutil.move(src, store / src.name)))
+    return moved
+
+
+def keep_segment(segment: Path, job_dir: Path) -> None:
+    """A run segment's snapshots and kept checkpoints into ``JOB.snapshots/`` and ``JOB.checkpoints/``."""
+    keep_snapshots(segment, job_dir.with_name(job_dir.name + ".snapshots"))
+    keep_checkpoints(segment, job_dir.with_name(job_dir.name + ".checkpoints"))
+
+
 def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: Stop | None = None,
             threads: int | None = None, archive_every: float = ARCHIVE_EVERY) -> str:
     """Run (or resume) one job, archiving its series every ``archive_every`` s, at its stop and at its end;
@@ -429,22 +462,22 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         return f"not started (disk: {free:.1f} GB free in {runs}, a job needs {MIN_FREE_GB:g})"
     resume, wall_before = None, 0.0
     part = d.with_name(d.name + ".part")
-    store = d.with_name(d.name + ".snapshots")
     if (d / "checkpoint.pt").is_file():
         if part.exists():
-            keep_snapshots(part, store)
+            keep_segment(part, d)
             shutil.rmtree(part)
         d.rename(part)
         resume = part
     elif (part / "checkpoint.pt").is_file():  # a resume stopped before its first checkpoint: from JOB.part again
         resume = part
     elif job.start is not None:
-        resume = job.start_checkpoint(runs)
-        if not resume.is_file():
-            return (f"not started (it starts from the base run's checkpoint at t = {job.start:g} tau, "
-                    f"{shown(resume)}, which is not here)")
+        where = job.start_checkpoints(runs)
+        resume = next((p for p in where if p.is_file()), None)
+        if resume is None:
+            return (f"not started (it starts from the base run's checkpoint at t = {job.start:g} tau, which is "
+                    f"not here: {', '.join(shown(p) for p in where)})")
     if d.exists():
-        keep_snapshots(d, store)
+        keep_segment(d, d)
         shutil.rmtree(d)
     if resume == part:
         wall_before = float(_manifest(part).get("wall_s") or 0.0)
@@ -483,7 +516,7 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         stop.procs.discard(proc)
     wall = note(rc)
     if completed(d) and part.exists():
-        keep_snapshots(part, store)
+        keep_segment(part, d)
     state = archive_job(job, runs, archive)
     return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
 

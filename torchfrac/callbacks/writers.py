@@ -5,6 +5,8 @@ wall-clock schedule."""
 from __future__ import annotations
 
 import logging
+import os
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -167,6 +169,44 @@ class Streams(Callback):
             else:
                 self.streams.close()
         self.streams = None
+
+
+KEPT_CHECKPOINT = "checkpoint-t{t:g}.pt"
+"""The name of a kept checkpoint beside ``checkpoint.pt`` (:class:`CheckpointKeeper`), ``t`` in tau."""
+KEPT_CHECKPOINTS = "checkpoint-t*.pt"
+"""The glob of the kept checkpoints."""
+
+
+class CheckpointKeeper(Callback):
+    """Keeps a checkpoint every ``interval`` tau beside ``output.path`` as ``checkpoint-tT.pt`` (T in tau), which
+    the next one does not overwrite: a later run (a numerics check at another dt, a kink study) can start from
+    a point of this one ahead of the event it studies without running it again. Inactive without ``interval``
+    or ``output.path``. No checkpoint state of its own (a resumed run keeps from its own ``t`` on)."""
+
+    def __init__(self, interval: float | None, output_path: str | None):
+        self.schedule = TimeInterval(interval) if interval else Schedule()
+        self.path = Path(output_path) if output_path and interval else None
+        self.kept: list[Path] = []
+
+    def active(self, sim: Any) -> bool:
+        return self.path is not None
+
+    def __call__(self, sim: Any) -> None:
+        """Keep the checkpoint at ``sim.t``: a hard link to ``checkpoint.pt`` where the checkpointer (acting
+        just before) wrote it at this time (the next write replaces that file by a rename, so the link keeps
+        this one), else a checkpoint written for it."""
+        dst = self.path.with_name(KEPT_CHECKPOINT.format(t=sim.t))
+        last = sim.checkpointer.written[-1] if sim.checkpointer.written else None
+        src = sim.checkpointer.path
+        if last is not None and last["t"] == sim.t and src is not None and src.is_file():
+            dst.unlink(missing_ok=True)
+            try:
+                os.link(src, dst)
+            except OSError:
+                shutil.copy2(src, dst)
+        else:
+            sim.save_checkpoint(dst)
+        self.kept.append(dst)
 
 
 class Checkpointer(Callback):
