@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -343,6 +344,33 @@ def test_the_full_side_keeps_one_job_per_archived_directory(tmp_path):
     assert named == [rep.campaign()[2]] and named[0].t_end == rep.FIGS2_H212_T_END
 
 
+def test_a_job_an_earlier_one_computes_takes_its_archive_instead_of_running(tmp_path):
+    """fig4a's ell0/xi = 0.29 member has fig3a's G0/Gamma0 = 2.6 member's config (run 2): the campaign does not
+    run it again but archives run 2's series as its own, saying so; jobs that differ in physics or start are
+    not twins."""
+    rep = load_script("reproduce")
+    jobs = rep.campaign()
+    same = rep.twins(jobs)
+    by_name = {f"{j.preset}/{j.variant}/{j.name}": j for j in jobs}
+    assert {f"{j.preset}/{j.variant}/{j.name}": f"{t.preset}/{t.variant}/{t.name}" for j, t in same.items()} == {
+        "fig4a/base/job0-ell0.29": "fig3a/base/job0-G2.6"}
+    job, twin = by_name["fig4a/base/job0-ell0.29"], by_name["fig3a/base/job0-G2.6"]
+    archive = tmp_path / "archive"
+    assert rep.archive_twin(job, twin, archive).startswith("not started (the same run as fig3a/base/job0-G2.6")
+    d = twin.directory(archive)
+    _campaign_run(d, 3000.0, None, "completed")
+    (d / "run.nc").rename(d / "series.nc")
+    (d / "reproduce.json").write_text(json.dumps({"complete": True, "t": 3000.0, "t_end": 3000.0,
+                                                  "command": "python -m torchfrac experiment=fig3a"}))
+    what = rep.archive_twin(job, twin, archive)
+    assert what == "the same run as fig3a/base/job0-G2.6: its archive (complete), not run again"
+    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert info["same_as"] == "fig3a/base/job0-G2.6" and info["command"].endswith("experiment=fig3a")
+    assert (job.directory(archive) / "series.nc").read_bytes() == (d / "series.nc").read_bytes()
+    assert rep.run_job(job, tmp_path / "runs", archive, None) == "done before"
+    assert not rep.twins([twin, dataclasses.replace(twin, variant="dt2"), rep.Job("fig3a", 0, ("load.G0_over_Gamma0=2.2",), "base")])
+
+
 def test_runs_default_outside_the_checkout(monkeypatch, tmp_path):
     rep = load_script("reproduce")
     monkeypatch.delenv("TORCHFRAC_RUNS", raising=False)
@@ -602,7 +630,7 @@ def test_slots_run_jobs_side_by_side_in_their_order_and_a_stop_starts_no_further
         return "exit 0"
 
     monkeypatch.setattr(rep, "run_job", fake)
-    jobs = [rep.Job("griffith", i, (), "base") for i in range(4)]
+    jobs = [rep.Job("griffith", i, (f"load.G0_over_Gamma0={1.2 + 0.1 * i:g}",), "base") for i in range(4)]
     with rep.Stop() as stop:
         rep.run_jobs(jobs, tmp_path, tmp_path, None, stop, threads=1, slots=2)
     starts = [i for what, i, _ in log if what == "start"]

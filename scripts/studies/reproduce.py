@@ -203,7 +203,7 @@ def campaign() -> tuple[Job, ...]:
     window (the issue's cost halving, used only where it agrees with the paper's W; it is also the test of
     whether waves from the window's ends set the onset, and costs half of run 1); fig4a's ell0/xi = 2.9 member
     (4, the second point of lambda against Gamma/mu); fig4a's others (4: run 4 is whole only with all five, so
-    they take both slots); the checks of the two tip-splits where the paper oscillates (run 2, fig4a's
+    they take both slots; its 0.29 member is run 2, :func:`twins`); the checks of the two tip-splits where the paper oscillates (run 2, fig4a's
     ell0/xi = 0.15), dt/2 without the breaking-rate limit from the base run's last checkpoint ahead of the
     split (:data:`SPLIT_CHECK_STARTS`; ~3 h each, where from t = 0 they would cost 5 h); then Delta = 0.15 xi
     (5, "if the budget allows": four times run 1's cost); fig3a's
@@ -521,12 +521,66 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
 
 
+NOT_PHYSICS = ("output.", "solver.", "resume", "hydra.")
+"""Config keys that do not change what a run computes (where it writes, how the same step is evaluated)."""
+
+
+def physics(job: Job) -> dict:
+    """The job's resolved config (its preset under its and its variant's overrides), flat, without
+    :data:`NOT_PHYSICS` keys: two jobs with equal ones compute the same run (to round-off)."""
+    from omegaconf import OmegaConf
+
+    from torchfrac.checkpoint import flatten
+
+    cfg = OmegaConf.to_container(compose([f"experiment={job.preset}", *overrides(job)]), resolve=True)
+    return {k: v for k, v in flatten(cfg).items() if not k.startswith(NOT_PHYSICS)}
+
+
+def twins(jobs: Sequence[Job]) -> dict[Job, Job]:
+    """Each job whose run an earlier one of ``jobs`` computes already (:func:`physics` equal, the same start),
+    with that earlier job: fig4a's ell0/xi = 0.29 member is fig3a's G0/Gamma0 = 2.6 member (run 2)."""
+    seen: list[tuple[dict, float | None, Job]] = []
+    out: dict[Job, Job] = {}
+    for job in jobs:
+        key = physics(job)
+        first = next((j for k, start, j in seen if k == key and start == job.start), None)
+        if first is not None:
+            out[job] = first
+        else:
+            seen.append((key, job.start, job))
+    return out
+
+
+def archive_twin(job: Job, twin: Job, archive: Path) -> str:
+    """Archive, as ``job``'s, the run of ``twin`` (an earlier job of the same physics, :func:`twins`) instead
+    of running it again: its series and manifest (``same_as`` naming it), where its archive reaches further
+    than what ``job`` has. Returns what happened."""
+    name = twin.directory(archive).relative_to(archive).as_posix()
+    with _ARCHIVING:
+        rec = record(twin, archive)
+        if rec is None:
+            return f"not started (the same run as {name}, which has not run yet)"
+        src, info = rec
+        dst = job.directory(archive)
+        have = record(job, archive)
+        if have is None or have[1].get("same_as") != name or src.stat().st_mtime > have[0].stat().st_mtime:
+            dst.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst / "series.nc")
+            (dst / "reproduce.json").write_text(json.dumps({**info, "same_as": name}, indent=1))
+    state = "complete" if reaches(job, info) else "partial"
+    return f"the same run as {name}: its archive ({state}), not run again"
+
+
 def run_jobs(todo: Sequence[Job], runs: Path, archive: Path, stop_at: float | None, stop: Stop,
              threads: int | None = None, archive_every: float = ARCHIVE_EVERY, slots: int = 1) -> None:
-    """Run the jobs in their order, up to ``slots`` at once: each slot takes the next job as its last one ends.
-    Two one-thread jobs side by side do about 1.5x the work of one two-thread job on the 2-core VMs (the
-    stencil is memory-bound and one thread leaves bandwidth unused; docs/reproducing.md)."""
-    queue, take = list(todo), threading.Lock()
+    """Run the jobs in their order, up to ``slots`` at once: each slot takes the next job as its last one ends;
+    a job an earlier one computes already (:func:`twins`) takes that one's archive instead. Two one-thread jobs
+    side by side do about 1.5x the work of one two-thread job on the 2-core VMs (the stencil is memory-bound and
+    one thread leaves bandwidth unused; docs/reproducing.md)."""
+    same = twins(todo)
+    queue, take = [j for j in todo if j not in same], threading.Lock()
+    for job, twin in same.items():
+        print(f"{job.directory(runs).relative_to(runs)}: {archive_twin(job, twin, archive)}", flush=True)
 
     def slot() -> None:
         while not stop.received:
@@ -543,6 +597,8 @@ def run_jobs(todo: Sequence[Job], runs: Path, archive: Path, stop_at: float | No
     while any(w.is_alive() for w in workers):  # the main thread stays free for the signal handler
         for w in workers:
             w.join(timeout=1.0)
+    for job, twin in same.items():  # a twin that ran on here
+        archive_twin(job, twin, archive)
 
 
 def lock_runs(runs: Path):
@@ -775,7 +831,8 @@ def run_lines(claim: Claim, side: Side, archive: Path, label: str = "Run") -> li
             if not side.small:
                 extra.append(f"{reach_text(info) or 'complete'}, {run_rate(ds, info):.3g} cell-updates/s")
             summary = [] if side.small else run_summary(ds)
-        lines.append(f"- {label} `{job.directory(archive).relative_to(archive).as_posix()}`: "
+        twin = f" (the run of `{info['same_as']}`, the same config)" if info.get("same_as") else ""
+        lines.append(f"- {label} `{job.directory(archive).relative_to(archive).as_posix()}`{twin}: "
                      f"`{info.get('command', '?')}`; {grid}; "
                      f"{float(info.get('wall_s') or 'nan'):.0f} s wall on {info.get('machine', '?')}"
                      + (f", finished {info['finished'][:10]}" if info.get("finished") and is_complete(info) else "")
