@@ -644,6 +644,30 @@ def test_slots_run_jobs_side_by_side_in_their_order_and_a_stop_starts_no_further
     assert log == []
 
 
+def test_a_running_job_has_its_manifest_from_the_start(tmp_path, monkeypatch):
+    """The job's reproduce.json (command, wall time so far) is written as its run starts, so that an archive of
+    the segment's stream before the first periodic note does not carry an empty manifest."""
+    rep = load_script("reproduce")
+    job = rep.Job("griffith", 0, (), "base")
+    seen = []
+
+    class Proc:
+        def __init__(self, cmd, **kw):
+            self.cmd = cmd
+
+        def wait(self, timeout=None):
+            seen.append(json.loads((job.directory(tmp_path) / "reproduce.json").read_text()))
+            return 0
+
+        def poll(self):
+            return 0
+
+    monkeypatch.setattr(rep.subprocess, "Popen", Proc)
+    assert rep.run_job(job, tmp_path, tmp_path / "archive", None).startswith("exit 0")
+    assert seen and seen[0]["command"].startswith("python -m torchfrac experiment=griffith")
+    assert seen[0]["exit_code"] is None and "updated" in seen[0]
+
+
 def test_run_job_starts_nothing_on_a_nearly_full_disk(tmp_path, monkeypatch):
     """Below MIN_FREE_GB free in RUNS a job is not started (a checkpoint write that fails for lack of space would
     lose the run's last stretch), and the reason says how much is free."""

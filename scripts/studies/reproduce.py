@@ -497,6 +497,8 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     with open(d / "reproduce.log", "w") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
         stop.procs.add(proc)
+        note(None)  # the manifest from the start: an archive of this segment's stream before the first
+        # archive_every would otherwise carry none (no command, no wall time)
         signalled = False
         while True:
             wait = archive_every if stop_at is None else min(archive_every, max(1.0, stop_at - time.time()))
