@@ -314,7 +314,7 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
         cfg = compose([f"experiment={job.preset}", *rep.overrides(job)])
         assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and job.start == rep.SPLIT_CHECK_STARTS[job.preset]
         assert job.start_checkpoints(Path("/r"))[-1] == Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
-    assert all(j.keep == rep.CAMPAIGN_KEEP for j in jobs)
+    assert all(j.keep == (None if j.preset == "figS4" else rep.CAMPAIGN_KEEP) for j in jobs)
     assert rep.job_t_end(jobs[10]) == 3000.0 and rep.job_t_end(jobs[11]) == 2700.0
     assert names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
     assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
@@ -369,6 +369,42 @@ def test_a_job_an_earlier_one_computes_takes_its_archive_instead_of_running(tmp_
     assert (job.directory(archive) / "series.nc").read_bytes() == (d / "series.nc").read_bytes()
     assert rep.run_job(job, tmp_path / "runs", archive, None) == "done before"
     assert not rep.twins([twin, dataclasses.replace(twin, variant="dt2"), rep.Job("fig3a", 0, ("load.G0_over_Gamma0=2.2",), "base")])
+
+
+def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_checkpoint_ahead_of_it(tmp_path):
+    """fig4a's ell0/xi = 0.58 member archived complete with a split: the campaign adds its dt/2 check from the
+    kept checkpoint ahead of the split (lead 150 tau, every 250) to 400 tau past it, after the explicit split
+    checks; a straight member, a partial archive and a job with a check already get none."""
+    from torchfrac.config import compose
+
+    rep = load_script("reproduce")
+    archive = tmp_path / "archive"
+    jobs = list(rep.campaign())
+    by_name = {f"{j.preset}/{j.variant}/{j.name}": j for j in jobs}
+    for name, split, complete in (("fig4a/base/job0-ell0.58", True, True), ("fig4a/base/job0-ell1.45", False, True),
+                                  ("fig4a/base/job0-ell2.9", True, False), ("fig4a/base/job0-ell0.15", True, True)):
+        ds = strip([split_straight(2.6, 1, fork=1000) if split else straight(2.6, 2)], [2.6], [0.58])
+        ds = ds.assign_coords(time=ds["time"].values * 3000.0 / float(ds["time"].values[-1]))  # a 3000 tau run
+        ds["split_time"] = ("member", [float(ds["time"].values[1000]) if split else np.nan], {"units": "tau"})
+        d = by_name[name].directory(archive)
+        d.mkdir(parents=True)
+        write_netcdf(ds, d / "series.nc")
+        (d / "reproduce.json").write_text(json.dumps({"complete": complete, "t": 3000.0, "t_end": 3000.0}))
+    t_split = float(ds["time"].values[1000])
+    checks = rep.event_checks(jobs, archive)
+    assert [f"{j.preset}/{j.variant}/{j.name}" for j in checks] == ["fig4a/dt2/job0-ell0.58"]
+    (check,) = checks
+    assert check.start == math.floor((t_split - 150.0) / 250.0) * 250.0 > 0
+    assert check.t_end == min(3000.0, math.ceil((t_split + 400.0) / 50.0) * 50.0) and check.keep == rep.CAMPAIGN_KEEP
+    cfg = compose(["experiment=fig4a", *rep.overrides(check)])
+    assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and cfg.material.ell0_over_xi == 0.58
+    assert check.start_checkpoints(tmp_path)[0] == (tmp_path / "fig4a" / "base" / "job0-ell0.58.checkpoints"
+                                                    / f"checkpoint-t{check.start:g}.pt")
+    names = [f"{j.preset}/{j.variant}/{j.name}" for j in rep.campaign_jobs(archive)]
+    assert names.index("fig4a/dt2/job0-ell0.58") == names.index("fig4a/dt2/job0-ell0.15") + 1
+    assert names.index("fig4a/dt2/job0-ell0.58") + 1 == names.index("figS2/fine/job0")
+    side = rep.full_side([next(c for c in paper_claims() if c.key == "lambda_gamma")], archive)
+    assert check in side.jobs
 
 
 def test_runs_default_outside_the_checkout(monkeypatch, tmp_path):

@@ -82,13 +82,14 @@ from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.geometry import background_strain, grid_from_lengths
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.output.collect import open_run, without_snapshots
-from torchfrac.output.figures import DPI, FIGURES, MissingData, prepare
+from torchfrac.output.figures import DPI, FIGURES, MissingData, members, prepare
 from torchfrac.output.netcdf import write_netcdf
 from torchfrac.output.reproduction import (
     VARIANTS,
     Claim,
     Measurement,
     against_base,
+    event_time,
     measure,
     moved,
     paper_claims,
@@ -168,6 +169,12 @@ CAMPAIGN_KEEP = 250.0
 within 250 tau ahead of it (~1 h at dt/2 on 2 M nodes, where from t = 0 it costs the whole run again); 26-74 MB
 each, 0.3-1.8 GB a job."""
 
+def _keep(preset: str) -> float | None:
+    """A campaign job's :attr:`Job.keep`: :data:`CAMPAIGN_KEEP`, but none for figS4's centred cracks (6 M nodes,
+    220 MB a checkpoint), whose rows need no check from a point of the run."""
+    return None if preset == "figS4" else CAMPAIGN_KEEP
+
+
 CAMPAIGN_SNAPSHOTS = 100.0
 """tau between the campaign jobs' field snapshots (phi, strain energy, u): the path's history in the material
 (where the band widens, when side branches form) that the series cannot give; 7-17 MB each at 0.7-2 M nodes."""
@@ -182,7 +189,7 @@ widening from 2430; fig4a ell0/xi = 0.15's, split at 2216 and widening from 2156
 def _sweep_job(preset: str, index: int, variant: str = "base", t_end: float | None = None) -> Job:
     """A campaign job: the preset's sweep job ``index`` (to ``t_end`` tau where given)."""
     return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS,
-               keep=CAMPAIGN_KEEP, t_end=t_end)
+               keep=_keep(preset), t_end=t_end)
 
 
 def _member_job(preset: str, key: str, value: float, variant: str = "base", t_end: float | None = None,
@@ -191,7 +198,7 @@ def _member_job(preset: str, key: str, value: float, variant: str = "base", t_en
     tau and from the base run's checkpoint at ``start`` tau where given."""
     short = {"load.G0_over_Gamma0": "G", "material.ell0_over_xi": "ell"}[key]
     return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}", snapshots=CAMPAIGN_SNAPSHOTS,
-               keep=CAMPAIGN_KEEP, t_end=t_end, start=start)
+               keep=_keep(preset), t_end=t_end, start=start)
 
 
 @functools.cache
@@ -219,6 +226,48 @@ def campaign() -> tuple[Job, ...]:
             *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
             *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
             *(_member_job("figS4", G, g) for g in (3.0, 2.0, 4.0, 6.0)))
+
+
+EVENT_CHECK_PRESETS = ("fig3a", "fig3b", "fig4a")
+"""The presets whose full-size base runs get a numerics check of their first event (:func:`event_checks`): the
+H = W = 300 xi strips, where a check from t = 0 costs 4 h."""
+
+EVENT_LEAD, EVENT_AFTER = 150.0, 400.0
+"""tau: an event check starts from the latest kept checkpoint at least EVENT_LEAD ahead of the event and runs
+to EVENT_AFTER past it (a dt/2 check of run 1 moved its onset by 400 tau), within the base run's end."""
+
+
+def event_checks(jobs: Sequence[Job], archive: Path, keep: float = CAMPAIGN_KEEP, lead: float = EVENT_LEAD,
+                 after: float = EVENT_AFTER) -> list[Job]:
+    """The dt/2 checks (without the breaking-rate limit) of the base runs of :data:`EVENT_CHECK_PRESETS` among
+    ``jobs`` that are archived complete, one member each, with an event (their onset or split,
+    :func:`torchfrac.output.reproduction.event_time`) and no check in ``jobs`` already: each from the base
+    run's kept checkpoint (every ``keep`` tau, :attr:`Job.keep`) ``lead`` or more ahead of the event, to
+    ``after`` past it. A run's own regime, checked as the standards ask, without a person adding the job."""
+    checked = {(j.preset, j.name) for j in jobs if j.variant != "base"}
+    out = []
+    for job in jobs:
+        if job.variant != "base" or job.preset not in EVENT_CHECK_PRESETS or (job.preset, job.name) in checked:
+            continue
+        rec = record(job, archive)
+        if rec is None or not reaches(job, rec[1]) or rec[1].get("same_as"):
+            continue
+        with open_run(rec[0], load=True) as ds:
+            ms = members({"run": ds})
+            t_event = event_time(ms[0]) if len(ms) == 1 else math.nan
+        start = math.floor((t_event - lead) / keep) * keep if math.isfinite(t_event) else 0.0
+        if start > 0:
+            t_end = min(job_t_end(job), math.ceil((t_event + after) / 50.0) * 50.0)
+            out.append(dataclasses.replace(job, variant="dt2", start=start, t_end=t_end))
+    return out
+
+
+def campaign_jobs(archive: Path) -> tuple[Job, ...]:
+    """:func:`campaign` with the :func:`event_checks` its archive asks for, after the splits' checks (ahead of
+    Delta = 0.15 xi)."""
+    jobs = list(campaign())
+    at = next(i for i, j in enumerate(jobs) if j.variant == "fine")
+    return (*jobs[:at], *event_checks(jobs, archive), *jobs[at:])
 
 
 def machine() -> str:
@@ -975,7 +1024,7 @@ def small_side(claims: Sequence[Claim], variants: Sequence[str], small: bool = T
 def full_side(claims: Sequence[Claim], archive: Path) -> Side:
     """The campaign's jobs, and any other full-size job of the claims' presets already archived (a sweep's
     batch job run on a GPU, say)."""
-    jobs = list(campaign())
+    jobs = list(campaign_jobs(archive))
     variants = list(dict.fromkeys(["base", *(j.variant for j in jobs)]))
     presets = list(dict.fromkeys(p for c in claims for p in c.full))
     for p in presets:
@@ -1051,7 +1100,7 @@ def main(argv: list[str] | None = None) -> int:
     archive = a.archive.resolve()
     small = small_side(claims, ["base", *a.checks])
     full = full_side(claims, archive)
-    todo = (list(campaign()) if a.campaign else list(small.jobs) if a.small
+    todo = (list(campaign_jobs(archive)) if a.campaign else list(small.jobs) if a.small
             else list(small_side(claims, ["base", *a.checks], small=False).jobs))
     if a.dry_run:
         for job in todo:

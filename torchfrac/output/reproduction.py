@@ -507,6 +507,15 @@ def _time_at(t: np.ndarray, d: np.ndarray, d_at: float) -> float:
     return float(t[past[0]]) if math.isfinite(d_at) and past.size else float("nan")
 
 
+def event_time(m: Member) -> float:
+    """The first event of a member's path (tau): its oscillation's onset (the time its crack reached onset_d)
+    or its tip's split (``split_time``), whichever came first; NaN for a path with neither."""
+    onset = _time_at(m.time, m.series("d"), m.value("onset_d"))
+    split = m.value("split_time") if m.regime == "tip_split" else float("nan")
+    times = [t for t in (onset, split) if math.isfinite(t)]
+    return min(times) if times else float("nan")
+
+
 def against_base(ds: xr.Dataset, base: xr.Dataset, part: float = PATHS_PART, start: float = 0.0) -> list[str]:
     """One line per member of a numerics check's run ``ds`` against its base run ``base``, over the times both
     reached (a partial check compares with the base run's same span, not with its end) from ``start`` tau (a
