@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import xarray as xr
-import yaml
 from helpers import load_script
 from test_figures import N, forked, oscillating, run, straight, treadmill_a
 
@@ -198,11 +195,12 @@ def test_every_small_preset_job_composes_under_every_variant():
     from torchfrac.config import compose, resolve
 
     rep = load_script("reproduce")
+    camp = load_campaign()
     presets = {p for c in paper_claims() for p in c.small}
     for preset in sorted(presets):
         for v in VARIANTS:
-            job = rep.Job(preset, 0, tuple(rep.sweep_jobs(preset)[0]), v)
-            resolve(compose([f"experiment={preset}", *rep.overrides(job)]))
+            job = camp.Job(preset, 0, tuple(rep.sweep_jobs(preset)[0]), v)
+            resolve(compose([f"experiment={preset}", *camp.overrides(job)]))
 
 
 def test_reproduction_imports_no_torch():
@@ -278,6 +276,13 @@ CAMPAIGN_ATTRS = {"geometry": "treadmill", "H": 106.05, "W": 298.83, "tip_window
 
 
 # a griffith run of 2 tau sampled every 0.25 and checkpointed every 0.5: run_job's resume logic on a real run
+def load_campaign():
+    """scripts/studies/campaign.py as reproduce.py imports it (its sibling, one module: a patch of it reaches
+    reproduce.py's runs too)."""
+    load_script("reproduce")
+    return sys.modules["campaign"]
+
+
 TINY = ("load.G0_over_Gamma0=1.5", "time.t_end=2", "output.interval=0.25", "output.checkpoint_interval=0.5",
         "output.plot=false", "output.progress=false")
 
@@ -299,76 +304,16 @@ def _campaign_run(directory: Path, t_end: float, upto: int | None, status: str) 
                                                           "wall_s": 3600.0, "machine": "test CPU, 2 cores"}))
 
 
-def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
-    from torchfrac.config import compose, resolve
-
-    rep = load_script("reproduce")
-    jobs = rep.campaign()
-    names = [f"{j.preset}/{j.variant}/{j.name}" for j in jobs]
-    assert names[:8] == ["figS2/base/job0", "fig3a/base/job0-G2.6", "figS2/base/job1", "fig4a/base/job0-ell0.15",
-                         "figS2/dt2/job0", "figS2/w150/job0", "fig4a/base/job0-ell2.9", "fig4a/base/job0-ell0.29"]
-    assert names[8:12] == ["fig4a/base/job0-ell0.58", "fig4a/base/job0-ell1.45", "fig3a/dt2/job0-G2.6",
-                           "fig4a/dt2/job0-ell0.15"]
-    assert names[12] == "figS2/fine/job0"
-    for job in jobs[10:12]:  # the splits' checks start from their base runs' checkpoints ahead of the splits
-        cfg = compose([f"experiment={job.preset}", *rep.overrides(job)])
-        assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and job.start == rep.SPLIT_CHECK_STARTS[job.preset]
-        assert job.start_checkpoints(Path("/r"))[-1] == Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
-    assert all(j.keep == (None if j.preset == "figS4" else rep.CAMPAIGN_KEEP) for j in jobs)
-    assert rep.job_t_end(jobs[10]) == 3000.0 and rep.job_t_end(jobs[11]) == 2700.0
-    assert names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
-    assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
-    for job in (jobs[0], jobs[1], jobs[3], jobs[names.index("figS2/dt2/job0")]):
-        cfg = compose([f"experiment={job.preset}", *rep.overrides(job)])
-        assert len(resolve(cfg).members) == 1
-    assert compose(["experiment=figS2", *rep.overrides(jobs[0])]).geometry.H == 106.05
-    dt2 = compose(["experiment=figS2", *rep.overrides(jobs[names.index("figS2/dt2/job0")])])
-    assert dt2.time.dt == 0.0025 and dt2.time.phi_keep == 0
-    w150 = compose(["experiment=figS2", *rep.overrides(jobs[names.index("figS2/w150/job0")])])
-    assert abs(w150.geometry.W - 150.0) <= w150.grid.dx / 2 and w150.geometry.H == 106.05 and w150.time.dt == 0.005
-    assert round(w150.geometry.W / w150.grid.dx, 6) == round(w150.geometry.W / w150.grid.dx)
-    assert compose(["experiment=fig3a", *rep.overrides(jobs[1])]).load.G0_over_Gamma0 == 2.6
-    run3 = compose(["experiment=figS2", *rep.overrides(jobs[2])])
-    assert run3.geometry.H == 211.89 and run3.time.t_end == rep.FIGS2_H212_T_END > 6000.0
-    assert rep.job_t_end(jobs[2]) == rep.FIGS2_H212_T_END and rep.job_t_end(jobs[0]) == 6000.0
-
-
 def test_the_full_side_keeps_one_job_per_archived_directory(tmp_path):
     """figS2's job 1 runs to its own end in the campaign; its archive is the campaign's job, not a second job of
     the preset's sweep at the preset's end."""
     rep = load_script("reproduce")
+    camp = load_campaign()
     _campaign_run(tmp_path / "figS2" / "base" / "job1", 6000.0, None, "completed")
     (tmp_path / "figS2" / "base" / "job1" / "run.nc").rename(tmp_path / "figS2" / "base" / "job1" / "series.nc")
     side = rep.full_side([c for c in rep.paper_claims() if "figS2" in c.full], tmp_path)
     named = [j for j in side.jobs if j.directory(tmp_path) == tmp_path / "figS2" / "base" / "job1"]
-    assert named == [rep.campaign()[2]] and named[0].t_end == rep.FIGS2_H212_T_END
-
-
-def test_a_job_an_earlier_one_computes_takes_its_archive_instead_of_running(tmp_path):
-    """fig4a's ell0/xi = 0.29 member has fig3a's G0/Gamma0 = 2.6 member's config (run 2): the campaign does not
-    run it again but archives run 2's series as its own, saying so; jobs that differ in physics or start are
-    not twins."""
-    rep = load_script("reproduce")
-    jobs = rep.campaign()
-    same = rep.twins(jobs)
-    by_name = {f"{j.preset}/{j.variant}/{j.name}": j for j in jobs}
-    assert {f"{j.preset}/{j.variant}/{j.name}": f"{t.preset}/{t.variant}/{t.name}" for j, t in same.items()} == {
-        "fig4a/base/job0-ell0.29": "fig3a/base/job0-G2.6"}
-    job, twin = by_name["fig4a/base/job0-ell0.29"], by_name["fig3a/base/job0-G2.6"]
-    archive = tmp_path / "archive"
-    assert rep.archive_twin(job, twin, archive).startswith("not started (the same run as fig3a/base/job0-G2.6")
-    d = twin.directory(archive)
-    _campaign_run(d, 3000.0, None, "completed")
-    (d / "run.nc").rename(d / "series.nc")
-    (d / "reproduce.json").write_text(json.dumps({"complete": True, "t": 3000.0, "t_end": 3000.0,
-                                                  "command": "python -m torchfrac experiment=fig3a"}))
-    what = rep.archive_twin(job, twin, archive)
-    assert what == "the same run as fig3a/base/job0-G2.6: its archive (complete), not run again"
-    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
-    assert info["same_as"] == "fig3a/base/job0-G2.6" and info["command"].endswith("experiment=fig3a")
-    assert (job.directory(archive) / "series.nc").read_bytes() == (d / "series.nc").read_bytes()
-    assert rep.run_job(job, tmp_path / "runs", archive, None) == "done before"
-    assert not rep.twins([twin, dataclasses.replace(twin, variant="dt2"), rep.Job("fig3a", 0, ("load.G0_over_Gamma0=2.2",), "base")])
+    assert named == [camp.campaign()[2]] and named[0].t_end == camp.FIGS2_H212_T_END
 
 
 def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_checkpoint_ahead_of_it(tmp_path):
@@ -378,8 +323,9 @@ def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_check
     from torchfrac.config import compose
 
     rep = load_script("reproduce")
+    camp = load_campaign()
     archive = tmp_path / "archive"
-    jobs = list(rep.campaign())
+    jobs = list(camp.campaign())
     by_name = {f"{j.preset}/{j.variant}/{j.name}": j for j in jobs}
     for name, split, complete in (("fig4a/base/job0-ell0.58", True, True), ("fig4a/base/job0-ell1.45", False, True),
                                   ("fig4a/base/job0-ell2.9", True, False), ("fig4a/base/job0-ell0.15", True, True)):
@@ -391,47 +337,40 @@ def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_check
         write_netcdf(ds, d / "series.nc")
         (d / "reproduce.json").write_text(json.dumps({"complete": complete, "t": 3000.0, "t_end": 3000.0}))
     t_split = float(ds["time"].values[1000])
-    checks = rep.event_checks(jobs, archive)
+    checks = camp.event_checks(jobs, archive)
     assert [f"{j.preset}/{j.variant}/{j.name}" for j in checks] == ["fig4a/dt2/job0-ell0.58"]
     (check,) = checks
     assert check.start == math.floor((t_split - 150.0) / 250.0) * 250.0 > 0
-    assert check.t_end == min(3000.0, math.ceil((t_split + 400.0) / 50.0) * 50.0) and check.keep == rep.CAMPAIGN_KEEP
-    cfg = compose(["experiment=fig4a", *rep.overrides(check)])
+    assert check.t_end == min(3000.0, math.ceil((t_split + 400.0) / 50.0) * 50.0) and check.keep == camp.CAMPAIGN_KEEP
+    cfg = compose(["experiment=fig4a", *camp.overrides(check)])
     assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and cfg.material.ell0_over_xi == 0.58
     assert check.start_checkpoints(tmp_path)[0] == (tmp_path / "fig4a" / "base" / "job0-ell0.58.checkpoints"
                                                     / f"checkpoint-t{check.start:g}.pt")
-    names = [f"{j.preset}/{j.variant}/{j.name}" for j in rep.campaign_jobs(archive)]
+    names = [f"{j.preset}/{j.variant}/{j.name}" for j in camp.campaign_jobs(archive)]
     assert names.index("fig4a/dt2/job0-ell0.58") == names.index("fig4a/dt2/job0-ell0.15") + 1
     assert names.index("fig4a/dt2/job0-ell0.58") + 1 == names.index("figS2/fine/job0")
     side = rep.full_side([next(c for c in paper_claims() if c.key == "lambda_gamma")], archive)
     assert check in side.jobs
 
 
-def test_runs_default_outside_the_checkout(monkeypatch, tmp_path):
-    rep = load_script("reproduce")
-    monkeypatch.delenv("TORCHFRAC_RUNS", raising=False)
-    assert rep.default_runs() == Path.home() / "torchfrac-runs"
-    monkeypatch.setenv("TORCHFRAC_RUNS", str(tmp_path / "r"))
-    assert rep.default_runs() == tmp_path / "r"
-
-
 def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longer_or_complete_one(tmp_path):
     rep = load_script("reproduce")
+    camp = load_campaign()
     runs, archive, doc = tmp_path / "runs", tmp_path / "archive", tmp_path / "docs" / "reproduction.md"
-    job = rep.campaign()[0]
+    job = camp.campaign()[0]
     src, dst = job.directory(runs), job.directory(archive)
-    T_END = rep.job_t_end(job)
+    T_END = camp.job_t_end(job)
     _campaign_run(src, T_END, 1200, "interrupted by SIGTERM")
-    assert rep.archive_job(job, runs, archive) == "partial"
+    assert camp.archive_job(job, runs, archive) == "partial"
     info = json.loads((dst / "reproduce.json").read_text())
     t1 = info["t"]
     assert not info["complete"] and info["t_end"] == T_END and info["wall_s"] == 3600.0
     with xr.open_dataset(dst / "series.nc") as kept:
         assert kept.sizes["time"] == 1200 and "series so far" in kept.attrs["history"]
-    assert rep.reach_text(info) == f"to {t1:.0f} of {T_END:.0f} tau"
+    assert camp.reach_text(info) == f"to {t1:.0f} of {T_END:.0f} tau"
     # the job was resumed on a new machine from the start: its shorter run does not replace the archive
     _campaign_run(src, T_END, 600, "interrupted by SIGTERM")
-    assert rep.archive_job(job, runs, archive) == "partial"
+    assert camp.archive_job(job, runs, archive) == "partial"
     assert json.loads((dst / "reproduce.json").read_text())["t"] == t1
     kink = archive / "figS2" / "kink" / "job0" / "sponge"  # scripts/studies/kink.py --archive
     kink.mkdir(parents=True)
@@ -464,257 +403,10 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
             "base run (`python -m torchfrac experiment=figS2 time.dt=0.00125`; 2785 s wall on test CPU, 2 cores)") in text
     # completed: the complete run replaces the partial archive, and the job is done
     _campaign_run(src, T_END, None, "completed")
-    assert rep.archive_job(job, runs, archive) == "complete"
+    assert camp.archive_job(job, runs, archive) == "complete"
     info = json.loads((dst / "reproduce.json").read_text())
     assert info["complete"] and info["t"] > t1
-    assert rep.run_job(job, runs, archive, None) == "done before"
-
-
-def test_a_run_that_completed_after_its_partial_archive_is_archived_whole(tmp_path):
-    """A periodic archive that falls between the run's run.nc and its status.json (so it archived the finished
-    series as partial) does not keep the job partial: once status.json says completed, the next archive_job
-    archives it complete although run.nc is older than that archive."""
-    import os
-    import time
-
-    rep = load_script("reproduce")
-    runs, archive = tmp_path / "runs", tmp_path / "archive"
-    job = rep.campaign()[0]
-    src = job.directory(runs)
-    _campaign_run(src, rep.job_t_end(job), None, "running")
-    assert rep.archive_job(job, runs, archive) == "partial"
-    old = time.time() - 60
-    os.utime(src / "run.nc", (old, old))
-    (src / "status.json").write_text(json.dumps({"run_status": "completed"}))
-    assert rep.archive_job(job, runs, archive) == "complete"
-    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["complete"]
-
-
-def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whole_series(tmp_path, monkeypatch):
-    """A job stopped part-way (here: a run segment to t = 1 tau, which leaves run.nc and a checkpoint as a
-    SIGTERM does) is archived as partial, then resumed by run_job from JOB.part to its end and archived whole."""
-    from torchfrac.config import compose
-    from torchfrac.simulation import Simulation
-
-    rep = load_script("reproduce")
-    tiny = TINY
-    monkeypatch.setattr(rep, "overrides", lambda job: tiny)
-    runs, archive = tmp_path / "runs", tmp_path / "archive"
-    job = rep.Job("griffith", 0, (), "base", snapshots=0.5, keep=0.5)
-    assert job == rep.Job("griffith", 0, (), "base")  # the snapshot and keep cadences are not the job's identity
-    cfg = compose(["experiment=griffith", *tiny, "output.snapshot_interval=0.5", "output.checkpoint_keep_interval=0.5"])
-    cfg.output.path = str(job.directory(runs) / "run.nc")
-    Simulation.from_config(cfg).run(t_end=1.0)
-    assert rep.archive_job(job, runs, archive) == "partial"
-    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["t"] == pytest.approx(1.0)
-    assert "output.snapshot_interval=0.5" in rep.command(job, runs)
-    what = rep.run_job(job, runs, archive, None, archive_every=5.0)
-    assert what.startswith("exit 0") and "archive: complete" in what, what
-    d = job.directory(runs)
-    assert (d.with_name("job0.part") / "checkpoint.pt").is_file()
-    with xr.open_dataset(d / "run.nc") as ds:
-        assert ds.attrs["resumed_from"].endswith("checkpoint.pt") and ds.attrs["run_status"] == "completed"
-        assert ds["snapshot_time"].values.min() > 1.0 and ds["snapshot_time"].values.max() == pytest.approx(2.0)
-    # the first segment's snapshots, which the resumed run.nc does not carry, are kept beside the job
-    kept = sorted(d.with_name("job0.snapshots").glob("segment*.nc"))
-    assert [k.name for k in kept] == ["segment00.nc"] and not (d.with_name("job0.part") / "run.nc").exists()
-    # and its kept checkpoints; the resumed run keeps its own beside it
-    assert "output.checkpoint_keep_interval=0.5" in rep.command(job, runs)
-    assert sorted(p.name for p in d.with_name("job0.checkpoints").iterdir()) == ["checkpoint-t0.5.pt", "checkpoint-t1.pt"]
-    assert sorted(p.name for p in d.glob("checkpoint-t*.pt")) == ["checkpoint-t1.5.pt", "checkpoint-t2.pt"]
-    with xr.open_dataset(kept[0]) as first:
-        np.testing.assert_allclose(first["snapshot_time"].values[:2], [0.5, 1.0])
-    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
-    assert info["complete"] and info["t"] == pytest.approx(2.0) and info["exit_code"] == 0
-    with xr.open_dataset(job.directory(archive) / "series.nc") as kept:
-        np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
-
-
-def test_a_check_from_a_checkpoint_starts_at_the_base_runs_kept_checkpoint_and_not_without_it(tmp_path, monkeypatch):
-    """A job with ``start`` (a numerics check from a point of its base run) starts from
-    RUNS/PRESET/base/JOB.tSTART/checkpoint.pt at the check's dt, carries the base run's series before it and is
-    archived whole; where that checkpoint is not there it is not started (and nothing is removed)."""
-    from torchfrac.config import compose
-    from torchfrac.simulation import Simulation
-
-    rep = load_script("reproduce")
-    runs, archive = tmp_path / "runs", tmp_path / "archive"
-    base, check = rep.Job("griffith", 0, (), "base"), rep.Job("griffith", 0, (), "dt2", start=1.0)
-    monkeypatch.setattr(rep, "overrides", lambda job: (*TINY, *(("time.dt=0.0025",) if job.variant == "dt2" else ())))
-    rep.job_t_end.cache_clear()
-    what = rep.run_job(check, runs, archive, None)
-    assert what.startswith("not started") and "t = 1 tau" in what and "griffith/base/job0.t1" in what, what
-    assert not check.directory(runs).exists() and rep.record(check, archive) is None
-    cfg = compose(["experiment=griffith", *TINY])
-    cfg.output.path = str(base.directory(runs) / "run.nc")
-    Simulation.from_config(cfg).run(t_end=1.0)
-    kept = check.start_checkpoints(runs)[-1]  # kept by hand
-    assert kept == runs / "griffith" / "base" / "job0.t1" / "checkpoint.pt"
-    kept.parent.mkdir(parents=True)
-    shutil.copy(base.directory(runs) / "checkpoint.pt", kept)
-    what = rep.run_job(check, runs, archive, None)
-    assert what.startswith("exit 0") and "archive: complete" in what, what
-    with xr.open_dataset(check.directory(runs) / "run.nc") as ds:
-        assert ds.attrs["resumed_from"] == str(kept) and ds.attrs["run_status"] == "completed"
-        assert yaml.safe_load(ds.attrs["config"])["time"]["dt"] == 0.0025
-        np.testing.assert_allclose(ds["time"].values, np.arange(9) * 0.25)
-    info = json.loads((check.directory(archive) / "reproduce.json").read_text())
-    assert info["complete"] and f"resume={kept}" in info["command"] and info["wall_s"] < 600
-    assert rep.run_job(check, runs, archive, None) == "done before"
-    # a checkpoint the base run kept itself (output.checkpoint_keep_interval, moved to JOB.checkpoints/) serves
-    for d in (check.directory(runs), check.directory(archive), kept.parent):
-        shutil.rmtree(d)
-    store = runs / "griffith" / "base" / "job0.checkpoints"
-    store.mkdir()
-    shutil.copy(base.directory(runs) / "checkpoint.pt", store / "checkpoint-t1.pt")
-    assert rep.run_job(check, runs, archive, None).startswith("exit 0")
-    with xr.open_dataset(check.directory(runs) / "run.nc") as ds:
-        assert ds.attrs["resumed_from"] == str(store / "checkpoint-t1.pt")
-    rep.job_t_end.cache_clear()
-
-
-def test_a_resume_stopped_before_its_first_checkpoint_resumes_from_the_part_again(tmp_path, monkeypatch):
-    """A stop in the seconds after a resume started (JOB moved to JOB.part, the new JOB without a checkpoint
-    yet) does not lose the run: the next run_job resumes from JOB.part's checkpoint, not from t = 0."""
-    from torchfrac.config import compose
-    from torchfrac.simulation import Simulation
-
-    rep = load_script("reproduce")
-    tiny = TINY
-    monkeypatch.setattr(rep, "overrides", lambda job: tiny)
-    runs, archive = tmp_path / "runs", tmp_path / "archive"
-    job = rep.Job("griffith", 0, (), "base")
-    rep.job_t_end.cache_clear()
-    d = job.directory(runs)
-    cfg = compose(["experiment=griffith", *tiny])
-    cfg.output.path = str(d / "run.nc")
-    Simulation.from_config(cfg).run(t_end=1.0)
-    d.rename(d.with_name("job0.part"))  # what run_job does before it starts the resumed run ...
-    d.mkdir()
-    (d / "reproduce.log").write_text("")  # ... which was stopped before it wrote anything
-    what = rep.run_job(job, runs, archive, None)
-    assert what.startswith("exit 0") and "archive: complete" in what, what
-    with xr.open_dataset(d / "run.nc") as ds:
-        assert ds.attrs["resumed_from"].endswith("job0.part/checkpoint.pt")
-    rep.job_t_end.cache_clear()
-
-
-def test_a_job_whose_end_moved_on_resumes_its_complete_run_from_the_final_checkpoint(tmp_path, monkeypatch):
-    """A run archived complete to t_end = 1 tau is not done once the job's end is 2 tau (the preset's t_end moved
-    on): run_job resumes it from its final checkpoint, the archive stays complete-to-1 until the longer run is
-    archived whole, and the wall times add up."""
-    rep = load_script("reproduce")
-    tiny = [o if not o.startswith("time.t_end=") else "time.t_end=1" for o in TINY]
-    monkeypatch.setattr(rep, "overrides", lambda job: tuple(tiny))
-    runs, archive = tmp_path / "runs", tmp_path / "archive"
-    job = rep.Job("griffith", 0, (), "base")
-    rep.job_t_end.cache_clear()
-    assert rep.run_job(job, runs, archive, None).startswith("exit 0")
-    assert rep.run_job(job, runs, archive, None) == "done before"
-    first = json.loads((job.directory(archive) / "reproduce.json").read_text())
-    assert first["complete"] and first["t_end"] == 1.0
-    tiny[1] = "time.t_end=2"
-    rep.job_t_end.cache_clear()
-    assert rep.job_t_end(job) == 2.0 and not rep.reaches(job, first)
-    assert rep.archive_job(job, runs, archive) == "partial"  # complete to 1 tau, not to the job's end
-    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["t"] == first["t"]
-    what = rep.run_job(job, runs, archive, None)
-    assert what.startswith("exit 0") and "archive: complete" in what, what
-    d = job.directory(runs)
-    with xr.open_dataset(d / "run.nc") as ds:
-        assert ds.attrs["resumed_from"].endswith("checkpoint.pt") and ds.attrs["run_status"] == "completed"
-    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
-    assert info["complete"] and info["t"] == pytest.approx(2.0) and info["t_end"] == 2.0
-    assert info["wall_s"] > first["wall_s"]
-    with xr.open_dataset(job.directory(archive) / "series.nc") as kept:
-        np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
-    assert rep.run_job(job, runs, archive, None) == "done before"
-
-
-def test_one_reproduce_runs_jobs_in_a_run_directory_at_a_time_and_a_stop_reaches_the_job(tmp_path):
-    import signal
-    import time
-
-    rep = load_script("reproduce")
-    held = rep.lock_runs(tmp_path)
-    with pytest.raises(SystemExit, match="another reproduce.py runs jobs"):
-        rep.lock_runs(tmp_path)
-    held.close()
-    rep.lock_runs(tmp_path).close()
-    with rep.Stop() as stop:
-        procs = [subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]) for _ in range(2)]
-        stop.procs.update(procs)
-        t0 = time.time()
-        os.kill(os.getpid(), signal.SIGTERM)
-        assert [p.wait(timeout=30) for p in procs] == [-signal.SIGTERM] * 2 and time.time() - t0 < 30
-        assert stop.name == "SIGTERM"
-
-
-def test_slots_run_jobs_side_by_side_in_their_order_and_a_stop_starts_no_further_job(tmp_path, monkeypatch):
-    import threading
-    import time
-
-    rep = load_script("reproduce")
-    log, lock = [], threading.Lock()
-
-    def fake(job, runs, archive, stop_at, stop, threads, archive_every):
-        with lock:
-            log.append(("start", job.index, threads))
-        time.sleep(0.3 if job.index == 0 else 0.1)
-        with lock:
-            log.append(("end", job.index, threads))
-        return "exit 0"
-
-    monkeypatch.setattr(rep, "run_job", fake)
-    jobs = [rep.Job("griffith", i, (f"load.G0_over_Gamma0={1.2 + 0.1 * i:g}",), "base") for i in range(4)]
-    with rep.Stop() as stop:
-        rep.run_jobs(jobs, tmp_path, tmp_path, None, stop, threads=1, slots=2)
-    starts = [i for what, i, _ in log if what == "start"]
-    assert starts == [0, 1, 2, 3] and {t for *_, t in log} == {1}
-    # job 1 (0.1 s) and then 2 run beside job 0 (0.3 s): job 0 ends after 1 and 2 have started
-    assert log.index(("end", 0, 1)) > log.index(("start", 2, 1))
-    log.clear()
-    with rep.Stop() as stop:
-        stop.received = 15
-        rep.run_jobs(jobs, tmp_path, tmp_path, None, stop, slots=2)
-    assert log == []
-
-
-def test_a_running_job_has_its_manifest_from_the_start(tmp_path, monkeypatch):
-    """The job's reproduce.json (command, wall time so far) is written as its run starts, so that an archive of
-    the segment's stream before the first periodic note does not carry an empty manifest."""
-    rep = load_script("reproduce")
-    job = rep.Job("griffith", 0, (), "base")
-    seen = []
-
-    class Proc:
-        def __init__(self, cmd, **kw):
-            self.cmd = cmd
-
-        def wait(self, timeout=None):
-            seen.append(json.loads((job.directory(tmp_path) / "reproduce.json").read_text()))
-            return 0
-
-        def poll(self):
-            return 0
-
-    monkeypatch.setattr(rep.subprocess, "Popen", Proc)
-    assert rep.run_job(job, tmp_path, tmp_path / "archive", None).startswith("exit 0")
-    assert seen and seen[0]["command"].startswith("python -m torchfrac experiment=griffith")
-    assert seen[0]["exit_code"] is None and "updated" in seen[0]
-
-
-def test_run_job_starts_nothing_on_a_nearly_full_disk(tmp_path, monkeypatch):
-    """Below MIN_FREE_GB free in RUNS a job is not started (a checkpoint write that fails for lack of space would
-    lose the run's last stretch), and the reason says how much is free."""
-    rep = load_script("reproduce")
-    monkeypatch.setattr(rep, "overrides", lambda job: TINY)
-    monkeypatch.setattr(rep.shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(100 * 2**30, 99 * 2**30,
-                                                                                        2**30))
-    runs, archive = tmp_path / "runs", tmp_path / "archive"
-    runs.mkdir()
-    what = rep.run_job(rep.Job("griffith", 0, (), "base"), runs, archive, None)
-    assert what.startswith("not started (disk: 1.0 GB free in") and not (runs / "griffith").exists()
+    assert camp.run_job(job, runs, archive, None) == "done before"
 
 
 def test_a_check_is_compared_with_its_base_run_over_the_span_both_reached(osc):
@@ -810,29 +502,6 @@ def test_energy_drift_is_the_identitys_change_per_unit_advance_against_G0():
     total[-1] = np.nan  # the last sample lost: the last finite one counts
     assert energy_drift(total, ramp, treadmill, d, G0) == pytest.approx(-0.02)
     assert math.isnan(energy_drift(total, ramp, treadmill, np.zeros_like(d), G0))
-
-
-def test_the_deadline_sends_one_sigterm_and_waits_for_the_run_to_stop(tmp_path, monkeypatch):
-    """At the deadline run_job sends SIGTERM once and waits: a run that takes seconds to checkpoint and write
-    run.nc must not get a second SIGTERM (torchfrac's "stop at once", which skips both)."""
-    rep = load_script("reproduce")
-    count = tmp_path / "sigterms"
-    child = ("import signal, sys, time\n"
-             "n = 0\n"
-             "def on(sig, frame):\n"
-             "    global n\n"
-             "    n += 1\n"
-             "signal.signal(signal.SIGTERM, on)\n"
-             "t0 = time.time()\n"
-             "while not n and time.time() - t0 < 30: time.sleep(0.05)\n"
-             "time.sleep(3.5)\n"
-             f"open({str(count)!r}, 'w').write(str(n))\n"
-             "sys.exit(143)\n")
-    monkeypatch.setattr(rep, "command", lambda job, runs, resume=None, threads=None: [sys.executable, "-c", child])
-    runs, archive = tmp_path / "runs", tmp_path / "archive"
-    what = rep.run_job(rep.Job("griffith", 0, (), "base"), runs, archive, time.time() + 1.0)
-    assert what.startswith("exit 143"), what
-    assert count.read_text() == "1"
 
 
 def test_figS2s_saturated_oscillation_counts_for_the_full_size_amplitude_row(tmp_path, osc):

@@ -1,0 +1,645 @@
+"""The full-size campaign's jobs and their running: issue 43's order (:func:`campaign`), each job's command, its
+resumption over stops, side-by-side slots, and the archive of its series (scripts/studies/reproduce.py runs
+them with ``--campaign`` and writes the document from the archive). A job is one ``python -m torchfrac`` run:
+
+    python -m torchfrac experiment=PRESET [job overrides] [variant overrides] hydra.run.dir=RUNS/PRESET/VARIANT/JOB
+
+Long jobs. RUNS (``--runs``) defaults to ``$TORCHFRAC_RUNS``, else ``~/torchfrac-runs``: outside the checkout, so
+that a job outlives it. A job whose ``status.json`` says completed is not run again; one that stopped early (its
+checkpoint there) is moved to ``JOB.part`` and resumed from it. A run checkpoints every
+``output.checkpoint_interval`` tau and every ``output.checkpoint_wall_interval`` s of wall time, so a stop
+without warning loses at most ~10 minutes. ``--deadline MIN`` starts no job after MIN minutes and stops a running
+one then with SIGTERM (it checkpoints; the next call resumes it); so does a SIGTERM or SIGINT to this script.
+``--background`` starts the same command detached (its log: RUNS/reproduce.log) and returns; one reproduce.py
+runs jobs in RUNS at a time (a lock file there); ``--slots N`` runs N of its jobs side by side, in their order, each
+with cores / N threads. Each job's ``reproduce.json`` keeps its command, wall time (s,
+summed over resumes, updated every ``--archive-every`` s) and the machine.
+
+The archive (``--archive``, default ``docs/reproduction/runs``, kept in git): every ``--archive-every`` s while
+a job runs, at each stop and at completion, the job's series so far (its run.nc, or while it has none its
+``run.partial.nc`` stream, without the field snapshots; never the checkpoint) and manifest go to
+``PRESET/VARIANT/JOB/`` ``series.nc`` and ``reproduce.json``, the manifest saying whether the run is complete
+and how far it got (``t``, ``t_end``). A completed archived job is not run again, so the runs of several
+sessions (and machines) add up; a partial one is resumed (from its checkpoint where RUNS still has it, else
+from the start) and its archive replaced once the new run reaches further. The document is written from the
+archive.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fcntl
+import functools
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+
+from torchfrac.callbacks.writers import KEPT_CHECKPOINT, KEPT_CHECKPOINTS
+from torchfrac.config import compose, sweep_jobs
+from torchfrac.interrupt import StopOnSignals
+from torchfrac.output.collect import open_run, without_snapshots
+from torchfrac.output.figures import members
+from torchfrac.output.netcdf import write_netcdf
+from torchfrac.output.reproduction import VARIANTS, event_time
+from torchfrac.progress import cpu_model
+
+RUNS_ENV = "TORCHFRAC_RUNS"
+"""The environment variable naming the default run directory root."""
+
+ARCHIVE_EVERY = 600.0
+_ARCHIVING = threading.Lock()
+"""Seconds between the archiving of a running job's series so far (``--archive-every``)."""
+
+
+def default_runs() -> Path:
+    """``$TORCHFRAC_RUNS``, else ``~/torchfrac-runs``: outside the checkout, which a later session lays anew."""
+    env = os.environ.get(RUNS_ENV)
+    return Path(env).expanduser() if env else Path.home() / "torchfrac-runs"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run: ``preset``'s sweep job ``index`` (its overrides ``job``) under numerics ``variant``; ``label``
+    names its directory (default ``job<index>``; a campaign job that runs one member of a batch preset names the
+    member, e.g. ``job0-G2.6``)."""
+
+    preset: str
+    index: int
+    job: tuple[str, ...]
+    variant: str
+    label: str = ""
+    snapshots: float | None = field(default=None, compare=False)
+    """tau between field snapshots (``output.snapshot_interval``, free to change on resume; campaign jobs:
+    :data:`CAMPAIGN_SNAPSHOTS`), each run segment's kept in ``JOB.snapshots/`` when the next resume starts."""
+    keep: float | None = field(default=None, compare=False)
+    """tau between the checkpoints kept (``output.checkpoint_keep_interval``, free to change on resume; campaign
+    jobs: :data:`CAMPAIGN_KEEP`), each run segment's moved to ``JOB.checkpoints/`` as ``checkpoint-tT.pt``
+    before the segment is removed: where a later check (:attr:`start`) can start from."""
+    t_end: float | None = None
+    """tau the job runs to where that is not its preset's ``time.t_end`` (a longer end resumes a complete run
+    from its final checkpoint)."""
+    start: float | None = None
+    """tau of the base run's checkpoint a numerics check starts from while it has no checkpoint of its own
+    (:meth:`start_checkpoints`): a check from a point ahead of the event it checks, where one from t = 0 would
+    cost the whole base run again. The series up to ``start`` is the base run's (the checkpoint carries it)."""
+
+    @property
+    def name(self) -> str:
+        return self.label or f"job{self.index}"
+
+    def directory(self, runs: Path) -> Path:
+        return runs / self.preset / self.variant / self.name
+
+    def start_checkpoints(self, runs: Path) -> list[Path]:
+        """Where the base run's checkpoint at ``start`` tau may be, in RUNS/PRESET/base/ (the same machine's RUNS
+        only): kept by the run (:attr:`keep`) in ``JOB.checkpoints/`` or still in ``JOB/``, as
+        ``checkpoint-tSTART.pt``, or kept by hand as ``JOB.tSTART/checkpoint.pt`` (a copy of
+        ``JOB.part/checkpoint.pt`` after a stop at that time). Empty without ``start``."""
+        if self.start is None:
+            return []
+        base, kept = runs / self.preset / "base", KEPT_CHECKPOINT.format(t=self.start)
+        return [base / f"{self.name}.checkpoints" / kept, base / self.name / kept,
+                base / f"{self.name}.t{self.start:g}" / "checkpoint.pt"]
+
+
+FIGS2_H212_T_END = 10000.0
+"""tau figS2's H = 211.89 xi strip (run 3) runs to, past the preset's 6000: at H = 106.05 xi the band widened at
+d ~ 6 H and the path oscillated from d ~ 10 H; run 3's band widened at 5.9 H (t ~ 5100), so an onset at ~10 H
+(d ~ 2100 xi) comes at t ~ 8600, and 10000 leaves ~350 xi of path after it, as run 1 had 460 xi for A and lambda."""
+
+CAMPAIGN_KEEP = 250.0
+"""tau between the campaign jobs' kept checkpoints: a check of an event (a split, an onset) can start from
+within 250 tau ahead of it (~1 h at dt/2 on 2 M nodes, where from t = 0 it costs the whole run again); 26-74 MB
+each, 0.3-1.8 GB a job."""
+
+def _keep(preset: str) -> float | None:
+    """A campaign job's :attr:`Job.keep`: :data:`CAMPAIGN_KEEP`, but none for figS4's centred cracks (6 M nodes,
+    220 MB a checkpoint), whose rows need no check from a point of the run."""
+    return None if preset == "figS4" else CAMPAIGN_KEEP
+
+
+CAMPAIGN_SNAPSHOTS = 100.0
+"""tau between the campaign jobs' field snapshots (phi, strain energy, u): the path's history in the material
+(where the band widens, when side branches form) that the series cannot give; 7-17 MB each at 0.7-2 M nodes."""
+
+
+SPLIT_CHECK_STARTS = {"fig3a": 1482.0, "fig4a": 1056.0}
+"""tau of the base runs' checkpoints the tip-split checks start from (run 2's, split at t = 2568 and band
+widening from 2430; fig4a ell0/xi = 0.15's, split at 2216 and widening from 2156): the stops' checkpoints
+(``JOB.part``), the latest ones kept ahead of the splits, straight cracks at 0.89-0.90 c_s there."""
+
+
+def _sweep_job(preset: str, index: int, variant: str = "base", t_end: float | None = None) -> Job:
+    """A campaign job: the preset's sweep job ``index`` (to ``t_end`` tau where given)."""
+    return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS,
+               keep=_keep(preset), t_end=t_end)
+
+
+def _member_job(preset: str, key: str, value: float, variant: str = "base", t_end: float | None = None,
+                start: float | None = None) -> Job:
+    """A campaign job: one member of a batch preset (``key=value`` in place of the preset's list), to ``t_end``
+    tau and from the base run's checkpoint at ``start`` tau where given."""
+    short = {"load.G0_over_Gamma0": "G", "material.ell0_over_xi": "ell"}[key]
+    return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}", snapshots=CAMPAIGN_SNAPSHOTS,
+               keep=_keep(preset), t_end=t_end, start=start)
+
+
+@functools.cache
+def campaign() -> tuple[Job, ...]:
+    """The full-size campaign of issue 43, in its order (the issue's numbers): figS2 at H = 106.05 xi (1); fig3a's
+    G0/Gamma0 = 2.6 member (2); figS2 at H = 211.89 xi (3), to :data:`FIGS2_H212_T_END`; fig4a's ell0/xi = 0.15
+    member (4); run 1's checks, ahead of fig4a's other members because run 1 is the one full-size crack that
+    oscillates and its onset counts only once checked: dt/2 without the breaking-rate limit (5), a W = 150 xi
+    window (the issue's cost halving, used only where it agrees with the paper's W; it is also the test of
+    whether waves from the window's ends set the onset, and costs half of run 1); fig4a's ell0/xi = 2.9 member
+    (4, the second point of lambda against Gamma/mu); fig4a's others (4: run 4 is whole only with all five, so
+    they take both slots; its 0.29 member is run 2, :func:`twins`); the checks of the two tip-splits where the paper oscillates (run 2, fig4a's
+    ell0/xi = 0.15), dt/2 without the breaking-rate limit from the base run's last checkpoint ahead of the
+    split (:data:`SPLIT_CHECK_STARTS`; ~3 h each, where from t = 0 they would cost 5 h); then Delta = 0.15 xi
+    (5, "if the budget allows": four times run 1's cost); fig3a's
+    other loads, fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the centred crack's Gamma(v)). Batch presets
+    run one member per job."""
+    G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
+    return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1, t_end=FIGS2_H212_T_END),
+            _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "w150"),
+            _member_job("fig4a", ell, 2.9), *(_member_job("fig4a", ell, e) for e in (0.29, 0.58, 1.45)),
+            _member_job("fig3a", G, 2.6, "dt2", start=SPLIT_CHECK_STARTS["fig3a"]),
+            _member_job("fig4a", ell, 0.15, "dt2", t_end=2700.0, start=SPLIT_CHECK_STARTS["fig4a"]),
+            _sweep_job("figS2", 0, "fine"),
+            *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
+            *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
+            *(_member_job("figS4", G, g) for g in (3.0, 2.0, 4.0, 6.0)))
+
+
+EVENT_CHECK_PRESETS = ("fig3a", "fig3b", "fig4a")
+"""The presets whose full-size base runs get a numerics check of their first event (:func:`event_checks`): the
+H = W = 300 xi strips, where a check from t = 0 costs 4 h."""
+
+EVENT_LEAD, EVENT_AFTER = 150.0, 400.0
+"""tau: an event check starts from the latest kept checkpoint at least EVENT_LEAD ahead of the event and runs
+to EVENT_AFTER past it (a dt/2 check of run 1 moved its onset by 400 tau), within the base run's end."""
+
+
+def event_checks(jobs: Sequence[Job], archive: Path, keep: float = CAMPAIGN_KEEP, lead: float = EVENT_LEAD,
+                 after: float = EVENT_AFTER) -> list[Job]:
+    """The dt/2 checks (without the breaking-rate limit) of the base runs of :data:`EVENT_CHECK_PRESETS` among
+    ``jobs`` that are archived complete, one member each, with an event (their onset or split,
+    :func:`torchfrac.output.reproduction.event_time`) and no check in ``jobs`` already: each from the base
+    run's kept checkpoint (every ``keep`` tau, :attr:`Job.keep`) ``lead`` or more ahead of the event, to
+    ``after`` past it. A run's own regime, checked as the standards ask, without a person adding the job."""
+    checked = {(j.preset, j.name) for j in jobs if j.variant != "base"}
+    out = []
+    for job in jobs:
+        if job.variant != "base" or job.preset not in EVENT_CHECK_PRESETS or (job.preset, job.name) in checked:
+            continue
+        rec = record(job, archive)
+        if rec is None or not reaches(job, rec[1]) or rec[1].get("same_as"):
+            continue
+        with open_run(rec[0], load=True) as ds:
+            ms = members({"run": ds})
+            t_event = event_time(ms[0]) if len(ms) == 1 else math.nan
+        start = math.floor((t_event - lead) / keep) * keep if math.isfinite(t_event) else 0.0
+        if start > 0:
+            t_end = min(job_t_end(job), math.ceil((t_event + after) / 50.0) * 50.0)
+            out.append(dataclasses.replace(job, variant="dt2", start=start, t_end=t_end))
+    return out
+
+
+def campaign_jobs(archive: Path) -> tuple[Job, ...]:
+    """:func:`campaign` with the :func:`event_checks` its archive asks for, after the splits' checks (ahead of
+    Delta = 0.15 xi)."""
+    jobs = list(campaign())
+    at = next(i for i, j in enumerate(jobs) if j.variant == "fine")
+    return (*jobs[:at], *event_checks(jobs, archive), *jobs[at:])
+
+
+def machine() -> str:
+    """The CPU model and core count, and the GPU where torch sees one."""
+    text = f"{cpu_model()}, {os.cpu_count()} cores"
+    try:
+        import torch
+
+        if torch.cuda.is_available():
+            text += f", {torch.cuda.get_device_name(0)}"
+    except ImportError:
+        pass
+    return text
+
+
+def job_config(job: Job):
+    """The composed config of the job's preset and sweep overrides (before the variant)."""
+    return compose([f"experiment={job.preset}", *job.job])
+
+
+@functools.cache
+def overrides(job: Job) -> tuple[str, ...]:
+    """The job's overrides and its variant's, the variant winning where both set a key, and its ``t_end``."""
+    cfg = job_config(job)
+    extra = VARIANTS[job.variant].overrides(float(cfg.geometry.H), float(cfg.geometry.W), float(cfg.grid.dx),
+                                            float(cfg.time.dt))
+    merged = {o.split("=", 1)[0]: o for o in job.job}
+    merged.update({o.split("=", 1)[0]: o for o in extra})
+    if job.t_end is not None:
+        merged["time.t_end"] = f"time.t_end={job.t_end:g}"
+    return tuple(merged.values())
+
+
+@functools.cache
+def job_t_end(job: Job) -> float:
+    """The job's end time (tau): its preset's ``time.t_end`` under its overrides. A run archived complete to an
+    earlier end (the preset's end moved on since) is resumed from its final checkpoint to this one."""
+    return float(compose([f"experiment={job.preset}", *overrides(job)]).time.t_end)
+
+
+def reaches(job: Job, info: dict) -> bool:
+    """Whether an archived manifest is of a complete run to the job's end (manifests without t_end are)."""
+    t_end = float(info.get("t_end", math.inf))
+    return is_complete(info) and (math.isnan(t_end) or t_end >= job_t_end(job) - 1e-9)
+
+
+def command(job: Job, runs: Path, resume: Path | None = None, threads: int | None = None) -> list[str]:
+    """The job's ``python -m torchfrac`` command; ``threads`` adds ``solver.threads``, the job's ``snapshots``
+    ``output.snapshot_interval`` and its ``keep`` ``output.checkpoint_keep_interval`` (all free to change on
+    resume)."""
+    cmd = [sys.executable, "-m", "torchfrac", f"experiment={job.preset}", *overrides(job),
+           *([f"output.snapshot_interval={job.snapshots:g}"] if job.snapshots else []),
+           *([f"output.checkpoint_keep_interval={job.keep:g}"] if job.keep else []),
+           *([f"solver.threads={threads}"] if threads else []), f"hydra.run.dir={shown(job.directory(runs))}"]
+    return [*cmd, f"resume={shown(resume)}"] if resume else cmd
+
+
+def _reach(ds) -> tuple[float, float]:
+    """(t reached, t_end) in tau of a run's dataset (t_end from its stored config; NaN where it has none)."""
+    t = float(ds["time"].values[-1]) if ds.sizes.get("time") else float("nan")
+    try:
+        t_end = float(yaml.safe_load(str(ds.attrs.get("config", ""))).get("time", {}).get("t_end"))
+    except (AttributeError, TypeError, ValueError, yaml.YAMLError):
+        t_end = float("nan")
+    return t, t_end
+
+
+def archive_job(job: Job, runs: Path, archive: Path) -> str | None:
+    """Copy the run's series so far (run.nc, else the run.partial.nc stream, of the job's directory or of its
+    ``.part`` predecessor, whichever reaches further; snapshots dropped) and its manifest to the archive, where
+    that is complete or reaches further than what is archived. Returns the archive's state: ``complete``,
+    ``partial`` or None (nothing archived). One archiving at a time (jobs run side by side; HDF5 is not
+    thread-safe)."""
+    with _ARCHIVING:
+        return _archive_job(job, runs, archive)
+
+
+def _archive_job(job: Job, runs: Path, archive: Path) -> str | None:
+    src, dst = job.directory(runs), job.directory(archive)
+    series = dst / "series.nc"
+    have = _manifest(dst) if series.is_file() else None
+    if have is not None and reaches(job, have) and (
+            not completed(src) or series.stat().st_mtime >= (src / "run.nc").stat().st_mtime):
+        if completed(src):
+            _refresh_manifest(src, dst)
+        return "complete"
+    part = src.with_name(src.name + ".part")
+    sources = [src / "run.nc"] if completed(src) else [
+        d / f for d in (src, part) for f in ("run.nc", "run.partial.nc") if (d / f).is_file()]
+    if have is not None and not (completed(src) and not have.get("complete", True)):
+        # only what changed since it was archived; but a run that has completed since its partial archive (run.nc
+        # may be older than that archive: a periodic archive between run.nc and status.json) is archived whole
+        sources = [p for p in sources if p.stat().st_mtime > series.stat().st_mtime]
+    best = None
+    for path in sources:
+        try:
+            ds = open_run(path)
+        except (OSError, ValueError, KeyError) as e:  # a stream with no sample yet, a file cut short
+            print(f"reproduce: {shown(path)} not archived ({type(e).__name__}: {e})", file=sys.stderr)
+            continue
+        t, t_end = _reach(ds)
+        if best is None or t > best[1]:
+            best = (path, t, t_end, ds)
+    if best is None:
+        if have is not None:
+            _refresh_manifest(src, dst)
+        return None if have is None else "complete" if reaches(job, have) else "partial"
+    path, t, t_end, ds = best
+    complete = completed(path.parent) and path.name == "run.nc"
+    if have is not None and (not complete or t_end < job_t_end(job) - 1e-9) and t <= float(have.get("t", -math.inf)):
+        return "complete" if reaches(job, have) else "partial"
+    kept = without_snapshots(ds)
+    what = "the series" if complete else f"the series so far (to t = {t:g} of {t_end:g} tau)"
+    kept.attrs["history"] = (str(ds.attrs.get("history", "")).rstrip("\n") + "\n"
+                             f"{datetime.now(UTC):%Y-%m-%dT%H:%M:%SZ} scripts/studies/reproduce.py: archived {what} of "
+                             f"{path.name} (snapshots dropped)").lstrip("\n")
+    dst.mkdir(parents=True, exist_ok=True)
+    write_netcdf(kept, series)  # atomically
+    manifest = {**_manifest(path.parent), "complete": complete, "t": t, "t_end": t_end,
+                "run_status": str(ds.attrs.get("run_status", ""))}
+    (dst / "reproduce.json").write_text(json.dumps(manifest, indent=1))
+    return "complete" if reaches(job, manifest) else "partial"
+
+
+def _refresh_manifest(src: Path, dst: Path) -> None:
+    """The run directory's newer reproduce.json (wall time, exit code) into the archived manifest, which keeps
+    what it says of the archived series (complete, t, t_end, run_status)."""
+    mine, kept = src / "reproduce.json", dst / "reproduce.json"
+    if mine.is_file() and (not kept.is_file() or mine.stat().st_mtime > kept.stat().st_mtime):
+        have = _manifest(dst)
+        series_keys = {k: have[k] for k in ("complete", "t", "t_end", "run_status") if k in have}
+        kept.write_text(json.dumps({**_manifest(src), **series_keys}, indent=1))
+
+
+def record(job: Job, archive: Path) -> tuple[Path, dict] | None:
+    """The archived series file of a job and its manifest (complete or partial); None where the job has not been
+    archived."""
+    d = job.directory(archive)
+    return (d / "series.nc", _manifest(d)) if (d / "series.nc").is_file() else None
+
+
+def is_complete(info: dict) -> bool:
+    """Whether an archived manifest is of a complete run (manifests from before partial archives are)."""
+    return bool(info.get("complete", True))
+
+
+def reach_text(info: dict) -> str:
+    """'to 2400 of 4000 tau' for a partial archive's manifest, '' for a complete one."""
+    if is_complete(info):
+        return ""
+    return f"to {float(info.get('t', float('nan'))):.0f} of {float(info.get('t_end', float('nan'))):.0f} tau"
+
+
+def completed(directory: Path) -> bool:
+    try:
+        status = json.loads((directory / "status.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return status.get("run_status") == "completed" and (directory / "run.nc").is_file()
+
+
+class Stop(StopOnSignals):
+    """SIGTERM / SIGINT to this script while a job runs (:class:`torchfrac.interrupt.StopOnSignals`): passed on
+    to every running job (each checkpoints and writes its file, or at a second signal stops at once), and no
+    further job is started."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.procs: set[subprocess.Popen] = set()
+
+    def _handle(self, signum, _frame) -> None:
+        self.received = signum
+        for proc in list(self.procs):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
+
+
+MIN_FREE_GB = 5.0
+"""Free space (GiB) in RUNS below which no job starts: a full-size job's checkpoints (26-74 MB, written beside the
+old one) and its snapshots (7-33 MB each, uncompressed in the stream) need room, and a write that fails for lack
+of it stops the run without its last checkpoint."""
+
+SNAPSHOT_FILES = ("run.nc", "run.snapshots.partial.nc")
+"""A run segment's files that hold its field snapshots: run.nc once it stopped, else the crash-safe stream."""
+
+
+def keep_snapshots(segment: Path, store: Path) -> Path | None:
+    """Move a run segment's snapshots (its run.nc, else its snapshot stream) into ``store`` as
+    ``segmentNN.nc`` (NN counting up), before the segment's directory is removed: a resumed run carries its
+    series on but not the earlier segments' snapshots. Returns the kept file (None: the segment had none)."""
+    import netCDF4
+
+    for name in SNAPSHOT_FILES:
+        src = segment / name
+        if not src.is_file():
+            continue
+        with _ARCHIVING:
+            try:
+                with netCDF4.Dataset(src) as nc:
+                    n = len(nc.dimensions["snapshot_time"]) if "snapshot_time" in nc.dimensions else 0
+            except OSError:
+                n = 0
+        if n:
+            store.mkdir(parents=True, exist_ok=True)
+            dst = store / f"segment{len(list(store.glob('segment*.nc'))):02d}.nc"
+            shutil.move(src, dst)
+            return dst
+    return None
+
+
+def keep_checkpoints(segment: Path, store: Path) -> list[Path]:
+    """Move a run segment's kept checkpoints (``checkpoint-tT.pt``, :class:`torchfrac.callbacks.CheckpointKeeper`)
+    into ``store`` before the segment's directory is removed (a later one of the same time replaces it)."""
+    moved = []
+    for src in sorted(segment.glob(KEPT_CHECKPOINTS)):
+        store.mkdir(parents=True, exist_ok=True)
+        moved.append(Path(shutil.move(src, store / src.name)))
+    return moved
+
+
+def keep_segment(segment: Path, job_dir: Path) -> None:
+    """A run segment's snapshots and kept checkpoints into ``JOB.snapshots/`` and ``JOB.checkpoints/``."""
+    keep_snapshots(segment, job_dir.with_name(job_dir.name + ".snapshots"))
+    keep_checkpoints(segment, job_dir.with_name(job_dir.name + ".checkpoints"))
+
+
+def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: Stop | None = None,
+            threads: int | None = None, archive_every: float = ARCHIVE_EVERY) -> str:
+    """Run (or resume) one job, archiving its series every ``archive_every`` s, at its stop and at its end;
+    returns what happened."""
+    stop = stop or Stop()
+    d = job.directory(runs)
+    if archive_job(job, runs, archive) == "complete":
+        return "done before"
+    if stop_at is not None and time.time() >= stop_at:
+        return "not started (deadline)"
+    if stop.received:
+        return f"not started ({stop.name})"
+    free = shutil.disk_usage(runs if runs.exists() else runs.parent).free / 2**30
+    if free < MIN_FREE_GB:
+        return f"not started (disk: {free:.1f} GB free in {runs}, a job needs {MIN_FREE_GB:g})"
+    resume, wall_before = None, 0.0
+    part = d.with_name(d.name + ".part")
+    if (d / "checkpoint.pt").is_file():
+        if part.exists():
+            keep_segment(part, d)
+            shutil.rmtree(part)
+        d.rename(part)
+        resume = part
+    elif (part / "checkpoint.pt").is_file():  # a resume stopped before its first checkpoint: from JOB.part again
+        resume = part
+    elif job.start is not None:
+        where = job.start_checkpoints(runs)
+        resume = next((p for p in where if p.is_file()), None)
+        if resume is None:
+            return (f"not started (it starts from the base run's checkpoint at t = {job.start:g} tau, which is "
+                    f"not here: {', '.join(shown(p) for p in where)})")
+    if d.exists():
+        keep_segment(d, d)
+        shutil.rmtree(d)
+    if resume == part:
+        wall_before = float(_manifest(part).get("wall_s") or 0.0)
+    cmd = command(job, runs, resume, threads)
+    d.mkdir(parents=True, exist_ok=True)
+    print(f"[{datetime.now():%H:%M:%S}] {' '.join(cmd[1:])}", flush=True)
+    t0 = time.time()
+
+    def note(rc: int | None) -> float:
+        wall = wall_before + time.time() - t0
+        (d / "reproduce.json").write_text(json.dumps(
+            {"command": "python " + " ".join(cmd[1:]), "wall_s": round(wall, 1), "machine": machine(),
+             "exit_code": rc, ("finished" if rc is not None else "updated"): datetime.now(UTC).isoformat(
+                 timespec="seconds")}, indent=1))
+        return wall
+
+    with open(d / "reproduce.log", "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+        stop.procs.add(proc)
+        note(None)  # the manifest from the start: an archive of this segment's stream before the first
+        # archive_every would otherwise carry none (no command, no wall time)
+        signalled = False
+        while True:
+            wait = archive_every if stop_at is None else min(archive_every, max(1.0, stop_at - time.time()))
+            try:
+                rc = proc.wait(timeout=wait)
+                break
+            except subprocess.TimeoutExpired:
+                if stop_at is not None and time.time() >= stop_at:
+                    # once: the run stops at the end of its output interval (5-20 s at full size) with its
+                    # checkpoint and run.nc, and a second SIGTERM tells it to stop at once, without them
+                    if not signalled:
+                        proc.send_signal(signal.SIGTERM)
+                        signalled = True
+                    continue
+                note(None)
+                archive_job(job, runs, archive)
+        stop.procs.discard(proc)
+    wall = note(rc)
+    if completed(d) and part.exists():
+        keep_segment(part, d)
+    state = archive_job(job, runs, archive)
+    return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
+
+
+NOT_PHYSICS = ("output.", "solver.", "resume", "hydra.")
+"""Config keys that do not change what a run computes (where it writes, how the same step is evaluated)."""
+
+
+def physics(job: Job) -> dict:
+    """The job's resolved config (its preset under its and its variant's overrides), flat, without
+    :data:`NOT_PHYSICS` keys: two jobs with equal ones compute the same run (to round-off)."""
+    from omegaconf import OmegaConf
+
+    from torchfrac.checkpoint import flatten
+
+    cfg = OmegaConf.to_container(compose([f"experiment={job.preset}", *overrides(job)]), resolve=True)
+    return {k: v for k, v in flatten(cfg).items() if not k.startswith(NOT_PHYSICS)}
+
+
+def twins(jobs: Sequence[Job]) -> dict[Job, Job]:
+    """Each job whose run an earlier one of ``jobs`` computes already (:func:`physics` equal, the same start),
+    with that earlier job: fig4a's ell0/xi = 0.29 member is fig3a's G0/Gamma0 = 2.6 member (run 2)."""
+    seen: list[tuple[dict, float | None, Job]] = []
+    out: dict[Job, Job] = {}
+    for job in jobs:
+        key = physics(job)
+        first = next((j for k, start, j in seen if k == key and start == job.start), None)
+        if first is not None:
+            out[job] = first
+        else:
+            seen.append((key, job.start, job))
+    return out
+
+
+def archive_twin(job: Job, twin: Job, archive: Path) -> str:
+    """Archive, as ``job``'s, the run of ``twin`` (an earlier job of the same physics, :func:`twins`) instead
+    of running it again: its series and manifest (``same_as`` naming it), where its archive reaches further
+    than what ``job`` has. Returns what happened."""
+    name = twin.directory(archive).relative_to(archive).as_posix()
+    with _ARCHIVING:
+        rec = record(twin, archive)
+        if rec is None:
+            return f"not started (the same run as {name}, which has not run yet)"
+        src, info = rec
+        dst = job.directory(archive)
+        have = record(job, archive)
+        if have is None or have[1].get("same_as") != name or src.stat().st_mtime > have[0].stat().st_mtime:
+            dst.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst / "series.nc")
+            (dst / "reproduce.json").write_text(json.dumps({**info, "same_as": name}, indent=1))
+    state = "complete" if reaches(job, info) else "partial"
+    return f"the same run as {name}: its archive ({state}), not run again"
+
+
+def run_jobs(todo: Sequence[Job], runs: Path, archive: Path, stop_at: float | None, stop: Stop,
+             threads: int | None = None, archive_every: float = ARCHIVE_EVERY, slots: int = 1) -> None:
+    """Run the jobs in their order, up to ``slots`` at once: each slot takes the next job as its last one ends;
+    a job an earlier one computes already (:func:`twins`) takes that one's archive instead. Two one-thread jobs
+    side by side do about 1.5x the work of one two-thread job on the 2-core VMs (the stencil is memory-bound and
+    one thread leaves bandwidth unused; docs/reproducing.md)."""
+    same = twins(todo)
+    queue, take = [j for j in todo if j not in same], threading.Lock()
+    for job, twin in same.items():
+        print(f"{job.directory(runs).relative_to(runs)}: {archive_twin(job, twin, archive)}", flush=True)
+
+    def slot() -> None:
+        while not stop.received:
+            with take:
+                if not queue:
+                    return
+                job = queue.pop(0)
+            what = run_job(job, runs, archive, stop_at, stop, threads, archive_every)
+            print(f"{job.directory(runs).relative_to(runs)}: {what}", flush=True)
+
+    workers = [threading.Thread(target=slot, name=f"slot{i}", daemon=True) for i in range(max(1, slots))]
+    for w in workers:
+        w.start()
+    while any(w.is_alive() for w in workers):  # the main thread stays free for the signal handler
+        for w in workers:
+            w.join(timeout=1.0)
+    for job, twin in same.items():  # a twin that ran on here
+        archive_twin(job, twin, archive)
+
+
+def lock_runs(runs: Path):
+    """An exclusive lock on RUNS/.reproduce.lock (held while the returned file is open); exits where another
+    reproduce.py holds it."""
+    runs.mkdir(parents=True, exist_ok=True)
+    f = open(runs / ".reproduce.lock", "a+")  # noqa: SIM115 - held open for the lock's lifetime
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        raise SystemExit(f"reproduce: another reproduce.py runs jobs in {runs} ({f.read().strip() or 'pid ?'}); "
+                         "one at a time") from None
+    f.truncate(0)
+    f.write(f"pid {os.getpid()}, started {datetime.now(UTC):%Y-%m-%d %H:%M} UTC\n")
+    f.flush()
+    return f
+
+
+def _manifest(directory: Path) -> dict:
+    """The job's reproduce.json; for a run made otherwise (no such file), the wall time of its status.json."""
+    for name in ("reproduce.json", "status.json"):
+        try:
+            info = json.loads((directory / name).read_text())
+        except (OSError, ValueError):
+            continue
+        return info if name == "reproduce.json" else {"wall_s": info.get("wall_s")}
+    return {}
+
+
+def shown(path: Path) -> str:
+    """The path relative to the repository where it lies inside it."""
+    try:
+        return path.relative_to(ROOT).as_posix()
+    except ValueError:
+        return str(path)

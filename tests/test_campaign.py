@@ -1,0 +1,360 @@
+"""scripts/studies/campaign.py: the full-size campaign's order, and its jobs' running, resumption over stops,
+side-by-side slots and archive, on tiny grids and synthetic runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+import yaml
+from test_reproduction import TINY, _campaign_run, load_campaign
+
+
+def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
+    from torchfrac.config import compose, resolve
+
+    camp = load_campaign()
+    jobs = camp.campaign()
+    names = [f"{j.preset}/{j.variant}/{j.name}" for j in jobs]
+    assert names[:8] == ["figS2/base/job0", "fig3a/base/job0-G2.6", "figS2/base/job1", "fig4a/base/job0-ell0.15",
+                         "figS2/dt2/job0", "figS2/w150/job0", "fig4a/base/job0-ell2.9", "fig4a/base/job0-ell0.29"]
+    assert names[8:12] == ["fig4a/base/job0-ell0.58", "fig4a/base/job0-ell1.45", "fig3a/dt2/job0-G2.6",
+                           "fig4a/dt2/job0-ell0.15"]
+    assert names[12] == "figS2/fine/job0"
+    for job in jobs[10:12]:  # the splits' checks start from their base runs' checkpoints ahead of the splits
+        cfg = compose([f"experiment={job.preset}", *camp.overrides(job)])
+        assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and job.start == camp.SPLIT_CHECK_STARTS[job.preset]
+        assert job.start_checkpoints(Path("/r"))[-1] == Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
+    assert all(j.keep == (None if j.preset == "figS4" else camp.CAMPAIGN_KEEP) for j in jobs)
+    assert camp.job_t_end(jobs[10]) == 3000.0 and camp.job_t_end(jobs[11]) == 2700.0
+    assert names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
+    assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
+    for job in (jobs[0], jobs[1], jobs[3], jobs[names.index("figS2/dt2/job0")]):
+        cfg = compose([f"experiment={job.preset}", *camp.overrides(job)])
+        assert len(resolve(cfg).members) == 1
+    assert compose(["experiment=figS2", *camp.overrides(jobs[0])]).geometry.H == 106.05
+    dt2 = compose(["experiment=figS2", *camp.overrides(jobs[names.index("figS2/dt2/job0")])])
+    assert dt2.time.dt == 0.0025 and dt2.time.phi_keep == 0
+    w150 = compose(["experiment=figS2", *camp.overrides(jobs[names.index("figS2/w150/job0")])])
+    assert abs(w150.geometry.W - 150.0) <= w150.grid.dx / 2 and w150.geometry.H == 106.05 and w150.time.dt == 0.005
+    assert round(w150.geometry.W / w150.grid.dx, 6) == round(w150.geometry.W / w150.grid.dx)
+    assert compose(["experiment=fig3a", *camp.overrides(jobs[1])]).load.G0_over_Gamma0 == 2.6
+    run3 = compose(["experiment=figS2", *camp.overrides(jobs[2])])
+    assert run3.geometry.H == 211.89 and run3.time.t_end == camp.FIGS2_H212_T_END > 6000.0
+    assert camp.job_t_end(jobs[2]) == camp.FIGS2_H212_T_END and camp.job_t_end(jobs[0]) == 6000.0
+
+
+def test_a_job_an_earlier_one_computes_takes_its_archive_instead_of_running(tmp_path):
+    """fig4a's ell0/xi = 0.29 member has fig3a's G0/Gamma0 = 2.6 member's config (run 2): the campaign does not
+    run it again but archives run 2's series as its own, saying so; jobs that differ in physics or start are
+    not twins."""
+    camp = load_campaign()
+    jobs = camp.campaign()
+    same = camp.twins(jobs)
+    by_name = {f"{j.preset}/{j.variant}/{j.name}": j for j in jobs}
+    assert {f"{j.preset}/{j.variant}/{j.name}": f"{t.preset}/{t.variant}/{t.name}" for j, t in same.items()} == {
+        "fig4a/base/job0-ell0.29": "fig3a/base/job0-G2.6"}
+    job, twin = by_name["fig4a/base/job0-ell0.29"], by_name["fig3a/base/job0-G2.6"]
+    archive = tmp_path / "archive"
+    assert camp.archive_twin(job, twin, archive).startswith("not started (the same run as fig3a/base/job0-G2.6")
+    d = twin.directory(archive)
+    _campaign_run(d, 3000.0, None, "completed")
+    (d / "run.nc").rename(d / "series.nc")
+    (d / "reproduce.json").write_text(json.dumps({"complete": True, "t": 3000.0, "t_end": 3000.0,
+                                                  "command": "python -m torchfrac experiment=fig3a"}))
+    what = camp.archive_twin(job, twin, archive)
+    assert what == "the same run as fig3a/base/job0-G2.6: its archive (complete), not run again"
+    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert info["same_as"] == "fig3a/base/job0-G2.6" and info["command"].endswith("experiment=fig3a")
+    assert (job.directory(archive) / "series.nc").read_bytes() == (d / "series.nc").read_bytes()
+    assert camp.run_job(job, tmp_path / "runs", archive, None) == "done before"
+    assert not camp.twins([twin, dataclasses.replace(twin, variant="dt2"), camp.Job("fig3a", 0, ("load.G0_over_Gamma0=2.2",), "base")])
+
+
+def test_runs_default_outside_the_checkout(monkeypatch, tmp_path):
+    camp = load_campaign()
+    monkeypatch.delenv("TORCHFRAC_RUNS", raising=False)
+    assert camp.default_runs() == Path.home() / "torchfrac-runs"
+    monkeypatch.setenv("TORCHFRAC_RUNS", str(tmp_path / "r"))
+    assert camp.default_runs() == tmp_path / "r"
+
+
+def test_a_run_that_completed_after_its_partial_archive_is_archived_whole(tmp_path):
+    """A periodic archive that falls between the run's run.nc and its status.json (so it archived the finished
+    series as partial) does not keep the job partial: once status.json says completed, the next archive_job
+    archives it complete although run.nc is older than that archive."""
+    import os
+    import time
+
+    camp = load_campaign()
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = camp.campaign()[0]
+    src = job.directory(runs)
+    _campaign_run(src, camp.job_t_end(job), None, "running")
+    assert camp.archive_job(job, runs, archive) == "partial"
+    old = time.time() - 60
+    os.utime(src / "run.nc", (old, old))
+    (src / "status.json").write_text(json.dumps({"run_status": "completed"}))
+    assert camp.archive_job(job, runs, archive) == "complete"
+    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["complete"]
+
+
+def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whole_series(tmp_path, monkeypatch):
+    """A job stopped part-way (here: a run segment to t = 1 tau, which leaves run.nc and a checkpoint as a
+    SIGTERM does) is archived as partial, then resumed by run_job from JOB.part to its end and archived whole."""
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    camp = load_campaign()
+    tiny = TINY
+    monkeypatch.setattr(camp, "overrides", lambda job: tiny)
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = camp.Job("griffith", 0, (), "base", snapshots=0.5, keep=0.5)
+    assert job == camp.Job("griffith", 0, (), "base")  # the snapshot and keep cadences are not the job's identity
+    cfg = compose(["experiment=griffith", *tiny, "output.snapshot_interval=0.5", "output.checkpoint_keep_interval=0.5"])
+    cfg.output.path = str(job.directory(runs) / "run.nc")
+    Simulation.from_config(cfg).run(t_end=1.0)
+    assert camp.archive_job(job, runs, archive) == "partial"
+    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["t"] == pytest.approx(1.0)
+    assert "output.snapshot_interval=0.5" in camp.command(job, runs)
+    what = camp.run_job(job, runs, archive, None, archive_every=5.0)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    d = job.directory(runs)
+    assert (d.with_name("job0.part") / "checkpoint.pt").is_file()
+    with xr.open_dataset(d / "run.nc") as ds:
+        assert ds.attrs["resumed_from"].endswith("checkpoint.pt") and ds.attrs["run_status"] == "completed"
+        assert ds["snapshot_time"].values.min() > 1.0 and ds["snapshot_time"].values.max() == pytest.approx(2.0)
+    # the first segment's snapshots, which the resumed run.nc does not carry, are kept beside the job
+    kept = sorted(d.with_name("job0.snapshots").glob("segment*.nc"))
+    assert [k.name for k in kept] == ["segment00.nc"] and not (d.with_name("job0.part") / "run.nc").exists()
+    # and its kept checkpoints; the resumed run keeps its own beside it
+    assert "output.checkpoint_keep_interval=0.5" in camp.command(job, runs)
+    assert sorted(p.name for p in d.with_name("job0.checkpoints").iterdir()) == ["checkpoint-t0.5.pt", "checkpoint-t1.pt"]
+    assert sorted(p.name for p in d.glob("checkpoint-t*.pt")) == ["checkpoint-t1.5.pt", "checkpoint-t2.pt"]
+    with xr.open_dataset(kept[0]) as first:
+        np.testing.assert_allclose(first["snapshot_time"].values[:2], [0.5, 1.0])
+    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert info["complete"] and info["t"] == pytest.approx(2.0) and info["exit_code"] == 0
+    with xr.open_dataset(job.directory(archive) / "series.nc") as kept:
+        np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
+
+
+def test_a_check_from_a_checkpoint_starts_at_the_base_runs_kept_checkpoint_and_not_without_it(tmp_path, monkeypatch):
+    """A job with ``start`` (a numerics check from a point of its base run) starts from
+    RUNS/PRESET/base/JOB.tSTART/checkpoint.pt at the check's dt, carries the base run's series before it and is
+    archived whole; where that checkpoint is not there it is not started (and nothing is removed)."""
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    camp = load_campaign()
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    base, check = camp.Job("griffith", 0, (), "base"), camp.Job("griffith", 0, (), "dt2", start=1.0)
+    monkeypatch.setattr(camp, "overrides", lambda job: (*TINY, *(("time.dt=0.0025",) if job.variant == "dt2" else ())))
+    camp.job_t_end.cache_clear()
+    what = camp.run_job(check, runs, archive, None)
+    assert what.startswith("not started") and "t = 1 tau" in what and "griffith/base/job0.t1" in what, what
+    assert not check.directory(runs).exists() and camp.record(check, archive) is None
+    cfg = compose(["experiment=griffith", *TINY])
+    cfg.output.path = str(base.directory(runs) / "run.nc")
+    Simulation.from_config(cfg).run(t_end=1.0)
+    kept = check.start_checkpoints(runs)[-1]  # kept by hand
+    assert kept == runs / "griffith" / "base" / "job0.t1" / "checkpoint.pt"
+    kept.parent.mkdir(parents=True)
+    shutil.copy(base.directory(runs) / "checkpoint.pt", kept)
+    what = camp.run_job(check, runs, archive, None)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    with xr.open_dataset(check.directory(runs) / "run.nc") as ds:
+        assert ds.attrs["resumed_from"] == str(kept) and ds.attrs["run_status"] == "completed"
+        assert yaml.safe_load(ds.attrs["config"])["time"]["dt"] == 0.0025
+        np.testing.assert_allclose(ds["time"].values, np.arange(9) * 0.25)
+    info = json.loads((check.directory(archive) / "reproduce.json").read_text())
+    assert info["complete"] and f"resume={kept}" in info["command"] and info["wall_s"] < 600
+    assert camp.run_job(check, runs, archive, None) == "done before"
+    # a checkpoint the base run kept itself (output.checkpoint_keep_interval, moved to JOB.checkpoints/) serves
+    for d in (check.directory(runs), check.directory(archive), kept.parent):
+        shutil.rmtree(d)
+    store = runs / "griffith" / "base" / "job0.checkpoints"
+    store.mkdir()
+    shutil.copy(base.directory(runs) / "checkpoint.pt", store / "checkpoint-t1.pt")
+    assert camp.run_job(check, runs, archive, None).startswith("exit 0")
+    with xr.open_dataset(check.directory(runs) / "run.nc") as ds:
+        assert ds.attrs["resumed_from"] == str(store / "checkpoint-t1.pt")
+    camp.job_t_end.cache_clear()
+
+
+def test_a_resume_stopped_before_its_first_checkpoint_resumes_from_the_part_again(tmp_path, monkeypatch):
+    """A stop in the seconds after a resume started (JOB moved to JOB.part, the new JOB without a checkpoint
+    yet) does not lose the run: the next run_job resumes from JOB.part's checkpoint, not from t = 0."""
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    camp = load_campaign()
+    tiny = TINY
+    monkeypatch.setattr(camp, "overrides", lambda job: tiny)
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = camp.Job("griffith", 0, (), "base")
+    camp.job_t_end.cache_clear()
+    d = job.directory(runs)
+    cfg = compose(["experiment=griffith", *tiny])
+    cfg.output.path = str(d / "run.nc")
+    Simulation.from_config(cfg).run(t_end=1.0)
+    d.rename(d.with_name("job0.part"))  # what run_job does before it starts the resumed run ...
+    d.mkdir()
+    (d / "reproduce.log").write_text("")  # ... which was stopped before it wrote anything
+    what = camp.run_job(job, runs, archive, None)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    with xr.open_dataset(d / "run.nc") as ds:
+        assert ds.attrs["resumed_from"].endswith("job0.part/checkpoint.pt")
+    camp.job_t_end.cache_clear()
+
+
+def test_a_job_whose_end_moved_on_resumes_its_complete_run_from_the_final_checkpoint(tmp_path, monkeypatch):
+    """A run archived complete to t_end = 1 tau is not done once the job's end is 2 tau (the preset's t_end moved
+    on): run_job resumes it from its final checkpoint, the archive stays complete-to-1 until the longer run is
+    archived whole, and the wall times add up."""
+    camp = load_campaign()
+    tiny = [o if not o.startswith("time.t_end=") else "time.t_end=1" for o in TINY]
+    monkeypatch.setattr(camp, "overrides", lambda job: tuple(tiny))
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = camp.Job("griffith", 0, (), "base")
+    camp.job_t_end.cache_clear()
+    assert camp.run_job(job, runs, archive, None).startswith("exit 0")
+    assert camp.run_job(job, runs, archive, None) == "done before"
+    first = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert first["complete"] and first["t_end"] == 1.0
+    tiny[1] = "time.t_end=2"
+    camp.job_t_end.cache_clear()
+    assert camp.job_t_end(job) == 2.0 and not camp.reaches(job, first)
+    assert camp.archive_job(job, runs, archive) == "partial"  # complete to 1 tau, not to the job's end
+    assert json.loads((job.directory(archive) / "reproduce.json").read_text())["t"] == first["t"]
+    what = camp.run_job(job, runs, archive, None)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    d = job.directory(runs)
+    with xr.open_dataset(d / "run.nc") as ds:
+        assert ds.attrs["resumed_from"].endswith("checkpoint.pt") and ds.attrs["run_status"] == "completed"
+    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert info["complete"] and info["t"] == pytest.approx(2.0) and info["t_end"] == 2.0
+    assert info["wall_s"] > first["wall_s"]
+    with xr.open_dataset(job.directory(archive) / "series.nc") as kept:
+        np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
+    assert camp.run_job(job, runs, archive, None) == "done before"
+
+
+def test_one_reproduce_runs_jobs_in_a_run_directory_at_a_time_and_a_stop_reaches_the_job(tmp_path):
+    import signal
+    import time
+
+    camp = load_campaign()
+    held = camp.lock_runs(tmp_path)
+    with pytest.raises(SystemExit, match="another reproduce.py runs jobs"):
+        camp.lock_runs(tmp_path)
+    held.close()
+    camp.lock_runs(tmp_path).close()
+    with camp.Stop() as stop:
+        procs = [subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]) for _ in range(2)]
+        stop.procs.update(procs)
+        t0 = time.time()
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert [p.wait(timeout=30) for p in procs] == [-signal.SIGTERM] * 2 and time.time() - t0 < 30
+        assert stop.name == "SIGTERM"
+
+
+def test_slots_run_jobs_side_by_side_in_their_order_and_a_stop_starts_no_further_job(tmp_path, monkeypatch):
+    import threading
+    import time
+
+    camp = load_campaign()
+    log, lock = [], threading.Lock()
+
+    def fake(job, runs, archive, stop_at, stop, threads, archive_every):
+        with lock:
+            log.append(("start", job.index, threads))
+        time.sleep(0.3 if job.index == 0 else 0.1)
+        with lock:
+            log.append(("end", job.index, threads))
+        return "exit 0"
+
+    monkeypatch.setattr(camp, "run_job", fake)
+    jobs = [camp.Job("griffith", i, (f"load.G0_over_Gamma0={1.2 + 0.1 * i:g}",), "base") for i in range(4)]
+    with camp.Stop() as stop:
+        camp.run_jobs(jobs, tmp_path, tmp_path, None, stop, threads=1, slots=2)
+    starts = [i for what, i, _ in log if what == "start"]
+    assert starts == [0, 1, 2, 3] and {t for *_, t in log} == {1}
+    # job 1 (0.1 s) and then 2 run beside job 0 (0.3 s): job 0 ends after 1 and 2 have started
+    assert log.index(("end", 0, 1)) > log.index(("start", 2, 1))
+    log.clear()
+    with camp.Stop() as stop:
+        stop.received = 15
+        camp.run_jobs(jobs, tmp_path, tmp_path, None, stop, slots=2)
+    assert log == []
+
+
+def test_a_running_job_has_its_manifest_from_the_start(tmp_path, monkeypatch):
+    """The job's reproduce.json (command, wall time so far) is written as its run starts, so that an archive of
+    the segment's stream before the first periodic note does not carry an empty manifest."""
+    camp = load_campaign()
+    job = camp.Job("griffith", 0, (), "base")
+    seen = []
+
+    class Proc:
+        def __init__(self, cmd, **kw):
+            self.cmd = cmd
+
+        def wait(self, timeout=None):
+            seen.append(json.loads((job.directory(tmp_path) / "reproduce.json").read_text()))
+            return 0
+
+        def poll(self):
+            return 0
+
+    monkeypatch.setattr(camp.subprocess, "Popen", Proc)
+    assert camp.run_job(job, tmp_path, tmp_path / "archive", None).startswith("exit 0")
+    assert seen and seen[0]["command"].startswith("python -m torchfrac experiment=griffith")
+    assert seen[0]["exit_code"] is None and "updated" in seen[0]
+
+
+def test_run_job_starts_nothing_on_a_nearly_full_disk(tmp_path, monkeypatch):
+    """Below MIN_FREE_GB free in RUNS a job is not started (a checkpoint write that fails for lack of space would
+    lose the run's last stretch), and the reason says how much is free."""
+    camp = load_campaign()
+    monkeypatch.setattr(camp, "overrides", lambda job: TINY)
+    monkeypatch.setattr(camp.shutil, "disk_usage", lambda path: shutil._ntuple_diskusage(100 * 2**30, 99 * 2**30,
+                                                                                        2**30))
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    runs.mkdir()
+    what = camp.run_job(camp.Job("griffith", 0, (), "base"), runs, archive, None)
+    assert what.startswith("not started (disk: 1.0 GB free in") and not (runs / "griffith").exists()
+
+
+def test_the_deadline_sends_one_sigterm_and_waits_for_the_run_to_stop(tmp_path, monkeypatch):
+    """At the deadline run_job sends SIGTERM once and waits: a run that takes seconds to checkpoint and write
+    run.nc must not get a second SIGTERM (torchfrac's "stop at once", which skips both)."""
+    camp = load_campaign()
+    count = tmp_path / "sigterms"
+    child = ("import signal, sys, time\n"
+             "n = 0\n"
+             "def on(sig, frame):\n"
+             "    global n\n"
+             "    n += 1\n"
+             "signal.signal(signal.SIGTERM, on)\n"
+             "t0 = time.time()\n"
+             "while not n and time.time() - t0 < 30: time.sleep(0.05)\n"
+             "time.sleep(3.5)\n"
+             f"open({str(count)!r}, 'w').write(str(n))\n"
+             "sys.exit(143)\n")
+    monkeypatch.setattr(camp, "command", lambda job, runs, resume=None, threads=None: [sys.executable, "-c", child])
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    what = camp.run_job(camp.Job("griffith", 0, (), "base"), runs, archive, time.time() + 1.0)
+    assert what.startswith("exit 143"), what
+    assert count.read_text() == "1"
+
+
