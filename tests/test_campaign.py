@@ -34,7 +34,8 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
         cfg = compose([f"experiment={job.preset}", *camp.overrides(job)])
         assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and job.start == camp.SPLIT_CHECK_STARTS[job.preset]
         assert job.start_checkpoints(Path("/r"))[-1] == Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
-    assert all(j.keep == (None if j.preset == "figS4" else camp.CAMPAIGN_KEEP) for j in jobs)
+    assert all(j.keep == (None if j.preset == "figS4" or j.variant != "base" else camp.CAMPAIGN_KEEP) for j in jobs)
+    assert {j.variant for j in jobs if j.keep} == {"base"} and any(j.keep for j in jobs)
     assert camp.job_t_end(jobs[10]) == 3000.0 and camp.job_t_end(jobs[11]) == 2700.0
     assert names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
     assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)

@@ -341,7 +341,7 @@ def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_check
     assert [f"{j.preset}/{j.variant}/{j.name}" for j in checks] == ["fig4a/dt2/job0-ell0.58"]
     (check,) = checks
     assert check.start == math.floor((t_split - 150.0) / 250.0) * 250.0 > 0
-    assert check.t_end == min(3000.0, math.ceil((t_split + 400.0) / 50.0) * 50.0) and check.keep == camp.CAMPAIGN_KEEP
+    assert check.t_end == min(3000.0, math.ceil((t_split + 400.0) / 50.0) * 50.0) and check.keep is None
     cfg = compose(["experiment=fig4a", *camp.overrides(check)])
     assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and cfg.material.ell0_over_xi == 0.58
     assert check.start_checkpoints(tmp_path)[0] == (tmp_path / "fig4a" / "base" / "job0-ell0.58.checkpoints"

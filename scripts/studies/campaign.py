@@ -86,8 +86,8 @@ class Job:
     """tau between field snapshots (``output.snapshot_interval``, free to change on resume; campaign jobs:
     :data:`CAMPAIGN_SNAPSHOTS`), each run segment's kept in ``JOB.snapshots/`` when the next resume starts."""
     keep: float | None = field(default=None, compare=False)
-    """tau between the checkpoints kept (``output.checkpoint_keep_interval``, free to change on resume; campaign
-    jobs: :data:`CAMPAIGN_KEEP`), each run segment's moved to ``JOB.checkpoints/`` as ``checkpoint-tT.pt``
+    """tau between the checkpoints kept (``output.checkpoint_keep_interval``, free to change on resume; the
+    campaign's base runs: :func:`_keep`), each run segment's moved to ``JOB.checkpoints/`` as ``checkpoint-tT.pt``
     before the segment is removed: where a later check (:attr:`start`) can start from."""
     t_end: float | None = None
     """tau the job runs to where that is not its preset's ``time.t_end`` (a longer end resumes a complete run
@@ -126,10 +126,13 @@ CAMPAIGN_KEEP = 250.0
 within 250 tau ahead of it (~1 h at dt/2 on 2 M nodes, where from t = 0 it costs the whole run again); 26-74 MB
 each, 0.3-1.8 GB a job."""
 
-def _keep(preset: str) -> float | None:
-    """A campaign job's :attr:`Job.keep`: :data:`CAMPAIGN_KEEP`, but none for figS4's centred cracks (6 M nodes,
-    220 MB a checkpoint), whose rows need no check from a point of the run."""
-    return None if preset == "figS4" else CAMPAIGN_KEEP
+
+
+def _keep(preset: str, variant: str = "base") -> float | None:
+    """A campaign job's :attr:`Job.keep`: :data:`CAMPAIGN_KEEP` for a base run, but none for figS4's centred
+    cracks (6 M nodes, 220 MB a checkpoint), whose rows need no check from a point of the run, nor for a
+    numerics check (nothing starts from a check)."""
+    return None if preset == "figS4" or variant != "base" else CAMPAIGN_KEEP
 
 
 CAMPAIGN_SNAPSHOTS = 100.0
@@ -146,7 +149,7 @@ widening from 2430; fig4a ell0/xi = 0.15's, split at 2216 and widening from 2156
 def _sweep_job(preset: str, index: int, variant: str = "base", t_end: float | None = None) -> Job:
     """A campaign job: the preset's sweep job ``index`` (to ``t_end`` tau where given)."""
     return Job(preset, index, tuple(sweep_jobs(preset)[index]), variant, snapshots=CAMPAIGN_SNAPSHOTS,
-               keep=_keep(preset), t_end=t_end)
+               keep=_keep(preset, variant), t_end=t_end)
 
 
 def _member_job(preset: str, key: str, value: float, variant: str = "base", t_end: float | None = None,
@@ -155,7 +158,7 @@ def _member_job(preset: str, key: str, value: float, variant: str = "base", t_en
     tau and from the base run's checkpoint at ``start`` tau where given."""
     short = {"load.G0_over_Gamma0": "G", "material.ell0_over_xi": "ell"}[key]
     return Job(preset, 0, (f"{key}={value:g}",), variant, f"job0-{short}{value:g}", snapshots=CAMPAIGN_SNAPSHOTS,
-               keep=_keep(preset), t_end=t_end, start=start)
+               keep=_keep(preset, variant), t_end=t_end, start=start)
 
 
 @functools.cache
@@ -215,7 +218,7 @@ def event_checks(jobs: Sequence[Job], archive: Path, keep: float = CAMPAIGN_KEEP
         start = math.floor((t_event - lead) / keep) * keep if math.isfinite(t_event) else 0.0
         if start > 0:
             t_end = min(job_t_end(job), math.ceil((t_event + after) / 50.0) * 50.0)
-            out.append(dataclasses.replace(job, variant="dt2", start=start, t_end=t_end))
+            out.append(dataclasses.replace(job, variant="dt2", start=start, t_end=t_end, keep=None))
     return out
 
 

@@ -68,6 +68,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     record,
     run_jobs,
     shown,
+    twins,
 )
 
 from torchfrac import __version__
@@ -506,13 +507,16 @@ def main(argv: list[str] | None = None) -> int:
     todo = (list(campaign_jobs(archive)) if a.campaign else list(small.jobs) if a.small
             else list(small_side(claims, ["base", *a.checks], small=False).jobs))
     if a.dry_run:
+        same = twins(todo)
         for job in todo:
             rec = record(job, archive)
             state = ("archived" if rec and reaches(job, rec[1]) else
                      f"to extend (complete to {float(rec[1].get('t_end', math.nan)):.0f} of {job_t_end(job):.0f} tau)"
                      if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])})" if rec
                      else "completed" if completed(job.directory(runs)) else "to run")
-            print(f"{state:9s} {' '.join(command(job, runs, threads=a.threads)[1:])}")
+            start = [] if job.start is None else [f"resume=(the base run's t = {job.start:g} tau checkpoint)"]
+            twin = f" (the same run as {same[job].preset}/{same[job].variant}/{same[job].name})" if job in same else ""
+            print(f"{state:9s}{twin} {' '.join([*command(job, runs, threads=a.threads)[1:], *start])}")
         return 0
     if not a.report:
         lock = lock_runs(runs)
