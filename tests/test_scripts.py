@@ -152,3 +152,21 @@ def test_the_torchfrac_command_lists_its_tools_without_torch_and_refuses_an_unkn
     r = subprocess.run([sys.executable, "-m", "torchfrac.tools", "collect", "--help"], capture_output=True, text=True,
                        timeout=120, check=False)
     assert r.returncode == 0 and "usage: torchfrac collect" in r.stdout
+
+
+def test_onset_rule_tabulates_the_onset_under_each_threshold(tmp_path, capsys):
+    """scripts/studies/onset_rule.py on a synthetic oscillating run: at the analysis' default rule (0.2 xi, 4
+    half-cycles) it finds the run's own onset_d; at a threshold above the path's amplitude, none."""
+    from test_figures import treadmill_a
+
+    from torchfrac.output import write_netcdf
+
+    ds = treadmill_a().isel(member=[0])
+    write_netcdf(ds, tmp_path / "run.nc")
+    rule = load_script("onset_rule")
+    assert rule.main([str(tmp_path / "run.nc"), "--amplitudes", "0.2", "50", "--half-cycles", "4",
+                      "--table", str(tmp_path / "t.md")]) == 0
+    rows = [line for line in (tmp_path / "t.md").read_text().splitlines() if line.startswith(f"| {tmp_path}")]
+    assert len(rows) == 2 and capsys.readouterr().out.count("run.nc") == 2
+    default, high = (line.split(" | ") for line in rows)
+    assert default[4] == f"{float(ds['onset_d'].values[0]):.0f}" and high[4] == "-"
