@@ -138,6 +138,17 @@ def test_wake_script_reads_a_checkpoint_and_a_runs_snapshots(tmp_path, capsys):
     assert len(rows) == 1 and float(rows[0][0]) == 2.0 and float(rows[0][3]) > 0  # t, peak, behind, overshoot
     assert wake.main([str(tmp_path / "run.nc"), "--opening", "--png", str(tmp_path / "opening.png")]) == 0
     assert (tmp_path / "opening.png").stat().st_size > 1000
+    # a raw stream has no eps_yy and no H: the relaxed opening comes from its stored config and its height, as
+    # the run computed it
+    from torchfrac.analysis.wake import static_opening
+
+    with xr.open_dataset(tmp_path / "run.nc") as ds:
+        raw = xr.Dataset({"phi": ds["phi"], "uy": ds["uy"]}, coords={"x": ds["x"], "y": ds["y"]},
+                         attrs={"config": ds.attrs["config"]})
+        assert static_opening(raw) == pytest.approx(static_opening(ds), rel=1e-9)
+        assert static_opening(ds) == pytest.approx(float(ds["eps_yy"].values[0]) * float(ds.attrs["H"]))
+    raw.attrs = {}
+    assert np.isnan(static_opening(raw))
     with pytest.raises(SystemExit, match="uy"):
         wake.main([str(tmp_path / "run.snapshots.partial.nc"), "--opening"])  # the stream above kept phi only
 

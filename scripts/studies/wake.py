@@ -23,7 +23,7 @@ import numpy as np
 import xarray as xr
 from omegaconf import OmegaConf
 
-from torchfrac.analysis.wake import band_profile, opening_profile, snapshot_fields, snapshot_openings
+from torchfrac.analysis.wake import band_profile, snapshot_fields, snapshot_opening_profiles, snapshot_openings
 from torchfrac.checkpoint import load_checkpoint
 
 
@@ -70,9 +70,11 @@ def openings(sources: list[Path], member: int, times: list[float] | None, png: P
             raise SystemExit(f"wake: --opening reads a run.nc's uy snapshots, not {source}")
         with xr.open_dataset(source.expanduser()) as ds:
             try:
-                out = snapshot_openings(ds, member)
+                profiles = snapshot_opening_profiles(ds, member)
             except ValueError as e:
                 raise SystemExit(f"wake: {source}: {e}") from None
+            out = snapshot_openings(ds, member, profiles=profiles)
+            H = float(ds.attrs.get("H", ds["y"].values.max() - ds["y"].values.min()))  # a raw stream: its height
         print(f"{source.name}: opening across +-{out.attrs['gauge']:g} xi; eps_yy H = "
               f"{out.attrs['static_opening']:.3g} xi: t (tau) / peak opening (xi) / behind the tip (xi) / overshoot")
         ts = out["snapshot_time"].values
@@ -81,11 +83,7 @@ def openings(sources: list[Path], member: int, times: list[float] | None, png: P
             print(f"  {ts[k]:6.0f} {out['peak_opening'].values[k]:7.2f} {out['peak_behind'].values[k]:7.1f} "
                   f"{out['overshoot'].values[k]:6.3f}")
         if png:
-            with xr.open_dataset(source.expanduser()) as ds:
-                shots = snapshot_fields(ds, member, "uy")
-                H = float(ds.attrs.get("H", np.nan))
-                panels.append((source, H, out.attrs["static_opening"],
-                               [(shots[k][0], opening_profile(shots[k][2], shots[k][1])) for k in keep]))
+            panels.append((source, H, out.attrs["static_opening"], [profiles[k] for k in keep]))
     if png:
         import matplotlib
 

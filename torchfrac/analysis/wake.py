@@ -129,16 +129,48 @@ def opening_profile(uy: xr.DataArray, tip_x: float, gauge: float = OPENING_GAUGE
                                                   "of xi", "gauge": gauge})
 
 
-def snapshot_openings(ds: xr.Dataset, member: int = 0, gauge: float = OPENING_GAUGE) -> xr.Dataset:
+def static_opening(ds: xr.Dataset, member: int = 0) -> float:
+    """eps_yy H (xi), the relaxed halves' opening that :func:`snapshot_openings` measures the overshoot against:
+    from the run's ``eps_yy`` and ``H``, else (a raw snapshot stream, which has neither) from the stored config's
+    load, ell0/xi and material and the field's height (y extent, the grid's H), as the build computes it; NaN
+    where the config has no single member's values (a batch's lists) or none is stored."""
+    if "eps_yy" in ds.variables and ds.attrs.get("H") is not None:
+        return float(ds["eps_yy"].values[member]) * float(ds.attrs["H"])
+    import yaml
+
+    try:
+        cfg = yaml.safe_load(str(ds.attrs.get("config", "")))
+        mat, G0 = cfg["material"], cfg["load"]["G0_over_Gamma0"]
+        ell0 = mat["ell0_over_xi"]
+        y = np.asarray(ds["y"].values, dtype=np.float64)
+    except (yaml.YAMLError, KeyError, TypeError):
+        return math.nan
+    if isinstance(G0, list) or isinstance(ell0, list) or y.size < 2:
+        return math.nan
+    from torchfrac.geometry.loading import background_strain
+
+    H = float(y.max() - y.min())
+    return background_strain(float(G0), float(ell0), H, str(mat.get("elasticity", "neo_hookean")),
+                             float(mat.get("J_min", 0.2))) * H
+
+
+def snapshot_opening_profiles(ds: xr.Dataset, member: int = 0,
+                              gauge: float = OPENING_GAUGE) -> list[tuple[float, xr.DataArray]]:
+    """``(t, opening profile)`` of every uy snapshot of one member (:func:`opening_profile` behind the tip of
+    :func:`snapshot_fields`): t in tau, the profile in xi."""
+    return [(t, opening_profile(uy, tip, gauge)) for t, tip, uy in snapshot_fields(ds, member, "uy")]
+
+
+def snapshot_openings(ds: xr.Dataset, member: int = 0, gauge: float = OPENING_GAUGE,
+                      profiles: list[tuple[float, xr.DataArray]] | None = None) -> xr.Dataset:
     """Per field snapshot of one member (uy snapshots, :func:`snapshot_fields`): the largest opening behind the
     tip (``peak_opening``, xi, :func:`opening_profile`), its distance behind the tip (``peak_behind``, xi) and
     ``overshoot`` = peak_opening / (eps_yy H): 1 where the faces stand at the relaxed halves' separation, 2 for
-    the undamped ringing of halves released at once. On ``snapshot_time`` (tau)."""
-    static = (float(ds["eps_yy"].values[member]) if "eps_yy" in ds.variables else math.nan) * float(
-        ds.attrs.get("H", math.nan))  # a raw snapshot stream has neither: overshoot NaN
+    the undamped ringing of halves released at once (eps_yy H: :func:`static_opening`). On ``snapshot_time``
+    (tau). ``profiles``: those :func:`snapshot_opening_profiles` gave already (the fields are read once)."""
+    static = static_opening(ds, member)
     peak, where = [], []
-    for _, tip, uy in snapshot_fields(ds, member, "uy"):
-        op = opening_profile(uy, tip, gauge)
+    for _, op in (profiles if profiles is not None else snapshot_opening_profiles(ds, member, gauge)):
         i = int(np.argmax(op.values))
         peak.append(float(op.values[i]))
         where.append(float(op["behind"].values[i]))
