@@ -348,7 +348,7 @@ def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_check
                                                     / f"checkpoint-t{check.start:g}.pt")
     names = [f"{j.preset}/{j.variant}/{j.name}" for j in camp.campaign_jobs(archive)]
     assert names.index("fig4a/dt2/job0-ell0.58") == names.index("fig4a/dt2/job0-ell0.15") + 1
-    assert names.index("fig4a/dt2/job0-ell0.58") + 1 == names.index("figS2/fine/job0")
+    assert names.index("fig4a/dt2/job0-ell0.58") + 1 == names.index("fig2/base/job0")
     side = rep.full_side([next(c for c in paper_claims() if c.key == "lambda_gamma")], archive)
     assert check in side.jobs
 

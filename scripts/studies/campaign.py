@@ -172,17 +172,19 @@ def campaign() -> tuple[Job, ...]:
     (4, the second point of lambda against Gamma/mu); fig4a's others (4: run 4 is whole only with all five, so
     they take both slots; its 0.29 member is run 2, :func:`twins`); the checks of the two tip-splits where the paper oscillates (run 2, fig4a's
     ell0/xi = 0.15), dt/2 without the breaking-rate limit from the base run's last checkpoint ahead of the
-    split (:data:`SPLIT_CHECK_STARTS`; ~3 h each, where from t = 0 they would cost 5 h); then Delta = 0.15 xi
-    (5, "if the budget allows": four times run 1's cost); fig3a's
-    other loads, fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the centred crack's Gamma(v)). Batch presets
-    run one member per job."""
+    split (:data:`SPLIT_CHECK_STARTS`; ~3 h each, where from t = 0 they would cost 5 h); Fig. 2 itself (H = 300,
+    W = 900 xi, G0/Gamma0 = 2.6: run 2's load and H in the paper's Fig. 2 / S1 window, three times run 2's
+    length; whether run 2's split, where the paper's Fig. 2 oscillates, is the shorter window's; ~13 h in one
+    slot); then Delta = 0.15 xi (5, "if the budget allows": four times run 1's cost); fig3a's other loads,
+    fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the centred crack's Gamma(v)). Batch presets run one
+    member per job; :func:`campaign_jobs` adds the checks of later events after the splits' checks."""
     G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
     return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1, t_end=FIGS2_H212_T_END),
             _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "w150"),
             _member_job("fig4a", ell, 2.9), *(_member_job("fig4a", ell, e) for e in (0.29, 0.58, 1.45)),
             _member_job("fig3a", G, 2.6, "dt2", start=SPLIT_CHECK_STARTS["fig3a"]),
             _member_job("fig4a", ell, 0.15, "dt2", t_end=2700.0, start=SPLIT_CHECK_STARTS["fig4a"]),
-            _sweep_job("figS2", 0, "fine"),
+            _sweep_job("fig2", 0), _sweep_job("figS2", 0, "fine"),
             *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
             *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
             *(_member_job("figS4", G, g) for g in (3.0, 2.0, 4.0, 6.0)))
@@ -223,10 +225,10 @@ def event_checks(jobs: Sequence[Job], archive: Path, keep: float = CAMPAIGN_KEEP
 
 
 def campaign_jobs(archive: Path) -> tuple[Job, ...]:
-    """:func:`campaign` with the :func:`event_checks` its archive asks for, after the splits' checks (ahead of
-    Delta = 0.15 xi)."""
+    """:func:`campaign` with the :func:`event_checks` its archive asks for, right after the splits' checks (the
+    last jobs with a ``start``)."""
     jobs = list(campaign())
-    at = next(i for i, j in enumerate(jobs) if j.variant == "fine")
+    at = max(i for i, j in enumerate(jobs) if j.start is not None) + 1
     return (*jobs[:at], *event_checks(jobs, archive), *jobs[at:])
 
 
