@@ -23,6 +23,12 @@ and how far it got (``t``, ``t_end``). A completed archived job is not run again
 sessions (and machines) add up; a partial one is resumed (from its checkpoint where RUNS still has it, else
 from the start) and its archive replaced once the new run reaches further. The document is written from the
 archive.
+
+Checks from a point of a run. A base run keeps a checkpoint every :attr:`Job.keep` tau (``checkpoint-tT.pt``,
+moved to ``JOB.checkpoints/`` as its segments are removed); a job with a ``start`` (a numerics check) starts
+from the base run's checkpoint at that time instead of t = 0 (:meth:`Job.start_checkpoints`), and
+:func:`event_checks` adds one for each complete H = W = 300 xi base run with an onset or a split. A job whose
+run an earlier job computes already (:func:`twins`) takes that job's archive instead of running.
 """
 
 from __future__ import annotations
@@ -163,21 +169,27 @@ def _member_job(preset: str, key: str, value: float, variant: str = "base", t_en
 
 @functools.cache
 def campaign() -> tuple[Job, ...]:
-    """The full-size campaign of issue 43, in its order (the issue's numbers): figS2 at H = 106.05 xi (1); fig3a's
-    G0/Gamma0 = 2.6 member (2); figS2 at H = 211.89 xi (3), to :data:`FIGS2_H212_T_END`; fig4a's ell0/xi = 0.15
-    member (4); run 1's checks, ahead of fig4a's other members because run 1 is the one full-size crack that
-    oscillates and its onset counts only once checked: dt/2 without the breaking-rate limit (5), a W = 150 xi
-    window (the issue's cost halving, used only where it agrees with the paper's W; it is also the test of
-    whether waves from the window's ends set the onset, and costs half of run 1); fig4a's ell0/xi = 2.9 member
-    (4, the second point of lambda against Gamma/mu); fig4a's others (4: run 4 is whole only with all five, so
-    they take both slots; its 0.29 member is run 2, :func:`twins`); the checks of the two tip-splits where the paper oscillates (run 2, fig4a's
-    ell0/xi = 0.15), dt/2 without the breaking-rate limit from the base run's last checkpoint ahead of the
-    split (:data:`SPLIT_CHECK_STARTS`; ~3 h each, where from t = 0 they would cost 5 h); Fig. 2 itself (H = 300,
-    W = 900 xi, G0/Gamma0 = 2.6: run 2's load and H in the paper's Fig. 2 / S1 window, three times run 2's
-    length; whether run 2's split, where the paper's Fig. 2 oscillates, is the shorter window's; ~13 h in one
-    slot); then Delta = 0.15 xi (5, "if the budget allows": four times run 1's cost); fig3a's other loads,
-    fig3b's (6); figS4's loads, G0/Gamma0 = 3 first (7: the centred crack's Gamma(v)). Batch presets run one
-    member per job; :func:`campaign_jobs` adds the checks of later events after the splits' checks."""
+    """The full-size campaign of issue 43 in its order (the issue's run numbers in brackets):
+
+    - figS2 at H = 106.05 xi [1]; fig3a's G0/Gamma0 = 2.6 member [2]; figS2 at H = 211.89 xi [3], to
+      :data:`FIGS2_H212_T_END`; fig4a's ell0/xi = 0.15 member [4];
+    - run 1's checks [5], ahead of fig4a's other members because run 1 was the one full-size crack that
+      oscillated and its onset counts only once checked: dt/2 without the breaking-rate limit, then a W = 150 xi
+      window (the issue's cost halving, used only where it agrees with the paper's W; also the test of whether
+      waves from the window's ends set the onset);
+    - fig4a's other members [4], ell0/xi = 2.9 first (the second point of lambda against Gamma/mu); its 0.29
+      member is run 2 (:func:`twins`);
+    - the checks of the two tip-splits where the paper oscillates (run 2, fig4a's ell0/xi = 0.15): dt/2 without
+      the breaking-rate limit from the base runs' last checkpoints ahead of the splits
+      (:data:`SPLIT_CHECK_STARTS`; ~3 h each, ~5 h from t = 0); :func:`campaign_jobs` adds the checks of later
+      events after them;
+    - Fig. 2 itself (H = 300, W = 900 xi, G0/Gamma0 = 2.6): run 2's H and load in the paper's Fig. 2 / S1
+      window, three times run 2's; whether run 2's split, where the paper's Fig. 2 oscillates, is the shorter
+      window's (~13 h in one slot);
+    - Delta = 0.15 xi [5, "if the budget allows": four times run 1's cost];
+    - fig3a's other loads, fig3b's [6]; figS4's loads, G0/Gamma0 = 3 first [7: the centred crack's Gamma(v)].
+
+    Batch presets run one member per job."""
     G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
     return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1, t_end=FIGS2_H212_T_END),
             _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "w150"),
