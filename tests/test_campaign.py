@@ -35,7 +35,8 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     for job in jobs[10:12]:  # the splits' checks start from their base runs' checkpoints ahead of the splits
         cfg = compose([f"experiment={job.preset}", *camp.overrides(job)])
         assert cfg.time.dt == 0.0025 and cfg.time.phi_keep == 0 and job.start == camp.SPLIT_CHECK_STARTS[job.preset]
-        assert job.start_checkpoints(Path("/r"))[-1] == Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
+        kept_by_hand = Path(f"/r/{job.preset}/base/{job.name}.t{job.start:g}/checkpoint.pt")
+        assert job.start_checkpoints(Path("/r"))[-1] == kept_by_hand
     assert all(j.keep == (None if j.preset == "figS4" or j.variant != "base" else camp.CAMPAIGN_KEEP) for j in jobs)
     assert {j.variant for j in jobs if j.keep} == {"base"} and any(j.keep for j in jobs)
     assert camp.job_t_end(jobs[10]) == 3000.0 and camp.job_t_end(jobs[11]) == 2700.0
@@ -80,7 +81,8 @@ def test_a_job_an_earlier_one_computes_takes_its_archive_instead_of_running(tmp_
     assert info["same_as"] == "fig3a/base/job0-G2.6" and info["command"].endswith("experiment=fig3a")
     assert (job.directory(archive) / "series.nc").read_bytes() == (d / "series.nc").read_bytes()
     assert camp.run_job(job, tmp_path / "runs", archive, None) == "done before"
-    assert not camp.twins([twin, dataclasses.replace(twin, variant="dt2"), camp.Job("fig3a", 0, ("load.G0_over_Gamma0=2.2",), "base")])
+    other_load = camp.Job("fig3a", 0, ("load.G0_over_Gamma0=2.2",), "base")
+    assert not camp.twins([twin, dataclasses.replace(twin, variant="dt2"), other_load])
 
 
 def test_runs_default_outside_the_checkout(monkeypatch, tmp_path):
@@ -141,7 +143,8 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
     assert [k.name for k in kept] == ["segment00.nc"] and not (d.with_name("job0.part") / "run.nc").exists()
     # and its kept checkpoints; the resumed run keeps its own beside it
     assert "output.checkpoint_keep_interval=0.5" in camp.command(job, runs)
-    assert sorted(p.name for p in d.with_name("job0.checkpoints").iterdir()) == ["checkpoint-t0.5.pt", "checkpoint-t1.pt"]
+    moved = sorted(p.name for p in d.with_name("job0.checkpoints").iterdir())
+    assert moved == ["checkpoint-t0.5.pt", "checkpoint-t1.pt"]
     assert sorted(p.name for p in d.glob("checkpoint-t*.pt")) == ["checkpoint-t1.5.pt", "checkpoint-t2.pt"]
     with xr.open_dataset(kept[0]) as first:
         np.testing.assert_allclose(first["snapshot_time"].values[:2], [0.5, 1.0])

@@ -18,6 +18,7 @@ from torchfrac.callbacks.treadmill import SPONGE_BLOCK, Sponge, TreadmillWindow
 from torchfrac.callbacks.watchdog import Watchdog, freeze
 from torchfrac.callbacks.writers import Checkpointer, CheckpointKeeper, Snapshots, Streams
 
-__all__ = ["RAMP_BLOCK", "SPONGE_BLOCK", "AnyOf", "BlockInterval", "Callback", "CheckpointKeeper", "Checkpointer", "EverySample",
-           "LoadRamp", "SampleInterval", "Sampler", "Schedule", "Snapshots", "SpecifiedTimes", "Sponge",
-           "Streams", "TimeInterval", "TreadmillWindow", "WallTimeInterval", "Watchdog", "freeze", "merge_states"]
+__all__ = ["RAMP_BLOCK", "SPONGE_BLOCK", "AnyOf", "BlockInterval", "Callback", "CheckpointKeeper", "Checkpointer",
+           "EverySample", "LoadRamp", "SampleInterval", "Sampler", "Schedule", "Snapshots", "SpecifiedTimes",
+           "Sponge", "Streams", "TimeInterval", "TreadmillWindow", "WallTimeInterval", "Watchdog", "freeze",
+           "merge_states"]
