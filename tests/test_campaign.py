@@ -364,3 +364,12 @@ def test_the_deadline_sends_one_sigterm_and_waits_for_the_run_to_stop(tmp_path, 
     assert count.read_text() == "1"
 
 
+
+
+def test_a_partial_runs_time_left_is_its_rate_so_far():
+    camp = load_campaign()
+    info = {"complete": False, "t": 1000.0, "t_end": 3000.0, "wall_s": 3600.0}
+    assert camp.time_left(info) == pytest.approx(7200.0)
+    assert camp.time_left(info, start=500.0) == pytest.approx(14400.0)  # a check counts from its start
+    assert np.isnan(camp.time_left({**info, "complete": True})) and np.isnan(camp.time_left({**info, "wall_s": None}))
+    assert np.isnan(camp.time_left({**info, "t": 0.0}))

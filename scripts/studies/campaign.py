@@ -395,6 +395,17 @@ def reach_text(info: dict) -> str:
     return f"to {float(info.get('t', float('nan'))):.0f} of {float(info.get('t_end', float('nan'))):.0f} tau"
 
 
+def time_left(info: dict, start: float | None = None) -> float:
+    """Wall seconds a partial archive's run still needs to its end at its rate so far: (t_end - t) over
+    (t - ``start``) / wall_s, the rate over all its segments (set-up and one-slot or two-slot windows included);
+    NaN where the manifest does not say (complete, no wall time, no progress)."""
+    t, t_end, wall = (float(info.get(k) or math.nan) for k in ("t", "t_end", "wall_s"))
+    done = t - (start or 0.0)
+    if is_complete(info) or not (wall > 0 and done > 0 and t_end >= t):
+        return math.nan
+    return (t_end - t) * wall / done
+
+
 def completed(directory: Path) -> bool:
     try:
         status = json.loads((directory / "status.json").read_text())

@@ -68,6 +68,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     record,
     run_jobs,
     shown,
+    time_left,
     twins,
 )
 
@@ -508,11 +509,16 @@ def main(argv: list[str] | None = None) -> int:
             else list(small_side(claims, ["base", *a.checks], small=False).jobs))
     if a.dry_run:
         same = twins(todo)
+
+        def left(info: dict, job: Job) -> str:
+            secs = time_left(info, job.start)
+            return f", ~{secs / 3600:.1f} h left at its rate so far" if math.isfinite(secs) else ""
+
         for job in todo:
             rec = record(job, archive)
             state = ("archived" if rec and reaches(job, rec[1]) else
                      f"to extend (complete to {float(rec[1].get('t_end', math.nan)):.0f} of {job_t_end(job):.0f} tau)"
-                     if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])})" if rec
+                     if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])}{left(rec[1], job)})" if rec
                      else "completed" if completed(job.directory(runs)) else "to run")
             start = [] if job.start is None else [f"resume=(the base run's t = {job.start:g} tau checkpoint)"]
             twin = f" (the same run as {same[job].preset}/{same[job].variant}/{same[job].name})" if job in same else ""
