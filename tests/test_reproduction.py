@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -340,6 +341,8 @@ def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_check
     checks = camp.event_checks(jobs, archive)
     assert [f"{j.preset}/{j.variant}/{j.name}" for j in checks] == ["fig4a/dt2/job0-ell0.58"]
     (check,) = checks
+    unkept = [dataclasses.replace(j, keep=None) if j.name == "job0-ell0.58" else j for j in jobs]
+    assert camp.event_checks(unkept, archive) == []  # no kept checkpoints, nothing to start from
     assert check.start == math.floor((t_split - 150.0) / 250.0) * 250.0 > 0
     assert check.t_end == min(3000.0, math.ceil((t_split + 400.0) / 50.0) * 50.0) and check.keep is None
     cfg = compose(["experiment=fig4a", *camp.overrides(check)])

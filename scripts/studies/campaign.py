@@ -211,17 +211,19 @@ EVENT_LEAD, EVENT_AFTER = 150.0, 400.0
 to EVENT_AFTER past it (a dt/2 check of run 1 moved its onset by 400 tau), within the base run's end."""
 
 
-def event_checks(jobs: Sequence[Job], archive: Path, keep: float = CAMPAIGN_KEEP, lead: float = EVENT_LEAD,
+def event_checks(jobs: Sequence[Job], archive: Path, lead: float = EVENT_LEAD,
                  after: float = EVENT_AFTER) -> list[Job]:
     """The dt/2 checks (without the breaking-rate limit) of the base runs of :data:`EVENT_CHECK_PRESETS` among
     ``jobs`` that are archived complete, one member each, with an event (their onset or split,
     :func:`torchfrac.output.reproduction.event_time`) and no check in ``jobs`` already: each from the base
-    run's kept checkpoint (every ``keep`` tau, :attr:`Job.keep`) ``lead`` or more ahead of the event, to
-    ``after`` past it. A run's own regime, checked as the standards ask, without a person adding the job."""
+    run's kept checkpoint (every :attr:`Job.keep` tau; a run that keeps none gets no check) ``lead`` or more
+    ahead of the event, to ``after`` past it. A run's own regime, checked as the standards ask, without a
+    person adding the job."""
     checked = {(j.preset, j.name) for j in jobs if j.variant != "base"}
     out = []
     for job in jobs:
-        if job.variant != "base" or job.preset not in EVENT_CHECK_PRESETS or (job.preset, job.name) in checked:
+        if (job.variant != "base" or job.preset not in EVENT_CHECK_PRESETS or not job.keep
+                or (job.preset, job.name) in checked):
             continue
         rec = record(job, archive)
         if rec is None or not reaches(job, rec[1]) or rec[1].get("same_as"):
@@ -229,7 +231,7 @@ def event_checks(jobs: Sequence[Job], archive: Path, keep: float = CAMPAIGN_KEEP
         with open_run(rec[0], load=True) as ds:
             ms = members({"run": ds})
             t_event = event_time(ms[0]) if len(ms) == 1 else math.nan
-        start = math.floor((t_event - lead) / keep) * keep if math.isfinite(t_event) else 0.0
+        start = math.floor((t_event - lead) / job.keep) * job.keep if math.isfinite(t_event) else 0.0
         if start > 0:
             t_end = min(job_t_end(job), math.ceil((t_event + after) / 50.0) * 50.0)
             out.append(dataclasses.replace(job, variant="dt2", start=start, t_end=t_end, keep=None))
