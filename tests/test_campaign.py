@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 import xarray as xr
 import yaml
+from helpers import load_script
 from test_reproduction import TINY, _campaign_run, load_campaign
 
 
@@ -373,3 +374,120 @@ def test_a_partial_runs_time_left_is_its_rate_so_far():
     assert camp.time_left(info, start=500.0) == pytest.approx(14400.0)  # a check counts from its start
     assert np.isnan(camp.time_left({**info, "complete": True})) and np.isnan(camp.time_left({**info, "wall_s": None}))
     assert np.isnan(camp.time_left({**info, "t": 0.0}))
+
+
+def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_right_after_it(tmp_path):
+    """fig4a's ell0/xi = 2.9 member archived complete and straight: the campaign adds its kink studies (sponges
+    on, then off), each from the base run's checkpoint at its end, kicked 0.5 xi there and run on 600 tau, right
+    after the base job; a split member, a partial archive and a run that keeps no checkpoints get none. They are
+    studies, not numerics checks: the document's full-size side has no column for them."""
+    from test_reproduction import split_straight, straight, strip
+
+    from torchfrac.config import compose, resolve
+    from torchfrac.output import write_netcdf
+    from torchfrac.output.reproduction import paper_claims
+
+    rep = load_script("reproduce")
+    camp = load_campaign()
+    archive, runs = tmp_path / "archive", tmp_path / "runs"
+    jobs = list(camp.campaign())
+    by_name = {f"{j.preset}/{j.variant}/{j.name}": j for j in jobs}
+    for name, split, complete in (("fig4a/base/job0-ell2.9", False, True), ("fig4a/base/job0-ell0.58", True, True),
+                                  ("fig4a/base/job0-ell1.45", False, False)):
+        ds = strip([split_straight(2.6, 1, fork=1000) if split else straight(2.6, 2)], [2.6], [2.9])
+        ds = ds.assign_coords(time=ds["time"].values * 3000.0 / float(ds["time"].values[-1]))
+        d = by_name[name].directory(archive)
+        d.mkdir(parents=True)
+        write_netcdf(ds, d / "series.nc")
+        (d / "reproduce.json").write_text(json.dumps({"complete": complete, "t": 3000.0, "t_end": 3000.0}))
+    kinks = camp.kink_checks(jobs, archive)
+    assert [f"{j.preset}/{j.variant}/{j.name}" for j in kinks] == ["fig4a/kink/job0-ell2.9",
+                                                                   "fig4a/kink_nosponge/job0-ell2.9"]
+    for k, sponge in zip(kinks, (10.0, 0.0), strict=True):
+        assert k.start == 3000.0 and k.t_end == 3000.0 + camp.KINK_RUN_FOR and k.keep is None
+        cfg = compose(["experiment=fig4a", *camp.overrides(k)])
+        assert (cfg.kick.offset, cfg.kick.at, cfg.material.ell0_over_xi) == (0.5, 3000.0, 2.9)
+        assert cfg.geometry.sponge_strength == sponge and cfg.time.t_end == 3600.0 and cfg.time.dt == 0.005
+        resolve(compose(["experiment=fig4a", *camp.overrides(k), f"resume={tmp_path}"]))  # valid with its resume
+    assert camp.twins([*jobs, *kinks]) == camp.twins(jobs)  # a kink study is no other job's run
+    unkept = [dataclasses.replace(j, keep=None) if j.name == "job0-ell2.9" else j for j in jobs]
+    assert camp.kink_checks(unkept, archive) == []
+    names = [f"{j.preset}/{j.variant}/{j.name}" for j in camp.campaign_jobs(archive)]
+    at = names.index("fig4a/base/job0-ell2.9")
+    assert names[at + 1:at + 3] == ["fig4a/kink/job0-ell2.9", "fig4a/kink_nosponge/job0-ell2.9"]
+    assert camp.kink_checks([*jobs, *kinks], archive) == []  # listed already
+    # where it starts: the checkpoint the base run kept at its end, or its final checkpoint once it completed there
+    where = kinks[0].start_checkpoints(runs)
+    assert where[0] == runs / "fig4a" / "base" / "job0-ell2.9.checkpoints" / "checkpoint-t3000.pt"
+    assert runs / "fig4a" / "base" / "job0-ell2.9" / "checkpoint.pt" not in where
+    status = runs / "fig4a" / "base" / "job0-ell2.9" / "status.json"
+    status.parent.mkdir(parents=True)
+    status.write_text(json.dumps({"run_status": "completed", "t": 3000.0}))
+    assert kinks[0].start_checkpoints(runs)[-1] == status.parent / "checkpoint.pt"
+    status.write_text(json.dumps({"run_status": "completed", "t": 2500.0}))
+    assert status.parent / "checkpoint.pt" not in kinks[0].start_checkpoints(runs)
+    side = rep.full_side([next(c for c in paper_claims() if c.key == "lambda_gamma")], archive)
+    assert not {"kink", "kink_nosponge"} & set(side.variants) and not set(kinks) & set(side.jobs)
+
+
+def test_the_report_fits_a_campaign_kink_study_from_its_series_under_its_base_run(tmp_path):
+    """A kink study the campaign ran (ARCHIVE/fig4a/kink/JOB/series.nc, partial): reproduce.py reads the kick
+    from the series' config (kick.at, kick.offset, the sponges, H/4 windows) and fits the path after it."""
+    from test_figures import run, straight
+
+    from torchfrac.analysis import analyse_run
+    from torchfrac.output import write_netcdf
+
+    rep = load_script("reproduce")
+    camp = load_campaign()
+    base = next(j for j in camp.campaign() if j.name == "job0-ell2.9")
+    tr = straight(2.6, 2)
+    n = tr["d"].size
+    time_ = np.linspace(0.0, 3400.0, n)
+    t_kick = float(time_[n * 3000 // 3400])
+    d = tr["d"]
+    d_kick = float(np.interp(t_kick, time_, d))
+    after = time_ > t_kick
+    tr["tip_y"] = np.where(after, 1.2 + 0.3 * np.exp(-(d - d_kick) / 12.0) * np.sin(2 * np.pi * (d - d_kick) / 6.0),
+                           1.0)
+    config = {"kick": {"offset": 0.5, "at": t_kick}, "geometry": {"H": 40.0, "sponge_strength": 0.0},
+              "time": {"t_end": t_kick + 600.0}}
+    ds = analyse_run(run([tr], [2.6], [2.9], {"geometry": "treadmill", "H": 40.0, "W": 80.0, "dx": 0.21,
+                                              "config": yaml.safe_dump(config)}, time=time_))
+    study = dataclasses.replace(base, variant="kink_nosponge").directory(tmp_path)
+    study.mkdir(parents=True)
+    write_netcdf(ds, study / "series.nc")
+    (study / "reproduce.json").write_text(json.dumps({"complete": False, "t": 3400.0, "t_end": t_kick + 600.0}))
+    (line,) = rep.kink_lines(base, tmp_path)
+    assert line.startswith(f"Kink study `fig4a/kink_nosponge/job0-ell2.9`: the path kicked 0.5 xi sideways at "
+                           f"t = {t_kick:.0f} tau (d = {d_kick:.0f} xi), sponges off, run on 600 tau "
+                           f"(to 3400 of {t_kick + 600:.0f} tau): it settled 0.2 xi off its line"), line
+    assert "of 10 xi" in line and "**decays**" in line
+
+
+def test_a_kink_study_job_resumes_its_base_runs_final_checkpoint_kicked_through_the_command_line(tmp_path, monkeypatch):
+    """run_job of a kink study on a tiny strip: `python -m torchfrac ... kick.offset kick.at resume=` from the
+    completed base run's final checkpoint, kicked there (the run's log says so), its series carrying the base
+    run's before the kick."""
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    camp = load_campaign()
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    base = camp.Job("griffith", 0, (), "base")
+    study = camp.Job("griffith", 0, (), "kink", start=1.0, t_end=1.5)
+    monkeypatch.setattr(camp, "overrides", lambda job: (*TINY, *(
+        ("kick.offset=0.3", "kick.at=1", "time.t_end=1.5") if job.variant == "kink" else ())))
+    camp.job_t_end.cache_clear()
+    cfg = compose(["experiment=griffith", *TINY, "time.t_end=1"])
+    cfg.output.path = str(base.directory(runs) / "run.nc")
+    Simulation.from_config(cfg).run()
+    (base.directory(runs) / "status.json").write_text(json.dumps({"run_status": "completed", "t": 1.0}))
+    what = camp.run_job(study, runs, archive, None)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    assert "kicked the path 0.3 xi sideways at t = 1 tau" in (study.directory(runs) / "cli.log").read_text()
+    with xr.open_dataset(study.directory(runs) / "run.nc") as ds:
+        assert ds.attrs["resumed_from"] == str(base.directory(runs) / "checkpoint.pt")
+        assert yaml.safe_load(ds.attrs["config"])["kick"] == {"offset": 0.3, "at": 1.0, "behind": 4.0, "ahead": 2.0}
+        np.testing.assert_allclose(ds["time"].values, np.arange(7) * 0.25)
+    camp.job_t_end.cache_clear()

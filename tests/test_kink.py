@@ -13,7 +13,7 @@ import pytest
 import torch
 
 import torchfrac
-from torchfrac.analysis.kink import excursion_growth
+from torchfrac.analysis.kink import excursion_growth, kick_response
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry.perturb import kink, kink_profile, remap_rows
 from torchfrac.simulation import Simulation
@@ -113,3 +113,42 @@ def test_the_kink_study_runs_on_from_a_checkpoint_with_and_without_sponges(tmp_p
                         "--studies", str(tmp_path / "kink"), str(tmp_path / "kink_nosponge")],
                        capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 0 and png.stat().st_size > 10_000, r.stderr[-3000:]
+
+
+def test_a_resume_with_a_kick_moves_the_path_once_and_the_kicked_runs_checkpoints_resume_as_they_are(tmp_path):
+    """kick.offset / kick.at (the campaign's kink studies): a resume from the checkpoint at kick.at starts with
+    the tip moved sideways by the offset; the kicked run's own checkpoint resumes unkicked; a kick needs its
+    checkpoint's time and a resume."""
+    from torchfrac.errors import ConfigError
+
+    base, kicked = tmp_path / "base", tmp_path / "kicked"
+    torchfrac.simulate(torchfrac.compose([*TINY, "time.t_end=30", f"output.path={base / 'run.nc'}", "output.plot=false"]))
+    ck = base / "checkpoint.pt"
+    plain = Simulation.from_config(torchfrac.compose([*TINY, "time.t_end=40", f"resume={ck}"]))
+    kick = [f"resume={ck}", "kick.offset=0.42", "kick.at=30"]
+    sim = Simulation.from_config(torchfrac.compose([*TINY, "time.t_end=40", *kick, f"output.path={kicked / 'run.nc'}",
+                                                    "output.plot=false"]))
+    (_, y0), (_, y1) = (tip_position(s.state.phi, s.grid.dx, -0.5 * s.grid.H) for s in (plain, sim))
+    assert float(y1[0] - y0[0]) == pytest.approx(0.42, abs=0.1)
+    assert not torch.equal(sim.state.u, plain.state.u) and torch.equal(sim.state.dissipated, plain.state.dissipated)
+    sim.run(t_end=35.0)
+    again = Simulation.from_config(torchfrac.compose([*TINY, "time.t_end=40", f"resume={kicked / 'checkpoint.pt'}",
+                                                      "kick.offset=0.42", "kick.at=30"]))
+    assert again.t == pytest.approx(35.0) and torch.equal(again.state.phi, sim.state.phi)
+    with pytest.raises(ConfigError, match="kick.at=20"):
+        Simulation.from_config(torchfrac.compose([*TINY, f"resume={ck}", "kick.offset=0.42", "kick.at=20"]))
+    with pytest.raises(ConfigError, match="needs resume"):
+        Simulation.from_config(torchfrac.compose([*TINY, "kick.offset=0.42", "kick.at=30"]))
+    with pytest.raises(ConfigError, match="needs resume"):
+        Simulation.from_config(torchfrac.compose([*TINY, f"resume={ck}", "kick.offset=0.42"]))
+
+
+def test_kick_response_reads_the_line_and_the_kick_from_the_whole_series():
+    t = np.arange(0.0, 400.0, 0.5)
+    d = 0.9 * t
+    y = np.where(t <= 200.0, 1.5, 1.5 + 0.2 + 0.3 * np.exp(-(d - 180.0) / 40.0) * np.sin(2 * np.pi * d / 15.0))
+    r = kick_response(t, d, y, 200.0, 20.0)
+    assert r["d_kick"] == pytest.approx(180.0) and r["y_line"] == pytest.approx(1.5)
+    assert r["verdict"] == "decays" and r["rate"] == pytest.approx(-1 / 40.0, rel=0.2)
+    assert r["offset"] == pytest.approx(0.2, abs=0.02)
+    assert kick_response(t, d, y, -1.0, 20.0)["verdict"] == "too short"

@@ -199,7 +199,7 @@ def test_every_small_preset_job_composes_under_every_variant():
     camp = load_campaign()
     presets = {p for c in paper_claims() for p in c.small}
     for preset in sorted(presets):
-        for v in VARIANTS:
+        for v in (v for v in VARIANTS if not VARIANTS[v].study):  # a study resumes a run (test_campaign's kink tests)
             job = camp.Job(preset, 0, tuple(rep.sweep_jobs(preset)[0]), v)
             resolve(compose([f"experiment={preset}", *camp.overrides(job)]))
 

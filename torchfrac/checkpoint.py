@@ -133,9 +133,11 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
 # of the scheme like time.phi_keep (it zeroes the momentum of void nodes after each step), so that a numerics
 # check can switch both off from a checkpoint instead of from t = 0. geometry.sponge_strength is the treadmill's
 # absorbing end layers (a boundary treatment the paper does not describe): the kink study switches them off
-# from a steady crack's checkpoint to see whether waves reflected at the window's ends perturb the crack.
+# from a steady crack's checkpoint to see whether waves reflected at the window's ends perturb the crack. kick.* is
+# what a resume does to the checkpoint's state (the kink study's sideways kick of the path,
+# torchfrac.config.KickConfig), not a setting of the run the checkpoint is of.
 RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "diagnostics.", "material.void_quench",
-                      "geometry.sponge_strength", "resume")
+                      "geometry.sponge_strength", "kick.", "resume")
 
 
 def config_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
@@ -159,4 +161,4 @@ def check_resume(ck: dict[str, Any], cfg: Any) -> None:
                            for k in diff)
         raise ConfigError(f"resume={cfg.resume!r}: the checkpoint was written with a different config "
                           f"({detail}); only output.*, time.*, solver.*, diagnostics.* keys and "
-                          "material.void_quench and geometry.sponge_strength may change on resume")
+                          "material.void_quench, geometry.sponge_strength and kick.* may change on resume")

@@ -164,6 +164,20 @@ class OutputConfig:
 
 
 @dataclass
+class KickConfig:
+    """A sideways kick of the crack path on resume (issue 43's stability question for a straight crack): with
+    ``offset`` (xi) non-zero, a run resumed from a checkpoint at ``at`` tau starts with the fields around each
+    member's tip moved sideways by ``offset`` (:func:`torchfrac.geometry.perturb.kink`: the path bends to it over
+    ``behind`` xi behind the tip, the process zone ``ahead`` xi goes along). A later resume of the kicked run
+    (its own checkpoints, past ``at``) is not kicked again."""
+
+    offset: float = 0.0
+    at: float | None = None
+    behind: float = 4.0
+    ahead: float = 2.0
+
+
+@dataclass
 class Config:
     """Top-level schema of a torchfrac run."""
 
@@ -177,6 +191,7 @@ class Config:
     output: OutputConfig = field(default_factory=OutputConfig)
     solver: SolverConfig = field(default_factory=SolverConfig)
     diagnostics: DiagnosticsConfig = field(default_factory=DiagnosticsConfig)
+    kick: KickConfig = field(default_factory=KickConfig)
     device: str = "auto"
     dtype: str = "float32"
     resume: str | None = None
@@ -376,6 +391,14 @@ def _validate_scalars(cfg: DictConfig) -> None:
         _number("output.max_bytes", o.max_bytes, 0.0)
     if cfg.resume is not None and not Path(cfg.resume).exists():
         raise ConfigError(f"resume={cfg.resume!r} does not exist: give a checkpoint file or a run directory")
+    k = cfg.kick
+    _number("kick.offset", k.offset, -1e3, 1e3, lo_open=False)
+    _number("kick.behind", k.behind, 0.0)
+    _number("kick.ahead", k.ahead, 0.0)
+    if k.offset and (cfg.resume is None or k.at is None):
+        raise ConfigError(f"kick.offset={k.offset:g} kicks a running crack on resume: it needs resume= (a "
+                          f"checkpoint of the crack) and kick.at (tau, that checkpoint's time); got resume="
+                          f"{cfg.resume!r}, kick.at={k.at!r}")
 
 
 def snapshot_schedule(times: Any, interval: float | None, t_end: float) -> list[float]:

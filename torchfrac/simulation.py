@@ -41,6 +41,8 @@ from torchfrac.checkpoint import check_resume, load_checkpoint, rng_state, set_r
 from torchfrac.config import Resolved, resolve, snapshot_schedule, to_config
 from torchfrac.diagnostics import energies
 from torchfrac.diagnostics.tip import tip_position
+from torchfrac.errors import ConfigError
+from torchfrac.geometry.perturb import kink
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.kernels.fast import make_advance
 from torchfrac.progress import Progress, StealMeter
@@ -234,6 +236,27 @@ class Simulation:
             part.load_state_dict(ck)
         self.resumed_from = ck["path"]
         log.info("resumed from %s at t = %.6g tau (step %d)", ck["path"], self.t, self.step)
+        self._kick(ck)
+
+    def _kick(self, ck: dict[str, Any]) -> None:
+        """``kick.*`` (:class:`torchfrac.config.KickConfig`): move the fields around each tip sideways by
+        ``kick.offset`` xi where the checkpoint is at ``kick.at`` tau and of a run not kicked so (a kicked run's
+        own checkpoints carry its kick in their config and resume as they are)."""
+        k = self.cfg.kick
+        if not k.offset:
+            return
+        old = OmegaConf.create(ck["config_yaml"])
+        if (OmegaConf.select(old, "kick.offset", default=0.0) == k.offset
+                and OmegaConf.select(old, "kick.at", default=None) == k.at):
+            return
+        if abs(self.t - float(k.at)) > 0.5 * self.dt:
+            raise ConfigError(f"kick.at={k.at:g} tau, but resume={self.cfg.resume!r} is a checkpoint at t = "
+                              f"{self.t:g} tau (of a run not kicked): give the checkpoint the kick starts from")
+        tx, ty = tip_position(self.state.phi, self.grid.dx, -0.5 * self.grid.H)
+        self.state = kink(self.model, self.state, self.grid, tx, float(k.offset), float(k.behind), float(k.ahead))
+        _, ty_after = tip_position(self.state.phi, self.grid.dx, -0.5 * self.grid.H)
+        log.info("kicked the path %g xi sideways at t = %.6g tau: tip_y %s -> %s xi", k.offset, self.t,
+                 np.round(ty.cpu().numpy(), 3).tolist(), np.round(ty_after.cpu().numpy(), 3).tolist())
 
     def load_state_dict(self, ck: dict[str, Any]) -> None:
         """Inverse of :meth:`state_dict`, from a loaded checkpoint."""

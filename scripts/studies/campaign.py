@@ -27,8 +27,9 @@ archive.
 Checks from a point of a run. A base run keeps a checkpoint every :attr:`Job.keep` tau (``checkpoint-tT.pt``,
 moved to ``JOB.checkpoints/`` as its segments are removed); a job with a ``start`` (a numerics check) starts
 from the base run's checkpoint at that time instead of t = 0 (:meth:`Job.start_checkpoints`), and
-:func:`event_checks` adds one for each complete H = W = 300 xi base run with an onset or a split. A job whose
-run an earlier job computes already (:func:`twins`) takes that job's archive instead of running.
+:func:`event_checks` adds one for each complete H = W = 300 xi base run with an onset or a split, and
+:func:`kink_checks` two kink studies (``kick.*`` at the resume) from the end of each such run that ran straight.
+A job whose run an earlier job computes already (:func:`twins`) takes that job's archive instead of running.
 """
 
 from __future__ import annotations
@@ -118,8 +119,15 @@ class Job:
         if self.start is None:
             return []
         base, kept = runs / self.preset / "base", KEPT_CHECKPOINT.format(t=self.start)
-        return [base / f"{self.name}.checkpoints" / kept, base / self.name / kept,
-                base / f"{self.name}.t{self.start:g}" / "checkpoint.pt"]
+        where = [base / f"{self.name}.checkpoints" / kept, base / self.name / kept,
+                 base / f"{self.name}.t{self.start:g}" / "checkpoint.pt"]
+        try:  # a complete base run's final checkpoint, where the study starts from its end
+            status = json.loads((base / self.name / "status.json").read_text())
+        except (OSError, ValueError):
+            status = {}
+        if status.get("run_status") == "completed" and abs(float(status.get("t", math.nan)) - self.start) < 1e-6:
+            where.append(base / self.name / "checkpoint.pt")
+        return where
 
 
 FIGS2_H212_T_END = 10000.0
@@ -238,12 +246,55 @@ def event_checks(jobs: Sequence[Job], archive: Path, lead: float = EVENT_LEAD,
     return out
 
 
+KINK_PRESETS = EVENT_CHECK_PRESETS
+"""The presets whose straight full-size base runs get kink studies (:func:`kink_checks`)."""
+
+KINK_VARIANTS = ("kink", "kink_nosponge")
+"""The kink studies of a straight run: sponges on, then off (torchfrac.output.reproduction.VARIANTS)."""
+
+KINK_RUN_FOR = 600.0
+"""tau a kink study runs past the kick: ~560 xi of crack at 0.93 c_s, 7 windows of H/4 at H = 300 xi (run 1's
+studies ran 600-800 tau); ~45 min in one slot on 2 M nodes."""
+
+
+def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FOR) -> list[Job]:
+    """Issue 43's question of a straight crack at the paper's size, asked of each base run of
+    :data:`KINK_PRESETS` among ``jobs`` archived complete with one member whose regime is ``straight`` (no onset,
+    no split) and no kink study in ``jobs`` already: the :data:`KINK_VARIANTS`, each from the base run's
+    checkpoint at its end (kept there, :attr:`Job.keep`; a run that keeps none gets none), kicked and run on
+    ``run_for`` tau. Whether the kick decays or grows is the answer (torchfrac.analysis.kink.kick_response)."""
+    have = {(j.preset, j.name, j.variant) for j in jobs}
+    out = []
+    for job in jobs:
+        if job.variant != "base" or job.preset not in KINK_PRESETS or not job.keep:
+            continue
+        rec = record(job, archive)
+        if rec is None or not reaches(job, rec[1]) or rec[1].get("same_as"):
+            continue
+        with open_run(rec[0], load=True) as ds:
+            ms = members({"run": ds})
+            straight = len(ms) == 1 and ms[0].regime == "straight" and not math.isfinite(event_time(ms[0]))
+        if not straight:
+            continue
+        start = job_t_end(job)
+        out += [dataclasses.replace(job, variant=v, start=start, t_end=start + run_for, keep=None)
+                for v in KINK_VARIANTS if (job.preset, job.name, v) not in have]
+    return out
+
+
 def campaign_jobs(archive: Path) -> tuple[Job, ...]:
-    """:func:`campaign` with the :func:`event_checks` its archive asks for, right after the splits' checks (the
-    last jobs with a ``start``)."""
+    """:func:`campaign` with the checks its archive asks for: the :func:`kink_checks` of each straight run right
+    after it (a straight crack at the paper's size asks its question first), and the :func:`event_checks` right
+    after the splits' checks (the last jobs of :func:`campaign` with a ``start``)."""
     jobs = list(campaign())
     at = max(i for i, j in enumerate(jobs) if j.start is not None) + 1
-    return (*jobs[:at], *event_checks(jobs, archive), *jobs[at:])
+    events, kinks = event_checks(jobs, archive), kink_checks(jobs, archive)
+    out: list[Job] = []
+    for i, job in enumerate(jobs):
+        out += [job, *(k for k in kinks if (k.preset, k.name) == (job.preset, job.name))]
+        if i + 1 == at:
+            out += events
+    return tuple(out)
 
 
 def machine() -> str:
@@ -274,6 +325,8 @@ def overrides(job: Job) -> tuple[str, ...]:
     merged.update({o.split("=", 1)[0]: o for o in extra})
     if job.t_end is not None:
         merged["time.t_end"] = f"time.t_end={job.t_end:g}"
+    if VARIANTS[job.variant].study and job.start is not None:  # the kick at the checkpoint it starts from
+        merged["kick.at"] = f"kick.at={job.start:g}"
     return tuple(merged.values())
 
 

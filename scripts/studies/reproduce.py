@@ -48,8 +48,10 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
+import yaml
 from campaign import (  # the sibling script (its folder is on sys.path when run)
     ARCHIVE_EVERY,
+    KINK_VARIANTS,
     ROOT,
     RUNS_ENV,
     Job,
@@ -74,10 +76,11 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
 
 from torchfrac import __version__
 from torchfrac.analysis import analyse_until
+from torchfrac.analysis.kink import kick_response
 from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.geometry import background_strain, grid_from_lengths
 from torchfrac.output.collect import open_run
-from torchfrac.output.figures import DPI, FIGURES, MissingData, prepare
+from torchfrac.output.figures import DPI, FIGURES, MissingData, members, prepare
 from torchfrac.output.reproduction import (
     VARIANTS,
     Claim,
@@ -324,23 +327,48 @@ def check_lines(job: Job, archive: Path) -> list[str]:
     return lines
 
 
+def kink_text(where: str, info: dict, r: dict) -> str:
+    """One kink study's line: ``info`` the study's kick (offset_xi, sponge, run_for_tau, window_xi; ``reach``
+    where it is partial), ``r`` a member's response (t_kick, d_kick and torchfrac.analysis.kink's fit, regime,
+    v_end)."""
+    def num(key: str, fmt: str = ".2g") -> str:
+        v = r.get(key)
+        return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+
+    run_for = f"{info['run_for_tau']:g} tau" + (f" ({info['reach']})" if info.get("reach") else "")
+    return (f"Kink study `{where}`: the path kicked {info['offset_xi']:g} xi sideways at t = {r['t_kick']:.0f} tau "
+            f"(d = {r['d_kick']:.0f} xi), sponges {'on' if info['sponge'] else 'off'}, run on {run_for}: it settled "
+            f"{num('offset')} xi off its line; the wiggle about the line {num('kick_window')} xi in the kick's window "
+            f"of {info['window_xi']:.3g} xi, then {num('initial')} -> {num('final')} xi over {r['windows']} windows "
+            f"(drop {num('drop', '.3g')}x; rate {num('rate')} +- {num('rate_err')} 1/xi): **{r['verdict']}**; "
+            f"{r['regime']} at {r['v_end']:.3f} c_s")
+
+
 def kink_lines(job: Job, archive: Path) -> list[str]:
-    """The kink studies kept for this (base) job (scripts/studies/kink.py --archive into
-    ARCHIVE/PRESET/kink/JOB/LABEL/kink.json), one line each."""
+    """The kink studies of this (base) job, one line each: those kept by hand (scripts/studies/kink.py --archive
+    into ARCHIVE/PRESET/kink/JOB/LABEL/kink.json), then the campaign's (:data:`KINK_VARIANTS`, their series
+    fitted here, :func:`torchfrac.analysis.kink.kick_response`)."""
     lines = []
     for f in sorted((archive / job.preset / "kink" / job.name).glob("*/kink.json")):
         info = json.loads(f.read_text())
-        for r in info["members"]:
-            def num(key: str, fmt: str = ".2g", r: dict = r) -> str:
-                return "-" if r.get(key) is None else format(r[key], fmt)
-            lines.append(
-                f"Kink study `{f.parent.relative_to(archive).as_posix()}`: the path kicked {info['offset_xi']:g} xi "
-                f"sideways at t = {r['t_kick']:.0f} tau (d = {r['d_kick']:.0f} xi), sponges "
-                f"{'on' if info['sponge'] else 'off'}, run on {info['run_for_tau']:g} tau: it settled {num('offset')} "
-                f"xi off its line; the wiggle about the line {num('kick_window')} xi in the kick's window of "
-                f"{info['window_xi']:.3g} xi, then {num('initial')} -> {num('final')} xi over {r['windows']} windows "
-                f"(drop {num('drop', '.3g')}x; rate {num('rate')} +- {num('rate_err')} 1/xi): **{r['verdict']}**; "
-                f"{r['regime']} at {r['v_end']:.3f} c_s")
+        lines += [kink_text(f.parent.relative_to(archive).as_posix(), info, r) for r in info["members"]]
+    for v in KINK_VARIANTS:
+        study = dataclasses.replace(job, variant=v)
+        rec = record(study, archive)
+        if rec is None:
+            continue
+        path, manifest = rec
+        with open_run(path, load=True) as ds:
+            cfg = yaml.safe_load(str(ds.attrs.get("config", ""))) or {}
+            kick, geo = cfg.get("kick", {}), cfg.get("geometry", {})
+            t_kick = float(kick.get("at") or math.nan)
+            info = {"offset_xi": float(kick.get("offset", math.nan)), "sponge": float(geo.get("sponge_strength", 1)) > 0,
+                    "run_for_tau": float(cfg.get("time", {}).get("t_end", math.nan)) - t_kick,
+                    "window_xi": float(geo.get("H", math.nan)) / 4, "reach": reach_text(manifest)}
+            for m in members({"run": ds}):
+                r = kick_response(m.time, m.series("d"), m.series("tip_y"), t_kick, info["window_xi"])
+                r.update(t_kick=t_kick, regime=m.regime, v_end=float(m.series("v")[-1]))
+                lines.append(kink_text(study.directory(archive).relative_to(archive).as_posix(), info, r))
     return lines
 
 
@@ -429,12 +457,12 @@ def small_side(claims: Sequence[Claim], variants: Sequence[str], small: bool = T
 def full_side(claims: Sequence[Claim], archive: Path) -> Side:
     """The campaign's jobs, and any other full-size job of the claims' presets already archived (a sweep's
     batch job run on a GPU, say)."""
-    jobs = list(campaign_jobs(archive))
+    jobs = [j for j in campaign_jobs(archive) if not VARIANTS[j.variant].study]  # studies: under their base run
     variants = list(dict.fromkeys(["base", *(j.variant for j in jobs)]))
     presets = list(dict.fromkeys(p for c in claims for p in c.full))
     for p in presets:
         for i, job in enumerate(sweep_jobs(p)):
-            for v in VARIANTS:
+            for v in (v for v in VARIANTS if not VARIANTS[v].study):
                 j = Job(p, i, tuple(job), v)
                 if (all(k.directory(archive) != j.directory(archive) for k in jobs) and VARIANTS[v].applies(p)
                         and record(j, archive) is not None):
@@ -467,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
     which.add_argument("--campaign", action="store_true",
                        help="run the full-size campaign's jobs in their order (issue 43; --claims/--checks unused)")
     ap.add_argument("--claims", nargs="+", default=None, help="claim keys (default: all)")
-    checks = [v for v in VARIANTS if v != "base"]
+    checks = [v for v in VARIANTS if v != "base" and not VARIANTS[v].study]
     ap.add_argument("--checks", nargs="*", default=[v for v in checks if VARIANTS[v].default], choices=checks,
                     help="numerics checks run beside each base run (default: "
                          f"{', '.join(v for v in checks if VARIANTS[v].default)})")

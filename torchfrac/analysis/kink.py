@@ -77,3 +77,23 @@ def excursion_growth(d: np.ndarray, tip_y: np.ndarray, d_kick: float, y_line: fl
     out.update(drop=drop, rate=rate, rate_err=err, efold=1.0 / abs(rate) if rate else math.inf, windows=int(x.size),
                verdict=verdict)
     return out
+
+
+LINE_SPAN = 50.0
+"""tau before the kick over which the path's line (the mean tip_y) is taken."""
+
+
+def kick_response(time: np.ndarray, d: np.ndarray, tip_y: np.ndarray, t_kick: float, window: float,
+                  line_span: float = LINE_SPAN) -> dict[str, float | int | str]:
+    """:func:`excursion_growth` of one member's series (``time`` tau, ``d`` and ``tip_y`` xi, the samples before
+    the kick included) kicked at ``t_kick`` tau: ``d_kick`` is the crack length at the last sample at or before
+    it, ``y_line`` the mean tip_y over the ``line_span`` tau before it; the fit reads the samples after it.
+    Returns both with the fit's keys; ``too short`` where the series has no sample before the kick."""
+    t, d, y = (np.asarray(a, dtype=np.float64) for a in (time, d, tip_y))
+    before = t <= t_kick + 1e-9
+    if not before.any():
+        return {**excursion_growth(d[:0], y[:0], math.nan, math.nan, window), "d_kick": math.nan, "y_line": math.nan}
+    d_kick = float(d[before][-1])
+    y_line = float(np.nanmean(y[before & (t >= t_kick - line_span)]))
+    after = ~before
+    return {**excursion_growth(d[after], y[after], d_kick, y_line, window), "d_kick": d_kick, "y_line": y_line}

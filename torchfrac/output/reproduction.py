@@ -54,6 +54,9 @@ class Variant:
     default: bool = True
     """Whether scripts/studies/reproduce.py runs it unless told which checks to run (``dt2`` and ``w150`` are the
     full-size campaign's own checks, issue 43)."""
+    study: bool = False
+    """A study of a run from a point of it (the kink studies: a perturbed path), reported under its base run,
+    not a numerics check whose answers are compared with the base run's."""
 
     def applies(self, preset: str) -> bool:
         """Whether this check is run for ``preset``."""
@@ -113,6 +116,10 @@ WINDOW_150 = 150.0
 cost", used only where the comparison with the paper's W shows the same v(d), onset and lambda."""
 
 
+KINK_OFFSET = 0.5
+"""xi the ``kink`` studies kick the path sideways by (issue 43: 0.1-1 xi; run 1's studies took 0.5 and 1)."""
+
+
 ENSEMBLE_SEEDS = (0, 1, 2)
 """The noise seeds of the ``seeds`` check, run as one batch."""
 
@@ -140,6 +147,13 @@ VARIANTS: dict[str, Variant] = {
                     lambda H, W, dx, dt: [f"geometry.W={_cells(WINDOW_150, dx)}"], default=False),
     "fine": Variant("fine", "the next finer grid (Delta 0.21 -> 0.15 -> 0.105 xi), dt with Delta and <= Delta/60 "
                     "tau/xi, breaking-rate limit off", _fine),
+    "kink": Variant("kink", f"the path kicked {KINK_OFFSET:g} xi sideways (kick.offset) from the base run's end and "
+                    "run on: whether a straight crack is stable", lambda H, W, dx, dt: [f"kick.offset={KINK_OFFSET:g}"],
+                    default=False, study=True),
+    "kink_nosponge": Variant("kink_nosponge", f"the kink study ({KINK_OFFSET:g} xi) with the treadmill's absorbing "
+                             "end layers off (geometry.sponge_strength=0; the paper mentions none)",
+                             lambda H, W, dx, dt: [f"kick.offset={KINK_OFFSET:g}", "geometry.sponge_strength=0"],
+                             default=False, study=True),
     "seeds": Variant("seeds", f"noise seeds {', '.join(map(str, ENSEMBLE_SEEDS))} as one batch (seed 0 is the base "
                      "run's member), for the presets whose crack oscillates", _seeds, ENSEMBLE_PRESETS),
 }
