@@ -214,6 +214,22 @@ EVENT_CHECK_PRESETS = ("fig3a", "fig3b", "fig4a")
 """The presets whose full-size base runs get a numerics check of their first event (:func:`event_checks`): the
 H = W = 300 xi strips, where a check from t = 0 costs 4 h."""
 
+def _finished_runs(jobs: Sequence[Job], archive: Path, presets: Sequence[str]):
+    """(job, its member) for each base job of ``presets`` among ``jobs`` that keeps checkpoints (:attr:`Job.keep`)
+    and is archived complete (its own run, not a twin's) with one member (torchfrac.output.figures.Member, its
+    series loaded): the runs whose results ask for a check or a study from a point of them."""
+    for job in jobs:
+        if job.variant != "base" or job.preset not in presets or not job.keep:
+            continue
+        rec = record(job, archive)
+        if rec is None or not reaches(job, rec[1]) or rec[1].get("same_as"):
+            continue
+        with open_run(rec[0], load=True) as ds:
+            ms = members({"run": ds})
+        if len(ms) == 1:
+            yield job, ms[0]
+
+
 EVENT_LEAD, EVENT_AFTER = 150.0, 400.0
 """tau: an event check starts from the latest kept checkpoint at least EVENT_LEAD ahead of the event and runs
 to EVENT_AFTER past it (a dt/2 check of run 1 moved its onset by 400 tau), within the base run's end."""
@@ -229,16 +245,10 @@ def event_checks(jobs: Sequence[Job], archive: Path, lead: float = EVENT_LEAD,
     person adding the job."""
     checked = {(j.preset, j.name) for j in jobs if j.variant != "base"}
     out = []
-    for job in jobs:
-        if (job.variant != "base" or job.preset not in EVENT_CHECK_PRESETS or not job.keep
-                or (job.preset, job.name) in checked):
+    for job, member in _finished_runs(jobs, archive, EVENT_CHECK_PRESETS):
+        if (job.preset, job.name) in checked:
             continue
-        rec = record(job, archive)
-        if rec is None or not reaches(job, rec[1]) or rec[1].get("same_as"):
-            continue
-        with open_run(rec[0], load=True) as ds:
-            ms = members({"run": ds})
-            t_event = event_time(ms[0]) if len(ms) == 1 else math.nan
+        t_event = event_time(member)
         start = math.floor((t_event - lead) / job.keep) * job.keep if math.isfinite(t_event) else 0.0
         if start > 0:
             t_end = min(job_t_end(job), math.ceil((t_event + after) / 50.0) * 50.0)
@@ -265,16 +275,8 @@ def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FO
     ``run_for`` tau. Whether the kick decays or grows is the answer (torchfrac.analysis.kink.kick_response)."""
     have = {(j.preset, j.name, j.variant) for j in jobs}
     out = []
-    for job in jobs:
-        if job.variant != "base" or job.preset not in KINK_PRESETS or not job.keep:
-            continue
-        rec = record(job, archive)
-        if rec is None or not reaches(job, rec[1]) or rec[1].get("same_as"):
-            continue
-        with open_run(rec[0], load=True) as ds:
-            ms = members({"run": ds})
-            straight = len(ms) == 1 and ms[0].regime == "straight" and not math.isfinite(event_time(ms[0]))
-        if not straight:
+    for job, member in _finished_runs(jobs, archive, KINK_PRESETS):
+        if member.regime != "straight" or math.isfinite(event_time(member)):
             continue
         start = job_t_end(job)
         out += [dataclasses.replace(job, variant=v, start=start, t_end=start + run_for, keep=None)
