@@ -280,11 +280,12 @@ def test_slots_run_jobs_side_by_side_in_their_order_and_a_stop_starts_no_further
     import time
 
     camp = load_campaign()
-    log, lock = [], threading.Lock()
+    log, lock, order = [], threading.Lock(), []
 
     def fake(job, runs, archive, stop_at, stop, threads, archive_every):
         with lock:
             log.append(("start", job.index, threads))
+            order.append(f"{job.variant}/{job.index}")
         time.sleep(0.3 if job.index == 0 else 0.1)
         with lock:
             log.append(("end", job.index, threads))
@@ -303,6 +304,14 @@ def test_slots_run_jobs_side_by_side_in_their_order_and_a_stop_starts_no_further
         stop.received = 15
         camp.run_jobs(jobs, tmp_path, tmp_path, None, stop, slots=2)
     assert log == []
+    # refresh: the list as the archive asks for it when a slot is free; a job that job 0's end asks for (a
+    # check, a study) runs in the same call, in its place; none is taken twice
+    study = camp.Job("griffith", 0, jobs[0].job, "kink", start=1.0)
+    order.clear()
+    with camp.Stop() as stop:
+        camp.run_jobs(jobs, tmp_path, tmp_path, None, stop, threads=1, slots=1,
+                      refresh=lambda: (jobs[0], *((study,) if ("end", 0, 1) in log else ()), *jobs[1:]))
+    assert order == ["base/0", "kink/0", "base/1", "base/2", "base/3"]
 
 
 def test_a_running_job_has_its_manifest_from_the_start(tmp_path, monkeypatch):

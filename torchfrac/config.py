@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -435,6 +436,9 @@ def resolve(cfg: Any) -> Resolved:
     return Resolved(cfg=cfg, members=members)
 
 
+_COMPOSING = threading.RLock()
+
+
 def compose(overrides: list[str] | None = None, config_name: str = "config",
             return_hydra_config: bool = False) -> DictConfig:
     """Compose the packaged Hydra config with command-line style overrides (no Hydra runtime); with
@@ -443,12 +447,13 @@ def compose(overrides: list[str] | None = None, config_name: str = "config",
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    register_configs()
-    if GlobalHydra.instance().is_initialized():
-        GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = h_compose(config_name=config_name, overrides=list(overrides or []),
-                        return_hydra_config=return_hydra_config)
+    with _COMPOSING:  # GlobalHydra is process-wide: one composition at a time (threads of a campaign's slots)
+        register_configs()
+        if GlobalHydra.instance().is_initialized():
+            GlobalHydra.instance().clear()
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = h_compose(config_name=config_name, overrides=list(overrides or []),
+                            return_hydra_config=return_hydra_config)
     return cfg
 
 

@@ -46,7 +46,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -665,22 +665,36 @@ def archive_twin(job: Job, twin: Job, archive: Path) -> str:
 
 
 def run_jobs(todo: Sequence[Job], runs: Path, archive: Path, stop_at: float | None, stop: Stop,
-             threads: int | None = None, archive_every: float = ARCHIVE_EVERY, slots: int = 1) -> None:
+             threads: int | None = None, archive_every: float = ARCHIVE_EVERY, slots: int = 1,
+             refresh: Callable[[], Sequence[Job]] | None = None) -> None:
     """Run the jobs in their order, up to ``slots`` at once: each slot takes the next job as its last one ends;
-    a job an earlier one computes already (:func:`twins`) takes that one's archive instead. Two one-thread jobs
-    side by side do about 1.5x the work of one two-thread job on the 2-core VMs (the stencil is memory-bound and
-    one thread leaves bandwidth unused; docs/reproducing.md)."""
+    a job an earlier one computes already (:func:`twins`) takes that one's archive instead. With ``refresh``
+    (the campaign: :func:`campaign_jobs` of the archive), a slot takes the next job of the list it returns then,
+    less those taken: a check or a study that a job's end asks for (:func:`event_checks`, :func:`kink_checks`)
+    runs in the same call, in its place in the order. Two one-thread jobs side by side do about 1.5x the work of
+    one two-thread job on the 2-core VMs (the stencil is memory-bound and one thread leaves bandwidth unused;
+    docs/reproducing.md)."""
     same = twins(todo)
-    queue, take = [j for j in todo if j not in same], threading.Lock()
+    queue, take, taken = [j for j in todo if j not in same], threading.Lock(), set()
     for job, twin in same.items():
         print(f"{job.directory(runs).relative_to(runs)}: {archive_twin(job, twin, archive)}", flush=True)
 
+    def next_job() -> Job | None:
+        with take:
+            if refresh is not None:
+                with _ARCHIVING:  # it reads the archive (HDF5 is not thread-safe)
+                    queue[:] = [j for j in refresh() if j not in same and j.directory(runs) not in taken]
+            if not queue:
+                return None
+            job = queue.pop(0)
+            taken.add(job.directory(runs))
+            return job
+
     def slot() -> None:
         while not stop.received:
-            with take:
-                if not queue:
-                    return
-                job = queue.pop(0)
+            job = next_job()
+            if job is None:
+                return
             what = run_job(job, runs, archive, stop_at, stop, threads, archive_every)
             print(f"{job.directory(runs).relative_to(runs)}: {what}", flush=True)
 

@@ -557,7 +557,8 @@ def main(argv: list[str] | None = None) -> int:
         stop_at = None if a.deadline is None else time.time() + 60 * a.deadline
         threads = a.threads or (max(1, (os.cpu_count() or 1) // a.slots) if a.slots > 1 else None)
         with Stop() as stop:
-            run_jobs(todo, runs, archive, stop_at, stop, threads, a.archive_every, a.slots)
+            run_jobs(todo, runs, archive, stop_at, stop, threads, a.archive_every, a.slots,
+                     refresh=(lambda: campaign_jobs(archive)) if a.campaign else None)
             if stop.received:
                 print(f"reproduce: stopped by {stop.name}", flush=True)
         lock.close()
