@@ -416,7 +416,7 @@ def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_right_
         assert k.start == 3000.0 and k.t_end == 3000.0 + camp.KINK_RUN_FOR and k.keep is None
         cfg = compose(["experiment=fig4a", *camp.overrides(k)])
         assert (cfg.kick.offset, cfg.kick.at, cfg.material.ell0_over_xi) == (0.5, 3000.0, 2.9)
-        assert cfg.geometry.sponge_strength == sponge and cfg.time.t_end == 3600.0 and cfg.time.dt == 0.005
+        assert cfg.geometry.sponge_strength == sponge and cfg.time.t_end == 4200.0 and cfg.time.dt == 0.005
         resolve(compose(["experiment=fig4a", *camp.overrides(k), f"resume={tmp_path}"]))  # valid with its resume
     assert camp.twins([*jobs, *kinks]) == camp.twins(jobs)  # a kink study is no other job's run
     unkept = [dataclasses.replace(j, keep=None) if j.name == "job0-ell2.9" else j for j in jobs]
@@ -441,7 +441,8 @@ def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_right_
 
 def test_the_report_fits_a_campaign_kink_study_from_its_series_under_its_base_run(tmp_path):
     """A kink study the campaign ran (ARCHIVE/fig4a/kink/JOB/series.nc, partial): reproduce.py reads the kick
-    from the series' config (kick.at, kick.offset, the sponges, H/4 windows) and fits the path after it."""
+    from the series' config (kick.at, kick.offset, the sponges) and fits the path after it in windows of
+    KINK_WINDOW (not H/4: 75 xi at H = 300)."""
     from test_figures import run, straight
 
     from torchfrac.analysis import analyse_run
@@ -452,26 +453,26 @@ def test_the_report_fits_a_campaign_kink_study_from_its_series_under_its_base_ru
     base = next(j for j in camp.campaign() if j.name == "job0-ell2.9")
     tr = straight(2.6, 2)
     n = tr["d"].size
-    time_ = np.linspace(0.0, 3400.0, n)
-    t_kick = float(time_[n * 3000 // 3400])
+    time_ = np.linspace(0.0, 3900.0, n)
+    t_kick = float(time_[n * 3000 // 3900])
     d = tr["d"]
     d_kick = float(np.interp(t_kick, time_, d))
     after = time_ > t_kick
-    tr["tip_y"] = np.where(after, 1.2 + 0.3 * np.exp(-(d - d_kick) / 12.0) * np.sin(2 * np.pi * (d - d_kick) / 6.0),
+    tr["tip_y"] = np.where(after, 1.2 + 0.3 * np.exp(-(d - d_kick) / 30.0) * np.sin(2 * np.pi * (d - d_kick) / 6.0),
                            1.0)
-    config = {"kick": {"offset": 0.5, "at": t_kick}, "geometry": {"H": 40.0, "sponge_strength": 0.0},
-              "time": {"t_end": t_kick + 600.0}}
-    ds = analyse_run(run([tr], [2.6], [2.9], {"geometry": "treadmill", "H": 40.0, "W": 80.0, "dx": 0.21,
+    config = {"kick": {"offset": 0.5, "at": t_kick}, "geometry": {"H": 300.0, "sponge_strength": 0.0},
+              "time": {"t_end": t_kick + 1200.0}}
+    ds = analyse_run(run([tr], [2.6], [2.9], {"geometry": "treadmill", "H": 300.0, "W": 300.0, "dx": 0.21,
                                               "config": yaml.safe_dump(config)}, time=time_))
     study = dataclasses.replace(base, variant="kink_nosponge").directory(tmp_path)
     study.mkdir(parents=True)
     write_netcdf(ds, study / "series.nc")
-    (study / "reproduce.json").write_text(json.dumps({"complete": False, "t": 3400.0, "t_end": t_kick + 600.0}))
+    (study / "reproduce.json").write_text(json.dumps({"complete": False, "t": 3900.0, "t_end": t_kick + 1200.0}))
     (line,) = rep.kink_lines(base, tmp_path)
     assert line.startswith(f"Kink study `fig4a/kink_nosponge/job0-ell2.9`: the path kicked 0.5 xi sideways at "
-                           f"t = {t_kick:.0f} tau (d = {d_kick:.0f} xi), sponges off, run on 600 tau "
-                           f"(to 3400 of {t_kick + 600:.0f} tau): it settled 0.2 xi off its line"), line
-    assert "of 10 xi" in line and "**decays**" in line
+                           f"t = {t_kick:.0f} tau (d = {d_kick:.0f} xi), sponges off, run on 1200 tau "
+                           f"(to 3900 of {t_kick + 1200:.0f} tau): it settled 0.2 xi off its line"), line
+    assert f"of {camp.KINK_WINDOW:.3g} xi" in line and "**decays**" in line and "rate -0.03" in line
 
 
 def test_a_kink_study_job_resumes_its_base_runs_final_checkpoint_kicked_through_the_command_line(tmp_path, monkeypatch):

@@ -262,9 +262,16 @@ KINK_PRESETS = EVENT_CHECK_PRESETS
 KINK_VARIANTS = ("kink", "kink_nosponge")
 """The kink studies of a straight run: sponges on, then off (torchfrac.output.reproduction.VARIANTS)."""
 
-KINK_RUN_FOR = 600.0
-"""tau a kink study runs past the kick: ~560 xi of crack at 0.93 c_s, 7 windows of H/4 at H = 300 xi (run 1's
-studies ran 600-800 tau); ~45 min in one slot on 2 M nodes."""
+KINK_RUN_FOR = 1200.0
+"""tau a kink study runs past the kick: ~320 xi of crack at 0.95 c_s (c_s = 0.28 xi/tau), 12 windows of
+:data:`KINK_WINDOW`, so that a fitted envelope changing by less than 1.2x (``flat``) bounds |rate| below
+~6e-4 / xi (an e-folding length over ~1600 xi, longer than the paper's strips ran); ~1.5-2 h in one slot on
+2 M nodes. Run 1's studies (H = 106 xi) ran 600-800 tau."""
+
+KINK_WINDOW = 26.5
+"""xi of crack length per envelope window of the campaign's kink studies (torchfrac.analysis.kink): run 1's
+(H/4 at H = 106 xi, scripts/studies/kink.py's default), about 1.5 of the paper's wavelengths (~18 xi), at
+every H alike; H/4 at H = 300 xi would leave 600 tau of crack too few windows to fit."""
 
 
 def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FOR) -> list[Job]:
