@@ -385,10 +385,10 @@ def test_a_partial_runs_time_left_is_its_rate_so_far():
     assert np.isnan(camp.time_left({**info, "t": 0.0}))
 
 
-def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_right_after_it(tmp_path):
+def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_ahead_of_the_next_new_job(tmp_path):
     """fig4a's ell0/xi = 2.9 member archived complete and straight: the campaign adds its kink studies (sponges
-    on, then off), each from the base run's checkpoint at its end, kicked 0.5 xi there and run on 600 tau, right
-    after the base job; a split member, a partial archive and a run that keeps no checkpoints get none. They are
+    on, then off), each from the base run's checkpoint at its end, kicked 0.5 xi there and run on 1200 tau, ahead
+    of the first job after the base job that has not started; a split member, a partial archive and a run that keeps no checkpoints get none. They are
     studies, not numerics checks: the document's full-size side has no column for them."""
     from test_reproduction import split_straight, straight, strip
 
@@ -424,6 +424,17 @@ def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_right_
     names = [f"{j.preset}/{j.variant}/{j.name}" for j in camp.campaign_jobs(archive)]
     at = names.index("fig4a/base/job0-ell2.9")
     assert names[at + 1:at + 3] == ["fig4a/kink/job0-ell2.9", "fig4a/kink_nosponge/job0-ell2.9"]
+    # behind the jobs after it that have started (archived: the twin, 0.58, 1.45 in progress), ahead of the next
+    twin = by_name["fig4a/base/job0-ell0.29"].directory(archive)
+    shutil.copytree(by_name["fig4a/base/job0-ell2.9"].directory(archive), twin)
+    (twin / "reproduce.json").write_text(json.dumps({"complete": True, "t": 3000.0, "t_end": 3000.0,
+                                                     "same_as": "fig3a/base/job0-G2.6"}))
+    names = [f"{j.preset}/{j.variant}/{j.name}" for j in camp.campaign_jobs(archive)]
+    at = names.index("fig4a/base/job0-ell1.45")
+    assert names[at - 3:at + 4] == ["fig4a/base/job0-ell2.9", "fig4a/base/job0-ell0.29", "fig4a/base/job0-ell0.58",
+                                    "fig4a/base/job0-ell1.45", "fig4a/kink/job0-ell2.9",
+                                    "fig4a/kink_nosponge/job0-ell2.9", "fig3a/dt2/job0-G2.6"]
+    shutil.rmtree(twin)
     assert camp.kink_checks([*jobs, *kinks], archive) == []  # listed already
     # where it starts: the checkpoint the base run kept at its end, or its final checkpoint once it completed there
     where = kinks[0].start_checkpoints(runs)

@@ -292,18 +292,19 @@ def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FO
 
 
 def campaign_jobs(archive: Path) -> tuple[Job, ...]:
-    """:func:`campaign` with the checks its archive asks for: the :func:`kink_checks` of each straight run right
-    after it (a straight crack at the paper's size asks its question first), and the :func:`event_checks` right
-    after the splits' checks (the last jobs of :func:`campaign` with a ``start``)."""
+    """:func:`campaign` with the checks its archive asks for: the :func:`kink_checks` of each straight run ahead
+    of the first job after it that has not started (nothing archived; a straight crack at the paper's size asks
+    its question first, but a job in progress, stopped with the last call, is finished first), and the
+    :func:`event_checks` right after the splits' checks (the last jobs of :func:`campaign` with a ``start``)."""
     jobs = list(campaign())
     at = max(i for i, j in enumerate(jobs) if j.start is not None) + 1
-    events, kinks = event_checks(jobs, archive), kink_checks(jobs, archive)
-    out: list[Job] = []
-    for i, job in enumerate(jobs):
-        out += [job, *(k for k in kinks if (k.preset, k.name) == (job.preset, job.name))]
-        if i + 1 == at:
-            out += events
-    return tuple(out)
+    jobs[at:at] = event_checks(jobs, archive)
+    kinks = kink_checks(jobs, archive)
+    for run in [j for j in jobs if any((k.preset, k.name) == (j.preset, j.name) for k in kinks) and j.variant == "base"]:
+        i = jobs.index(run)
+        at = next((k for k in range(i + 1, len(jobs)) if record(jobs[k], archive) is None), len(jobs))
+        jobs[at:at] = [k for k in kinks if (k.preset, k.name) == (run.preset, run.name)]
+    return tuple(jobs)
 
 
 def machine() -> str:
