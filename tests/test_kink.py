@@ -13,7 +13,7 @@ import pytest
 import torch
 
 import torchfrac
-from torchfrac.analysis.kink import excursion_growth, kick_response
+from torchfrac.analysis.kink import WINDOW, excursion_growth, kick_response
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry.perturb import kink, kink_profile, remap_rows
 from torchfrac.simulation import Simulation
@@ -105,7 +105,7 @@ def test_the_kink_study_runs_on_from_a_checkpoint_with_and_without_sponges(tmp_p
     r = subprocess.run([*cmd, "--window", "0.5"], capture_output=True, text=True, timeout=300, check=False)
     assert r.returncode == 0, r.stderr[-3000:]
     again = json.loads((tmp_path / "kink" / "kink.json").read_text())
-    assert again["window_xi"] == 0.5 and before["window_xi"] == pytest.approx(10.29 / 4)
+    assert again["window_xi"] == 0.5 and before["window_xi"] == WINDOW  # the wiggle's scale, at every H
     assert {k: again["members"][0][k] for k in ("t_kick", "d_kick", "y_line")} == \
         {k: before["members"][0][k] for k in ("t_kick", "d_kick", "y_line")}
     png = tmp_path / "kinks.png"

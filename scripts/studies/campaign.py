@@ -55,6 +55,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 
+from torchfrac.analysis.kink import WINDOW
 from torchfrac.callbacks.writers import KEPT_CHECKPOINT, KEPT_CHECKPOINTS
 from torchfrac.config import compose, sweep_jobs
 from torchfrac.interrupt import StopOnSignals
@@ -268,10 +269,8 @@ KINK_RUN_FOR = 1200.0
 ~6e-4 / xi (an e-folding length over ~1600 xi, longer than the paper's strips ran); ~1.5-2 h in one slot on
 2 M nodes. Run 1's studies (H = 106 xi) ran 600-800 tau."""
 
-KINK_WINDOW = 26.5
-"""xi of crack length per envelope window of the campaign's kink studies (torchfrac.analysis.kink): run 1's
-(H/4 at H = 106 xi, scripts/studies/kink.py's default), about 1.5 of the paper's wavelengths (~18 xi), at
-every H alike; H/4 at H = 300 xi would leave 600 tau of crack too few windows to fit."""
+KINK_WINDOW = WINDOW
+"""xi of crack length per envelope window of the campaign's kink studies (torchfrac.analysis.kink.WINDOW)."""
 
 
 def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FOR) -> list[Job]:

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from torchfrac.analysis.kink import excursion_growth
+from torchfrac.analysis.kink import WINDOW, excursion_growth
 from torchfrac.checkpoint import load_checkpoint
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry.perturb import kink
@@ -126,7 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ahead", type=float, default=2.0, help="length ahead of the tip moved along (xi)")
     ap.add_argument("--run-for", type=float, default=400.0, help="simulated time after the kick (tau)")
     ap.add_argument("--no-sponge", action="store_true", help="treadmill's absorbing end layers off")
-    ap.add_argument("--window", type=float, default=None, help="envelope window of crack length (xi; default H/4)")
+    ap.add_argument("--window", type=float, default=None,
+                    help=f"envelope window of crack length (xi; default {WINDOW:g}, torchfrac.analysis.kink.WINDOW; "
+                         "with --reanalyse: the study's own)")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--out", type=Path, default=None, help="output directory (required but with --plot)")
     ap.add_argument("--archive", type=Path, default=None,
@@ -182,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter()
     ds = sim.run()
     wall = time.perf_counter() - wall
-    window = a.window or sim.grid.H / 4
+    window = a.window or WINDOW
     results = []
     for b in range(ds.sizes["member"]):
         results.append({"member": b, "G0_over_Gamma0": float(ds["G0_over_Gamma0"].values[b]),

@@ -17,6 +17,11 @@ import math
 
 import numpy as np
 
+WINDOW = 26.5
+"""xi of crack length per envelope window of a kink study: run 1's first studies' H/4 (H = 106 xi), about 1.5
+of the paper's wavelengths (~18 xi), at every H alike: the window is the wiggle's scale, not the strip's (H/4 =
+75 xi at H = 300 xi left a 600 tau study two windows, too few to fit)."""
+
 FLAT_CHANGE = 1.2
 """An envelope whose fit changes by less than this factor over the fitted crack length is ``flat``."""
 
