@@ -56,6 +56,7 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     run3 = compose(["experiment=figS2", *camp.overrides(jobs[2])])
     assert run3.geometry.H == 211.89 and run3.time.t_end == camp.FIGS2_H212_T_END > 6000.0
     assert camp.job_t_end(jobs[2]) == camp.FIGS2_H212_T_END and camp.job_t_end(jobs[0]) == 6000.0
+    assert camp.job_t_end(jobs[8]) == camp.FIG4A_058_T_END > 3000.0 == camp.job_t_end(jobs[9])
 
 
 def test_a_job_an_earlier_one_computes_takes_its_archive_instead_of_running(tmp_path):
@@ -408,7 +409,8 @@ def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_ahead_
         d = by_name[name].directory(archive)
         d.mkdir(parents=True)
         write_netcdf(ds, d / "series.nc")
-        (d / "reproduce.json").write_text(json.dumps({"complete": complete, "t": 3000.0, "t_end": 3000.0}))
+        end = camp.job_t_end(by_name[name])  # the job's own end (fig4a ell0/xi = 0.58: 4000 tau)
+        (d / "reproduce.json").write_text(json.dumps({"complete": complete, "t": end, "t_end": end}))
     kinks = camp.kink_checks(jobs, archive)
     assert [f"{j.preset}/{j.variant}/{j.name}" for j in kinks] == ["fig4a/kink/job0-ell2.9",
                                                                    "fig4a/kink_nosponge/job0-ell2.9"]

@@ -336,7 +336,8 @@ def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_check
         d = by_name[name].directory(archive)
         d.mkdir(parents=True)
         write_netcdf(ds, d / "series.nc")
-        (d / "reproduce.json").write_text(json.dumps({"complete": complete, "t": 3000.0, "t_end": 3000.0}))
+        end = camp.job_t_end(by_name[name])  # the job's own end (fig4a ell0/xi = 0.58: 4000 tau)
+        (d / "reproduce.json").write_text(json.dumps({"complete": complete, "t": end, "t_end": end}))
     t_split = float(ds["time"].values[1000])
     checks = camp.event_checks(jobs, archive)
     assert [f"{j.preset}/{j.variant}/{j.name}" for j in checks] == ["fig4a/dt2/job0-ell0.58"]

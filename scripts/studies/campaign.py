@@ -136,6 +136,12 @@ FIGS2_H212_T_END = 10000.0
 d ~ 6 H and the path oscillated from d ~ 10 H; run 3's band widened at 5.9 H (t ~ 5100), so an onset at ~10 H
 (d ~ 2100 xi) comes at t ~ 8600, and 10000 leaves ~350 xi of path after it, as run 1 had 460 xi for A and lambda."""
 
+FIG4A_058_T_END = 4000.0
+"""tau fig4a's ell0/xi = 0.58 member runs to, past the preset's 3000: straight at 0.93 c_s, its band widened at
+t = 2868 (d = 696 xi), 130 tau before the preset's end, and its path's wiggle grew from 3e-4 to 8e-3 xi over
+the last 1000 tau. After such a widening the other full-size strips split within 60-140 tau (fig4a 0.15, run 2)
+or began to oscillate ~1500 tau later (run 1): what this one does next is its result (~1.2 h more in a slot)."""
+
 CAMPAIGN_KEEP = 250.0
 """tau between the campaign jobs' kept checkpoints: a check of an event (a split, an onset) can start from
 within 250 tau ahead of it (~1 h at dt/2 on 2 M nodes, where from t = 0 it costs the whole run again); 26-74 MB
@@ -187,7 +193,7 @@ def campaign() -> tuple[Job, ...]:
       window (the issue's cost halving, used only where it agrees with the paper's W; also the test of whether
       waves from the window's ends set the onset);
     - fig4a's other members [4], ell0/xi = 2.9 first (the second point of lambda against Gamma/mu); its 0.29
-      member is run 2 (:func:`twins`);
+      member is run 2 (:func:`twins`); its 0.58 member to :data:`FIG4A_058_T_END`;
     - the checks of the two tip-splits where the paper oscillates (run 2, fig4a's ell0/xi = 0.15): dt/2 without
       the breaking-rate limit from the base runs' last checkpoints ahead of the splits
       (:data:`SPLIT_CHECK_STARTS`; ~3 h each, ~5 h from t = 0); :func:`campaign_jobs` adds the checks of later
@@ -202,7 +208,8 @@ def campaign() -> tuple[Job, ...]:
     G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
     return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1, t_end=FIGS2_H212_T_END),
             _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "w150"),
-            _member_job("fig4a", ell, 2.9), *(_member_job("fig4a", ell, e) for e in (0.29, 0.58, 1.45)),
+            _member_job("fig4a", ell, 2.9), _member_job("fig4a", ell, 0.29),
+            _member_job("fig4a", ell, 0.58, t_end=FIG4A_058_T_END), _member_job("fig4a", ell, 1.45),
             _member_job("fig3a", G, 2.6, "dt2", start=SPLIT_CHECK_STARTS["fig3a"]),
             _member_job("fig4a", ell, 0.15, "dt2", t_end=2700.0, start=SPLIT_CHECK_STARTS["fig4a"]),
             _sweep_job("fig2", 0), _sweep_job("figS2", 0, "fine"),
