@@ -46,7 +46,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -60,7 +60,7 @@ from torchfrac.callbacks.writers import KEPT_CHECKPOINT, KEPT_CHECKPOINTS
 from torchfrac.config import compose, sweep_jobs
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.output.collect import open_run, without_snapshots
-from torchfrac.output.figures import members
+from torchfrac.output.figures import Member, members
 from torchfrac.output.netcdf import write_netcdf
 from torchfrac.output.reproduction import VARIANTS, event_time
 from torchfrac.progress import cpu_model
@@ -222,7 +222,8 @@ EVENT_CHECK_PRESETS = ("fig3a", "fig3b", "fig4a")
 """The presets whose full-size base runs get a numerics check of their first event (:func:`event_checks`): the
 H = W = 300 xi strips, where a check from t = 0 costs 4 h."""
 
-def _finished_runs(jobs: Sequence[Job], archive: Path, presets: Sequence[str]):
+
+def _finished_runs(jobs: Sequence[Job], archive: Path, presets: Sequence[str]) -> Iterator[tuple[Job, Member]]:
     """(job, its member) for each base job of ``presets`` among ``jobs`` that keeps checkpoints (:attr:`Job.keep`)
     and is archived complete (its own run, not a twin's) with one member (torchfrac.output.figures.Member, its
     series loaded): the runs whose results ask for a check or a study from a point of them."""
