@@ -389,7 +389,8 @@ def test_a_partial_runs_time_left_is_its_rate_so_far():
 def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_ahead_of_the_next_new_job(tmp_path):
     """fig4a's ell0/xi = 2.9 member archived complete and straight: the campaign adds its kink studies (sponges
     on, then off), each from the base run's checkpoint at its end, kicked 0.5 xi there and run on 1200 tau, ahead
-    of the first job after the base job that has not started; a split member, a partial archive and a run that keeps no checkpoints get none. They are
+    of the first job after the base job that has not started; a split member, a partial archive and a run that
+    keeps no checkpoints get none. They are
     studies, not numerics checks: the document's full-size side has no column for them."""
     from test_reproduction import split_straight, straight, strip
 
@@ -455,7 +456,7 @@ def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_ahead_
 def test_the_report_fits_a_campaign_kink_study_from_its_series_under_its_base_run(tmp_path):
     """A kink study the campaign ran (ARCHIVE/fig4a/kink/JOB/series.nc, partial): reproduce.py reads the kick
     from the series' config (kick.at, kick.offset, the sponges) and fits the path after it in windows of
-    KINK_WINDOW (not H/4: 75 xi at H = 300)."""
+    torchfrac.analysis.kink.WINDOW (not H/4: 75 xi at H = 300)."""
     from test_figures import run, straight
 
     from torchfrac.analysis import analyse_run
@@ -485,7 +486,7 @@ def test_the_report_fits_a_campaign_kink_study_from_its_series_under_its_base_ru
     assert line.startswith(f"Kink study `fig4a/kink_nosponge/job0-ell2.9`: the path kicked 0.5 xi sideways at "
                            f"t = {t_kick:.0f} tau (d = {d_kick:.0f} xi), sponges off, run on 1200 tau "
                            f"(to 3900 of {t_kick + 1200:.0f} tau): it settled 0.2 xi off its line"), line
-    assert f"of {camp.KINK_WINDOW:.3g} xi" in line and "**decays**" in line and "rate -0.03" in line
+    assert "of 26.5 xi" in line and "**decays**" in line and "rate -0.03" in line
 
 
 def test_a_kink_study_job_resumes_its_base_runs_final_checkpoint_kicked_through_the_command_line(tmp_path, monkeypatch):

@@ -55,7 +55,6 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 
-from torchfrac.analysis.kink import WINDOW
 from torchfrac.callbacks.writers import KEPT_CHECKPOINT, KEPT_CHECKPOINTS
 from torchfrac.config import compose, sweep_jobs
 from torchfrac.interrupt import StopOnSignals
@@ -273,13 +272,9 @@ KINK_VARIANTS = ("kink", "kink_nosponge")
 
 KINK_RUN_FOR = 1200.0
 """tau a kink study runs past the kick: ~320 xi of crack at 0.95 c_s (c_s = 0.28 xi/tau), 12 windows of
-:data:`KINK_WINDOW`, so that a fitted envelope changing by less than 1.2x (``flat``) bounds |rate| below
-~6e-4 / xi (an e-folding length over ~1600 xi, longer than the paper's strips ran); ~1.5-2 h in one slot on
+torchfrac.analysis.kink.WINDOW, so that a fitted envelope changing by less than 1.2x (``flat``) bounds |rate|
+below ~6e-4 / xi (an e-folding length over ~1600 xi, longer than the paper's strips ran); ~1.5-2 h in one slot on
 2 M nodes. Run 1's studies (H = 106 xi) ran 600-800 tau."""
-
-KINK_WINDOW = WINDOW
-"""xi of crack length per envelope window of the campaign's kink studies (torchfrac.analysis.kink.WINDOW)."""
-
 
 def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FOR) -> list[Job]:
     """Issue 43's question of a straight crack at the paper's size, asked of each base run of
@@ -307,7 +302,8 @@ def campaign_jobs(archive: Path) -> tuple[Job, ...]:
     at = max(i for i, j in enumerate(jobs) if j.start is not None) + 1
     jobs[at:at] = event_checks(jobs, archive)
     kinks = kink_checks(jobs, archive)
-    for run in [j for j in jobs if any((k.preset, k.name) == (j.preset, j.name) for k in kinks) and j.variant == "base"]:
+    for run in dict.fromkeys(next(j for j in jobs if (j.preset, j.name, j.variant) == (k.preset, k.name, "base"))
+                             for k in kinks):
         i = jobs.index(run)
         at = next((k for k in range(i + 1, len(jobs)) if record(jobs[k], archive) is None), len(jobs))
         jobs[at:at] = [k for k in kinks if (k.preset, k.name) == (run.preset, run.name)]

@@ -7,7 +7,7 @@
 
 Issue 43: a crack that runs straight at the paper's size may be stable, or unstable with a growth too slow to
 show in the run. From the run's checkpoint (a steady crack), the fields around the tip are moved sideways by
-``--offset`` xi (torchfrac.geometry.perturb.kink: the path bends to the offset over ``--behind`` xi behind the
+``--offset`` xi (``kick.*`` at the resume, torchfrac.geometry.perturb.kink: the path bends to the offset over ``--behind`` xi behind the
 tip, the process zone ahead goes along), the run goes on for ``--run-for`` tau (``--no-sponge``: with the
 treadmill's absorbing end layers off, geometry.sponge_strength=0, so waves reflected at the window's ends reach
 the crack), and the wiggle of the tip's path about its local line after the kick is fitted per unit crack length, and
@@ -31,7 +31,6 @@ from omegaconf import OmegaConf
 from torchfrac.analysis.kink import WINDOW, excursion_growth
 from torchfrac.checkpoint import load_checkpoint
 from torchfrac.diagnostics.tip import tip_position
-from torchfrac.geometry.perturb import kink
 from torchfrac.simulation import Simulation
 
 
@@ -167,7 +166,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg.output.snapshot_interval = None
     if a.no_sponge:
         cfg.geometry.sponge_strength = 0.0
-    sim = Simulation.from_config(cfg)
+    cfg.kick = {"offset": a.offset, "at": t0, "behind": a.behind, "ahead": a.ahead}
+    sim = Simulation.from_config(cfg)  # kicked at the resume (torchfrac.config.KickConfig)
     if sim.geometry.moving_window is False:
         print("kink: the run is not a treadmill; the study is meant for a steady crack in a moving window",
               file=sys.stderr)
@@ -178,8 +178,8 @@ def main(argv: list[str] | None = None) -> int:
     recent = times >= t0 - 50.0
     y_line = np.nanmean(tip_y[recent], axis=0)
     d_kick = d_series[-1]
-    tx, ty = tip_position(sim.state.phi, sim.grid.dx, -0.5 * sim.grid.H)
-    sim.state = kink(sim.model, sim.state, sim.grid, tx, a.offset, a.behind, a.ahead)
+    phi_before = ck["state"]["phi"].to(device=sim.device, dtype=sim.dtype)
+    _, ty = tip_position(phi_before, sim.grid.dx, -0.5 * sim.grid.H)
     _, ty_after = tip_position(sim.state.phi, sim.grid.dx, -0.5 * sim.grid.H)
     wall = time.perf_counter()
     ds = sim.run()

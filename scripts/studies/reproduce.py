@@ -52,7 +52,6 @@ import yaml
 from campaign import (  # the sibling script (its folder is on sys.path when run)
     ARCHIVE_EVERY,
     KINK_VARIANTS,
-    KINK_WINDOW,
     ROOT,
     RUNS_ENV,
     Job,
@@ -77,7 +76,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
 
 from torchfrac import __version__
 from torchfrac.analysis import analyse_until
-from torchfrac.analysis.kink import kick_response
+from torchfrac.analysis.kink import WINDOW, kick_response
 from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.geometry import background_strain, grid_from_lengths
 from torchfrac.output.collect import open_run
@@ -348,7 +347,7 @@ def kink_text(where: str, info: dict, r: dict) -> str:
 def kink_lines(job: Job, archive: Path) -> list[str]:
     """The kink studies of this (base) job, one line each: those kept by hand (scripts/studies/kink.py --archive
     into ARCHIVE/PRESET/kink/JOB/LABEL/kink.json), then the campaign's (:data:`KINK_VARIANTS`, their series
-    fitted here in windows of :data:`KINK_WINDOW`, :func:`torchfrac.analysis.kink.kick_response`)."""
+    fitted here in windows of torchfrac.analysis.kink.WINDOW, :func:`torchfrac.analysis.kink.kick_response`)."""
     lines = []
     for f in sorted((archive / job.preset / "kink" / job.name).glob("*/kink.json")):
         info = json.loads(f.read_text())
@@ -365,7 +364,7 @@ def kink_lines(job: Job, archive: Path) -> list[str]:
             t_kick = float(kick.get("at") or math.nan)
             info = {"offset_xi": float(kick.get("offset", math.nan)), "sponge": float(geo.get("sponge_strength", 1)) > 0,
                     "run_for_tau": float(cfg.get("time", {}).get("t_end", math.nan)) - t_kick,
-                    "window_xi": KINK_WINDOW, "reach": reach_text(manifest)}
+                    "window_xi": WINDOW, "reach": reach_text(manifest)}
             for m in members({"run": ds}):
                 r = kick_response(m.time, m.series("d"), m.series("tip_y"), t_kick, info["window_xi"])
                 r.update(t_kick=t_kick, regime=m.regime, v_end=float(m.series("v")[-1]))
