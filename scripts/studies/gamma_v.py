@@ -3,7 +3,8 @@
 1. Accelerating centred cracks (``geometry=centered``) at G0/Gamma0 = 2, 3, 4, 6 in one batch: the J-integral's
    G against the tip speed while each crack accelerates (``torchfrac.analysis.fracture_energy``).
 2. Steady treadmill cracks (``geometry=treadmill``) at G0/Gamma0 between 1 and 1.3 in one batch: a crack at a
-   steady speed v_ss takes G0 per unit advance, so Gamma(v_ss) = G0 (``steady_fracture_energy``).
+   steady speed v_ss with steady fields takes Gamma(v_ss) per unit advance, its band's surface energy plus its
+   dissipation (``steady_fracture_energy``); G0 is its upper bound (part of it leaves through the window's ends).
 
 Both at the same material (ell0/xi, beta); the runs go to ``--out`` (run_centered.nc, run_treadmill.nc), the
 plot to ``--plot``; a run already there is reused (``--rerun`` to redo it). Prints both curves and
@@ -69,11 +70,12 @@ def main() -> None:
         if n:
             print(f"{v:8.2f} {g:13.3f} {s:8.3f} {n:8d}")
     print(f"Gamma(0.92 c_s)/Gamma0 = {float(acc.Gamma_vc_over_Gamma0):.3f} (paper: 1.2)")
-    print("\nsteady treadmill cracks: Gamma(v_ss) = G0")
-    print(f"{'G0/Gamma0':>10} {'v_ss [c_s]':>11} {'std':>7} {'steady':>7} {'mean J G':>9}")
-    for g0, v, s, st, gm in zip(ss.G0_over_Gamma0.values, ss.v_ss.values, ss.v_ss_std.values, ss.steady.values,
-                                ss.G_mean.values):
-        print(f"{g0:10.2f} {v:11.3f} {s:7.3f} {bool(st)!s:>7} {gm:9.3f}")
+    print("\nsteady treadmill cracks: Gamma(v_ss), what the crack takes per unit advance (band + dissipation)")
+    print(f"{'G0/Gamma0':>10} {'v_ss [c_s]':>11} {'std':>7} {'T+U grows':>9} {'steady':>7} {'takes':>7} "
+          f"{'mean J G':>9}")
+    for g0, v, s, f, st, tk, gm in zip(ss.G0_over_Gamma0.values, ss.v_ss.values, ss.v_ss_std.values,
+                                       ss.field_growth.values, ss.steady.values, ss.taken.values, ss.G_mean.values):
+        print(f"{g0:10.2f} {v:11.3f} {s:7.3f} {f:9.3f} {bool(st)!s:>7} {tk:7.3f} {gm:9.3f}")
     acc.to_netcdf(out / "fracture_energy.nc")
     ss.to_netcdf(out / "steady_fracture_energy.nc")
 
@@ -90,8 +92,10 @@ def main() -> None:
     ok = acc.n_members.values > 0
     ax.errorbar(acc.v.values[ok], acc.Gamma.values[ok], yerr=acc.Gamma_std.values[ok], color="k", lw=1.2,
                 capsize=2, label="centred: binned mean +- spread")
-    ax.errorbar(ss.v_ss.values, ss.G0_over_Gamma0.values, xerr=ss.v_ss_std.values, fmt="s", color="C3", ms=6,
-                mfc="none", label="treadmill: Gamma(v_ss) = G0")
+    st = ss.steady.values
+    ax.errorbar(ss.v_ss.values[st], ss.taken.values[st], xerr=ss.v_ss_std.values[st], fmt="s", color="C3", ms=6,
+                mfc="none", label="treadmill, steady: Gamma(v_ss) = band + dissipation")
+    ax.plot(ss.v_ss.values, ss.G0_over_Gamma0.values, "v", color="C3", ms=4, alpha=0.5, label="treadmill: G0 (bound)")
     ax.axvline(0.92, color="0.6", ls=":", lw=1)
     ax.set_xlabel("crack speed v [c_s]")
     ax.set_ylabel("Gamma(v) / Gamma_0")

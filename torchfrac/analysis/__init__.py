@@ -1,7 +1,9 @@
 """Analysis of run datasets (xarray in, xarray out): no solver imports, so it reads anyone's ``run.nc``.
 
 - :func:`fracture_energy`: Gamma(v) from the J-integral of accelerating cracks, binned in v;
-- :func:`steady_fracture_energy`: Gamma(v_ss) = G0 from cracks that reached a steady speed;
+- :func:`steady_fracture_energy`: Gamma(v_ss), what a crack at a steady speed with steady fields takes per unit
+  advance;
+- :func:`crack_budget`: where G0 goes per unit crack advance (the crack's take, the fields' growth, the ends);
 - :func:`oscillations`: onset, amplitude and wavelength of the path oscillations y(x), per sample and per member
   (onset path length, time and speed v_c, saturated amplitude and wavelength with their spread);
 - :func:`regime`: per member arrested, straight, oscillating, tip_split or diverged, and where it was decided;
@@ -18,7 +20,7 @@
 """
 
 from torchfrac.analysis.ensemble import ensemble
-from torchfrac.analysis.fracture_energy import fracture_energy, steady_fracture_energy
+from torchfrac.analysis.fracture_energy import crack_budget, fracture_energy, steady_fracture_energy
 from torchfrac.analysis.oscillations import oscillations
 from torchfrac.analysis.regime import REGIMES, analyse_run, analyse_until, regime
 from torchfrac.analysis.wake import (
@@ -30,6 +32,7 @@ from torchfrac.analysis.wake import (
     widening,
 )
 
-__all__ = ["REGIMES", "analyse_run", "analyse_until", "band_energy", "band_profile", "ensemble", "fracture_energy",
+__all__ = ["REGIMES", "analyse_run", "analyse_until", "band_energy", "band_profile", "crack_budget", "ensemble",
+           "fracture_energy",
            "opening_profile", "oscillations", "regime", "snapshot_openings", "snapshot_profiles",
            "steady_fracture_energy", "widening"]

@@ -7,12 +7,17 @@
    release rate (``G``, units of Gamma_0). The pairs are binned in v; per bin each member contributes
    its mean, and the curve is the mean over members with their spread (standard deviation, min, max).
    Different loads give different v(a) but, if Gamma is a material function, the same Gamma(v).
-2. :func:`steady_fracture_energy`: a crack that runs at a steady speed v_ss in a long strip or treadmill
-   takes the energy G0 per unit advance, so Gamma(v_ss) = G0 (energy balance). A member counts as
-   steady when the relative spread of v over the last ``tail`` of its samples is below ``tolerance``.
-   This holds only in a steady state: in small strips the fields about the tip keep growing for about 10 H
-   of travel, and strong quenched noise adds its own dissipation and widens the band behind the tip
-   (docs/notes/energy-budget-small-treadmills.md); compare ``G_mean``, the J-integral.
+2. :func:`steady_fracture_energy`: a crack that runs at a steady speed v_ss, with steady fields about it, takes
+   per unit advance what it leaves behind as the band's surface energy plus what it dissipates: Gamma(v_ss).
+   A member counts as steady when the relative spread of v over the last ``tail`` of its samples is below
+   ``tolerance`` *and* the window's kinetic plus elastic energy grows by less than ``field_tolerance`` G0 per
+   unit advance over those samples. A steady speed alone is not enough: near c_s the speed is steady long
+   before the fields are (at H = W = 300 xi the window's T + U still grows by ~1 Gamma_0 per unit advance
+   after 2.5 H of travel at a speed steady to 1 %; docs/notes/energy-budget-full-size.md), and G0 is only an
+   upper bound: in a treadmill part of it leaves through the window's ends (the wake's waves, absorbed in the
+   sponges, and its strain) and never reaches the tip. Compare ``G_mean``, the J-integral.
+3. :func:`crack_budget`: where G0 goes per unit crack advance over the tail, from the run's energy series (the
+   crack's take, the fields' growth, the ends), the measurement behind 2.
 
 Only numpy and xarray: a dataset written by torchfrac (or anything with the same variable names) is
 enough.
@@ -23,7 +28,9 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis._flags import attrs, free_samples
+from torchfrac.analysis._flags import attrs, free_samples, member_series
+from torchfrac.analysis.wake import band_energy
+from torchfrac.derived import GAMMA0_OVER_ECXI
 
 V_BINS = np.round(np.arange(0.0, 1.2001, 0.02), 6)
 """Default bin edges of v (c_s)."""
@@ -114,29 +121,117 @@ def fracture_energy(ds: xr.Dataset, v_bins: np.ndarray | None = None, v_at: floa
     return out
 
 
-def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float = 0.01) -> xr.Dataset:
-    """Gamma(v_ss) = G0 of members whose crack runs at a steady speed (module doc).
+FIELD_TOLERANCE = 0.05
+"""Largest growth of the window's kinetic plus elastic energy per unit advance, as a fraction of G0, with which
+:func:`steady_fracture_energy` still counts a crack's fields as steady."""
 
-    Per member: ``v_ss`` (mean v over the last ``tail`` of the samples), ``v_ss_std``, ``steady``
-    (relative spread below ``tolerance``), ``Gamma`` = G0/Gamma0 (NaN where not steady), and the J-integral's
-    ``G_mean`` over the same samples for comparison.
+_BUDGET_SERIES = ("d", "dissipated_energy", "kinetic_energy", "elastic_energy", "surface_energy", "treadmill_energy")
+
+
+def crack_budget(ds: xr.Dataset, tail: float = 0.3) -> xr.Dataset:
+    """Where the load's energy goes per unit crack advance, per member, over the last ``tail`` of the samples
+    (those with every series finite, up to the member's first ``reached_end`` or ``diverged``): the changes of
+    the run's energy series between the first and last of them divided by the crack's advance d, in Gamma_0.
+
+    - ``dissipation`` D: the phase field's dissipation 2D (and the void quench's share) per unit advance;
+    - ``band``: in a treadmill the surface energy the band keeps per unit length of crack (:func:`band_energy`,
+      mean over the samples; it includes the quenched noise's, ~0.02 Gamma_0 at noise 1e-3), elsewhere the
+      growth of the surface energy per unit advance;
+    - ``taken`` = band + D: the fracture energy the crack takes, Gamma at its speed once the fields are steady;
+    - ``field_growth`` F: the growth of the kinetic plus elastic energy per unit advance (a treadmill's window
+      only; zero for fields in steady motion about the tip);
+    - ``inflow`` N: the treadmill's net exchange per unit advance (G0 entering as stretched material, less the
+      dropped wake and the waves the end layers absorb);
+    - ``ends`` = G0 - N - band: what leaves through the window's ends besides the band (the wake's strain and
+      waves): the part of G0 the crack never gets;
+    - ``residual`` = N - D - F - surface growth: the energy identity's error over the samples (0 when exact).
+
+    NaN where a series is missing or the crack did not advance; F, N, ends and residual NaN outside a treadmill.
+    """
+    n, nm = ds.sizes["time"], ds.sizes["member"]
+    i0 = int((1.0 - tail) * n)
+    series = {k: member_series(ds, k) for k in _BUDGET_SERIES}
+    treadmill = ds.attrs.get("geometry") == "treadmill"
+    band = band_energy(ds).transpose("member", "time").values if "surface_energy" in ds else np.full((nm, n), np.nan)
+    G0 = (np.asarray(ds["G0_over_Gamma0"].values, dtype=np.float64) if "G0_over_Gamma0" in ds
+          else np.full(nm, np.nan))
+    free = free_samples(ds)
+    names = ("dissipation", "band", "taken", "field_growth", "inflow", "ends", "residual")
+    out = {k: np.full(nm, np.nan) for k in names}
+    for m in range(nm):
+        ok = np.all([np.isfinite(x[m]) for x in series.values()], axis=0)
+        idx = np.flatnonzero(ok[i0:free[m]]) + i0
+        if idx.size < 2:
+            continue
+        a, b = int(idx[0]), int(idx[-1])
+        advance = series["d"][m, b] - series["d"][m, a]
+        if not advance > 0:
+            continue
+        rate = {k: float(x[m, b] - x[m, a]) / (advance * GAMMA0_OVER_ECXI) for k, x in series.items()}
+        D, S = rate["dissipated_energy"], rate["surface_energy"]
+        out["dissipation"][m] = D
+        out["band"][m] = float(np.nanmean(band[m, idx])) if treadmill else S
+        out["taken"][m] = out["band"][m] + D
+        if treadmill:
+            F, N = rate["kinetic_energy"] + rate["elastic_energy"], rate["treadmill_energy"]
+            out["field_growth"][m], out["inflow"][m] = F, N
+            out["ends"][m] = G0[m] - N - out["band"][m]
+            out["residual"][m] = N - D - F - S
+    long = {
+        "dissipation": "dissipation (2D and the void quench) per unit crack advance",
+        "band": "surface energy the band keeps per unit length of crack (treadmill; elsewhere its growth per unit "
+                "advance)",
+        "taken": "energy the crack takes per unit advance: band plus dissipation",
+        "field_growth": "growth of the window's kinetic plus elastic energy per unit crack advance",
+        "inflow": "treadmill's net energy exchange per unit crack advance",
+        "ends": "energy leaving through the window's ends per unit advance besides the band: G0 - inflow - band",
+        "residual": "energy identity's error per unit advance: inflow - dissipation - field growth - surface growth",
+    }
+    return xr.Dataset({k: ("member", out[k], attrs("Gamma_0", long[k] + f", over the last {tail:.0%} of the samples"))
+                       for k in names},
+                      coords={"member": ds["member"].values} if "member" in ds.coords else None,
+                      attrs={"title": "energy budget per unit crack advance (torchfrac.analysis.crack_budget)",
+                             "tail": tail})
+
+
+def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float = 0.01,
+                           field_tolerance: float = FIELD_TOLERANCE) -> xr.Dataset:
+    """Gamma(v_ss) of members whose crack runs at a steady speed with steady fields (module doc).
+
+    Per member: ``v_ss`` (mean v over the last ``tail`` of the samples), ``v_ss_std``, ``speed_steady``
+    (relative spread below ``tolerance``), ``field_growth`` (:func:`crack_budget`), ``steady`` (speed steady
+    and |field_growth| below ``field_tolerance`` G0), ``taken`` (the crack's take per unit advance, band plus
+    ``dissipation``, with ``band``), ``Gamma`` = taken where steady (NaN elsewhere), ``ends`` (the part of G0 that leaves through
+    the window's ends) and the J-integral's ``G_mean`` over the same samples for comparison.
     """
     n = ds.sizes["time"]
     sl = slice(int((1.0 - tail) * n), None)
     v = ds["v"].values[:, sl]
     vss = np.nanmean(v, axis=1)
     vstd = np.nanstd(v, axis=1)
-    steady = (vstd / np.where(vss > 0, vss, np.nan)) < tolerance
+    speed_steady = (vstd / np.where(vss > 0, vss, np.nan)) < tolerance
     G0 = ds["G0_over_Gamma0"].values.astype(np.float64)
     Gm = np.nanmean(ds["G"].values[:, sl], axis=1) if "G" in ds else np.full(G0.shape, np.nan)
+    budget = crack_budget(ds, tail)
+    F = budget["field_growth"].values
+    with np.errstate(invalid="ignore"):
+        steady = speed_steady & (np.abs(F) < field_tolerance * G0)
+    taken = budget["taken"].values
 
     return xr.Dataset(
         {"v_ss": ("member", vss, attrs("c_s", f"mean crack speed over the last {tail:.0%} of the samples")),
          "v_ss_std": ("member", vstd, attrs("c_s", "standard deviation of the speed over those samples")),
-         "steady": ("member", steady, attrs("1", f"relative spread of the speed below {tolerance}")),
-         "Gamma": ("member", np.where(steady, G0, np.nan), attrs("Gamma_0", "Gamma(v_ss) = G0 by energy balance")),
+         "speed_steady": ("member", speed_steady, attrs("1", f"relative spread of the speed below {tolerance}")),
+         "field_growth": budget["field_growth"],
+         "steady": ("member", steady, attrs("1", f"speed steady and |field_growth| below {field_tolerance} G0")),
+         "taken": budget["taken"],
+         "band": budget["band"],
+         "dissipation": budget["dissipation"],
+         "ends": budget["ends"],
+         "Gamma": ("member", np.where(steady, taken, np.nan),
+                   attrs("Gamma_0", "Gamma(v_ss): the energy a steady crack takes per unit advance")),
          "G_mean": ("member", Gm, attrs("Gamma_0", "mean J-integral G over the same samples"))},
         coords={"member": ds["member"].values, "G0_over_Gamma0": ("member", G0, attrs("1", "load G_0 / Gamma_0"))},
-        attrs={"title": "fracture energy at steady speed, Gamma(v_ss) = G0 (torchfrac.analysis.steady_fracture_energy)",
-               "tail": tail, "tolerance": tolerance},
+        attrs={"title": "fracture energy of steady cracks, Gamma(v_ss) (torchfrac.analysis.steady_fracture_energy)",
+               "tail": tail, "tolerance": tolerance, "field_tolerance": field_tolerance},
     )

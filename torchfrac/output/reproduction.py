@@ -465,10 +465,10 @@ def speed_at(m: Member, d: float, half_width: float) -> float:
 
 def run_summary(ds: xr.Dataset) -> list[str]:
     """One line per member of a (full-size) run: its regime, v(d) at d = H/2, H, 2H, 4H, ... up to the
-    crack length reached, the oscillation's onset_d, v_c, A_sat and lambda_sat, the treadmill's Gamma(v_ss) = G0
-    where the crack runs steadily (:func:`torchfrac.analysis.steady_fracture_energy`, with its J-integral G) and
-    the largest |energy_error| (issue 43's list), and in a treadmill the band's surface energy per unit length early
-    and at most, and when it rose (torchfrac.analysis.wake.widening: the band widening a second time, side
+    crack length reached, the oscillation's onset_d, v_c, A_sat and lambda_sat, what the crack takes per unit
+    advance (band and dissipation; Gamma(v_ss) where its speed and fields are steady:
+    :func:`torchfrac.analysis.steady_fracture_energy`), with its J-integral G, and the largest |energy_error|
+    (issue 43's list), and in a treadmill the band's surface energy per unit length early and at most, and when it rose (torchfrac.analysis.wake.widening: the band widening a second time, side
     branches). Units: xi, c_s, Gamma_0."""
     ms = members({"run": ds})
     ss = steady_fracture_energy(ds) if "v" in ds and "G0_over_Gamma0" in ds else None
@@ -485,8 +485,20 @@ def run_summary(ds: xr.Dataset) -> list[str]:
         vd = ", ".join(f"{_num(speed_at(m, d, 0.05 * H))} at {d:.0f}" for d in marks) or "-"
         if ss is not None:
             vss, steady, G = (float(ss[k].values[m.index]) for k in ("v_ss", "steady", "G_mean"))
-            gamma = (f"steady at v_ss {_num(vss)} c_s: Gamma(v_ss) = G0 = {m.G0:g} Gamma_0" if steady
-                     else f"not steady (mean v {_num(vss)} c_s over the last 30 %)") + f", J-integral G {_num(G)} Gamma_0"
+            speed_steady, taken, band_kept, dissipation, F, ends = (
+                float(ss[k].values[m.index]) for k in ("speed_steady", "taken", "band", "dissipation", "field_growth",
+                                                       "ends"))
+            parts = f"(band {_num(band_kept)}, dissipation {_num(dissipation)}) of G0 = {m.G0:g}"
+            take = f"the crack takes {_num(taken)} Gamma_0 per unit advance {parts}"
+            if steady:
+                gamma = (f"steady at v_ss {_num(vss)} c_s: Gamma(v_ss) = {_num(taken)} Gamma_0, what the crack takes "
+                         f"per unit advance {parts}, {_num(ends)} leaving through the window's ends")
+            elif speed_steady:
+                gamma = (f"speed steady at {_num(vss)} c_s but not its fields (the window's T + U grows by "
+                         f"{_num(F)} Gamma_0 per unit advance): {take}")
+            else:
+                gamma = f"not steady (mean v {_num(vss)} c_s over the last 30 %); {take}"
+            gamma += f", J-integral G {_num(G)} Gamma_0"
         else:
             gamma = "Gamma(v): no speed series"
         err = m.series("energy_error")
