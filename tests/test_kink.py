@@ -13,7 +13,7 @@ import pytest
 import torch
 
 import torchfrac
-from torchfrac.analysis.kink import WINDOW, excursion_growth, kick_response
+from torchfrac.analysis.kink import WINDOW, envelopes, excursion_growth, kick_response
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry.perturb import kink, kink_profile, remap_rows
 from torchfrac.simulation import Simulation
@@ -152,3 +152,27 @@ def test_kick_response_reads_the_line_and_the_kick_from_the_whole_series():
     assert r["verdict"] == "decays" and r["rate"] == pytest.approx(-1 / 40.0, rel=0.2)
     assert r["offset"] == pytest.approx(0.2, abs=0.02)
     assert kick_response(t, d, y, -1.0, 20.0)["verdict"] == "too short"
+
+
+def test_a_kick_that_dies_into_the_paths_own_wiggle_decays_and_a_growing_one_still_grows():
+    """The straight path has a wiggle of its own (tracker, quenched noise: 2e-3 xi here). A kick whose wiggle is
+    back at that level after three windows reads as noise to the fit, but it has decayed; a wiggle that grows
+    out of the same noise still grows. A last window cut short is not a window."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 1000.0, 2.0)
+    d = 0.25 * t
+    noise = 2e-3 * rng.uniform(-1.0, 1.0, t.size)
+    after = t > 500.0
+    s = d - 125.0
+    dying = 0.42 + 0.05 * np.exp(-s / 8.0) * np.sin(2 * np.pi * d / 18.0)
+    y = np.where(after, dying, 0.0) + noise
+    r = kick_response(t, d, y, 500.0, 26.5)
+    assert r["before"] == pytest.approx(2e-3, rel=0.3)
+    assert r["verdict"] == "decays" and 26.5 <= r["back_at"] <= 80.0, r
+    growing = np.where(after, 0.42 + 1e-3 * np.exp(s / 30.0) * np.sin(2 * np.pi * d / 18.0), 0.0) + noise
+    g = kick_response(t, d, growing, 500.0, 26.5)
+    assert g["verdict"] == "grows" and g["rate"] == pytest.approx(1 / 30.0, rel=0.25), g
+    dd = np.arange(0.0, 56.0, 0.5)  # two windows of 53 samples, then 6 samples of a third
+    yy = np.where(dd >= 53.0, 0.3 * (dd - 53.0) ** 2, 1e-3 * np.sin(dd))
+    centres, env, _ = envelopes(dd, yy, 0.0, 26.5)
+    assert centres.tolist() == [13.25, 39.75] and env.max() < 2e-3

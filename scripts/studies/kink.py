@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from torchfrac.analysis.kink import WINDOW, excursion_growth
+from torchfrac.analysis.kink import WINDOW, excursion_growth, own_wiggle
 from torchfrac.checkpoint import load_checkpoint
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.simulation import Simulation
@@ -41,7 +41,8 @@ def _text(value) -> str:
 def growth(ds, b: int, t0: float, d_kick: float, y_line: float, window: float) -> dict:
     """excursion_growth of member ``b`` after the kick at ``t0`` tau, NaN as None (for JSON)."""
     mine = ds["time"].values > t0
-    g = excursion_growth(ds["d"].values[b][mine], ds["tip_y"].values[b][mine], d_kick, y_line, window)
+    d, y = ds["d"].values[b], ds["tip_y"].values[b]
+    g = excursion_growth(d[mine], y[mine], d_kick, y_line, window, before=own_wiggle(d[~mine], y[~mine], d_kick, window))
     return {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in g.items()}
 
 

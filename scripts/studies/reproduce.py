@@ -76,7 +76,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
 
 from torchfrac import __version__
 from torchfrac.analysis import analyse_until
-from torchfrac.analysis.kink import WINDOW, kick_response
+from torchfrac.analysis.kink import BACK, WINDOW, kick_response
 from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.geometry import background_strain, grid_from_lengths
 from torchfrac.output.collect import open_run
@@ -340,8 +340,15 @@ def kink_text(where: str, info: dict, r: dict) -> str:
             f"(d = {r['d_kick']:.0f} xi), sponges {'on' if info['sponge'] else 'off'}, run on {run_for}: it settled "
             f"{num('offset')} xi off its line; the wiggle about the line {num('kick_window')} xi in the kick's window "
             f"of {info['window_xi']:.3g} xi, then {num('initial')} -> {num('final')} xi over {r['windows']} windows "
-            f"(drop {num('drop', '.3g')}x; rate {num('rate')} +- {num('rate_err')} 1/xi): **{r['verdict']}**; "
-            f"{r['regime']} at {r['v_end']:.3f} c_s")
+            f"(drop {num('drop', '.3g')}x; rate {num('rate')} +- {num('rate_err')} 1/xi): **{r['verdict']}**"
+            + (f" (the path's own wiggle before the kick {num('before')} xi; back within {BACK:g}x of it "
+               + (f"{r['back_at']:.0f} xi after the kick)" if _finite(r.get("back_at")) else "in no window)")
+               if _finite(r.get("before")) else "")
+            + f"; {r['regime']} at {r['v_end']:.3f} c_s")
+
+
+def _finite(x: object) -> bool:
+    return isinstance(x, float | int) and math.isfinite(x)
 
 
 def kink_lines(job: Job, archive: Path) -> list[str]:
