@@ -137,3 +137,18 @@ def test_analysis_imports_no_solver_and_no_torch():
             "bad = [m for m in sys.modules if m == 'torch' or m.startswith(('torchfrac.model', 'torchfrac.simulation'))]\n"
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_crack_budget_between_two_times_reads_that_span_only():
+    """The dissipation per unit advance doubles at t = 50 tau: the last 30 % and the span t = 60-90 read the new
+    rate, the span t = 10-40 the old one."""
+    t = np.linspace(0.0, 100.0, 401)
+    v = np.full((1, t.size), 0.9)
+    ds = _treadmill(t, v, G0=[1.8], band=[1.1], D=[0.1], F=[0.0])
+    d = ds["d"].values
+    ds["dissipated_energy"] = (("member", "time"), GAMMA0 * np.where(d <= 25.0, 0.1 * d, 2.5 + 0.2 * (d - 25.0)))
+    assert np.allclose(crack_budget(ds).dissipation.values, 0.2)
+    assert np.allclose(crack_budget(ds, between=(60.0, 90.0)).dissipation.values, 0.2)
+    early = crack_budget(ds, between=(10.0, 40.0))
+    assert np.allclose(early.dissipation.values, 0.1) and np.allclose(early.taken.values, 1.2)
+    assert "t = 10-40 tau" in early.taken.attrs["long_name"]

@@ -128,10 +128,11 @@ FIELD_TOLERANCE = 0.05
 _BUDGET_SERIES = ("d", "dissipated_energy", "kinetic_energy", "elastic_energy", "surface_energy", "treadmill_energy")
 
 
-def crack_budget(ds: xr.Dataset, tail: float = 0.3) -> xr.Dataset:
-    """Where the load's energy goes per unit crack advance, per member, over the last ``tail`` of the samples
-    (those with every series finite, up to the member's first ``reached_end`` or ``diverged``): the changes of
-    the run's energy series between the first and last of them divided by the crack's advance d, in Gamma_0.
+def crack_budget(ds: xr.Dataset, tail: float = 0.3, between: tuple[float, float] | None = None) -> xr.Dataset:
+    """Where the load's energy goes per unit crack advance, per member, over the last ``tail`` of the samples, or
+    over those at ``between`` = (t0, t1) tau where given (either way those with every series finite, up to the
+    member's first ``reached_end`` or ``diverged``): the changes of the run's energy series between the first
+    and last of them divided by the crack's advance d, in Gamma_0.
 
     - ``dissipation`` D: the phase field's dissipation 2D (and the void quench's share) per unit advance;
     - ``band``: in a treadmill the surface energy the band keeps per unit length of crack (:func:`band_energy`,
@@ -158,9 +159,14 @@ def crack_budget(ds: xr.Dataset, tail: float = 0.3) -> xr.Dataset:
     free = free_samples(ds)
     names = ("dissipation", "band", "taken", "field_growth", "inflow", "ends", "residual")
     out = {k: np.full(nm, np.nan) for k in names}
+    if between is not None:
+        t = np.asarray(ds["time"].values, dtype=np.float64)
+        inside = (t >= between[0] - 1e-9) & (t <= between[1] + 1e-9)
+    else:
+        inside = np.arange(n) >= i0
     for m in range(nm):
-        ok = np.all([np.isfinite(x[m]) for x in series.values()], axis=0)
-        idx = np.flatnonzero(ok[i0:free[m]]) + i0
+        ok = np.all([np.isfinite(x[m]) for x in series.values()], axis=0) & inside & (np.arange(n) < free[m])
+        idx = np.flatnonzero(ok)
         if idx.size < 2:
             continue
         a, b = int(idx[0]), int(idx[-1])
@@ -187,11 +193,13 @@ def crack_budget(ds: xr.Dataset, tail: float = 0.3) -> xr.Dataset:
         "ends": "energy leaving through the window's ends per unit advance besides the band: G0 - inflow - band",
         "residual": "energy identity's error per unit advance: inflow - dissipation - field growth - surface growth",
     }
-    return xr.Dataset({k: ("member", out[k], attrs("Gamma_0", long[k] + f", over the last {tail:.0%} of the samples"))
-                       for k in names},
+    over = f"over t = {between[0]:g}-{between[1]:g} tau" if between is not None else f"over the last {tail:.0%} of the samples"
+    return xr.Dataset({k: ("member", out[k], attrs("Gamma_0", f"{long[k]}, {over}")) for k in names},
                       coords={"member": ds["member"].values} if "member" in ds.coords else None,
                       attrs={"title": "energy budget per unit crack advance (torchfrac.analysis.crack_budget)",
-                             "tail": tail})
+                             "tail": tail} if between is None else
+                      {"title": "energy budget per unit crack advance (torchfrac.analysis.crack_budget)",
+                       "between_tau": list(between)})
 
 
 def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float = 0.01,

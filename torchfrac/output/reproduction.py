@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from torchfrac.analysis import analyse_until, fracture_energy, steady_fracture_energy, widening
+from torchfrac.analysis import analyse_until, crack_budget, fracture_energy, steady_fracture_energy, widening
 from torchfrac.derived import GAMMA0_OVER_ECXI, energy_balance
-from torchfrac.output.figures import Member, MissingData, linear_fit, members, wavelength_points
+from torchfrac.output.figures import Member, MissingData, linear_fit, members, onset_G, onset_index, wavelength_points
 
 Runs = Mapping[str, Sequence[xr.Dataset]]
 """Opened runs by preset name (one Dataset per job of its sweep)."""
@@ -463,9 +463,28 @@ def speed_at(m: Member, d: float, half_width: float) -> float:
     return float(np.mean(v[near])) if near.any() else float("nan")
 
 
+ONSET_SPAN = 100.0
+"""tau before a member's oscillation onset over which :func:`run_summary` reads what the crack takes there."""
+
+
+def onset_gamma(ds: xr.Dataset, m: Member) -> tuple[float, float]:
+    """Gamma(v_c) of a member with an onset two ways (Gamma_0): the J-integral's G at the onset (Fig. 4a's,
+    :func:`torchfrac.output.figures.onset_G`) and what the crack takes per unit advance (band and dissipation,
+    :func:`torchfrac.analysis.crack_budget`) over the :data:`ONSET_SPAN` tau before it; NaN without an onset.
+    At H = 300 xi the fields about the tip still grow, and J counts their growth inside its contour as well
+    (docs/notes/energy-budget-full-size.md)."""
+    i = onset_index(m)
+    if i is None:
+        return math.nan, math.nan
+    t_on = float(m.time[i])
+    take = float(crack_budget(ds, between=(t_on - ONSET_SPAN, t_on))["taken"].values[m.index])
+    return onset_G(m), take
+
+
 def run_summary(ds: xr.Dataset) -> list[str]:
     """One line per member of a (full-size) run: its regime, v(d) at d = H/2, H, 2H, 4H, ... up to the
-    crack length reached, the oscillation's onset_d, v_c, A_sat and lambda_sat, what the crack takes per unit
+    crack length reached, the oscillation's onset_d, v_c (with Gamma(v_c) two ways, :func:`onset_gamma`), A_sat
+    and lambda_sat, what the crack takes per unit
     advance (band and dissipation; Gamma(v_ss) where its speed and fields are steady:
     :func:`torchfrac.analysis.steady_fracture_energy`), with its J-integral G, and the largest |energy_error|
     (issue 43's list), and in a treadmill the band's surface energy per unit length early and at most, and when it rose (torchfrac.analysis.wake.widening: the band widening a second time, side
@@ -514,9 +533,12 @@ def run_summary(ds: xr.Dataset) -> list[str]:
                 f"; band {_num(early)} -> max {_num(top)} Gamma_0 per unit length, "
                 + (f"widening (+{wide.attrs['rise']:g}) from t = {when:.0f} tau (d = {where:.0f} xi)"
                    if math.isfinite(when) else "no widening"))
+        J_on, take_on = onset_gamma(ds, m)
+        at_onset = (f" (Gamma(v_c): J-integral G {_num(J_on)} Gamma_0 at the onset, the crack takes {_num(take_on)} "
+                    f"over the {ONSET_SPAN:g} tau before it)" if math.isfinite(J_on) or math.isfinite(take_on) else "")
         lines.append(
             f"{label}: {m.regime}; v(d) = {vd} (c_s at d in xi); onset_d {_num(m.value('onset_d'))} xi, "
-            f"v_c {_num(m.value('v_c'))} c_s, A_sat {_num(m.value('amplitude_sat'))} xi, lambda_sat "
+            f"v_c {_num(m.value('v_c'))} c_s{at_onset}, A_sat {_num(m.value('amplitude_sat'))} xi, lambda_sat "
             f"{_num(m.value('wavelength_sat'))} xi; {gamma}{band}; max |energy_error| {_num(100 * worst, '.2g')} %"
             + (f" (the identity drifts {_num(100 * drift, '.2g')} % of G0 per unit crack advance)"
                if math.isfinite(drift) else ""))
