@@ -468,24 +468,24 @@ def test_the_report_fits_a_campaign_kink_study_from_its_series_under_its_base_ru
     tr = straight(2.6, 2)
     n = tr["d"].size
     time_ = np.linspace(0.0, 3900.0, n)
-    t_kick = float(time_[n * 3000 // 3900])
+    t_kick = float(time_[n * 2500 // 3900])  # 1400 tau, ~130 xi after the kick: four windows of 26.5 xi
     d = tr["d"]
     d_kick = float(np.interp(t_kick, time_, d))
     after = time_ > t_kick
     tr["tip_y"] = np.where(after, 1.2 + 0.3 * np.exp(-(d - d_kick) / 30.0) * np.sin(2 * np.pi * (d - d_kick) / 6.0),
                            1.0)
     config = {"kick": {"offset": 0.5, "at": t_kick}, "geometry": {"H": 300.0, "sponge_strength": 0.0},
-              "time": {"t_end": t_kick + 1200.0}}
+              "time": {"t_end": t_kick + 1600.0}}
     ds = analyse_run(run([tr], [2.6], [2.9], {"geometry": "treadmill", "H": 300.0, "W": 300.0, "dx": 0.21,
                                               "config": yaml.safe_dump(config)}, time=time_))
     study = dataclasses.replace(base, variant="kink_nosponge").directory(tmp_path)
     study.mkdir(parents=True)
     write_netcdf(ds, study / "series.nc")
-    (study / "reproduce.json").write_text(json.dumps({"complete": False, "t": 3900.0, "t_end": t_kick + 1200.0}))
+    (study / "reproduce.json").write_text(json.dumps({"complete": False, "t": 3900.0, "t_end": t_kick + 1600.0}))
     (line,) = rep.kink_lines(base, tmp_path)
     assert line.startswith(f"Kink study `fig4a/kink_nosponge/job0-ell2.9`: the path kicked 0.5 xi sideways at "
-                           f"t = {t_kick:.0f} tau (d = {d_kick:.0f} xi), sponges off, run on 1200 tau "
-                           f"(to 3900 of {t_kick + 1200:.0f} tau): it settled 0.2 xi off its line"), line
+                           f"t = {t_kick:.0f} tau (d = {d_kick:.0f} xi), sponges off, run on 1600 tau "
+                           f"(to 3900 of {t_kick + 1600:.0f} tau): it settled 0.2 xi off its line"), line
     assert "of 26.5 xi" in line and "**decays**" in line and "rate -0.03" in line
 
 
