@@ -42,7 +42,8 @@ def growth(ds, b: int, t0: float, d_kick: float, y_line: float, window: float) -
     """excursion_growth of member ``b`` after the kick at ``t0`` tau, NaN as None (for JSON)."""
     mine = ds["time"].values > t0
     d, y = ds["d"].values[b], ds["tip_y"].values[b]
-    g = excursion_growth(d[mine], y[mine], d_kick, y_line, window, before=own_wiggle(d[~mine], y[~mine], d_kick, window))
+    before = own_wiggle(d[~mine], y[~mine], d_kick, window)
+    g = excursion_growth(d[mine], y[mine], d_kick, y_line, window, before=before)
     return {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in g.items()}
 
 

@@ -33,6 +33,5 @@ from torchfrac.analysis.wake import (
 )
 
 __all__ = ["REGIMES", "analyse_run", "analyse_until", "band_energy", "band_profile", "crack_budget", "ensemble",
-           "fracture_energy",
-           "opening_profile", "oscillations", "regime", "snapshot_openings", "snapshot_profiles",
+           "fracture_energy", "opening_profile", "oscillations", "regime", "snapshot_openings", "snapshot_profiles",
            "steady_fracture_energy", "widening"]

@@ -193,13 +193,13 @@ def crack_budget(ds: xr.Dataset, tail: float = 0.3, between: tuple[float, float]
         "ends": "energy leaving through the window's ends per unit advance besides the band: G0 - inflow - band",
         "residual": "energy identity's error per unit advance: inflow - dissipation - field growth - surface growth",
     }
-    over = f"over t = {between[0]:g}-{between[1]:g} tau" if between is not None else f"over the last {tail:.0%} of the samples"
+    if between is None:
+        over, span = f"over the last {tail:.0%} of the samples", {"tail": tail}
+    else:
+        over, span = f"over t = {between[0]:g}-{between[1]:g} tau", {"between_tau": list(between)}
     return xr.Dataset({k: ("member", out[k], attrs("Gamma_0", f"{long[k]}, {over}")) for k in names},
                       coords={"member": ds["member"].values} if "member" in ds.coords else None,
-                      attrs={"title": "energy budget per unit crack advance (torchfrac.analysis.crack_budget)",
-                             "tail": tail} if between is None else
-                      {"title": "energy budget per unit crack advance (torchfrac.analysis.crack_budget)",
-                       "between_tau": list(between)})
+                      attrs={"title": "energy budget per unit crack advance (torchfrac.analysis.crack_budget)", **span})
 
 
 def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float = 0.01,
@@ -208,9 +208,9 @@ def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float =
 
     Per member: ``v_ss`` (mean v over the last ``tail`` of the samples), ``v_ss_std``, ``speed_steady``
     (relative spread below ``tolerance``), ``field_growth`` (:func:`crack_budget`), ``steady`` (speed steady
-    and |field_growth| below ``field_tolerance`` G0), ``taken`` (the crack's take per unit advance, band plus
-    ``dissipation``, with ``band``), ``Gamma`` = taken where steady (NaN elsewhere), ``ends`` (the part of G0 that leaves through
-    the window's ends) and the J-integral's ``G_mean`` over the same samples for comparison.
+    and |field_growth| below ``field_tolerance`` G0), ``taken`` (the crack's take per unit advance: ``band``
+    plus ``dissipation``), ``Gamma`` = taken where steady (NaN elsewhere), ``ends`` (the part of G0 that
+    leaves through the window's ends) and the J-integral's ``G_mean`` over the same samples for comparison.
     """
     n = ds.sizes["time"]
     sl = slice(int((1.0 - tail) * n), None)

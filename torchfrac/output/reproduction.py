@@ -484,10 +484,10 @@ def onset_gamma(ds: xr.Dataset, m: Member) -> tuple[float, float]:
 def run_summary(ds: xr.Dataset) -> list[str]:
     """One line per member of a (full-size) run: its regime, v(d) at d = H/2, H, 2H, 4H, ... up to the
     crack length reached, the oscillation's onset_d, v_c (with Gamma(v_c) two ways, :func:`onset_gamma`), A_sat
-    and lambda_sat, what the crack takes per unit
-    advance (band and dissipation; Gamma(v_ss) where its speed and fields are steady:
-    :func:`torchfrac.analysis.steady_fracture_energy`), with its J-integral G, and the largest |energy_error|
-    (issue 43's list), and in a treadmill the band's surface energy per unit length early and at most, and when it rose (torchfrac.analysis.wake.widening: the band widening a second time, side
+    and lambda_sat, what the crack takes per unit advance (band and dissipation; Gamma(v_ss) where its speed and
+    fields are steady: :func:`torchfrac.analysis.steady_fracture_energy`), with its J-integral G, and the
+    largest |energy_error| (issue 43's list), and in a treadmill the band's surface energy per unit length early
+    and at most, and when it rose (torchfrac.analysis.wake.widening: the band widening a second time, side
     branches). Units: xi, c_s, Gamma_0."""
     ms = members({"run": ds})
     ss = steady_fracture_energy(ds) if "v" in ds and "G0_over_Gamma0" in ds else None
