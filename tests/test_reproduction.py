@@ -571,3 +571,35 @@ def test_wavelengths_too_ragged_to_test_ten_percent_do_not_decide_lambda_against
     assert ragged.verdict == "not shown" and "exceed the 10 %" in ragged.value
     unknown = judge((18.0, float("nan")), (18.5, 0.3))
     assert unknown.verdict == "not shown" and "not recorded" in unknown.value
+
+
+def test_a_full_size_run_line_gives_what_the_crack_takes_and_gamma_at_the_onset_two_ways():
+    """run_summary on a synthetic treadmill run: a straight member at a steady speed whose window still gains
+    1 Gamma_0 of T + U per unit advance is 'speed steady but not its fields', with its take (band +
+    dissipation), never 'Gamma(v_ss) = G0'; an oscillating member gives Gamma(v_c) as J at the onset and as the
+    take over the 100 tau before it."""
+    from test_figures import oscillating, run, straight
+
+    from torchfrac.analysis import analyse_run
+    from torchfrac.derived import GAMMA0_OVER_ECXI
+    from torchfrac.output.reproduction import run_summary
+
+    W, tip_window = 300.0, 0.5
+    tracks = [straight(1.5, 0), oscillating(1.7, 0.58, 1)]
+    for tr, F, D, band in zip(tracks, (1.0, 0.2), (0.11, 0.15), (1.07, 1.12), strict=True):
+        d = tr["d"]
+        tr["dissipated_energy"] = D * GAMMA0_OVER_ECXI * d
+        tr["kinetic_energy"] = 0.3 * F * GAMMA0_OVER_ECXI * d
+        tr["elastic_energy"] = 100.0 + 0.7 * F * GAMMA0_OVER_ECXI * d
+        tr["surface_energy"] = np.full(d.size, band * GAMMA0_OVER_ECXI * tip_window * W)
+        tr["treadmill_energy"] = (D + F) * GAMMA0_OVER_ECXI * d
+        tr["v"] = np.where(np.arange(d.size) > d.size // 2, 0.95, tr["v"]) if tr is tracks[0] else tr["v"]
+    ds = analyse_run(run(tracks, [2.6, 2.6], [2.9, 0.58], {"geometry": "treadmill", "H": 300.0, "W": W,
+                                                           "tip_window": tip_window, "dx": 0.21}))
+    flat, wavy = run_summary(ds)
+    assert "speed steady at 0.95 c_s but not its fields (the window's T + U grows by 1 Gamma_0 per unit advance)" \
+        in flat, flat
+    assert "the crack takes 1.18 Gamma_0 per unit advance (band 1.07, dissipation 0.11) of G0 = 2.6" in flat, flat
+    assert "Gamma(v_ss) = G0" not in flat and "Gamma(v_c)" not in flat
+    assert "oscillating" in wavy and "Gamma(v_c): J-integral G 1.7 Gamma_0 at the onset, the crack takes 1.27 " \
+        "over the 100 tau before it" in wavy, wavy
