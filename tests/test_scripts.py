@@ -170,3 +170,27 @@ def test_onset_rule_tabulates_the_onset_under_each_threshold(tmp_path, capsys):
     assert len(rows) == 2 and capsys.readouterr().out.count("run.nc") == 2
     default, high = (line.split(" | ") for line in rows)
     assert default[4] == f"{float(ds['onset_d'].values[0]):.0f}" and high[4] == "-"
+
+
+def test_budget_prints_where_a_treadmill_runs_energy_went_and_its_identity_closes(tmp_path, capsys):
+    """`torchfrac budget` on a tiny treadmill run: the budget per unit advance in spans and over the tail, with
+    the energy identity's residual small against G0 (float64)."""
+    import torchfrac
+    from torchfrac.simulation import Simulation
+    from torchfrac.tools import budget as budget_tool
+
+    cfg = torchfrac.compose(["output.progress=false", "output.plot=false", "output.checkpoint_interval=null",
+                             "geometry=treadmill", "geometry.H=10.29", "geometry.W=20.37", "geometry.end_margin=3",
+                             "load.G0_over_Gamma0=[1.3,1.6]", "dtype=float64", "time.t_end=20",
+                             "output.interval=1", f"output.path={tmp_path / 'run.nc'}"])
+    Simulation.from_config(cfg).run()
+    assert budget_tool.main([str(tmp_path), "--span", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "member 1: G0/Gamma0 = 1.6" in out and "field_growth" in out and "J-integral G" in out
+    rows = [line.split() for line in out.splitlines() if line.strip().startswith(("0-10", "10-20"))]
+    assert len(rows) == 4
+    taken, residual = np.array([[float(r[1]), float(r[-1])] for r in rows]).T
+    assert (taken > 0.9).all() and (np.abs(residual) < 0.02).all(), rows
+    assert budget_tool.main([str(tmp_path / "run.nc"), "--between", "10", "20"]) == 0
+    assert "10-20" in capsys.readouterr().out
+    assert budget_tool.main([str(tmp_path / "nothing")]) == 2

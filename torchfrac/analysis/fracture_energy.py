@@ -145,13 +145,15 @@ def crack_budget(ds: xr.Dataset, tail: float = 0.3, between: tuple[float, float]
       dropped wake and the waves the end layers absorb);
     - ``ends`` = G0 - N - band: what leaves through the window's ends besides the band (the wake's strain and
       waves): the part of G0 the crack never gets;
-    - ``residual`` = N - D - F - surface growth: the energy identity's error over the samples (0 when exact).
+    - ``residual`` = N + ramp work - D - F - surface growth: the energy identity's error over the samples (0 when
+      exact; the load ramp's work per unit advance counts where the samples reach into it).
 
     NaN where a series is missing or the crack did not advance; F, N, ends and residual NaN outside a treadmill.
     """
     n, nm = ds.sizes["time"], ds.sizes["member"]
     i0 = int((1.0 - tail) * n)
     series = {k: member_series(ds, k) for k in _BUDGET_SERIES}
+    series["ramp_work"] = member_series(ds, "ramp_work") if "ramp_work" in ds else np.zeros((nm, n))
     treadmill = ds.attrs.get("geometry") == "treadmill"
     band = band_energy(ds).transpose("member", "time").values if "surface_energy" in ds else np.full((nm, n), np.nan)
     G0 = (np.asarray(ds["G0_over_Gamma0"].values, dtype=np.float64) if "G0_over_Gamma0" in ds
@@ -182,7 +184,7 @@ def crack_budget(ds: xr.Dataset, tail: float = 0.3, between: tuple[float, float]
             F, N = rate["kinetic_energy"] + rate["elastic_energy"], rate["treadmill_energy"]
             out["field_growth"][m], out["inflow"][m] = F, N
             out["ends"][m] = G0[m] - N - out["band"][m]
-            out["residual"][m] = N - D - F - S
+            out["residual"][m] = N + rate["ramp_work"] - D - F - S
     long = {
         "dissipation": "dissipation (2D and the void quench) per unit crack advance",
         "band": "surface energy the band keeps per unit length of crack (treadmill; elsewhere its growth per unit "
@@ -191,7 +193,8 @@ def crack_budget(ds: xr.Dataset, tail: float = 0.3, between: tuple[float, float]
         "field_growth": "growth of the window's kinetic plus elastic energy per unit crack advance",
         "inflow": "treadmill's net energy exchange per unit crack advance",
         "ends": "energy leaving through the window's ends per unit advance besides the band: G0 - inflow - band",
-        "residual": "energy identity's error per unit advance: inflow - dissipation - field growth - surface growth",
+        "residual": "energy identity's error per unit advance: inflow + ramp work - dissipation - field growth - "
+                    "surface growth",
     }
     if between is None:
         over, span = f"over the last {tail:.0%} of the samples", {"tail": tail}

@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "phase-diagram": ("torchfrac.tools.phase_diagram", "the regime map of a sweep, one panel per H"),
     "ensemble": ("torchfrac.tools.ensemble", "how often each regime occurs over a noise-seed ensemble"),
     "compare": ("torchfrac.tools.compare", "one member across runs of other numerics: regime, v, y, energy"),
+    "budget": ("torchfrac.tools.budget", "where a run's energy went per unit advance: the crack's take, the fields"),
 }
 """Subcommand -> (module, one-line help)."""
 
