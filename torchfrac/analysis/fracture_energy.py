@@ -153,7 +153,7 @@ def crack_budget(ds: xr.Dataset, tail: float = 0.3, between: tuple[float, float]
     n, nm = ds.sizes["time"], ds.sizes["member"]
     i0 = int((1.0 - tail) * n)
     series = {k: member_series(ds, k) for k in _BUDGET_SERIES}
-    series["ramp_work"] = member_series(ds, "ramp_work") if "ramp_work" in ds else np.zeros((nm, n))
+    ramp = np.nan_to_num(member_series(ds, "ramp_work"))  # none recorded: no ramp
     treadmill = ds.attrs.get("geometry") == "treadmill"
     band = band_energy(ds).transpose("member", "time").values if "surface_energy" in ds else np.full((nm, n), np.nan)
     G0 = (np.asarray(ds["G0_over_Gamma0"].values, dtype=np.float64) if "G0_over_Gamma0" in ds
@@ -184,7 +184,8 @@ def crack_budget(ds: xr.Dataset, tail: float = 0.3, between: tuple[float, float]
             F, N = rate["kinetic_energy"] + rate["elastic_energy"], rate["treadmill_energy"]
             out["field_growth"][m], out["inflow"][m] = F, N
             out["ends"][m] = G0[m] - N - out["band"][m]
-            out["residual"][m] = N + rate["ramp_work"] - D - F - S
+            R = float(ramp[m, b] - ramp[m, a]) / (advance * GAMMA0_OVER_ECXI)
+            out["residual"][m] = N + R - D - F - S
     long = {
         "dissipation": "dissipation (2D and the void quench) per unit crack advance",
         "band": "surface energy the band keeps per unit length of crack (treadmill; elsewhere its growth per unit "
