@@ -297,9 +297,12 @@ def campaign_jobs(archive: Path) -> tuple[Job, ...]:
     """:func:`campaign` with the checks its archive asks for: the :func:`kink_checks` of each straight run ahead
     of the first job after it that has not started (nothing archived; a straight crack at the paper's size asks
     its question first, but a job in progress, stopped with the last call, is finished first), and the
-    :func:`event_checks` right after the splits' checks (the last jobs of :func:`campaign` with a ``start``)."""
+    :func:`event_checks` ahead of the first of the splits' checks (the jobs of :func:`campaign` with a
+    ``start``) that has not started: an event's check is shorter (it runs ~550 tau past its start, a split's
+    check ~1600) and checks a finished run's own regime."""
     jobs = list(campaign())
-    at = max(i for i, j in enumerate(jobs) if j.start is not None) + 1
+    starts = [i for i, j in enumerate(jobs) if j.start is not None]
+    at = next((i for i in starts if record(jobs[i], archive) is None), starts[-1] + 1)
     jobs[at:at] = event_checks(jobs, archive)
     kinks = kink_checks(jobs, archive)
     for run in dict.fromkeys(next(j for j in jobs if (j.preset, j.name, j.variant) == (k.preset, k.name, "base"))
