@@ -84,6 +84,27 @@ def test_wall_time_interval_counts_from_the_last_firing(monkeypatch):
     assert not s.due(Clock())
 
 
+def test_wall_time_interval_counts_the_work_before_the_run_not_yet_saved(monkeypatch):
+    """A start whose static relaxation took 9 minutes (the simulation built at t = 0 s, run from 540 s): the
+    10-minute cadence is due one minute into the run, not ten, so a stop then loses at most its cadence."""
+    import time
+
+    now = [540.0]
+    monkeypatch.setattr(time, "monotonic", lambda: now[0])
+    sim = Clock()
+    sim.unsaved_since = 0.0
+    s = WallTimeInterval(600.0)
+    s.initialize(sim)
+    now[0] = 599.0
+    assert not s.due(sim)
+    now[0] = 600.0
+    assert s.due(sim)
+    sim.unsaved_since = 700.0  # a later run of the same simulation, after a checkpoint
+    now[0] = 750.0
+    s.initialize(sim)
+    assert not s.due(sim) and s.next == 1300.0
+
+
 def test_any_of_restarts_every_part_when_one_fires(monkeypatch):
     import time
 

@@ -71,6 +71,9 @@ class Simulation:
     """
 
     def __init__(self, resolved: Resolved):
+        # when the work not yet in a checkpoint began (time.monotonic): the build, a start's relaxation included,
+        # then each checkpoint; the wall-clock checkpoint cadence (WallTimeInterval) counts from it
+        self.unsaved_since = _time.monotonic()
         self.resolved = resolved
         built = build(resolved)
         # the build's parts as attributes (cfg, members, device, dtype, geometry, grid, eps, ec, beta, dt, limits,
@@ -227,7 +230,9 @@ class Simulation:
 
     def save_checkpoint(self, path: str | Path | None = None) -> Path:
         """Write a checkpoint (default: ``checkpoint.pt`` beside ``output.path``) atomically; return its path."""
-        return self.checkpointer.save(self, path)
+        out = self.checkpointer.save(self, path)
+        self.unsaved_since = _time.monotonic()
+        return out
 
     def _resume(self, ck: dict[str, Any]) -> None:
         check_resume(ck, self.cfg)

@@ -76,8 +76,10 @@ class SpecifiedTimes(Schedule):
 
 
 class WallTimeInterval(Schedule):
-    """Due at the first sample once ``seconds`` of wall time (``time.monotonic``) have passed since the start of
-    the run or the callback's last action."""
+    """Due at the first sample once ``seconds`` of wall time (``time.monotonic``) have passed since the
+    simulation's work was last saved (``sim.unsaved_since``: when it was built, so a start's static relaxation
+    counts, or its last checkpoint; the start of the run where it has no such attribute) or since the callback's
+    last action."""
 
     def __init__(self, seconds: float):
         if not seconds > 0:
@@ -86,7 +88,8 @@ class WallTimeInterval(Schedule):
         self.next = math.inf
 
     def initialize(self, sim: Any) -> None:
-        self.next = time.monotonic() + self.seconds
+        now = time.monotonic()
+        self.next = min(now, getattr(sim, "unsaved_since", now)) + self.seconds
 
     def due(self, sim: Any) -> bool:
         return time.monotonic() >= self.next
