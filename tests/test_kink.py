@@ -176,3 +176,17 @@ def test_a_kick_that_dies_into_the_paths_own_wiggle_decays_and_a_growing_one_sti
     yy = np.where(dd >= 53.0, 0.3 * (dd - 53.0) ** 2, 1e-3 * np.sin(dd))
     centres, env, _ = envelopes(dd, yy, 0.0, 26.5)
     assert centres.tolist() == [13.25, 39.75] and env.max() < 2e-3
+
+
+def test_a_wiggle_that_grows_again_out_of_the_paths_own_level_still_grows():
+    """Back at the noise's level for most of the windows, then growing: the median of the later half is still
+    at the noise, but the fit's significant growth wins (a slow instability must not read as a decay)."""
+    rng = np.random.default_rng(5)
+    t = np.arange(0.0, 2000.0, 2.0)
+    d = 0.25 * t
+    noise = 2e-3 * rng.uniform(-1.0, 1.0, t.size)
+    s = d - 125.0
+    late = np.where(s > 280.0, 2e-4 * np.exp((s - 280.0) / 15.0), 0.0) * np.sin(2 * np.pi * d / 18.0)
+    y = np.where(t > 500.0, 0.42 + 0.05 * np.exp(-s / 8.0) * np.sin(2 * np.pi * d / 18.0) + late, 0.0) + noise
+    r = kick_response(t, d, y, 500.0, 26.5)
+    assert r["verdict"] == "grows" and r["rate"] > 0, r

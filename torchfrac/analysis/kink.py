@@ -10,8 +10,8 @@ log(envelope) = a + r d over the windows after the first: r (1/xi) is the growth
 negative for decay; 1/|r| the e-folding length. A straight path is not a line to the last digit: the tip
 tracker and the quenched noise leave a wiggle of their own (~2e-3 xi at H = 300 xi), and a kick that has died
 out sits at that level, where the fit reads noise: :func:`kick_response` measures the same envelope over the
-windows before the kick (``before``), and a path back at it ``decays`` whatever the fit says (``back_at``: the
-crack length after the kick at which it got there). Units: lengths xi.
+windows before the kick (``before``), and a path back at it ``decays`` unless the fit finds it growing
+(``back_at``: the crack length after the kick at which it got there). Units: lengths xi.
 """
 
 from __future__ import annotations
@@ -70,9 +70,9 @@ def excursion_growth(d: np.ndarray, tip_y: np.ndarray, d_kick: float, y_line: fl
     last fitted windows' envelope, xi), ``kick_window`` (the first window's, which holds the kick), ``offset``
     (xi: the last window's mean tip_y minus ``y_line``), ``drop`` (kick_window / initial), ``windows`` fitted,
     ``before`` (the path's own envelope before the kick, xi, as given), ``back_at`` (xi of crack length after
-    ``d_kick`` to the first window within :data:`BACK` of ``before``) and ``verdict``: ``decays`` where the
-    later half of the windows is back within :data:`BACK` of ``before``; else from the fit, ``decays`` or
-    ``grows``, or ``flat`` (|rate| within twice its error, or the fitted envelope changing by less than
+    ``d_kick`` to the first window within :data:`BACK` of ``before``) and ``verdict``: ``grows`` where the fit
+    says so; ``decays`` where the later half of the windows is back within :data:`BACK` of ``before``; else
+    from the fit, ``decays``, or ``flat`` (|rate| within twice its error, or the fitted envelope changing by less than
     :data:`FLAT_CHANGE` over the fitted crack length) unless it fell by more than :data:`DROP` after the kick's
     window (``decays``); ``too short``: fewer than 3 windows above ``floor`` xi."""
     d, y = np.asarray(d, dtype=np.float64), np.asarray(tip_y, dtype=np.float64)
@@ -113,7 +113,7 @@ def excursion_growth(d: np.ndarray, tip_y: np.ndarray, d_kick: float, y_line: fl
     drop = float(out["kick_window"]) / float(env[0])
     if verdict == "flat" and drop > DROP:  # died within the first window, then at the noise's level
         verdict = "decays"
-    if back:
+    if back and verdict != "grows":  # at the path's own level; a significant growth out of it still grows
         verdict = "decays"
     out.update(drop=drop, rate=rate, rate_err=err, efold=1.0 / abs(rate) if rate else math.inf, windows=int(x.size),
                verdict=verdict)
