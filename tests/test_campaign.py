@@ -515,3 +515,27 @@ def test_a_kink_study_job_resumes_its_base_runs_final_checkpoint_kicked_through_
         assert yaml.safe_load(ds.attrs["config"])["kick"] == {"offset": 0.3, "at": 1.0, "behind": 4.0, "ahead": 2.0}
         np.testing.assert_allclose(ds["time"].values, np.arange(7) * 0.25)
     camp.job_t_end.cache_clear()
+
+
+def test_run_job_starts_no_fresh_job_whose_relaxation_would_outlast_the_deadline(tmp_path, monkeypatch):
+    """A SIGTERM during a start's static relaxation kills the run with nothing saved: a fresh job is not started
+    when its estimated start (START_SECONDS_PER_NODE x nodes + START_SLACK) would run past the deadline; a job
+    that resumes from a checkpoint has no relaxation and starts."""
+    import time
+
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    camp = load_campaign()
+    monkeypatch.setattr(camp, "overrides", lambda job: TINY)
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = camp.Job("griffith", 0, (), "base")
+    cfg = camp.job_config(job)
+    nodes = (round(float(cfg.geometry.H) / cfg.grid.dx) + 1) * (round(float(cfg.geometry.W) / cfg.grid.dx) + 1)
+    assert camp.start_seconds(job) == pytest.approx(camp.START_SECONDS_PER_NODE * nodes + camp.START_SLACK)
+    what = camp.run_job(job, runs, archive, time.time() + camp.START_SLACK / 2)
+    assert what.startswith("not started (its fresh start") and not job.directory(runs).exists(), what
+    cfg = compose(["experiment=griffith", *TINY])
+    cfg.output.path = str(job.directory(runs) / "run.nc")
+    Simulation.from_config(cfg).run(t_end=1.0)  # stopped part-way: a checkpoint to resume from
+    assert camp.run_job(job, runs, archive, time.time() + camp.START_SLACK / 2).startswith("exit 0")
