@@ -342,7 +342,9 @@ def kink_text(where: str, info: dict, r: dict) -> str:
             f"of {info['window_xi']:.3g} xi, then {num('initial')} -> {num('final')} xi over {r['windows']} windows "
             f"(drop {num('drop', '.3g')}x; rate {num('rate')} +- {num('rate_err')} 1/xi): **{r['verdict']}**"
             + (f" (the path's own wiggle before the kick {num('before')} xi; back within {BACK:g}x of it "
-               + (f"{r['back_at']:.0f} xi after the kick)" if _finite(r.get("back_at")) else "in no window)")
+               + (f"{r['back_at']:.0f} xi after the kick" if _finite(r.get("back_at")) else "in no window")
+               + (f"; its last window {r['final'] / r['before']:.2g}x that level)"
+                  if _finite(r.get("final")) and r["before"] > 0 else ")")
                if _finite(r.get("before")) else "")
             + f"; {r['regime']} at {r['v_end']:.3f} c_s")
 
