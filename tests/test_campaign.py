@@ -57,6 +57,7 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     assert run3.geometry.H == 211.89 and run3.time.t_end == camp.FIGS2_H212_T_END > 6000.0
     assert camp.job_t_end(jobs[2]) == camp.FIGS2_H212_T_END and camp.job_t_end(jobs[0]) == 6000.0
     assert camp.job_t_end(jobs[8]) == camp.FIG4A_058_T_END > 3000.0 == camp.job_t_end(jobs[9])
+    assert camp.job_t_end(jobs[6]) == camp.FIG4A_29_T_END > 3000.0 and jobs[6].name == "job0-ell2.9"
 
 
 def test_a_job_an_earlier_one_computes_takes_its_archive_instead_of_running(tmp_path):
@@ -369,6 +370,7 @@ def test_the_deadline_sends_one_sigterm_and_waits_for_the_run_to_stop(tmp_path, 
              f"open({str(count)!r}, 'w').write(str(n))\n"
              "sys.exit(143)\n")
     monkeypatch.setattr(camp, "command", lambda job, runs, resume=None, threads=None: [sys.executable, "-c", child])
+    monkeypatch.setattr(camp, "start_seconds", lambda job: 0.0)  # a fresh start the deadline lets in (tested apart)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     what = camp.run_job(camp.Job("griffith", 0, (), "base"), runs, archive, time.time() + 1.0)
     assert what.startswith("exit 143"), what
@@ -415,11 +417,13 @@ def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_ahead_
     kinks = camp.kink_checks(jobs, archive)
     assert [f"{j.preset}/{j.variant}/{j.name}" for j in kinks] == ["fig4a/kink/job0-ell2.9",
                                                                    "fig4a/kink_nosponge/job0-ell2.9"]
+    end = camp.job_t_end(by_name["fig4a/base/job0-ell2.9"])  # FIG4A_29_T_END
     for k, sponge in zip(kinks, (10.0, 0.0), strict=True):
-        assert k.start == 3000.0 and k.t_end == 3000.0 + camp.KINK_RUN_FOR and k.keep is None
+        assert k.start == end and k.t_end == end + camp.KINK_RUN_FOR and k.keep is None
         cfg = compose(["experiment=fig4a", *camp.overrides(k)])
-        assert (cfg.kick.offset, cfg.kick.at, cfg.material.ell0_over_xi) == (0.5, 3000.0, 2.9)
-        assert cfg.geometry.sponge_strength == sponge and cfg.time.t_end == 4200.0 and cfg.time.dt == 0.005
+        assert (cfg.kick.offset, cfg.kick.at, cfg.material.ell0_over_xi) == (0.5, end, 2.9)
+        assert cfg.geometry.sponge_strength == sponge and cfg.time.t_end == end + camp.KINK_RUN_FOR
+        assert cfg.time.dt == 0.005
         resolve(compose(["experiment=fig4a", *camp.overrides(k), f"resume={tmp_path}"]))  # valid with its resume
     assert camp.twins([*jobs, *kinks]) == camp.twins(jobs)  # a kink study is no other job's run
     unkept = [dataclasses.replace(j, keep=None) if j.name == "job0-ell2.9" else j for j in jobs]
@@ -441,16 +445,23 @@ def test_a_complete_straight_full_size_run_gets_kink_studies_from_its_end_ahead_
     assert camp.kink_checks([*jobs, *kinks], archive) == []  # listed already
     # where it starts: the checkpoint the base run kept at its end, or its final checkpoint once it completed there
     where = kinks[0].start_checkpoints(runs)
-    assert where[0] == runs / "fig4a" / "base" / "job0-ell2.9.checkpoints" / "checkpoint-t3000.pt"
+    assert where[0] == runs / "fig4a" / "base" / "job0-ell2.9.checkpoints" / f"checkpoint-t{end:g}.pt"
     assert runs / "fig4a" / "base" / "job0-ell2.9" / "checkpoint.pt" not in where
     status = runs / "fig4a" / "base" / "job0-ell2.9" / "status.json"
     status.parent.mkdir(parents=True)
-    status.write_text(json.dumps({"run_status": "completed", "t": 3000.0}))
+    status.write_text(json.dumps({"run_status": "completed", "t": end}))
     assert kinks[0].start_checkpoints(runs)[-1] == status.parent / "checkpoint.pt"
-    status.write_text(json.dumps({"run_status": "completed", "t": 2500.0}))
+    status.write_text(json.dumps({"run_status": "completed", "t": end - 500.0}))
     assert status.parent / "checkpoint.pt" not in kinks[0].start_checkpoints(runs)
     side = rep.full_side([next(c for c in paper_claims() if c.key == "lambda_gamma")], archive)
     assert not {"kink", "kink_nosponge"} & set(side.variants) and not set(kinks) & set(side.jobs)
+    # a study archived already (from the run's earlier end) is not asked for again when the run's end moves on
+    study = kinks[0].directory(archive)
+    study.mkdir(parents=True)
+    shutil.copy(by_name["fig4a/base/job0-ell2.9"].directory(archive) / "series.nc", study / "series.nc")
+    (study / "reproduce.json").write_text(json.dumps({"complete": True, "t": 4200.0, "t_end": 4200.0}))
+    assert [f"{j.preset}/{j.variant}/{j.name}" for j in camp.kink_checks(jobs, archive)] == [
+        "fig4a/kink_nosponge/job0-ell2.9"]
 
 
 def test_the_report_fits_a_campaign_kink_study_from_its_series_under_its_base_run(tmp_path):

@@ -141,6 +141,13 @@ t = 2868 (d = 696 xi), 130 tau before the preset's end, and its path's wiggle gr
 the last 1000 tau. After such a widening the other full-size strips split within 60-140 tau (fig4a 0.15, run 2)
 or began to oscillate ~1500 tau later (run 1): what this one does next is its result (~1.2 h more in a slot)."""
 
+FIG4A_29_T_END = 5000.0
+"""tau fig4a's ell0/xi = 2.9 member runs to, past the preset's 3000 (resumed from its final checkpoint): straight
+at 0.95 c_s to 3000, its kick decayed in both kink studies, but in both the path's own wiggle grew again over
+their last ~300 tau (t = 3900-4200, d ~ 1000-1070 xi) from ~2e-3 to 7e-3 xi, lambda ~ 22 xi, as 0.58's did
+before its onset at d = 806 xi: whether it is unstable with a slow growth is the unkicked run's answer (~2.4 h
+more in a slot)."""
+
 CAMPAIGN_KEEP = 250.0
 """tau between the campaign jobs' kept checkpoints: a check of an event (a split, an onset) can start from
 within 250 tau ahead of it (~1 h at dt/2 on 2 M nodes, where from t = 0 it costs the whole run again); 26-74 MB
@@ -192,7 +199,8 @@ def campaign() -> tuple[Job, ...]:
       window (the issue's cost halving, used only where it agrees with the paper's W; also the test of whether
       waves from the window's ends set the onset);
     - fig4a's other members [4], ell0/xi = 2.9 first (the second point of lambda against Gamma/mu); its 0.29
-      member is run 2 (:func:`twins`); its 0.58 member to :data:`FIG4A_058_T_END`;
+      member is run 2 (:func:`twins`); its 0.58 member to :data:`FIG4A_058_T_END`, its 2.9 member to
+      :data:`FIG4A_29_T_END`;
     - the checks of the two tip-splits where the paper oscillates (run 2, fig4a's ell0/xi = 0.15): dt/2 without
       the breaking-rate limit from the base runs' last checkpoints ahead of the splits
       (:data:`SPLIT_CHECK_STARTS`; ~3 h each, ~5 h from t = 0); :func:`campaign_jobs` adds the checks of later
@@ -207,7 +215,7 @@ def campaign() -> tuple[Job, ...]:
     G, ell = "load.G0_over_Gamma0", "material.ell0_over_xi"
     return (_sweep_job("figS2", 0), _member_job("fig3a", G, 2.6), _sweep_job("figS2", 1, t_end=FIGS2_H212_T_END),
             _member_job("fig4a", ell, 0.15), _sweep_job("figS2", 0, "dt2"), _sweep_job("figS2", 0, "w150"),
-            _member_job("fig4a", ell, 2.9), _member_job("fig4a", ell, 0.29),
+            _member_job("fig4a", ell, 2.9, t_end=FIG4A_29_T_END), _member_job("fig4a", ell, 0.29),
             _member_job("fig4a", ell, 0.58, t_end=FIG4A_058_T_END), _member_job("fig4a", ell, 1.45),
             _member_job("fig3a", G, 2.6, "dt2", start=SPLIT_CHECK_STARTS["fig3a"]),
             _member_job("fig4a", ell, 0.15, "dt2", t_end=2700.0, start=SPLIT_CHECK_STARTS["fig4a"]),
@@ -281,7 +289,9 @@ def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FO
     :data:`KINK_PRESETS` among ``jobs`` archived complete with one member whose regime is ``straight`` (no onset,
     no split) and no kink study in ``jobs`` already: the :data:`KINK_VARIANTS`, each from the base run's
     checkpoint at its end (kept there, :attr:`Job.keep`; a run that keeps none gets none), kicked and run on
-    ``run_for`` tau. Whether the kick decays or grows is the answer (torchfrac.analysis.kink.kick_response)."""
+    ``run_for`` tau. Whether the kick decays or grows is the answer (torchfrac.analysis.kink.kick_response).
+    A run's studies are run once: one archived already (from an earlier end of a run whose end moved on since)
+    is not asked for again."""
     have = {(j.preset, j.name, j.variant) for j in jobs}
     out = []
     for job, member in _finished_runs(jobs, archive, KINK_PRESETS):
@@ -289,7 +299,8 @@ def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FO
             continue
         start = job_t_end(job)
         out += [dataclasses.replace(job, variant=v, start=start, t_end=start + run_for, keep=None)
-                for v in KINK_VARIANTS if (job.preset, job.name, v) not in have]
+                for v in KINK_VARIANTS if (job.preset, job.name, v) not in have
+                and record(dataclasses.replace(job, variant=v), archive) is None]
     return out
 
 
