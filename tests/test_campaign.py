@@ -541,7 +541,7 @@ def test_run_job_starts_no_fresh_job_whose_relaxation_would_outlast_the_deadline
     monkeypatch.setattr(camp, "overrides", lambda job: TINY)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     job = camp.Job("griffith", 0, (), "base")
-    cfg = camp.job_config(job)
+    cfg = compose(["experiment=griffith", *TINY])
     nodes = (round(float(cfg.geometry.H) / cfg.grid.dx) + 1) * (round(float(cfg.geometry.W) / cfg.grid.dx) + 1)
     assert camp.start_seconds(job) == pytest.approx(camp.START_SECONDS_PER_NODE * nodes + camp.START_SLACK)
     what = camp.run_job(job, runs, archive, time.time() + camp.START_SLACK / 2)

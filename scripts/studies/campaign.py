@@ -523,8 +523,9 @@ START_SLACK = 300.0
 
 
 def start_seconds(job: Job) -> float:
-    """Estimated wall seconds of the job's fresh start (its static relaxation) plus :data:`START_SLACK`."""
-    cfg = job_config(job)
+    """Estimated wall seconds of the job's fresh start (its static relaxation) plus :data:`START_SLACK`, from its
+    grid under its overrides and its variant's."""
+    cfg = compose([f"experiment={job.preset}", *overrides(job)])
     dx = float(cfg.grid.dx)
     nodes = (round(float(cfg.geometry.H) / dx) + 1) * (round(float(cfg.geometry.W) / dx) + 1)
     return START_SECONDS_PER_NODE * nodes + START_SLACK
