@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 
 import numpy as np
 
 from torchfrac.analysis import crack_budget, steady_fracture_energy
-from torchfrac.output.collect import MergeError, StreamError, find_runs, open_run
+from torchfrac.tools._common import open_one
 
 COLUMNS = ("taken", "band", "dissipation", "field_growth", "inflow", "ends", "residual")
 """crack_budget's variables, in the order printed."""
@@ -40,12 +39,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--tail {a.tail}: give a fraction in (0, 1]")
     if a.span is not None and not a.span > 0.0:
         ap.error(f"--span {a.span}: give a positive number of tau")
-    try:
-        path = find_runs([a.run])[0]
-        ds = open_run(path)
-    except (MergeError, StreamError) as e:
-        print(f"budget: {e}", file=sys.stderr)
+    opened = open_one(a.run, "budget")
+    if opened is None:
         return 2
+    path, ds = opened
     t = ds["time"].values
     if a.span is not None:
         starts = np.arange(float(t[0]), float(t[-1]), a.span)

@@ -8,11 +8,10 @@ the PNG then goes to run.partial.png beside it unless out.png is given.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from torchfrac.output import plot_run, summary_table
-from torchfrac.output.collect import MergeError, StreamError, find_runs, open_run
+from torchfrac.tools._common import open_one
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,12 +21,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("run", help="run.nc, a run directory or a run.partial.nc")
     ap.add_argument("png", nargs="?", type=Path, default=None, help="PNG to write (default: beside the run file)")
     a = ap.parse_args(argv)
-    try:
-        path = find_runs([a.run])[0]
-        ds = open_run(path)
-    except (MergeError, StreamError) as e:
-        print(f"replot: {e}", file=sys.stderr)
+    opened = open_one(a.run, "replot")
+    if opened is None:
         return 2
+    path, ds = opened
     out = a.png or path.with_suffix(".png")
     print(f"{path}: {ds.attrs.get('run_status', '')}")
     print(summary_table(ds))
