@@ -120,6 +120,7 @@ def test_steady_fracture_energy_needs_a_steady_speed_and_steady_fields():
                     F=[0.0, 0.02, 0.0, 0.95])
     out = steady_fracture_energy(ds)
     assert out.speed_steady.values.tolist() == [True, True, False, True]
+    assert out.fields_steady.values.tolist() == [True, True, True, False]
     assert out.steady.values.tolist() == [True, True, False, False]
     assert np.allclose(out.v_ss.values[[0, 1, 3]], [0.6, 0.8, 0.95], atol=1e-3)
     assert np.allclose(out.Gamma.values[:2], [1.03, 1.10]) and np.isnan(out.Gamma.values[2:]).all()

@@ -7,11 +7,12 @@
 
 Issue 43: a crack that runs straight at the paper's size may be stable, or unstable with a growth too slow to
 show in the run. From the run's checkpoint (a steady crack), the fields around the tip are moved sideways by
-``--offset`` xi (``kick.*`` at the resume, torchfrac.geometry.perturb.kink: the path bends to the offset over ``--behind`` xi behind the
-tip, the process zone ahead goes along), the run goes on for ``--run-for`` tau (``--no-sponge``: with the
-treadmill's absorbing end layers off, geometry.sponge_strength=0, so waves reflected at the window's ends reach
-the crack), and the wiggle of the tip's path about its local line after the kick is fitted per unit crack length, and
-the offset of the line it settles on reported (torchfrac.analysis.kink.excursion_growth). Writes OUT/run.nc (the whole series, the kicked part after the
+``--offset`` xi (``kick.*`` at the resume, torchfrac.geometry.perturb.kink: the path bends to the offset over
+``--behind`` xi behind the tip, the process zone ahead goes along), the run goes on for ``--run-for`` tau
+(``--no-sponge``: with the treadmill's absorbing end layers off, geometry.sponge_strength=0, so waves reflected
+at the window's ends reach the crack), and the wiggle of the tip's path about its local line after the kick is
+fitted per unit crack length, and the offset of the line it settles on reported
+(torchfrac.analysis.kink.excursion_growth). Writes OUT/run.nc (the whole series, the kicked part after the
 checkpoint's time) and OUT/kink.json (the numbers; lengths xi, times tau, rates 1/xi), and prints them.
 """
 

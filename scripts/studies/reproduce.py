@@ -341,16 +341,20 @@ def kink_text(where: str, info: dict, r: dict) -> str:
             f"{num('offset')} xi off its line; the wiggle about the line {num('kick_window')} xi in the kick's window "
             f"of {info['window_xi']:.3g} xi, then {num('initial')} -> {num('final')} xi over {r['windows']} windows "
             f"(drop {num('drop', '.3g')}x; rate {num('rate')} +- {num('rate_err')} 1/xi): **{r['verdict']}**"
-            + (f" (the path's own wiggle before the kick {num('before')} xi; back within {BACK:g}x of it "
-               + (f"{r['back_at']:.0f} xi after the kick" if _finite(r.get("back_at")) else "in no window")
-               + (f"; its last window {r['final'] / r['before']:.2g}x that level)"
-                  if _finite(r.get("final")) and r["before"] > 0 else ")")
-               if _finite(r.get("before")) else "")
-            + f"; {r['regime']} at {r['v_end']:.3f} c_s")
+            f"{_own_level(r)}; {r['regime']} at {r['v_end']:.3f} c_s")
 
 
-def _finite(x: object) -> bool:
-    return isinstance(x, float | int) and math.isfinite(x)
+def _own_level(r: dict) -> str:
+    """The kink line's clause on the path's own wiggle before the kick (``before``, ``back_at``, ``final``); empty
+    where the fit has no such level (a study archived before it was measured)."""
+    def finite(key: str) -> bool:
+        return isinstance(r.get(key), float | int) and math.isfinite(r[key])
+
+    if not finite("before") or r["before"] <= 0:
+        return ""
+    back = f"{r['back_at']:.0f} xi after the kick" if finite("back_at") else "in no window"
+    last = f"; its last window {r['final'] / r['before']:.2g}x that level" if finite("final") else ""
+    return f" (the path's own wiggle before the kick {r['before']:.2g} xi; back within {BACK:g}x of it {back}{last})"
 
 
 def kink_lines(job: Job, archive: Path) -> list[str]:

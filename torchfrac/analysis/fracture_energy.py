@@ -211,8 +211,8 @@ def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float =
     """Gamma(v_ss) of members whose crack runs at a steady speed with steady fields (module doc).
 
     Per member: ``v_ss`` (mean v over the last ``tail`` of the samples), ``v_ss_std``, ``speed_steady``
-    (relative spread below ``tolerance``), ``field_growth`` (:func:`crack_budget`), ``steady`` (speed steady
-    and |field_growth| below ``field_tolerance`` G0), ``taken`` (the crack's take per unit advance: ``band``
+    (relative spread below ``tolerance``), ``field_growth`` (:func:`crack_budget`), ``fields_steady``
+    (|field_growth| below ``field_tolerance`` G0), ``steady`` (both), ``taken`` (the crack's take per unit advance: ``band``
     plus ``dissipation``), ``Gamma`` = taken where steady (NaN elsewhere), ``ends`` (the part of G0 that
     leaves through the window's ends) and the J-integral's ``G_mean`` over the same samples for comparison.
     """
@@ -227,7 +227,8 @@ def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float =
     budget = crack_budget(ds, tail)
     F = budget["field_growth"].values
     with np.errstate(invalid="ignore"):
-        steady = speed_steady & (np.abs(F) < field_tolerance * G0)
+        fields_steady = np.abs(F) < field_tolerance * G0  # False where F is not known
+    steady = speed_steady & fields_steady
     taken = budget["taken"].values
 
     return xr.Dataset(
@@ -235,6 +236,8 @@ def steady_fracture_energy(ds: xr.Dataset, tail: float = 0.3, tolerance: float =
          "v_ss_std": ("member", vstd, attrs("c_s", "standard deviation of the speed over those samples")),
          "speed_steady": ("member", speed_steady, attrs("1", f"relative spread of the speed below {tolerance}")),
          "field_growth": budget["field_growth"],
+         "fields_steady": ("member", fields_steady,
+                           attrs("1", f"|field_growth| below {field_tolerance} G0 (False where not known)")),
          "steady": ("member", steady, attrs("1", f"speed steady and |field_growth| below {field_tolerance} G0")),
          "taken": budget["taken"],
          "band": budget["band"],

@@ -62,8 +62,9 @@ def main(argv: list[str] | None = None) -> int:
         for s, b in zip(spans, budgets, strict=True):
             print(_row(f"last {a.tail:.0%}" if s is None else f"{s[0]:g}-{s[1]:g}", b, m))
         if ss is not None:
-            F, tol = float(ss["field_growth"].values[m]), ss.attrs["field_tolerance"]
-            fields = "not known" if not math.isfinite(F) else "steady" if abs(F) < tol * G0 else "growing"
+            F = float(ss["field_growth"].values[m])
+            fields = ("not known" if not math.isfinite(F) else
+                      "steady" if bool(ss["fields_steady"].values[m]) else "growing")
             speed = "steady" if bool(ss["speed_steady"].values[m]) else "not steady"
             gamma = (f"Gamma(v_ss) = {float(ss['Gamma'].values[m]):.3f}" if bool(ss["steady"].values[m])
                      else "no steady state")
