@@ -15,6 +15,8 @@ from torchfrac.relax import (
     cascade_shapes,
     coarse_level,
     fine_level,
+    mirror_members,
+    reference_residual,
     relax,
     relax_joint,
     strip_free,
@@ -140,3 +142,58 @@ def test_multigrid_of_a_treadmill_holds_its_right_grip_on_every_grid():
     assert info["residual"] < 1e-6 and info["cycles"] <= info_strip["cycles"] + 1, (info_strip, info)
     assert torch.equal(u[:, 1, :, -1], u0[:, 1, :, -1])
     assert strip_free(5, 4, u0, hold_right=True)[0, 1, :, -1].eq(0).all()
+
+
+def _continued(fn, stop_at, *args, **kw):
+    """``fn(*args, **kw)`` stopped at its ``stop_at``-th pause and continued from the carry it paused with, then at
+    each later pause that many pauses on again (every pause of the run is a stop for stop_at = 1). Returns the
+    result and the stages the carries came from."""
+    stages, n = [], [0]
+
+    def pause(carry):
+        n[0] += 1
+        if n[0] % stop_at:
+            return False
+        saved.append(carry)
+        stages.append(carry["stage"])
+        return True
+
+    carry = None
+    while True:
+        saved = []
+        out = fn(*args, pause=pause, carry=carry, **kw)
+        if not out[-1].get("stopped"):
+            return out, stages
+        assert len(saved) == 1
+        carry = saved[0]
+
+
+def test_a_stopped_joint_relaxation_goes_on_to_bitwise_the_uninterrupted_one():
+    """relax_joint stopped at any of its pauses (V-cycles of the first and last u relaxations, outer iterations)
+    and continued from the carry it was stopped with ends where the uninterrupted relaxation does, bitwise (a
+    noiseless seed crack: the mirror-symmetric projections included)."""
+    m, u0, phi0 = _strip(13.65, 27.3, [0.9])
+    u, phi, info = relax_joint(m, u0, phi0, tol=1e-9)
+    assert info["converged"] and info["outer"] > 2 and info["cycles"] > 4
+    for stop_at in (1, 4):
+        (u1, phi1, info1), stages = _continued(relax_joint, stop_at, m, u0, phi0, tol=1e-9)
+        assert torch.equal(u1, u) and torch.equal(phi1, phi) and info1 == info, stop_at
+        if stop_at == 1:
+            assert {"initial", "outer", "final"} <= set(stages), stages
+
+
+def test_a_stopped_multigrid_relaxation_goes_on_with_its_reference_and_counts():
+    m, u0, phi = _strip(13.65, 27.3, [2.6])
+    u, info = relax(m, u0, phi, tol=1e-8)
+    rz0 = reference_residual(m, u0, phi)
+    mirror = mirror_members(u0, phi)
+    seen = []
+
+    def pause(u_, its, cycles):
+        seen.append((u_, its, cycles))
+        return len(seen) == 2
+
+    part, pinfo = relax(m, u0, phi, tol=1e-8, pause=pause)
+    assert pinfo["stopped"] and pinfo["cycles"] == 2 < info["cycles"]
+    u1, info1 = relax(m, part, phi, tol=1e-8, rz_ref=rz0, mirror=mirror, done=(pinfo["iterations"], pinfo["cycles"]))
+    assert torch.equal(u1, u) and info1 == info

@@ -3,7 +3,7 @@ input (load, seed phi, threads) recomputes, and the caller's copy is its own."""
 import torch
 
 import torchfrac
-from torchfrac import start_cache
+from torchfrac import start_cache, start_file
 from torchfrac.simulation import Simulation
 
 STRIP = ["geometry.H=8.19", "geometry.W=12.6", "geometry.end_margin=1", "output.progress=false"]
@@ -11,14 +11,14 @@ STRIP = ["geometry.H=8.19", "geometry.W=12.6", "geometry.end_margin=1", "output.
 
 def _calls(monkeypatch):
     seen = []
-    real = start_cache.cached
+    real = start_file.relaxation
 
     def spy(fn, *a, **kw):
-        out, reused = real(fn, *a, **kw)
-        seen.append(reused)
-        return out, reused
+        out, how = real(fn, *a, **kw)
+        seen.append(how == "memo")
+        return out, how
 
-    monkeypatch.setattr("torchfrac.build.cached", spy)
+    monkeypatch.setattr("torchfrac.start_file.relaxation", spy)
     return seen
 
 

@@ -17,15 +17,15 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
+from torchfrac import start_file
 from torchfrac.callbacks.ramp import stretch
 from torchfrac.config import ConfigError, Member, Resolved, snapshot_schedule
 from torchfrac.geometry import background_strain, ec_over_mu, free_mask, grid_from_lengths, make_geometry, stretched_u
 from torchfrac.geometry.noise import apply_noise
 from torchfrac.grid import Grid
 from torchfrac.model import Model, make_model
-from torchfrac.relax import relax, relax_joint
+from torchfrac.relax import relax_joint, relax_pausable
 from torchfrac.stability import WAKE_STRETCH, check_dt, dt_limits, wake_dt_limit
-from torchfrac.start_cache import cached
 from torchfrac.state import State
 from torchfrac.stepper import init_fn
 
@@ -168,7 +168,9 @@ def start(b: Built) -> Start:
     """The state at t = 0 (``init.start``): ``released`` the uniform stretch u = (0, eps y) with the seed crack;
     ``relaxed`` u relaxed at the load with phi held; ``preload`` u and phi relaxed together at G0/Gamma0 =
     min(load, init.preload), then stretched to the load by the ramp (at once for ``init.ramp_time`` <= 0). The
-    relaxations (float64) go through the in-process memo (torchfrac.start_cache)."""
+    relaxations (float64) go through the in-process memo (torchfrac.start_cache) and, with an ``output.path``,
+    are saved beside it as they go (torchfrac.start_file: a stopped start goes on from there); a SIGINT/SIGTERM
+    during them raises StartInterrupted."""
     cfg, grid, dev = b.cfg, b.grid, b.device
     ini, m = cfg.init, cfg.material
     phi = initial_phi(b).to(dev)
@@ -177,17 +179,19 @@ def start(b: Built) -> Start:
     m64 = model_for(cfg, grid, b.geometry, b.ec, b.beta, torch.float64, dev) if ini.start != "released" else None
     info: dict[str, Any] = {"iterations": 0, "residual": float("nan")}
     eps_start, eps_applied = b.eps.copy(), b.eps.copy()
-    reused = False
+    how = "computed"
+    saved = {"path": start_file.path_for(cfg.output.path), "every": cfg.output.checkpoint_wall_interval}
     if ini.start == "released":
         u = stretched_u(grid, eps_t)
     elif ini.start == "relaxed":
-        (u, info), reused = cached(relax, m64, stretched_u(grid, eps_t), phi, **kw)
+        (u, info), how = start_file.relaxation(relax_pausable, m64, stretched_u(grid, eps_t), phi, **saved, **kw)
     else:
         G_s = np.minimum([mb.G0_over_Gamma0 for mb in b.members], ini.preload)
         eps_s = np.array([background_strain(gs, mb.ell0_over_xi, grid.H, m.elasticity, m.J_min)
                           for gs, mb in zip(G_s, b.members)])
         eps_s = torch.tensor(eps_s, dtype=torch.float64, device=dev)
-        (u, phi, joint), reused = cached(relax_joint, m64, stretched_u(grid, eps_s), phi, phi_tol=ini.phi_tol, **kw)
+        (u, phi, joint), how = start_file.relaxation(relax_joint, m64, stretched_u(grid, eps_s), phi,
+                                                     phi_tol=ini.phi_tol, **saved, **kw)
         info = {**joint, "preload": G_s}
         if not joint["converged"]:
             log.warning("init.start=preload: the seed crack did not come to rest at G0/Gamma0 = %s within %d "
@@ -199,9 +203,12 @@ def start(b: Built) -> Start:
         if ini.ramp_time <= 0:
             u = stretch(grid, u, b.eps - eps_applied)
             eps_applied = b.eps.copy()
-    if reused:
+    if how == "memo":
         log.info("init: the static relaxation of this start is reused from an identical start earlier in this "
                  "process (torchfrac.start_cache; TORCHFRAC_START_CACHE=0 turns it off)")
+    elif how == "file":
+        log.info("init: the static relaxation of this start is the one saved in %s (torchfrac.start_file)",
+                 saved["path"])
     if ini.start != "released" and not info["residual"] <= ini.relax_tol:
         log.warning("init: the relaxation stopped after %d iterations at relative residual %.3g > "
                     "init.relax_tol=%g: the run starts from a state that is not in equilibrium (raise "

@@ -15,7 +15,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from torchfrac.config import CONF_DIR, register_configs, resolve
-from torchfrac.errors import ConfigError
+from torchfrac.errors import ConfigError, StartInterrupted
 from torchfrac.jobs import configure_job
 
 log = logging.getLogger("torchfrac")
@@ -97,6 +97,10 @@ def _app(cfg: DictConfig) -> None:
         log.error("%s", e)
         status.update(run_status="invalid config" if status["run_status"] == "starting" else "failed", error=str(e))
         code = 2
+    except StartInterrupted as e:
+        log.warning("%s", e)
+        status.update(run_status=f"interrupted by {e.signal_name} during the start's relaxation", start=str(e.path))
+        code = 130 if e.signal_name == "SIGINT" else 143
     except KeyboardInterrupt:
         status.update(run_status="interrupted (second signal: stopped at once)")
         code = 130

@@ -15,18 +15,20 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 class StopOnSignals:
     """Context manager: the first SIGINT/SIGTERM sets :attr:`received` (the signal number) instead of killing
-    the process; a second one stops at once (``KeyboardInterrupt``). Outside the main thread it does nothing."""
+    the process; a second one stops at once (``KeyboardInterrupt``). Outside the main thread it does nothing.
+    ``when`` says in the log when the stop comes."""
 
-    def __init__(self) -> None:
+    def __init__(self, when: str = "at the end of this output interval (checkpoint and files are written)") -> None:
         self.received: int | None = None
+        self.when = when
         self._old: dict[int, object] = {}
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.received is not None:
             raise KeyboardInterrupt(f"second {signal.Signals(signum).name}: stopping at once")
         self.received = signum
-        log.warning("%s received: stopping at the end of this output interval (checkpoint and files are written; "
-                    "send it again to stop at once)", signal.Signals(signum).name)
+        log.warning("%s received: stopping %s; send it again to stop at once", signal.Signals(signum).name,
+                    self.when)
 
     def __enter__(self) -> Self:
         if threading.current_thread() is threading.main_thread():

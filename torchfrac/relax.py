@@ -55,6 +55,9 @@ from torchfrac.materials import MATERIALS
 from torchfrac.model import Model, _edge_stress, _triangle_F, cell_weights, dg_fn, strain_energy
 from torchfrac.stability import phi_dt_limit
 
+Pause = Callable[..., bool]
+"""A relaxation's pause hook: called where the relaxation can be continued, True to stop it there."""
+
 MIN_LEVELS = 3
 """Fewest grids for which :func:`relax` uses multigrid. On a grid with fewer than about 4 x ``coarsest`` cells
 across, one coarse level cannot represent a wide-open crack well (a 40-cell strip stretched by 75 % needed 46
@@ -376,7 +379,8 @@ def reference_residual(model: Model, u: torch.Tensor, phi: torch.Tensor) -> torc
 def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, max_iter: int = 4000,
           check_every: int = 25, max_move: float = 0.1, max_halvings: int = 40, multigrid: bool = True,
           coarsest: int = 16, smooth: int = 5, free_fn: Callable[[int, int], torch.Tensor] | None = None,
-          rz_ref: torch.Tensor | None = None) -> tuple[torch.Tensor, dict]:
+          rz_ref: torch.Tensor | None = None, mirror: torch.Tensor | None = None, done: tuple[int, int] = (0, 0),
+          pause: Pause | None = None) -> tuple[torch.Tensor, dict]:
     """Return u at static equilibrium and ``{"iterations", "residual", "backtracks", "cycles"}``.
 
     ``residual`` is the relative preconditioned residual sqrt(r.z / r0.z0) on the model's grid (the largest over
@@ -389,8 +393,14 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
     check (every ``check_every`` iterations, every cycle) where its own residual is below ``tol``, so a batch
     member ends exactly where its solo run would. ``rz_ref`` (from :func:`reference_residual`) replaces the
     given u's r0.z0 as the reference, for a warm start that must reach the same equilibrium as a cold one.
+
+    Stopping and going on (multigrid only): ``pause(u, iterations, cycles)`` is called after each V-cycle; when
+    it returns True the relaxation stops there and returns that u, not yet projected onto the mirror-symmetric
+    fields, with ``stopped`` True in the info. ``relax(model, u, phi, ..., rz_ref=, mirror=, done=(iterations,
+    cycles))`` with that u, the reference and mirror mask of the first call (:func:`reference_residual`,
+    :func:`mirror_members` of its u) goes on to bitwise the result of an uninterrupted relaxation.
     """
-    mirror = mirror_members(u, phi)
+    mirror = mirror_members(u, phi) if mirror is None else mirror
     fine = fine_level(model, phi)
     kw = {"check_every": check_every, "max_move": max_move, "max_halvings": max_halvings}
     shapes = cascade_shapes(model.grid.nx, model.grid.ny, coarsest) if multigrid else []
@@ -405,7 +415,7 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
     res = _residual(fine, u, rz0)
     active = res >= tol
     zero = torch.zeros_like(u)
-    its = cycles = 0
+    its, cycles = done
     while bool(active.any()) and its < max_iter:
         new, n = _vcycle(levels, 0, u, zero, smooth, kw)
         its += n
@@ -413,8 +423,23 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
         u = torch.where(active.view(-1, 1, 1, 1), new, u)
         res = torch.where(active, _residual(fine, u, rz0), res)
         active = active & (res >= tol)
+        if pause is not None and bool(active.any()) and its < max_iter and pause(u, its, cycles):
+            return u, {"iterations": its, "residual": float(res.max()), "backtracks": 0, "cycles": cycles,
+                       "stopped": True}
     return symmetrize(u, None, mirror)[0], {"iterations": its, "residual": float(res.max()), "backtracks": 0,
                                             "cycles": cycles}
+
+
+def relax_pausable(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, pause: Pause | None = None,
+                   carry: dict | None = None, **kw) -> tuple[torch.Tensor, dict]:
+    """:func:`relax` (the ``relaxed`` start) with :func:`relax_joint`'s ``pause(carry)`` / ``carry=`` protocol:
+    stopped after any V-cycle and continued from its carry, it ends bitwise where it would have."""
+    hook = None if pause is None else lambda u_, its, cycles: pause({"stage": "initial", "u": u_, "its": its,
+                                                                     "cycles": cycles})
+    if carry is None:
+        return relax(model, u, phi, tol=tol, pause=hook, **kw)
+    return relax(model, carry["u"], phi, tol=tol, rz_ref=reference_residual(model, u, phi),
+                 mirror=mirror_members(u, phi), done=(carry["its"], carry["cycles"]), pause=hook, **kw)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -490,7 +515,8 @@ def _local_relax(model: Model, u: torch.Tensor, phi: torch.Tensor, box, n_iter: 
 
 def relax_joint(model: Model, u: torch.Tensor, phi_seed: torch.Tensor, tol: float = 1e-6, phi_tol: float = 1e-5,
                 flow_time: float = 1.0, max_outer: int = 60, sub_flows: int = 10, local_iter: int = 5,
-                local_margin: float = 3.0, **kw) -> tuple[torch.Tensor, torch.Tensor, dict]:
+                local_margin: float = 3.0, pause: Pause | None = None, carry: dict | None = None,
+                **kw) -> tuple[torch.Tensor, torch.Tensor, dict]:
     """Static equilibrium of u **and** phi: ``min U_h(u, phi)`` over u and ``0 <= phi <= phi_seed``.
 
     Staggered, with u always close to equilibrium: u is relaxed first (:func:`relax`); then each outer
@@ -504,35 +530,60 @@ def relax_joint(model: Model, u: torch.Tensor, phi_seed: torch.Tensor, tol: floa
     Returns ``(u, phi, info)``, info with ``outer``, ``phi_change`` (the last outer iteration's largest phi
     change), ``converged``, ``cycles`` (V-cycles in all), ``iterations`` and ``residual`` (the last u
     relaxation's).
+
+    Stopping and going on: ``pause(carry)`` is called after each V-cycle of the first and last u relaxations
+    and after each outer iteration, with ``carry`` the relaxation's state there (a dict of tensors, ints and a
+    ``stage`` string, ``torch.load(weights_only=True)``-safe); when it returns True the relaxation stops and
+    returns with ``stopped`` True in the info. The same call with ``carry=`` that dict goes on from it to
+    bitwise the uninterrupted result (tests/test_relax.py).
     """
     dx = model.grid.dx
     h = 0.5 * phi_dt_limit(dx)
     n_flow = max(1, round(flow_time / h / sub_flows))
     mirror = mirror_members(u, phi_seed)
     rz0 = reference_residual(model, u, phi_seed)
-    u, info = relax(model, u, phi_seed, tol=tol, rz_ref=rz0, **kw)
-    cycles = info.get("cycles", 0)
     box = crack_box(phi_seed, dx)
     near = crack_box(phi_seed, dx, margin=local_margin + 2.0)
-    phi = phi_seed
-    keep = model.phi_keep
-    active = torch.ones(u.shape[0], dtype=torch.bool, device=u.device)
-    change = torch.zeros(u.shape[0], dtype=u.dtype, device=u.device)
-    outer = 0
-    one_cycle = {**kw, "max_iter": 2 * kw.get("smooth", 5)}
-    while box is not None and bool(active.any()) and outer < max_outer:
-        outer += 1
-        start = phi
-        for _ in range(sub_flows):
-            phi, _ = phi_flow(model, u, phi, phi_seed, box, h, n_flow, keep=keep, active=active)
-            u = torch.where(active.view(-1, 1, 1, 1), _local_relax(model, u, phi, near, local_iter), u)
-        u, phi = symmetrize(u, phi, mirror)
-        change = (phi - start).abs().amax(dim=(1, 2, 3))
-        new, info = relax(model, u, phi, tol=tol, rz_ref=rz0, **one_cycle)
-        cycles += info.get("cycles", 0)
-        u = torch.where(active.view(-1, 1, 1, 1), new, u)
-        active = active & (change >= phi_tol)
-    u, info = relax(model, u, phi, tol=tol, rz_ref=rz0, **kw)
-    cycles += info.get("cycles", 0)
-    return u, phi, {"outer": outer, "phi_change": float(change.max()), "converged": not bool(active.any()),
-                    "cycles": cycles, "residual": info["residual"], "iterations": info["iterations"]}
+    c = dict(carry) if carry is not None else {"stage": "initial", "u": u, "its": 0, "cycles": 0}
+
+    def relax_u(phi: torch.Tensor, which: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """The stage's u relaxation from its carry ``c``, pausable after each V-cycle."""
+        hook = None if pause is None else lambda u_, its, cycles: pause({**c, "u": u_, "its": its, "cycles": cycles})
+        return relax(model, c["u"], phi, tol=tol, rz_ref=rz0, mirror=which, done=(c["its"], c["cycles"]), pause=hook,
+                     **kw)
+
+    if c["stage"] == "initial":
+        u, info = relax_u(phi_seed, mirror)
+        if info.get("stopped"):
+            return u, phi_seed, info
+        c = {"stage": "outer", "u": u, "phi": phi_seed, "active": torch.ones(u.shape[0], dtype=torch.bool,
+             device=u.device), "change": torch.zeros(u.shape[0], dtype=u.dtype, device=u.device), "outer": 0,
+             "cycles": info.get("cycles", 0)}
+    if c["stage"] == "outer":
+        u, phi, active, change, outer, cycles = (c[k] for k in ("u", "phi", "active", "change", "outer", "cycles"))
+        keep = model.phi_keep
+        one_cycle = {**kw, "max_iter": 2 * kw.get("smooth", 5)}
+        while box is not None and bool(active.any()) and outer < max_outer:
+            outer += 1
+            start = phi
+            for _ in range(sub_flows):
+                phi, _ = phi_flow(model, u, phi, phi_seed, box, h, n_flow, keep=keep, active=active)
+                u = torch.where(active.view(-1, 1, 1, 1), _local_relax(model, u, phi, near, local_iter), u)
+            u, phi = symmetrize(u, phi, mirror)
+            change = (phi - start).abs().amax(dim=(1, 2, 3))
+            new, info = relax(model, u, phi, tol=tol, rz_ref=rz0, **one_cycle)
+            cycles += info.get("cycles", 0)
+            u = torch.where(active.view(-1, 1, 1, 1), new, u)
+            active = active & (change >= phi_tol)
+            more = bool(active.any()) and outer < max_outer
+            if more and pause is not None and pause({"stage": "outer", "u": u, "phi": phi, "active": active,
+                                                     "change": change, "outer": outer, "cycles": cycles}):
+                return u, phi, {"outer": outer, "cycles": cycles, "stopped": True}
+        c = {"stage": "final", "u": u, "phi": phi, "its": 0, "cycles": 0, "before": cycles, "outer": outer,
+             "change": change, "converged": not bool(active.any()), "mirror": mirror_members(u, phi)}
+    u, info = relax_u(c["phi"], c["mirror"])
+    cycles = c["before"] + info.get("cycles", 0)
+    if info.get("stopped"):
+        return u, c["phi"], {"outer": c["outer"], "cycles": cycles, "stopped": True}
+    return u, c["phi"], {"outer": c["outer"], "phi_change": float(c["change"].max()), "converged": c["converged"],
+                         "cycles": cycles, "residual": info["residual"], "iterations": info["iterations"]}

@@ -85,6 +85,25 @@ def _nbytes(result: Any) -> int:
     return 0
 
 
+def lookup(k: str) -> Any | None:
+    """A copy of the result kept under the key ``k`` (:func:`key`), None where none is (or the memo is off)."""
+    if not enabled() or k not in _CACHE:
+        return None
+    _CACHE.move_to_end(k)
+    return _copy(_CACHE[k][0])
+
+
+def keep(k: str, result: Any) -> None:
+    """Keep a copy of ``result`` under ``k`` (not where it alone is larger than :data:`MAX_BYTES`, or the memo is
+    off), forgetting the oldest beyond that."""
+    size = _nbytes(result)
+    if not enabled() or size > MAX_BYTES:
+        return
+    _CACHE[k] = (_copy(result), size)
+    while sum(s for _, s in _CACHE.values()) > MAX_BYTES:
+        _CACHE.popitem(last=False)
+
+
 def cached(fn: Callable, *args: Any, **kwargs: Any) -> tuple[Any, bool]:
     """``fn(*args, **kwargs)``, from the memo where the same call was made before; returns ``(result, reused)``."""
     if not enabled():
@@ -93,15 +112,11 @@ def cached(fn: Callable, *args: Any, **kwargs: Any) -> tuple[Any, bool]:
         k = key(fn, *args, **kwargs)
     except TypeError:  # an argument without a value to key (a function): not memoised
         return fn(*args, **kwargs), False
-    if k in _CACHE:
-        _CACHE.move_to_end(k)
-        return _copy(_CACHE[k][0]), True
+    hit = lookup(k)
+    if hit is not None:
+        return hit, True
     result = fn(*args, **kwargs)
-    size = _nbytes(result)
-    if size <= MAX_BYTES:
-        _CACHE[k] = (_copy(result), size)
-        while sum(s for _, s in _CACHE.values()) > MAX_BYTES:
-            _CACHE.popitem(last=False)
+    keep(k, result)
     return result, False
 
 

@@ -1,0 +1,140 @@
+"""The start's static relaxation on disk (``start.pt`` beside ``output.path``), so that no stop loses it.
+
+A full-size start relaxes for half an hour or more (1.43 M nodes: 19 relaxations of phi, 322 V-cycles, 26 min on
+one thread of the 2-core VM) before the run writes its first checkpoint. :func:`relaxation` runs it pausable
+(:func:`torchfrac.relax.relax_joint`'s ``pause`` / ``carry``): its state goes to the file every ``every`` seconds
+of wall time and at a SIGINT/SIGTERM, which then stops it (:class:`~torchfrac.errors.StartInterrupted`); the
+finished relaxation goes there too. A later start of the same relaxation (the same command again) goes on from
+the file, or takes the finished result from it, bitwise what an uninterrupted start gives. The file is keyed like
+the in-process memo (:func:`torchfrac.start_cache.key`: a SHA-1 of the model, the given fields, the keyword
+arguments and the thread count); another start's file is not used, and is replaced.
+
+The file is a ``torch.load(weights_only=True)``-safe dict: ``format`` ``"torchfrac-start"``, ``key``, ``saved``
+(ISO time) and ``carry`` (the relaxation's state: tensors, ints, floats, bools and its ``stage``; ``"done"`` with
+the ``result`` once it has finished).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import time
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from torchfrac import start_cache
+from torchfrac.errors import StartInterrupted
+from torchfrac.interrupt import StopOnSignals
+
+log = logging.getLogger("torchfrac")
+
+FORMAT = "torchfrac-start"
+FILENAME = "start.pt"
+
+
+def path_for(output_path: str | os.PathLike[str] | None) -> Path | None:
+    """Where a run with this ``output.path`` keeps its start: ``start.pt`` beside it (None without one)."""
+    return None if not output_path else Path(output_path).with_name(FILENAME)
+
+
+def load(path: Path, key: str, device: torch.device | str = "cpu") -> dict[str, Any] | None:
+    """The carry saved in ``path`` for the relaxation ``key``; None where there is no file or it is another
+    start's or unreadable (logged)."""
+    if not path.is_file():
+        return None
+    try:
+        saved = torch.load(path, map_location=device, weights_only=True)
+    except (RuntimeError, OSError, EOFError, ValueError, pickle.UnpicklingError) as e:
+        log.warning("init: %s is not a readable saved start (%s); the relaxation starts afresh", path, e)
+        return None
+    if not isinstance(saved, dict) or saved.get("format") != FORMAT or saved.get("key") != key:
+        log.info("init: %s holds another start's relaxation; this one starts afresh and replaces it", path)
+        return None
+    return saved["carry"]
+
+
+def save(path: Path, key: str, carry: dict[str, Any]) -> float:
+    """Write ``carry`` atomically (temporary file, fsync, rename); returns the seconds it took."""
+    t0 = time.perf_counter()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    payload = {"format": FORMAT, "key": key, "saved": datetime.now(UTC).isoformat(timespec="seconds"),
+               "carry": {k: v.detach().cpu() if isinstance(v, torch.Tensor) else v for k, v in carry.items()}}
+    try:
+        with open(tmp, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return time.perf_counter() - t0
+
+
+def describe(carry: dict[str, Any]) -> str:
+    """Where a saved relaxation stands, in words."""
+    stage = carry["stage"]
+    if stage == "outer":
+        return f"after {carry['outer']} relaxation(s) of phi, {carry['cycles']} V-cycles"
+    return f"in its {stage} relaxation of u, after {carry['cycles']} V-cycles"
+
+
+class Saver:
+    """The relaxation's pause hook: saves its carry to ``path`` every ``every`` seconds (None: only at a stop)
+    and, once ``signals`` received one, saves and stops it."""
+
+    def __init__(self, path: Path, key: str, every: float | None, signals: StopOnSignals):
+        self.path, self.key, self.every, self.signals = path, key, every, signals
+        self.last = time.monotonic()
+        self.saves = 0
+
+    def __call__(self, carry: dict[str, Any]) -> bool:
+        stop = self.signals.received is not None
+        if stop or (self.every and time.monotonic() - self.last >= self.every):
+            secs = save(self.path, self.key, carry)
+            self.saves += 1
+            self.last = time.monotonic()
+            log.info("init: the start's relaxation (%s) saved to %s (%.2f s)", describe(carry), self.path, secs)
+        return stop
+
+
+def relaxation(fn: Callable[..., tuple], *args: Any, path: Path | None, every: float | None = None,
+               **kwargs: Any) -> tuple[tuple, str]:
+    """``fn(*args, **kwargs)`` (a relaxation with ``pause`` and ``carry``: torchfrac.relax), through the
+    in-process memo and, with a ``path``, the file there. Returns ``(result, how)``, how ``"computed"``,
+    ``"memo"`` (an identical start earlier in this process), ``"file"`` (the finished relaxation saved there)
+    or ``"continued"`` (a relaxation stopped part-way, gone on with). Raises StartInterrupted when a
+    SIGINT/SIGTERM stopped it (its state saved)."""
+    try:
+        k = start_cache.key(fn, *args, **kwargs)
+    except TypeError:  # an argument without a value to key: neither memo nor file
+        return fn(*args, **kwargs), "computed"
+    hit = start_cache.lookup(k)
+    if hit is not None:
+        return hit, "memo"
+    if path is None:
+        result = fn(*args, **kwargs)
+        start_cache.keep(k, result)
+        return result, "computed"
+    device = next((a.device for a in args if isinstance(a, torch.Tensor)), "cpu")
+    carry = load(path, k, device)
+    if carry is not None and carry["stage"] == "done":
+        result = tuple(carry["result"])
+        start_cache.keep(k, result)
+        return result, "file"
+    if carry is not None:
+        log.info("init: going on with the start's relaxation saved in %s (%s)", path, describe(carry))
+    with StopOnSignals(f"when the start's relaxation reaches its next V-cycle (its state is saved in {path})"
+                       ) as signals:
+        result = fn(*args, pause=Saver(path, k, every, signals), carry=carry, **kwargs)
+    if result[-1].get("stopped"):
+        raise StartInterrupted(signals.name or "a stop", path)
+    save(path, k, {"stage": "done", "result": result})
+    start_cache.keep(k, result)
+    return result, "computed" if carry is None else "continued"
