@@ -370,7 +370,6 @@ def test_the_deadline_sends_one_sigterm_and_waits_for_the_run_to_stop(tmp_path, 
              f"open({str(count)!r}, 'w').write(str(n))\n"
              "sys.exit(143)\n")
     monkeypatch.setattr(camp, "command", lambda job, runs, resume=None, threads=None: [sys.executable, "-c", child])
-    monkeypatch.setattr(camp, "start_seconds", lambda job: 0.0)  # a fresh start the deadline lets in (tested apart)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     what = camp.run_job(camp.Job("griffith", 0, (), "base"), runs, archive, time.time() + 1.0)
     assert what.startswith("exit 143"), what
@@ -528,25 +527,20 @@ def test_a_kink_study_job_resumes_its_base_runs_final_checkpoint_kicked_through_
     camp.job_t_end.cache_clear()
 
 
-def test_run_job_starts_no_fresh_job_whose_relaxation_would_outlast_the_deadline(tmp_path, monkeypatch):
-    """A SIGTERM during a start's static relaxation kills the run with nothing saved: a fresh job is not started
-    when its estimated start (START_SECONDS_PER_NODE x nodes + START_SLACK) would run past the deadline; a job
-    that resumes from a checkpoint has no relaxation and starts."""
-    import time
-
-    from torchfrac.config import compose
-    from torchfrac.simulation import Simulation
-
+def test_a_fresh_start_stopped_in_its_relaxation_goes_on_from_its_saved_start(tmp_path, monkeypatch):
+    """A fresh job stopped during its static relaxation leaves no checkpoint, only start.pt (torchfrac.start_file):
+    run_job starts it afresh in a new directory but hands the run that file, which it reads (here one that is
+    not a readable start, so the run says so and relaxes afresh)."""
     camp = load_campaign()
     monkeypatch.setattr(camp, "overrides", lambda job: TINY)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     job = camp.Job("griffith", 0, (), "base")
-    cfg = compose(["experiment=griffith", *TINY])
-    nodes = (round(float(cfg.geometry.H) / cfg.grid.dx) + 1) * (round(float(cfg.geometry.W) / cfg.grid.dx) + 1)
-    assert camp.start_seconds(job) == pytest.approx(camp.START_SECONDS_PER_NODE * nodes + camp.START_SLACK)
-    what = camp.run_job(job, runs, archive, time.time() + camp.START_SLACK / 2)
-    assert what.startswith("not started (its fresh start") and not job.directory(runs).exists(), what
-    cfg = compose(["experiment=griffith", *TINY])
-    cfg.output.path = str(job.directory(runs) / "run.nc")
-    Simulation.from_config(cfg).run(t_end=1.0)  # stopped part-way: a checkpoint to resume from
-    assert camp.run_job(job, runs, archive, time.time() + camp.START_SLACK / 2).startswith("exit 0")
+    d = job.directory(runs)
+    d.mkdir(parents=True)
+    (d / "reproduce.log").write_text("stopped in the relaxation\n")
+    (d / "start.pt").write_bytes(b"not a start")
+    what = camp.run_job(job, runs, archive, None)
+    assert what.startswith("exit 0"), what
+    assert "is not a readable saved start" in (d / "reproduce.log").read_text()
+    assert not d.with_name("job0.start.pt").exists() and (d / "start.pt").is_file()
+    camp.job_t_end.cache_clear()

@@ -55,6 +55,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 
+from torchfrac import start_file
 from torchfrac.callbacks.writers import KEPT_CHECKPOINT, KEPT_CHECKPOINTS
 from torchfrac.config import compose, sweep_jobs
 from torchfrac.interrupt import StopOnSignals
@@ -512,25 +513,6 @@ class Stop(StopOnSignals):
                 proc.send_signal(signal.SIGTERM if signum == signal.SIGTERM else signal.SIGINT)
 
 
-START_SECONDS_PER_NODE = 8e-4
-"""Wall seconds per grid node of a fresh start on one thread beside another job (the preload start's static
-relaxations; fig4a ell0/xi = 1.45, 2.05 M nodes: 19 relaxations, 322 V-cycles, 1570 s = 7.7e-4 s per node on
-the 2-core AMD EPYC VM, 2026-12-24). A SIGTERM during them kills the run with nothing saved, so :func:`run_job`
-starts no fresh job that would not end them before the deadline."""
-
-START_SLACK = 300.0
-"""Seconds of stepping a fresh start needs after its relaxation before the deadline (its first checkpoint)."""
-
-
-def start_seconds(job: Job) -> float:
-    """Estimated wall seconds of the job's fresh start (its static relaxation) plus :data:`START_SLACK`, from its
-    grid under its overrides and its variant's."""
-    cfg = compose([f"experiment={job.preset}", *overrides(job)])
-    dx = float(cfg.grid.dx)
-    nodes = (round(float(cfg.geometry.H) / dx) + 1) * (round(float(cfg.geometry.W) / dx) + 1)
-    return START_SECONDS_PER_NODE * nodes + START_SLACK
-
-
 MIN_FREE_GB = 5.0
 """Free space (GiB) in RUNS below which no job starts: a full-size job's checkpoints (26-74 MB, written beside the
 old one) and its snapshots (7-33 MB each, uncompressed in the stream) need room, and a write that fails for lack
@@ -611,16 +593,19 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         if resume is None:
             return (f"not started (it starts from the base run's checkpoint at t = {job.start:g} tau, which is "
                     f"not here: {', '.join(shown(p) for p in where)})")
-    if resume is None and stop_at is not None and time.time() + start_seconds(job) > stop_at:
-        return (f"not started (its fresh start, ~{start_seconds(job) / 60:.0f} min with its static relaxation, "
-                "would not end before the deadline)")
+    saved_start = None
     if d.exists():
         keep_segment(d, d)
+        if resume is None and (d / start_file.FILENAME).is_file():  # a fresh start stopped during its relaxation
+            saved_start = d.with_name(d.name + "." + start_file.FILENAME)
+            (d / start_file.FILENAME).replace(saved_start)
         shutil.rmtree(d)
     if resume == part:
         wall_before = float(_manifest(part).get("wall_s") or 0.0)
     cmd = command(job, runs, resume, threads)
     d.mkdir(parents=True, exist_ok=True)
+    if saved_start is not None:  # the run goes on from it (torchfrac.start_file)
+        saved_start.replace(d / start_file.FILENAME)
     print(f"[{datetime.now():%H:%M:%S}] {' '.join(cmd[1:])}", flush=True)
     t0 = time.time()
 
