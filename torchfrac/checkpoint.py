@@ -69,24 +69,31 @@ def set_rng_state(rng: dict[str, Any]) -> None:
         torch.cuda.set_rng_state_all(rng["cuda"])
 
 
-def save_checkpoint(path: str | os.PathLike[str], payload: dict[str, Any]) -> tuple[Path, float, int]:
-    """Write ``payload`` (plus format and version fields) atomically; return (path, seconds, bytes)."""
-    path = Path(path)
+def save_atomic(path: Path, obj: Any) -> float:
+    """``torch.save(obj)`` to ``path`` atomically (a temporary file beside it, flushed to disk, renamed over it;
+    the directory made where missing); returns the seconds it took."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    full = {"format": FORMAT, "format_version": FORMAT_VERSION, "torchfrac_version": _version(),
-            "torch_version": str(torch.__version__), **payload}
     tmp = path.with_name(f".{path.name}.tmp")
     t0 = time.perf_counter()
     try:
         with open(tmp, "wb") as f:
-            torch.save(full, f)
+            torch.save(obj, f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    return path, time.perf_counter() - t0, path.stat().st_size
+    return time.perf_counter() - t0
+
+
+def save_checkpoint(path: str | os.PathLike[str], payload: dict[str, Any]) -> tuple[Path, float, int]:
+    """Write ``payload`` (plus format and version fields) atomically; return (path, seconds, bytes)."""
+    path = Path(path)
+    full = {"format": FORMAT, "format_version": FORMAT_VERSION, "torchfrac_version": _version(),
+            "torch_version": str(torch.__version__), **payload}
+    secs = save_atomic(path, full)
+    return path, secs, path.stat().st_size
 
 
 def checkpoint_path(where: str | os.PathLike[str]) -> Path:

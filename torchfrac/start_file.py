@@ -28,6 +28,7 @@ from typing import Any
 import torch
 
 from torchfrac import start_cache
+from torchfrac.checkpoint import save_atomic
 from torchfrac.errors import StartInterrupted
 from torchfrac.interrupt import StopOnSignals
 
@@ -59,22 +60,10 @@ def load(path: Path, key: str, device: torch.device | str = "cpu") -> dict[str, 
 
 
 def save(path: Path, key: str, carry: dict[str, Any]) -> float:
-    """Write ``carry`` atomically (temporary file, fsync, rename); returns the seconds it took."""
-    t0 = time.perf_counter()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    payload = {"format": FORMAT, "key": key, "saved": datetime.now(UTC).isoformat(timespec="seconds"),
-               "carry": {k: v.detach().cpu() if isinstance(v, torch.Tensor) else v for k, v in carry.items()}}
-    try:
-        with open(tmp, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return time.perf_counter() - t0
+    """Write ``carry`` atomically (torchfrac.checkpoint.save_atomic); returns the seconds it took."""
+    return save_atomic(path, {"format": FORMAT, "key": key, "saved": datetime.now(UTC).isoformat(timespec="seconds"),
+                              "carry": {k: v.detach().cpu() if isinstance(v, torch.Tensor) else v
+                                        for k, v in carry.items()}})
 
 
 def describe(carry: dict[str, Any]) -> str:
