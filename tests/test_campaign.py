@@ -30,8 +30,12 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
                          "figS2/dt2/job0", "figS2/w150/job0", "fig4a/base/job0-ell2.9", "fig4a/base/job0-ell0.29"]
     assert names[8:12] == ["fig4a/base/job0-ell0.58", "fig4a/base/job0-ell1.45", "fig3a/dt2/job0-G2.6",
                            "fig4a/dt2/job0-ell0.15"]
-    assert names[12:14] == ["fig2/base/job0", "figS2/fine/job0"]  # Fig. 2 itself (W = 900 xi), then Delta 0.15
-    fig2 = compose(["experiment=fig2", *camp.overrides(jobs[12])])
+    # the oscillating run in the half window, then Fig. 2 itself (W = 900 xi), then Delta 0.15
+    assert names[12:15] == ["fig4a/w150/job0-ell0.58", "fig2/base/job0", "figS2/fine/job0"]
+    half = compose(["experiment=fig4a", *camp.overrides(jobs[12])])
+    assert abs(half.geometry.W - 150.0) <= half.grid.dx / 2 and half.geometry.H == 300.09
+    assert half.material.ell0_over_xi == 0.58 and camp.job_t_end(jobs[12]) == camp.FIG4A_058_T_END
+    fig2 = compose(["experiment=fig2", *camp.overrides(jobs[13])])
     assert fig2.geometry.W == 900.06 and fig2.geometry.H == 300.09 and fig2.load.G0_over_Gamma0 == 2.6
     for job in jobs[10:12]:  # the splits' checks start from their base runs' checkpoints ahead of the splits
         cfg = compose([f"experiment={job.preset}", *camp.overrides(job)])

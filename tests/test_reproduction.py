@@ -319,9 +319,9 @@ def test_the_full_side_keeps_one_job_per_archived_directory(tmp_path):
 
 def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_checkpoint_ahead_of_it(tmp_path):
     """fig4a's ell0/xi = 0.58 member archived complete with a split: the campaign adds its dt/2 check from the
-    kept checkpoint ahead of the split (lead 150 tau, every 250) to 400 tau past it, ahead of the explicit split
-    checks that have not started (behind one in progress); a straight member, a partial archive and a job with a
-    check already get none."""
+    kept checkpoint ahead of the split (lead 150 tau, every 250) to 400 tau past it, right after its base run (ahead
+    of the jobs after it, also one in progress); a straight member, a partial archive and a job with a check already
+    get none."""
     from torchfrac.config import compose
 
     rep = load_script("reproduce")
@@ -352,15 +352,17 @@ def test_a_complete_full_size_run_with_an_event_gets_a_check_from_its_kept_check
     assert check.start_checkpoints(tmp_path)[0] == (tmp_path / "fig4a" / "base" / "job0-ell0.58.checkpoints"
                                                     / f"checkpoint-t{check.start:g}.pt")
     names = [f"{j.preset}/{j.variant}/{j.name}" for j in camp.campaign_jobs(archive)]
-    assert names.index("fig4a/dt2/job0-ell0.58") + 1 == names.index("fig3a/dt2/job0-G2.6")
-    assert names.index("fig4a/dt2/job0-ell0.15") + 1 == names.index("fig2/base/job0")
-    started = by_name["fig3a/dt2/job0-G2.6"].directory(archive)  # a split check in progress keeps its place
+    assert names.index("fig4a/dt2/job0-ell0.58") == names.index("fig4a/base/job0-ell0.58") + 1
+    assert names.index("fig4a/dt2/job0-ell0.58") + 1 == names.index("fig4a/base/job0-ell1.45")
+    assert names.index("fig4a/dt2/job0-ell0.15") + 1 == names.index("fig4a/w150/job0-ell0.58")
+    assert names.count("fig4a/dt2/job0-ell0.58") == 1
+    started = by_name["fig3a/dt2/job0-G2.6"].directory(archive)  # a split check in progress goes on after it
     started.mkdir(parents=True)
     write_netcdf(ds, started / "series.nc")
     (started / "reproduce.json").write_text(json.dumps({"complete": False, "t": 2000.0, "t_end": 3000.0}))
     names = [f"{j.preset}/{j.variant}/{j.name}" for j in camp.campaign_jobs(archive)]
-    assert names.index("fig3a/dt2/job0-G2.6") < names.index("fig4a/dt2/job0-ell0.58")  # (1.45's kinks between)
-    assert names.index("fig4a/dt2/job0-ell0.58") + 1 == names.index("fig4a/dt2/job0-ell0.15")
+    assert names.index("fig4a/dt2/job0-ell0.58") == names.index("fig4a/base/job0-ell0.58") + 1
+    assert names.index("fig4a/dt2/job0-ell0.58") < names.index("fig3a/dt2/job0-G2.6")
     side = rep.full_side([next(c for c in paper_claims() if c.key == "lambda_gamma")], archive)
     assert check in side.jobs
 

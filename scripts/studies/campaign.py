@@ -206,6 +206,9 @@ def campaign() -> tuple[Job, ...]:
       the breaking-rate limit from the base runs' last checkpoints ahead of the splits
       (:data:`SPLIT_CHECK_STARTS`; ~3 h each, ~5 h from t = 0); :func:`campaign_jobs` adds the checks of later
       events after them;
+    - fig4a's ell0/xi = 0.58 member in a W = 150 xi window, to its base run's end: the first full-size crack that
+      oscillates, so the comparison that decides whether fig3a's and fig3b's other loads may run in the window
+      half the paper's (the issue's cost halving; figS2's W = 150 check was of a steady crack);
     - Fig. 2 itself (H = 300, W = 900 xi, G0/Gamma0 = 2.6): run 2's H and load in the paper's Fig. 2 / S1
       window, three times run 2's; whether run 2's split, where the paper's Fig. 2 oscillates, is the shorter
       window's (~13 h in one slot);
@@ -220,7 +223,7 @@ def campaign() -> tuple[Job, ...]:
             _member_job("fig4a", ell, 0.58, t_end=FIG4A_058_T_END), _member_job("fig4a", ell, 1.45),
             _member_job("fig3a", G, 2.6, "dt2", start=SPLIT_CHECK_STARTS["fig3a"]),
             _member_job("fig4a", ell, 0.15, "dt2", t_end=2700.0, start=SPLIT_CHECK_STARTS["fig4a"]),
-            _sweep_job("fig2", 0), _sweep_job("figS2", 0, "fine"),
+            _member_job("fig4a", ell, 0.58, "w150", t_end=FIG4A_058_T_END), _sweep_job("fig2", 0), _sweep_job("figS2", 0, "fine"),
             *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
             *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
             *(_member_job("figS4", G, g) for g in (3.0, 2.0, 4.0, 6.0)))
@@ -256,11 +259,11 @@ def event_checks(jobs: Sequence[Job], archive: Path, lead: float = EVENT_LEAD,
                  after: float = EVENT_AFTER) -> list[Job]:
     """The dt/2 checks (without the breaking-rate limit) of the base runs of :data:`EVENT_CHECK_PRESETS` among
     ``jobs`` that are archived complete, one member each, with an event (their onset or split,
-    :func:`torchfrac.output.reproduction.event_time`) and no check in ``jobs`` already: each from the base
+    :func:`torchfrac.output.reproduction.event_time`) and no dt/2 check in ``jobs`` already: each from the base
     run's kept checkpoint (every :attr:`Job.keep` tau; a run that keeps none gets no check) ``lead`` or more
     ahead of the event, to ``after`` past it. A run's own regime, checked as the standards ask, without a
     person adding the job."""
-    checked = {(j.preset, j.name) for j in jobs if j.variant != "base"}
+    checked = {(j.preset, j.name) for j in jobs if j.variant == "dt2"}  # a w150 or kink run is no check of the event
     out = []
     for job, member in _finished_runs(jobs, archive, EVENT_CHECK_PRESETS):
         if (job.preset, job.name) in checked:
@@ -309,13 +312,13 @@ def campaign_jobs(archive: Path) -> tuple[Job, ...]:
     """:func:`campaign` with the checks its archive asks for: the :func:`kink_checks` of each straight run ahead
     of the first job after it that has not started (nothing archived; a straight crack at the paper's size asks
     its question first, but a job in progress, stopped with the last call, is finished first), and the
-    :func:`event_checks` ahead of the first of the splits' checks (the jobs of :func:`campaign` with a
-    ``start``) that has not started: an event's check is shorter (it runs ~550 tau past its start, a split's
-    check ~1600) and checks a finished run's own regime."""
+    :func:`event_checks` right after their base runs, ahead of every job after those (started or not): an
+    event's check is short (~550 tau past its start, ~1.5 h at dt/2 on 2 M nodes) and what its finished run is
+    reported as (an onset, v_c, lambda) waits on it."""
     jobs = list(campaign())
-    starts = [i for i, j in enumerate(jobs) if j.start is not None]
-    at = next((i for i in starts if record(jobs[i], archive) is None), starts[-1] + 1)
-    jobs[at:at] = event_checks(jobs, archive)
+    for check in event_checks(jobs, archive):
+        at = jobs.index(next(j for j in jobs if (j.preset, j.name, j.variant) == (check.preset, check.name, "base")))
+        jobs.insert(at + 1, check)
     kinks = kink_checks(jobs, archive)
     for run in dict.fromkeys(next(j for j in jobs if (j.preset, j.name, j.variant) == (k.preset, k.name, "base"))
                              for k in kinks):
