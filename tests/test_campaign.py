@@ -546,5 +546,6 @@ def test_a_fresh_start_stopped_in_its_relaxation_goes_on_from_its_saved_start(tm
     what = camp.run_job(job, runs, archive, None)
     assert what.startswith("exit 0"), what
     assert "is not a readable saved start" in (d / "reproduce.log").read_text()
-    assert not d.with_name("job0.start.pt").exists() and (d / "start.pt").is_file()
+    assert not d.with_name("job0.start.pt").exists()
+    assert not (d / "start.pt").exists() and (d / "checkpoint.pt").is_file()  # the checkpoint supersedes it
     camp.job_t_end.cache_clear()

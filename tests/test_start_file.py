@@ -62,6 +62,8 @@ def test_a_start_stopped_by_sigterm_goes_on_from_its_file_to_the_uninterrupted_s
         assert torch.equal(getattr(again.state, f), getattr(fresh.state, f)), f
     assert again.relax_info == fresh.relax_info
     assert torch.load(e.value.path, weights_only=True)["carry"]["stage"] == "done"
+    again.run(t_end=0.1)  # its first checkpoint supersedes the saved start
+    assert (e.value.path.parent / "checkpoint.pt").is_file() and not e.value.path.exists()
 
 
 def test_a_finished_start_is_taken_from_its_file_and_another_starts_file_is_not(tmp_path, monkeypatch):
@@ -104,4 +106,5 @@ def test_the_cli_exits_143_on_sigterm_in_the_relaxation_and_the_same_command_goe
                        timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     assert "going on with the start's relaxation saved in" in (out / "cli.log").read_text()
+    assert not (out / "start.pt").exists()
     assert json.loads((out / "status.json").read_text())["run_status"] == "completed"

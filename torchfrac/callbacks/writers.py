@@ -30,6 +30,7 @@ from torchfrac.config import snapshot_schedule
 from torchfrac.grid import cell_avg_T
 from torchfrac.kernels import cell_energy
 from torchfrac.recording import DIVERGED
+from torchfrac.start_file import FILENAME as START_FILENAME
 
 log = logging.getLogger("torchfrac")
 
@@ -213,6 +214,7 @@ class Checkpointer(Callback):
     """Writes the checkpoint (``checkpoint.pt`` beside ``output.path``; inactive without one) every ``interval``
     tau and at the first sample after each ``wall_interval`` seconds of wall time since the last checkpoint
     (either restarts both), and at the end of every run (also an interrupted one). None switches a cadence off.
+    Its first write there removes the run's saved start (``start.pt``, torchfrac.start_file), which it supersedes.
     The checkpoint is assembled from the pieces the simulation's parts own (:meth:`payload`); ``written`` lists
     each write's time (tau), seconds and bytes. No checkpoint state of its own."""
 
@@ -251,4 +253,6 @@ class Checkpointer(Callback):
         out, secs, size = save_checkpoint(path, self.payload(sim))
         self.written.append({"t": sim.t, "seconds": secs, "bytes": size})
         log.info("checkpoint at t = %.4g tau: %s (%.3g MB in %.2f s)", sim.t, out, size / 1e6, secs)
+        if path == self.path:  # the run resumes from here now: its saved start (torchfrac.start_file) is done with
+            path.with_name(START_FILENAME).unlink(missing_ok=True)
         return out
