@@ -613,3 +613,14 @@ def test_a_full_size_run_line_gives_what_the_crack_takes_and_gamma_at_the_onset_
     assert "Gamma(v_ss) = G0" not in flat and "Gamma(v_c)" not in flat
     assert "oscillating" in wavy and "Gamma(v_c): J-integral G 1.7 Gamma_0 at the onset, the crack takes 1.27 " \
         "over the 100 tau before it" in wavy, wavy
+
+
+def test_a_checks_rate_counts_its_own_steps_from_its_start():
+    """A check that began from its base run's checkpoint at t = 3000 tau carries the base run's series before it,
+    but its wall time is its own: its cell-updates/s count the steps from 3000 on (at its own dt)."""
+    rep = load_script("reproduce")
+    ds = xr.Dataset(coords={"time": np.linspace(0.0, 3700.0, 38), "member": [0]},
+                    attrs={"nx": 1430, "ny": 1430, "dt": 0.0025})
+    info = {"wall_s": 5000.0}
+    assert rep.run_rate(ds, info, 3000.0) == pytest.approx(1430 * 1430 * 700.0 / 0.0025 / 5000.0)
+    assert rep.run_rate(ds, info) == pytest.approx(1430 * 1430 * 3700.0 / 0.0025 / 5000.0)

@@ -144,12 +144,14 @@ def cell_rate(jobs: Sequence[Job], archive: Path) -> float:
     return float(sorted(rates)[len(rates) // 2]) if rates else float("nan")
 
 
-def run_rate(ds, info: dict) -> float:
-    """Cell-updates/s of one archived run, complete or partial: members x nodes x (t / dt) / wall."""
+def run_rate(ds, info: dict, start: float | None = None) -> float:
+    """Cell-updates/s of one archived run, complete or partial: members x nodes x ((t - start) / dt) / wall, with
+    ``start`` (tau) where a check or study began from its base run's checkpoint (:attr:`Job.start`: the series
+    before it, and its steps, are the base run's; the wall time is the job's own)."""
     wall = float(info.get("wall_s") or "nan")
     t = float(ds["time"].values[-1]) if ds.sizes.get("time") else float("nan")
     a = ds.attrs
-    return ds.sizes["member"] * int(a["nx"]) * int(a["ny"]) * t / float(a["dt"]) / wall
+    return ds.sizes["member"] * int(a["nx"]) * int(a["ny"]) * (t - (start or 0.0)) / float(a["dt"]) / wall
 
 
 def node_steps(overrides: list[str]) -> tuple[int, int, int]:
@@ -288,7 +290,7 @@ def run_lines(claim: Claim, side: Side, archive: Path, label: str = "Run") -> li
             grid = grid_text(ds)
             extra = []
             if not side.small:
-                extra.append(f"{reach_text(info) or 'complete'}, {run_rate(ds, info):.3g} cell-updates/s")
+                extra.append(f"{reach_text(info) or 'complete'}, {run_rate(ds, info, job.start):.3g} cell-updates/s")
             summary = [] if side.small else run_summary(ds)
         twin = f" (the run of `{info['same_as']}`, the same config)" if info.get("same_as") else ""
         lines.append(f"- {label} `{job.directory(archive).relative_to(archive).as_posix()}`{twin}: "
