@@ -7,6 +7,7 @@ import dataclasses
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import time
@@ -548,4 +549,36 @@ def test_a_fresh_start_stopped_in_its_relaxation_goes_on_from_its_saved_start(tm
     assert "is not a readable saved start" in (d / "reproduce.log").read_text()
     assert not d.with_name("job0.start.pt").exists()
     assert not (d / "start.pt").exists() and (d / "checkpoint.pt").is_file()  # the checkpoint supersedes it
+    camp.job_t_end.cache_clear()
+
+
+def test_the_plan_gives_each_job_its_hours_left_from_the_archived_rates(tmp_path, monkeypatch):
+    """``hours_left``: 0 for a complete job, a partial one's at its own rate so far, a job not started at the slot
+    rate (the median of the archived jobs' own node-steps per wall second) plus its fresh start's relaxation, a
+    check that starts from a checkpoint without one."""
+    from torchfrac.config import compose
+
+    camp = load_campaign()
+    monkeypatch.setattr(camp, "overrides", lambda job: TINY)
+    camp.job_t_end.cache_clear()
+    archive = tmp_path / "archive"
+    done, part, fresh = (camp.Job("griffith", i, (), "base") for i in range(3))
+    check = camp.Job("griffith", 3, (), "dt2", start=1.0)
+    t_end = camp.job_t_end(done)
+    for job, t, wall in ((done, t_end, 100.0), (part, t_end / 4, 60.0)):
+        d = job.directory(archive)
+        d.mkdir(parents=True)
+        (d / "series.nc").write_bytes(b"")
+        (d / "reproduce.json").write_text(json.dumps({"complete": t == t_end, "t": t, "t_end": t_end, "wall_s": wall}))
+    nodes, steps = camp.node_steps(done)
+    assert nodes > 1000 and steps == pytest.approx(t_end / compose(["experiment=griffith", *TINY]).time.dt)
+    rate = camp.slot_rate([done, part, fresh], archive)
+    assert rate == pytest.approx(statistics.median([nodes * steps / 100.0, nodes * steps / 4 / 60.0]))
+    assert camp.hours_left(done, archive, rate) == 0.0
+    assert camp.hours_left(part, archive, rate) == pytest.approx(3 * 60.0 / 3600.0)
+    setup = camp.START_SECONDS_PER_NODE * nodes
+    assert camp.hours_left(fresh, archive, rate) == pytest.approx((nodes * steps / rate + setup) / 3600.0)
+    c_nodes, c_steps = camp.node_steps(check)
+    assert c_steps == pytest.approx(steps * (t_end - 1.0) / t_end)
+    assert camp.hours_left(check, archive, rate) == pytest.approx(c_nodes * c_steps / rate / 3600.0)
     camp.job_t_end.cache_clear()

@@ -42,6 +42,7 @@ import math
 import os
 import shutil
 import signal
+import statistics
 import subprocess
 import sys
 import threading
@@ -57,7 +58,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 from torchfrac import start_file
 from torchfrac.callbacks.writers import KEPT_CHECKPOINT, KEPT_CHECKPOINTS
-from torchfrac.config import compose, sweep_jobs
+from torchfrac.config import compose, resolve, sweep_jobs
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.output.collect import open_run, without_snapshots
 from torchfrac.output.figures import Member, members
@@ -490,6 +491,54 @@ def time_left(info: dict, start: float | None = None) -> float:
     if is_complete(info) or not (wall > 0 and done > 0 and t_end >= t):
         return math.nan
     return (t_end - t) * wall / done
+
+
+START_SECONDS_PER_NODE = 8e-4
+"""Wall seconds per grid node of a fresh start's static relaxation on one thread beside another job (fig4a
+ell0/xi = 1.45, 2.05 M nodes: 19 relaxations, 322 V-cycles, 1570 s on the 2-core AMD EPYC VM, 2026-12-24): the
+plan's estimate of a fresh job's set-up (:func:`hours_left`)."""
+
+
+def node_steps(job: Job) -> tuple[float, float]:
+    """(nodes x members, steps) of the job from its start (:attr:`Job.start`, else t = 0) to its end."""
+    cfg = compose([f"experiment={job.preset}", *overrides(job)])
+    dx = float(cfg.grid.dx)
+    nodes = (round(float(cfg.geometry.H) / dx) + 1) * (round(float(cfg.geometry.W) / dx) + 1)
+    return float(nodes * len(resolve(cfg).members)), (job_t_end(job) - (job.start or 0.0)) / float(cfg.time.dt)
+
+
+def slot_rate(jobs: Sequence[Job], archive: Path) -> float:
+    """Node-steps per wall second of one campaign slot: the median over the archived jobs of ``jobs`` (their own
+    steps over their wall time, set-up included; twins left out); NaN where none is archived."""
+    rates = []
+    for job in jobs:
+        rec = record(job, archive)
+        if rec is None or rec[1].get("same_as"):
+            continue
+        info = rec[1]
+        t, wall = float(info.get("t") or math.nan), float(info.get("wall_s") or math.nan)
+        nodes, steps = node_steps(job)
+        done = (t - (job.start or 0.0)) / (job_t_end(job) - (job.start or 0.0))
+        if wall > 0 and done > 0:
+            rates.append(nodes * steps * done / wall)
+    return statistics.median(rates) if rates else math.nan
+
+
+def hours_left(job: Job, archive: Path, rate: float) -> float:
+    """Wall hours the job still needs in one slot: a partial archive's at its own rate so far
+    (:func:`time_left`), a job not started at ``rate`` node-steps/s plus its fresh start's relaxation
+    (:data:`START_SECONDS_PER_NODE`; none for a job that starts from a checkpoint); 0 for a complete one."""
+    rec = record(job, archive)
+    if rec is not None and reaches(job, rec[1]):
+        return 0.0
+    if rec is not None and math.isfinite(left := time_left(rec[1], job.start)):
+        return left / 3600.0
+    nodes, steps = node_steps(job)
+    if rec is not None and is_complete(rec[1]):  # to extend from its final checkpoint
+        steps *= 1.0 - float(rec[1].get("t_end") or 0.0) / job_t_end(job)
+        return nodes * steps / rate / 3600.0
+    setup = START_SECONDS_PER_NODE * nodes if job.start is None else 0.0
+    return (nodes * steps / rate + setup) / 3600.0
 
 
 def completed(directory: Path) -> bool:

@@ -61,6 +61,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     command,
     completed,
     default_runs,
+    hours_left,
     is_complete,
     job_t_end,
     lock_runs,
@@ -70,7 +71,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     record,
     run_jobs,
     shown,
-    time_left,
+    slot_rate,
     twins,
 )
 
@@ -553,19 +554,27 @@ def main(argv: list[str] | None = None) -> int:
     if a.dry_run:
         same = twins(todo)
 
-        def left(info: dict, job: Job) -> str:
-            secs = time_left(info, job.start)
-            return f", ~{secs / 3600:.1f} h left at its rate so far" if math.isfinite(secs) else ""
+        rate = slot_rate(todo, archive) if a.campaign else math.nan
+        hours = {job: 0.0 if job in same else hours_left(job, archive, rate) for job in todo} if a.campaign else {}
+
+        def left(job: Job) -> str:
+            h = hours.get(job, math.nan)
+            return f", ~{h:.1f} h" if math.isfinite(h) and h > 0 else ""
 
         for job in todo:
             rec = record(job, archive)
             state = ("archived" if rec and reaches(job, rec[1]) else
-                     f"to extend (complete to {float(rec[1].get('t_end', math.nan)):.0f} of {job_t_end(job):.0f} tau)"
-                     if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])}{left(rec[1], job)})" if rec
-                     else "completed" if completed(job.directory(runs)) else "to run")
+                     f"to extend (complete to {float(rec[1].get('t_end', math.nan)):.0f} of {job_t_end(job):.0f} tau"
+                     f"{left(job)})" if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])}{left(job)})"
+                     if rec else "completed" if completed(job.directory(runs)) else f"to run{left(job)}")
             start = [] if job.start is None else [f"resume=(the base run's t = {job.start:g} tau checkpoint)"]
             twin = f" (the same run as {same[job].preset}/{same[job].variant}/{same[job].name})" if job in same else ""
             print(f"{state:9s}{twin} {' '.join([*command(job, runs, threads=a.threads)[1:], *start])}")
+        if a.campaign:
+            total = sum(hours.values())
+            print(f"{sum(h > 0 for h in hours.values())} jobs left: ~{total:.0f} slot-hours (one-thread jobs at "
+                  f"{rate:.3g} node-steps/s each, the median of the archived jobs' own rates; partial jobs at "
+                  f"their own), ~{total / a.slots:.0f} h of wall time with --slots {a.slots}")
         return 0
     if not a.report:
         lock = lock_runs(runs)
