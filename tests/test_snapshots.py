@@ -32,3 +32,16 @@ def test_run_records_a_snapshot_every_interval_without_duplicates():
     ds = sim.run()
     # 0.7 is taken at the next sample, t = 1, together with the interval's snapshot: one frame, not two
     assert list(np.round(ds.snapshot_time.values, 6)) == [1.0, 1.5, 2.0]
+
+
+def test_a_resume_without_the_old_runs_files_says_which_snapshots_it_cannot_carry(tmp_path, caplog):
+    """The old run's files are gone (moved away, as the campaign moves a segment's): the resumed run warns once,
+    naming how many snapshots and their times, and its file holds those from the checkpoint on."""
+    out = {**TINY["output"], "snapshot_interval": 0.5, "path": str(tmp_path / "a" / "run.nc")}
+    Simulation.from_config({**TINY, "output": out}).run(t_end=1.0)
+    (tmp_path / "a" / "run.nc").unlink()
+    resumed = {**TINY, "output": {**out, "path": str(tmp_path / "b" / "run.nc")}, "resume": str(tmp_path / "a")}
+    with caplog.at_level("WARNING", logger="torchfrac"):
+        ds = Simulation.from_config(resumed).run()
+    assert "the 2 snapshot(s) at t = 0.5-1 tau before the checkpoint were not found" in caplog.text
+    assert list(np.round(ds.snapshot_time.values, 6)) == [1.5, 2.0]

@@ -115,8 +115,9 @@ class Snapshots(Callback):
                 if served is not None:
                     self.frames = served
                     return
-        log.warning("resume: snapshots at t = %s tau were not found beside the checkpoint (%s); they are lost",
-                    wanted, ", ".join(str(c) for c in candidates))
+        log.warning("resume: the %d snapshot(s) at t = %g-%g tau before the checkpoint were not found in the old run's "
+                    "files (%s); this run's files will not hold them (copies kept elsewhere are not affected)",
+                    len(wanted), wanted[0], wanted[-1], ", ".join(str(c) for c in candidates))
 
 
 class Streams(Callback):
