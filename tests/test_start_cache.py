@@ -84,11 +84,13 @@ def test_the_kept_copy_is_not_the_callers():
         return x * 2, {"n": 1}
 
     x = torch.ones(3, dtype=torch.float64)
-    (y, info), _ = start_cache.cached(double, x)
+    (y, info), how = start_file.relaxation(double, x, path=None)
+    assert how == "computed"
     y += 5.0
     info["n"] = 7
-    (y2, info2), reused = start_cache.cached(double, x)
-    assert reused and torch.equal(y2, 2 * x) and info2 == {"n": 1}
-    (_, _), reused = start_cache.cached(double, x + torch.tensor([0.0, 0.0, 1e-12], dtype=torch.float64))
-    assert not reused
-    assert start_cache.cached(lambda f: (f(), None), lambda: torch.zeros(1))[1] is False  # a function is not keyed
+    (y2, info2), how = start_file.relaxation(double, x, path=None)
+    assert how == "memo" and torch.equal(y2, 2 * x) and info2 == {"n": 1}
+    (_, _), how = start_file.relaxation(double, x + torch.tensor([0.0, 0.0, 1e-12], dtype=torch.float64), path=None)
+    assert how == "computed"
+    for _ in range(2):  # a function is not keyed: computed each time
+        assert start_file.relaxation(lambda f: (f(), None), lambda: torch.zeros(1), path=None)[1] == "computed"

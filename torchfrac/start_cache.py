@@ -6,7 +6,8 @@ its first steps. The relaxation is a deterministic function of the model, the gi
 arguments and torch's intra-op thread count (which fixes the order of the reductions), so the first result is
 kept and handed out again: bitwise what recomputing it would give. Entries are keyed by a SHA-1 of all of
 those, hold copies (a caller may change what it gets), and go oldest first beyond :data:`MAX_BYTES`.
-``TORCHFRAC_START_CACHE=0`` turns the memo off.
+``TORCHFRAC_START_CACHE=0`` turns the memo off. :func:`torchfrac.start_file.relaxation` asks it first
+(:func:`lookup`) and hands it each new result (:func:`keep`).
 """
 
 from __future__ import annotations
@@ -102,22 +103,6 @@ def keep(k: str, result: Any) -> None:
     _CACHE[k] = (_copy(result), size)
     while sum(s for _, s in _CACHE.values()) > MAX_BYTES:
         _CACHE.popitem(last=False)
-
-
-def cached(fn: Callable, *args: Any, **kwargs: Any) -> tuple[Any, bool]:
-    """``fn(*args, **kwargs)``, from the memo where the same call was made before; returns ``(result, reused)``."""
-    if not enabled():
-        return fn(*args, **kwargs), False
-    try:
-        k = key(fn, *args, **kwargs)
-    except TypeError:  # an argument without a value to key (a function): not memoised
-        return fn(*args, **kwargs), False
-    hit = lookup(k)
-    if hit is not None:
-        return hit, True
-    result = fn(*args, **kwargs)
-    keep(k, result)
-    return result, False
 
 
 def clear() -> None:
