@@ -108,3 +108,20 @@ def test_the_cli_exits_143_on_sigterm_in_the_relaxation_and_the_same_command_goe
     assert "going on with the start's relaxation saved in" in (out / "cli.log").read_text()
     assert not (out / "start.pt").exists()
     assert json.loads((out / "status.json").read_text())["run_status"] == "completed"
+
+
+def test_a_signal_the_relaxation_had_no_pause_to_stop_at_still_stops_the_run_with_the_start_saved(tmp_path):
+    """A single-grid relaxation (a small strip) never pauses: a SIGTERM during it is not swallowed. The finished
+    relaxation is saved and the stop comes right after it."""
+    from torchfrac import start_file
+
+    def one_grid(x, pause=None, carry=None):
+        signal.raise_signal(signal.SIGTERM)
+        return x * 2, {"cycles": 0}
+
+    path = tmp_path / "start.pt"
+    x = torch.ones(3, dtype=torch.float64)
+    with pytest.raises(StartInterrupted):
+        start_file.relaxation(one_grid, x, path=path)
+    saved = torch.load(path, weights_only=True)["carry"]
+    assert saved["stage"] == "done" and torch.equal(saved["result"][0], 2 * x)

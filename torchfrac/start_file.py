@@ -122,8 +122,9 @@ def relaxation(fn: Callable[..., tuple], *args: Any, path: Path | None, every: f
     with StopOnSignals(f"when the start's relaxation reaches its next V-cycle (its state is saved in {path})"
                        ) as signals:
         result = fn(*args, pause=Saver(path, k, every, signals), carry=carry, **kwargs)
-    if result[-1].get("stopped"):
-        raise StartInterrupted(signals.name or "a stop", path)
-    save(path, k, {"stage": "done", "result": result})
-    start_cache.keep(k, result)
+    if not result[-1].get("stopped"):
+        save(path, k, {"stage": "done", "result": result})
+        start_cache.keep(k, result)
+    if signals.received is not None:  # also where the relaxation ended before a pause could stop it (one grid)
+        raise StartInterrupted(signals.name, path)
     return result, "computed" if carry is None else "continued"
