@@ -1,7 +1,7 @@
 """The start's static relaxation on disk (``start.pt`` beside ``output.path``), so that no stop loses it.
 
-A full-size start relaxes for half an hour or more (1.43 M nodes: 19 relaxations of phi, 322 V-cycles, 26 min on
-one thread of the 2-core VM) before the run writes its first checkpoint. :func:`relaxation` runs it pausable
+A full-size start relaxes for half an hour or more (fig4a at 2.05 M nodes: 19 relaxations of phi, 322
+V-cycles, 26 min on one thread of the 2-core VM) before the run writes its first checkpoint. :func:`relaxation` runs it pausable
 (:func:`torchfrac.relax.relax_joint`'s ``pause`` / ``carry``): its state goes to the file every ``every`` seconds
 of wall time and at a SIGINT/SIGTERM, which then stops it (:class:`~torchfrac.errors.StartInterrupted`); the
 finished relaxation goes there too. A later start of the same relaxation (the same command again) goes on from
