@@ -59,6 +59,7 @@ ROOT = Path(__file__).resolve().parents[2]
 from torchfrac import start_file
 from torchfrac.callbacks.writers import KEPT_CHECKPOINT, KEPT_CHECKPOINTS
 from torchfrac.config import compose, resolve, sweep_jobs
+from torchfrac.geometry import grid_from_lengths
 from torchfrac.interrupt import StopOnSignals
 from torchfrac.output.collect import open_run, without_snapshots
 from torchfrac.output.figures import Member, members
@@ -499,12 +500,17 @@ ell0/xi = 1.45, 2.05 M nodes: 19 relaxations, 322 V-cycles, 1570 s on the 2-core
 plan's estimate of a fresh job's set-up (:func:`hours_left`)."""
 
 
+def config_work(overrides: Sequence[str]) -> tuple[int, int, int]:
+    """(members, nodes per member, steps to ``time.t_end``) of the run these overrides compose."""
+    cfg = compose(list(overrides))
+    nodes = grid_from_lengths(float(cfg.geometry.H), float(cfg.geometry.W), float(cfg.grid.dx)).n_cells
+    return len(resolve(cfg).members), nodes, round(cfg.time.t_end / cfg.time.dt)
+
+
 def node_steps(job: Job) -> tuple[float, float]:
     """(nodes x members, steps) of the job from its start (:attr:`Job.start`, else t = 0) to its end."""
-    cfg = compose([f"experiment={job.preset}", *overrides(job)])
-    dx = float(cfg.grid.dx)
-    nodes = (round(float(cfg.geometry.H) / dx) + 1) * (round(float(cfg.geometry.W) / dx) + 1)
-    return float(nodes * len(resolve(cfg).members)), (job_t_end(job) - (job.start or 0.0)) / float(cfg.time.dt)
+    members, nodes, steps = config_work([f"experiment={job.preset}", *overrides(job)])
+    return float(nodes * members), steps * (1.0 - (job.start or 0.0) / job_t_end(job))
 
 
 def slot_rate(jobs: Sequence[Job], archive: Path) -> float:

@@ -60,6 +60,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     campaign_jobs,
     command,
     completed,
+    config_work,
     default_runs,
     hours_left,
     is_complete,
@@ -78,8 +79,8 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
 from torchfrac import __version__
 from torchfrac.analysis import analyse_until
 from torchfrac.analysis.kink import BACK, WINDOW, kick_response
-from torchfrac.config import compose, resolve, sweep_jobs
-from torchfrac.geometry import background_strain, grid_from_lengths
+from torchfrac.config import compose, sweep_jobs
+from torchfrac.geometry import background_strain
 from torchfrac.output.collect import open_run
 from torchfrac.output.figures import DPI, FIGURES, MissingData, members, prepare
 from torchfrac.output.reproduction import (
@@ -155,18 +156,11 @@ def run_rate(ds, info: dict, start: float | None = None) -> float:
     return ds.sizes["member"] * int(a["nx"]) * int(a["ny"]) * (t - (start or 0.0)) / float(a["dt"]) / wall
 
 
-def node_steps(overrides: list[str]) -> tuple[int, int, int]:
-    """(members, nodes per member, steps) of the run these overrides compose."""
-    cfg = compose(overrides)
-    nodes = grid_from_lengths(float(cfg.geometry.H), float(cfg.geometry.W), float(cfg.grid.dx)).n_cells
-    return len(resolve(cfg).members), nodes, round(cfg.time.t_end / cfg.time.dt)
-
-
 def full_cost(preset: str, rate: float) -> str:
     """Node-steps of a full-size preset (every job of its sweep) and their cost at ``rate`` cell-updates/s."""
     total, parts = 0.0, []
     for job in sweep_jobs(preset):
-        n, nodes, steps = node_steps([f"experiment={preset}", *job])
+        n, nodes, steps = config_work([f"experiment={preset}", *job])
         total += n * nodes * steps
         parts.append(f"{n} x {nodes / 1e6:.1f}M nodes x {steps:.2g} steps")
     hours = total / rate / 3600 if math.isfinite(rate) else float("nan")
@@ -466,7 +460,7 @@ def small_side(claims: Sequence[Claim], variants: Sequence[str], small: bool = T
     jobs = [Job(p, i, tuple(job), v) for p in presets for i, job in enumerate(sweep_jobs(p))
             for v in variants if VARIANTS[v].applies(p)]
     jobs.sort(key=lambda j: (list(variants).index(j.variant),
-                             math.prod(node_steps([f"experiment={j.preset}", *overrides(j)]))))
+                             math.prod(config_work([f"experiment={j.preset}", *overrides(j)]))))
     return Side(small, tuple(jobs), tuple(variants))
 
 
