@@ -582,3 +582,84 @@ def test_the_plan_gives_each_job_its_hours_left_from_the_archived_rates(tmp_path
     assert c_steps == pytest.approx(steps * (t_end - 1.0) / t_end)
     assert camp.hours_left(check, archive, rate) == pytest.approx(c_nodes * c_steps / rate / 3600.0)
     camp.job_t_end.cache_clear()
+
+
+def _tiny_overrides(job) -> tuple[str, ...]:
+    """The campaign's overrides on the tiny griffith grid: its end where the job sets one, dt/2 for a dt2 check."""
+    return (*TINY, *((f"time.t_end={job.t_end:g}",) if job.t_end is not None else ()),
+            *(("time.dt=0.0025",) if job.variant == "dt2" else ()))
+
+
+def _archived(job, archive: Path, t: float, t_end: float, wall: float = 60.0) -> None:
+    d = job.directory(archive)
+    d.mkdir(parents=True)
+    (d / "series.nc").write_bytes(b"")
+    (d / "reproduce.json").write_text(json.dumps({"complete": t >= t_end, "t": t, "t_end": t_end, "wall_s": wall}))
+
+
+def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_restarts_go_last(tmp_path, monkeypatch):
+    """RUNS without the kept checkpoints (a new machine): a check from t = 1 of its base run (archived complete) is
+    preceded by the base run's rerun to t = 1 (not archived), and a partial job with nothing to resume from goes
+    last; where RUNS has the checkpoints, the order is the campaign's."""
+    camp = load_campaign()
+    monkeypatch.setattr(camp, "overrides", _tiny_overrides)
+    camp.job_t_end.cache_clear()
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    base, part, fresh = (camp.Job("griffith", i, (), "base") for i in range(3))
+    check = camp.Job("griffith", 0, (), "dt2", start=1.0)
+    _archived(base, archive, 2.0, 2.0)
+    _archived(part, archive, 0.5, 2.0)
+    jobs = [base, part, check, fresh]
+    rerun = camp.rerun_to_start(check)
+    assert rerun.directory(runs) == runs / "griffith" / "base" / "job0.t1" and not rerun.archived
+    assert rerun.t_end == 1.0 and rerun.start is None and rerun.keep is None
+    assert rerun.directory(runs) / "checkpoint.pt" in check.start_checkpoints(runs)
+    assert camp.on_this_machine(jobs, archive, runs) == (base, rerun, check, fresh, part)
+    assert camp.campaign_jobs(archive) == camp.campaign()  # the report's list: no rerun, the campaign's order
+    # the plan: the restart's whole run at its own rate (a quarter in 60 s), the rerun's at the slot rate
+    assert camp.hours_left(part, archive, 1e6) == pytest.approx(3 * 60.0 / 3600.0)
+    assert camp.hours_left(part, archive, 1e6, runs) == pytest.approx(4 * 60.0 / 3600.0)
+    (part.directory(runs)).mkdir(parents=True)
+    (part.directory(runs) / "checkpoint.pt").write_bytes(b"")
+    assert camp.hours_left(part, archive, 1e6, runs) == pytest.approx(3 * 60.0 / 3600.0)
+    assert camp.on_this_machine(jobs, archive, runs) == (base, part, rerun, check, fresh)
+    # a stopped rerun's checkpoint (not at t = 1) is no start; the kept checkpoint is
+    rerun.directory(runs).mkdir(parents=True)
+    (rerun.directory(runs) / "status.json").write_text(json.dumps({"run_status": "stopped", "t": 0.5}))
+    assert rerun.directory(runs) / "checkpoint.pt" not in check.start_checkpoints(runs)
+    kept = runs / "griffith" / "base" / "job0.checkpoints" / "checkpoint-t1.pt"
+    kept.parent.mkdir(parents=True)
+    kept.write_bytes(b"")
+    assert camp.on_this_machine(jobs, archive, runs) == (base, part, check, fresh)
+    # a base run not archived to the check's start: no rerun, the check waits (run_job: not started)
+    shutil.rmtree(kept.parent)
+    shutil.rmtree(base.directory(archive))
+    _archived(base, archive, 0.5, 2.0)
+    assert rerun not in camp.on_this_machine(jobs, archive, runs)
+    camp.job_t_end.cache_clear()
+
+
+def test_a_check_runs_after_its_base_runs_rerun_in_the_same_call_from_its_final_checkpoint(tmp_path, monkeypatch):
+    """Two slots: one reruns the base run to the check's start (its series not archived), the other does not
+    take the check meanwhile; the check then starts from the rerun's final checkpoint, in the same call, and is
+    archived whole, its series to t = 1 the rerun's."""
+    camp = load_campaign()
+    monkeypatch.setattr(camp, "overrides", _tiny_overrides)
+    camp.job_t_end.cache_clear()
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    base, check = camp.Job("griffith", 0, (), "base"), camp.Job("griffith", 0, (), "dt2", start=1.0)
+    _archived(base, archive, 2.0, 2.0)
+    rerun = camp.rerun_to_start(check)
+    with camp.Stop() as stop:
+        camp.run_jobs([base, rerun, check], runs, archive, None, stop, threads=1, slots=2,
+                      refresh=lambda: camp.on_this_machine([base, check], archive, runs))
+    assert camp.completed(rerun.directory(runs)) and not rerun.directory(archive).exists()
+    assert camp.run_job(rerun, runs, archive, None) == "done before"
+    info = json.loads((check.directory(archive) / "reproduce.json").read_text())
+    assert info["complete"] and f"resume={rerun.directory(runs) / 'checkpoint.pt'}" in info["command"]
+    with xr.open_dataset(check.directory(runs) / "run.nc") as ds, \
+            xr.open_dataset(rerun.directory(runs) / "run.nc") as first:
+        assert ds.attrs["resumed_from"] == str(rerun.directory(runs) / "checkpoint.pt")
+        np.testing.assert_allclose(ds["time"].values, np.arange(9) * 0.25)
+        np.testing.assert_array_equal(ds["tip_x"].isel(time=slice(0, 5)).values, first["tip_x"].values)
+    camp.job_t_end.cache_clear()

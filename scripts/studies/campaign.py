@@ -106,6 +106,10 @@ class Job:
     """tau of the base run's checkpoint a numerics check starts from while it has no checkpoint of its own
     (:meth:`start_checkpoints`): a check from a point ahead of the event it checks, where one from t = 0 would
     cost the whole base run again. The series up to ``start`` is the base run's (the checkpoint carries it)."""
+    archived: bool = field(default=True, compare=False)
+    """Whether the job's series goes to the archive; False for a base run's rerun to a check's start
+    (:func:`rerun_to_start`), whose one product is its final checkpoint, on this machine (done: its status.json
+    says completed)."""
 
     @property
     def name(self) -> str:
@@ -122,15 +126,23 @@ class Job:
         if self.start is None:
             return []
         base, kept = runs / self.preset / "base", KEPT_CHECKPOINT.format(t=self.start)
-        where = [base / f"{self.name}.checkpoints" / kept, base / self.name / kept,
-                 base / f"{self.name}.t{self.start:g}" / "checkpoint.pt"]
-        try:  # a complete base run's final checkpoint, where the study starts from its end
-            status = json.loads((base / self.name / "status.json").read_text())
-        except (OSError, ValueError):
-            status = {}
-        if status.get("run_status") == "completed" and abs(float(status.get("t", math.nan)) - self.start) < 1e-6:
+        where = [base / f"{self.name}.checkpoints" / kept, base / self.name / kept]
+        by_hand = base / f"{self.name}.t{self.start:g}"  # by hand, or the final one of a rerun_to_start there
+        if not (by_hand / "status.json").exists() or _completed_at(by_hand, self.start):
+            where.append(by_hand / "checkpoint.pt")
+        if _completed_at(base / self.name, self.start):  # a complete base run's final checkpoint (a study from its end)
             where.append(base / self.name / "checkpoint.pt")
         return where
+
+
+def _completed_at(directory: Path, t: float) -> bool:
+    """Whether the run in ``directory`` completed at ``t`` tau (its status.json), so that its checkpoint.pt is
+    the state at t."""
+    try:
+        status = json.loads((directory / "status.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return status.get("run_status") == "completed" and abs(float(status.get("t", math.nan)) - t) < 1e-6
 
 
 FIGS2_H212_T_END = 10000.0
@@ -310,13 +322,17 @@ def kink_checks(jobs: Sequence[Job], archive: Path, run_for: float = KINK_RUN_FO
     return out
 
 
-def campaign_jobs(archive: Path) -> tuple[Job, ...]:
+def campaign_jobs(archive: Path, runs: Path | None = None) -> tuple[Job, ...]:
     """:func:`campaign` with the checks its archive asks for: the :func:`kink_checks` of each straight run ahead
     of the first job after it that has not started (nothing archived; a straight crack at the paper's size asks
     its question first, but a job in progress, stopped with the last call, is finished first), and the
     :func:`event_checks` right after their base runs, ahead of every job after those (started or not): an
     event's check is short (~550 tau past its start, ~1.5 h at dt/2 on 2 M nodes) and what its finished run is
-    reported as (an onset, v_c, lambda) waits on it."""
+    reported as (an onset, v_c, lambda) waits on it.
+
+    With ``runs`` (the jobs to run on this machine), :func:`on_this_machine`: a check whose start checkpoint
+    RUNS lacks is preceded by its base run's rerun to that start, and a partial job that would restart from
+    t = 0 goes last."""
     jobs = list(campaign())
     for check in event_checks(jobs, archive):
         at = jobs.index(next(j for j in jobs if (j.preset, j.name, j.variant) == (check.preset, check.name, "base")))
@@ -327,7 +343,54 @@ def campaign_jobs(archive: Path) -> tuple[Job, ...]:
         i = jobs.index(run)
         at = next((k for k in range(i + 1, len(jobs)) if record(jobs[k], archive) is None), len(jobs))
         jobs[at:at] = [k for k in kinks if (k.preset, k.name) == (run.preset, run.name)]
-    return tuple(jobs)
+    return tuple(jobs) if runs is None else on_this_machine(jobs, archive, runs)
+
+
+def resumable(job: Job, runs: Path) -> bool:
+    """Whether RUNS holds what the job goes on from: its own checkpoint (``JOB/`` or ``JOB.part/``), else, for a
+    check (:attr:`Job.start`), the base run's at its start."""
+    d = job.directory(runs)
+    if (d / "checkpoint.pt").is_file() or (d.with_name(d.name + ".part") / "checkpoint.pt").is_file():
+        return True
+    return job.start is not None and any(p.is_file() for p in job.start_checkpoints(runs))
+
+
+def rerun_to_start(check: Job) -> Job:
+    """The base run of ``check`` again, from t = 0 to the check's start, in ``base/JOB.tSTART/`` (one of
+    :meth:`Job.start_checkpoints`), not archived: its final checkpoint is the one the check starts from, where
+    RUNS lacks the kept one (a new machine's). The same command to an earlier end, so the same state at
+    ``start`` to round-off (bitwise on the same kernels and threads)."""
+    base = dataclasses.replace(check, variant="base", start=None)
+    return dataclasses.replace(base, label=f"{check.name}.t{check.start:g}", t_end=check.start, keep=None,
+                               snapshots=None, archived=False)
+
+
+def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job, ...]:
+    """The order of ``jobs`` for the machine whose run directory is ``runs``:
+
+    - a check (:attr:`Job.start`) not archived complete whose start checkpoint RUNS lacks (a new machine: kept
+      checkpoints stay on the machine that ran the base run) comes after its base run's :func:`rerun_to_start`,
+      where the base run is archived to at least that start (e.g. fig3a's dt/2 check from t = 1482: ~2 h of
+      rerun and ~3.7 h of check in one slot, where the check from t = 0 costs ~8 h);
+    - a job archived partial (or complete to an earlier end) that RUNS has nothing to resume from would restart
+      from t = 0: the whole run again, for only what it adds past its archived series. Such restarts go last,
+      in their order, behind the jobs that add new runs."""
+    out, restarts = [], []
+    for job in jobs:
+        rec = record(job, archive)
+        done = rec is not None and reaches(job, rec[1])
+        if done or resumable(job, runs):
+            out.append(job)
+        elif job.start is not None:
+            base = record(dataclasses.replace(job, variant="base", start=None), archive)
+            if base is not None and float(base[1].get("t") or 0.0) >= job.start - 1e-9:
+                out.append(rerun_to_start(job))
+            out.append(job)
+        elif rec is not None:
+            restarts.append(job)
+        else:
+            out.append(job)
+    return tuple(out + restarts)
 
 
 def machine() -> str:
@@ -405,6 +468,14 @@ def archive_job(job: Job, runs: Path, archive: Path) -> str | None:
     thread-safe)."""
     with _ARCHIVING:
         return _archive_job(job, runs, archive)
+
+
+def _archive(job: Job, runs: Path, archive: Path) -> str | None:
+    """:func:`archive_job`, or for a job not archived (:attr:`Job.archived`) its state in RUNS: ``complete``
+    where its run completed there, else None."""
+    if job.archived:
+        return archive_job(job, runs, archive)
+    return "complete" if completed(job.directory(runs)) else None
 
 
 def _archive_job(job: Job, runs: Path, archive: Path) -> str | None:
@@ -530,17 +601,23 @@ def slot_rate(jobs: Sequence[Job], archive: Path) -> float:
     return statistics.median(rates) if rates else math.nan
 
 
-def hours_left(job: Job, archive: Path, rate: float) -> float:
+def hours_left(job: Job, archive: Path, rate: float, runs: Path | None = None) -> float:
     """Wall hours the job still needs in one slot: a partial archive's at its own rate so far
     (:func:`time_left`), a job not started at ``rate`` node-steps/s plus its fresh start's relaxation
-    (:data:`START_SECONDS_PER_NODE`; none for a job that starts from a checkpoint); 0 for a complete one."""
+    (:data:`START_SECONDS_PER_NODE`; none for a job that starts from a checkpoint); 0 for a complete one. With
+    ``runs``, a partial job that RUNS has nothing to resume from (:func:`resumable`) restarts: its whole run at
+    its own rate; and a job not archived (:attr:`Job.archived`) that completed there needs none."""
     rec = record(job, archive)
-    if rec is not None and reaches(job, rec[1]):
+    if (rec is not None and reaches(job, rec[1])) or (not job.archived and runs and completed(job.directory(runs))):
         return 0.0
+    restart = rec is not None and runs is not None and not resumable(job, runs)
+    if restart and math.isfinite(left := time_left(rec[1], job.start)):
+        t = float(rec[1]["t"])
+        return left * (job_t_end(job) - (job.start or 0.0)) / (job_t_end(job) - t) / 3600.0
     if rec is not None and math.isfinite(left := time_left(rec[1], job.start)):
         return left / 3600.0
     nodes, steps = node_steps(job)
-    if rec is not None and is_complete(rec[1]):  # to extend from its final checkpoint
+    if rec is not None and is_complete(rec[1]) and not restart:  # to extend from its final checkpoint
         steps *= 1.0 - float(rec[1].get("t_end") or 0.0) / job_t_end(job)
         return nodes * steps / rate / 3600.0
     setup = START_SECONDS_PER_NODE * nodes if job.start is None else 0.0
@@ -626,7 +703,7 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     returns what happened."""
     stop = stop or Stop()
     d = job.directory(runs)
-    if archive_job(job, runs, archive) == "complete":
+    if _archive(job, runs, archive) == "complete":
         return "done before"
     if stop_at is not None and time.time() >= stop_at:
         return "not started (deadline)"
@@ -695,12 +772,12 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
                         signalled = True
                     continue
                 note(None)
-                archive_job(job, runs, archive)
+                _archive(job, runs, archive)
         stop.procs.discard(proc)
     wall = note(rc)
     if completed(d) and part.exists():
         keep_segment(part, d)
-    state = archive_job(job, runs, archive)
+    state = _archive(job, runs, archive)
     return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
 
 
@@ -774,9 +851,12 @@ def run_jobs(todo: Sequence[Job], runs: Path, archive: Path, stop_at: float | No
             if refresh is not None:
                 with _ARCHIVING:  # it reads the archive (HDF5 is not thread-safe)
                     queue[:] = [j for j in refresh() if j not in same and j.directory(runs) not in taken]
-            if not queue:
+            # a check waits while its base run's rerun to its start runs (on_this_machine)
+            job = next((j for j in queue if not (j.start is not None and not resumable(j, runs)
+                                                 and rerun_to_start(j).directory(runs) in taken)), None)
+            if job is None:
                 return None
-            job = queue.pop(0)
+            queue.remove(job)
             taken.add(job.directory(runs))
             return job
 

@@ -70,6 +70,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     reach_text,
     reaches,
     record,
+    resumable,
     run_jobs,
     shown,
     slot_rate,
@@ -543,25 +544,30 @@ def main(argv: list[str] | None = None) -> int:
     archive = a.archive.resolve()
     small = small_side(claims, ["base", *a.checks])
     full = full_side(claims, archive)
-    todo = (list(campaign_jobs(archive)) if a.campaign else list(small.jobs) if a.small
+    todo = (list(campaign_jobs(archive, runs)) if a.campaign else list(small.jobs) if a.small
             else list(small_side(claims, ["base", *a.checks], small=False).jobs))
     if a.dry_run:
         same = twins(todo)
 
         rate = slot_rate(todo, archive) if a.campaign else math.nan
-        hours = {job: 0.0 if job in same else hours_left(job, archive, rate) for job in todo} if a.campaign else {}
+        hours = {job: 0.0 if job in same else hours_left(job, archive, rate, runs) for job in todo} if a.campaign else {}
 
         def left(job: Job) -> str:
             h = hours.get(job, math.nan)
             return f", ~{h:.1f} h" if math.isfinite(h) and h > 0 else ""
 
+        def again(job: Job) -> str:
+            return "; restarts from t = 0 here" if a.campaign and not resumable(job, runs) else ""
+
         for job in todo:
             rec = record(job, archive)
             state = ("archived" if rec and reaches(job, rec[1]) else
                      f"to extend (complete to {float(rec[1].get('t_end', math.nan)):.0f} of {job_t_end(job):.0f} tau"
-                     f"{left(job)})" if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])}{left(job)})"
+                     f"{left(job)})" if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])}{again(job)}{left(job)})"
                      if rec else "completed" if completed(job.directory(runs)) else f"to run{left(job)}")
             start = [] if job.start is None else [f"resume=(the base run's t = {job.start:g} tau checkpoint)"]
+            if not job.archived:
+                start.append(f"(not archived: the start of the check after it, t = {job_t_end(job):g} tau)")
             twin = f" (the same run as {same[job].preset}/{same[job].variant}/{same[job].name})" if job in same else ""
             print(f"{state:9s}{twin} {' '.join([*command(job, runs, threads=a.threads)[1:], *start])}")
         if a.campaign:
@@ -576,7 +582,7 @@ def main(argv: list[str] | None = None) -> int:
         threads = a.threads or (max(1, (os.cpu_count() or 1) // a.slots) if a.slots > 1 else None)
         with Stop() as stop:
             run_jobs(todo, runs, archive, stop_at, stop, threads, a.archive_every, a.slots,
-                     refresh=(lambda: campaign_jobs(archive)) if a.campaign else None)
+                     refresh=(lambda: campaign_jobs(archive, runs)) if a.campaign else None)
             if stop.received:
                 print(f"reproduce: stopped by {stop.name}", flush=True)
         lock.close()
