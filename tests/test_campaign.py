@@ -639,20 +639,25 @@ def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_r
     camp.job_t_end.cache_clear()
 
 
-def test_a_check_runs_after_its_base_runs_rerun_in_the_same_call_from_its_final_checkpoint(tmp_path, monkeypatch):
+def test_a_check_runs_after_its_base_runs_rerun_in_the_same_call_from_its_final_checkpoint(tmp_path, monkeypatch,
+                                                                                          capsys):
     """Two slots: one reruns the base run to the check's start (its series not archived), the other does not
     take the check meanwhile; the check then starts from the rerun's final checkpoint, in the same call, and is
-    archived whole, its series to t = 1 the rerun's."""
+    archived whole, its series to t = 1 the rerun's, which is the archived base run's bitwise (same machine)."""
     camp = load_campaign()
     monkeypatch.setattr(camp, "overrides", _tiny_overrides)
     camp.job_t_end.cache_clear()
     runs, archive = tmp_path / "runs", tmp_path / "archive"
     base, check = camp.Job("griffith", 0, (), "base"), camp.Job("griffith", 0, (), "dt2", start=1.0)
-    _archived(base, archive, 2.0, 2.0)
+    assert camp.run_job(base, runs, archive, None, threads=1).startswith("exit 0")
+    shutil.rmtree(runs)  # a new machine: the archive only
     rerun = camp.rerun_to_start(check)
+    capsys.readouterr()
     with camp.Stop() as stop:
         camp.run_jobs([base, rerun, check], runs, archive, None, stop, threads=1, slots=2,
                       refresh=lambda: camp.on_this_machine([base, check], archive, runs))
+    assert "griffith/base/job0.t1: exit 0" in (log := capsys.readouterr().out), log
+    assert "(rerun identical to the archived base run over 5 samples to t = 1 tau)" in log, log
     assert camp.completed(rerun.directory(runs)) and not rerun.directory(archive).exists()
     assert camp.run_job(rerun, runs, archive, None) == "done before"
     info = json.loads((check.directory(archive) / "reproduce.json").read_text())

@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -363,6 +364,30 @@ def rerun_to_start(check: Job) -> Job:
     base = dataclasses.replace(check, variant="base", start=None)
     return dataclasses.replace(base, label=f"{check.name}.t{check.start:g}", t_end=check.start, keep=None,
                                snapshots=None, archived=False)
+
+
+def rerun_agreement(rerun: Job, archive: Path, runs: Path) -> str:
+    """How the completed rerun's series (:func:`rerun_to_start`) agrees with its base run's archived one over the
+    samples both hold: the largest difference in tip_x, tip_y (xi) and total_energy (relative), or where they are
+    identical, so; what the check's start rests on."""
+    base = record(dataclasses.replace(rerun, label=rerun.name.rsplit(".t", 1)[0], t_end=None), archive)
+    if base is None or not completed(rerun.directory(runs)):
+        return "no comparison (no archived base run or no completed rerun)"
+    try:
+        with open_run(base[0]) as old, open_run(rerun.directory(runs) / "run.nc") as new:
+            t = np.intersect1d(np.round(old["time"].values, 9), np.round(new["time"].values, 9))
+            a, b = old.sel(time=t, method="nearest"), new.sel(time=t, method="nearest")
+            worst = {k: float(np.nanmax(np.abs(a[k].values - b[k].values), initial=0.0)) for k in ("tip_x", "tip_y")}
+            e_a, e_b = a["total_energy"].values, b["total_energy"].values
+            worst["total_energy"] = (float(np.nanmax(np.abs(e_a - e_b), initial=0.0))
+                                     / (float(np.nanmax(np.abs(e_a), initial=0.0)) or 1.0))
+    except (OSError, ValueError, KeyError) as e:
+        return f"no comparison ({type(e).__name__}: {e})"
+    span = f"{len(t)} samples to t = {t[-1]:g} tau" if len(t) else "no common samples"
+    if len(t) and not any(worst.values()):
+        return f"identical to the archived base run over {span}"
+    return (f"against the archived base run over {span}: tip_x to {worst['tip_x']:.2g} xi, tip_y to "
+            f"{worst['tip_y']:.2g} xi, total_energy to {worst['total_energy']:.2g} of its largest")
 
 
 def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job, ...]:
@@ -778,6 +803,9 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     if completed(d) and part.exists():
         keep_segment(part, d)
     state = _archive(job, runs, archive)
+    if not job.archived:
+        agree = rerun_agreement(job, archive, runs) if state else "not complete"
+        return f"exit {rc} after {wall:.0f} s (rerun {agree})"
     return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
 
 
