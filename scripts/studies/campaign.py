@@ -360,7 +360,8 @@ def rerun_to_start(check: Job) -> Job:
     """The base run of ``check`` again, from t = 0 to the check's start, in ``base/JOB.tSTART/`` (one of
     :meth:`Job.start_checkpoints`), not archived: its final checkpoint is the one the check starts from, where
     RUNS lacks the kept one (a new machine's). The same command to an earlier end, so the same state at
-    ``start`` to round-off (bitwise on the same kernels and threads)."""
+    ``start`` to round-off: another CPU's vector code and reductions differ in the last bits, which the path may
+    amplify (:func:`rerun_agreement` says by how much)."""
     base = dataclasses.replace(check, variant="base", start=None)
     return dataclasses.replace(base, label=f"{check.name}.t{check.start:g}", t_end=check.start, keep=None,
                                snapshots=None, archived=False)
