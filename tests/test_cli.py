@@ -93,3 +93,9 @@ def test_cpu_model_reads_cpuinfo_and_falls_back_to_platform(tmp_path):
     info.write_text("processor\t: 0\nmodel name\t: Test CPU @ 2.60GHz\nflags\t\t: fpu\n")
     assert cpu_model(info) == "Test CPU @ 2.60GHz"
     assert cpu_model(tmp_path / "missing") == (platform.processor() or platform.machine())
+    # a VM's generic name with the family, the model and the widest vector unit, from the first processor
+    block = "processor\t: {}\ncpu family\t: 25\nmodel\t\t: 1\nmodel name\t: AMD EPYC\nflags\t\t: fpu {}\n\n"
+    info.write_text(block.format(0, "fma avx2 sha_ni") + block.format(1, "avx2 avx512f"))
+    assert cpu_model(info) == "AMD EPYC (family 25 model 1, AVX2)"
+    info.write_text(block.format(0, "avx2 avx512f avx512bw"))
+    assert cpu_model(info) == "AMD EPYC (family 25 model 1, AVX-512)"

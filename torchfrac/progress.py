@@ -48,15 +48,27 @@ class Progress:
 
 
 def cpu_model(cpuinfo: str | Path = "/proc/cpuinfo") -> str:
-    """The CPU's model name from ``cpuinfo`` (Linux), else ``platform.processor()`` or ``platform.machine()``."""
+    """The CPU's model name from ``cpuinfo`` (Linux), with its family and model numbers and its widest vector
+    unit where cpuinfo gives them (a VM's name, e.g. "AMD EPYC", is the same for CPUs a generation apart whose
+    speeds and round-off differ: "AMD EPYC (family 25 model 1, AVX2)" against "(family 26 model 2, AVX-512)");
+    else ``platform.processor()`` or ``platform.machine()``."""
+    fields: dict[str, str] = {}
     try:
         with open(cpuinfo) as f:
             for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
+                key, _, value = line.partition(":")
+                key = key.strip()
+                if not key:  # the first processor's block ends
+                    break
+                fields.setdefault(key, value.strip())
     except OSError:
         pass
-    return platform.processor() or platform.machine()
+    if "model name" not in fields:
+        return platform.processor() or platform.machine()
+    flags = set(fields.get("flags", "").split())
+    details = [f"family {fields['cpu family']} model {fields['model']}"] if {"cpu family", "model"} <= fields.keys() else []
+    details += ["AVX-512"] if "avx512f" in flags else ["AVX2"] if "avx2" in flags else []
+    return fields["model name"] + (f" ({', '.join(details)})" if details else "")
 
 
 def cpu_jiffies(stat: str | Path = "/proc/stat") -> tuple[int, int] | None:
