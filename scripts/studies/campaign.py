@@ -867,9 +867,8 @@ def run_jobs(todo: Sequence[Job], runs: Path, archive: Path, stop_at: float | No
     a job an earlier one computes already (:func:`twins`) takes that one's archive instead. With ``refresh``
     (the campaign: :func:`campaign_jobs` of the archive), a slot takes the next job of the list it returns then,
     less those taken: a check or a study that a job's end asks for (:func:`event_checks`, :func:`kink_checks`)
-    runs in the same call, in its place in the order. Two one-thread jobs side by side do about 1.5x the work of
-    one two-thread job on the 2-core VMs (the stencil is memory-bound and one thread leaves bandwidth unused;
-    docs/reproducing.md)."""
+    runs in the same call, in its place in the order. Two one-thread jobs side by side did about 1.5x the work of
+    one two-thread job on the 2-core Zen 5 VM and ~1.05x on the Zen 3 one (docs/performance.md)."""
     same = twins(todo)
     queue, take, taken = [j for j in todo if j not in same], threading.Lock(), set()
     for job, twin in same.items():
