@@ -581,6 +581,11 @@ def test_the_plan_gives_each_job_its_hours_left_from_the_archived_rates(tmp_path
     c_nodes, c_steps = camp.node_steps(check)
     assert c_steps == pytest.approx(steps * (t_end - 1.0) / t_end)
     assert camp.hours_left(check, archive, rate) == pytest.approx(c_nodes * c_steps / rate / 3600.0)
+    # the rate of the jobs that ran on this CPU where any did, else all of them
+    info = json.loads((done.directory(archive) / "reproduce.json").read_text())
+    (done.directory(archive) / "reproduce.json").write_text(json.dumps({**info, "machine": "CPU A, 2 cores"}))
+    assert camp.slot_rate([done, part, fresh], archive, "CPU A, 2 cores") == pytest.approx(nodes * steps / 100.0)
+    assert camp.slot_rate([done, part, fresh], archive, "CPU B, 2 cores") == pytest.approx(rate)
     camp.job_t_end.cache_clear()
 
 

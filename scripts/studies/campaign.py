@@ -610,10 +610,12 @@ def node_steps(job: Job) -> tuple[float, float]:
     return float(nodes * members), steps * (1.0 - (job.start or 0.0) / job_t_end(job))
 
 
-def slot_rate(jobs: Sequence[Job], archive: Path) -> float:
+def slot_rate(jobs: Sequence[Job], archive: Path, here: str | None = None) -> float:
     """Node-steps per wall second of one campaign slot: the median over the archived jobs of ``jobs`` (their own
-    steps over their wall time, set-up included; twins left out); NaN where none is archived."""
-    rates = []
+    steps over their wall time, set-up included; twins left out) that ran on ``here`` (a :func:`machine` text)
+    where there are any, else over all of them; NaN where none is archived. A slot on a Zen 3 VM runs at
+    ~0.65x a Zen 5 one's (docs/performance.md)."""
+    rates, mine = [], []
     for job in jobs:
         rec = record(job, archive)
         if rec is None or rec[1].get("same_as"):
@@ -624,7 +626,9 @@ def slot_rate(jobs: Sequence[Job], archive: Path) -> float:
         done = (t - (job.start or 0.0)) / (job_t_end(job) - (job.start or 0.0))
         if wall > 0 and done > 0:
             rates.append(nodes * steps * done / wall)
-    return statistics.median(rates) if rates else math.nan
+            if here is not None and info.get("machine") == here:
+                mine.append(rates[-1])
+    return statistics.median(mine or rates) if rates else math.nan
 
 
 def hours_left(job: Job, archive: Path, rate: float, runs: Path | None = None) -> float:

@@ -66,6 +66,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     is_complete,
     job_t_end,
     lock_runs,
+    machine,
     overrides,
     reach_text,
     reaches,
@@ -549,7 +550,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.dry_run:
         same = twins(todo)
 
-        rate = slot_rate(todo, archive) if a.campaign else math.nan
+        rate = slot_rate(todo, archive, machine()) if a.campaign else math.nan
         hours = {job: 0.0 if job in same else hours_left(job, archive, rate, runs) for job in todo} if a.campaign else {}
 
         def left(job: Job) -> str:
@@ -563,7 +564,7 @@ def main(argv: list[str] | None = None) -> int:
             rec = record(job, archive)
             state = ("archived" if rec and reaches(job, rec[1]) else
                      f"to extend (complete to {float(rec[1].get('t_end', math.nan)):.0f} of {job_t_end(job):.0f} tau"
-                     f"{left(job)})" if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])}{again(job)}{left(job)})"
+                     f"{again(job)}{left(job)})" if rec and is_complete(rec[1]) else f"partial ({reach_text(rec[1])}{again(job)}{left(job)})"
                      if rec else "completed" if completed(job.directory(runs)) else f"to run{left(job)}")
             start = [] if job.start is None else [f"resume=(the base run's t = {job.start:g} tau checkpoint)"]
             if not job.archived:
@@ -573,7 +574,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.campaign:
             total = sum(hours.values())
             print(f"{sum(h > 0 for h in hours.values())} jobs left: ~{total:.0f} slot-hours (one-thread jobs at "
-                  f"{rate:.3g} node-steps/s each, the median of the archived jobs' own rates; partial jobs at "
+                  f"{rate:.3g} node-steps/s each, the median of the archived jobs' own rates, this CPU's where any ran on it; partial jobs at "
                   f"their own), ~{total / a.slots:.0f} h of wall time with --slots {a.slots}")
         return 0
     if not a.report:
