@@ -628,10 +628,18 @@ def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_r
     (part.directory(runs) / "checkpoint.pt").write_bytes(b"")
     assert camp.hours_left(part, archive, 1e6, runs) == pytest.approx(3 * 60.0 / 3600.0)
     assert camp.on_this_machine(jobs, archive, runs) == (base, part, rerun, check, fresh)
-    # a stopped rerun's checkpoint (not at t = 1) is no start; the kept checkpoint is
+    # a running rerun's periodic checkpoint (no status.json yet) or a stopped one's (not at t = 1) is no start
     rerun.directory(runs).mkdir(parents=True)
+    (rerun.directory(runs) / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac"}))
+    (rerun.directory(runs) / "checkpoint.pt").write_bytes(b"")
+    assert rerun.directory(runs) / "checkpoint.pt" not in check.start_checkpoints(runs)
+    assert camp.on_this_machine(jobs, archive, runs) == (base, part, rerun, check, fresh)
     (rerun.directory(runs) / "status.json").write_text(json.dumps({"run_status": "stopped", "t": 0.5}))
     assert rerun.directory(runs) / "checkpoint.pt" not in check.start_checkpoints(runs)
+    (rerun.directory(runs) / "status.json").write_text(json.dumps({"run_status": "completed", "t": 1.0}))
+    assert rerun.directory(runs) / "checkpoint.pt" in check.start_checkpoints(runs)
+    assert camp.on_this_machine(jobs, archive, runs) == (base, part, check, fresh)
+    (rerun.directory(runs) / "status.json").unlink()
     kept = runs / "griffith" / "base" / "job0.checkpoints" / "checkpoint-t1.pt"
     kept.parent.mkdir(parents=True)
     kept.write_bytes(b"")

@@ -123,13 +123,16 @@ class Job:
         """Where the base run's checkpoint at ``start`` tau may be, in RUNS/PRESET/base/ (the same machine's RUNS
         only): kept by the run (:attr:`keep`) in ``JOB.checkpoints/`` or still in ``JOB/``, as
         ``checkpoint-tSTART.pt``, or kept by hand as ``JOB.tSTART/checkpoint.pt`` (a copy of
-        ``JOB.part/checkpoint.pt`` after a stop at that time). Empty without ``start``."""
+        ``JOB.part/checkpoint.pt`` after a stop at that time), or there as the final checkpoint of a
+        :func:`rerun_to_start` that completed at ``start``. Empty without ``start``."""
         if self.start is None:
             return []
         base, kept = runs / self.preset / "base", KEPT_CHECKPOINT.format(t=self.start)
         where = [base / f"{self.name}.checkpoints" / kept, base / self.name / kept]
-        by_hand = base / f"{self.name}.t{self.start:g}"  # by hand, or the final one of a rerun_to_start there
-        if not (by_hand / "status.json").exists() or _completed_at(by_hand, self.start):
+        # kept by hand (a directory no campaign run wrote: no reproduce.json), or a rerun_to_start's final one
+        # (its periodic checkpoints while it runs are earlier states, and a stop may leave no status.json)
+        by_hand = base / f"{self.name}.t{self.start:g}"
+        if not (by_hand / "reproduce.json").exists() or _completed_at(by_hand, self.start):
             where.append(by_hand / "checkpoint.pt")
         if _completed_at(base / self.name, self.start):  # a complete base run's final checkpoint (a study from its end)
             where.append(base / self.name / "checkpoint.pt")
