@@ -675,6 +675,8 @@ def test_a_check_runs_after_its_base_runs_rerun_in_the_same_call_from_its_final_
     assert camp.run_job(rerun, runs, archive, None) == "done before"
     info = json.loads((check.directory(archive) / "reproduce.json").read_text())
     assert info["complete"] and f"resume={rerun.directory(runs) / 'checkpoint.pt'}" in info["command"]
+    assert info["start"].startswith("the base run rerun from t = 0 to 1 tau on this machine (")
+    assert info["start"].endswith("identical to the archived base run over 5 samples to t = 1 tau"), info["start"]
     with xr.open_dataset(check.directory(runs) / "run.nc") as ds, \
             xr.open_dataset(rerun.directory(runs) / "run.nc") as first:
         assert ds.attrs["resumed_from"] == str(rerun.directory(runs) / "checkpoint.pt")

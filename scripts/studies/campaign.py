@@ -394,6 +394,25 @@ def rerun_agreement(rerun: Job, archive: Path, runs: Path) -> str:
             f"{worst['tip_y']:.2g} xi, total_energy to {worst['total_energy']:.2g} of its largest")
 
 
+RERUN_NOTE = "rerun.json"
+"""What a completed :func:`rerun_to_start` leaves beside its final checkpoint: its :func:`rerun_agreement`, wall
+time (s) and machine."""
+
+
+def _rerun_note(job: Job, resume: Path | None, runs: Path) -> str | None:
+    """The manifest's ``start`` of a check that starts from its base run's rerun (:func:`rerun_to_start`): where
+    its start came from and how the rerun agreed with the archived base run; None for any other start."""
+    if job.start is None or resume is None or resume.parent != rerun_to_start(job).directory(runs):
+        return None
+    try:
+        info = json.loads((resume.parent / RERUN_NOTE).read_text())
+    except (OSError, ValueError):
+        info = {}
+    return (f"the base run rerun from t = 0 to {job.start:g} tau on this machine "
+            f"({float(info.get('wall_s') or math.nan):.0f} s wall on {info.get('machine', '?')}), "
+            f"{info.get('agreement', 'its agreement with the archived base run not recorded')}")
+
+
 def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job, ...]:
     """The order of ``jobs`` for the machine whose run directory is ``runs``:
 
@@ -770,6 +789,7 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         shutil.rmtree(d)
     if resume == part:
         wall_before = float(_manifest(part).get("wall_s") or 0.0)
+    began = _manifest(part).get("start") if resume == part else _rerun_note(job, resume, runs)
     cmd = command(job, runs, resume, threads)
     d.mkdir(parents=True, exist_ok=True)
     if saved_start is not None:  # the run goes on from it (torchfrac.start_file)
@@ -782,7 +802,7 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         (d / "reproduce.json").write_text(json.dumps(
             {"command": "python " + " ".join(cmd[1:]), "wall_s": round(wall, 1), "machine": machine(),
              "exit_code": rc, ("finished" if rc is not None else "updated"): datetime.now(UTC).isoformat(
-                 timespec="seconds")}, indent=1))
+                 timespec="seconds"), **({"start": began} if began else {})}, indent=1))
         return wall
 
     with open(d / "reproduce.log", "w") as log:
@@ -813,6 +833,9 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     state = _archive(job, runs, archive)
     if not job.archived:
         agree = rerun_agreement(job, archive, runs) if state else "not complete"
+        if state:  # for the manifest of the check that starts from it (_rerun_note)
+            (d / RERUN_NOTE).write_text(json.dumps({"agreement": agree, "wall_s": round(wall, 1),
+                                                    "machine": machine()}, indent=1))
         return f"exit {rc} after {wall:.0f} s (rerun {agree})"
     return f"exit {rc} after {wall:.0f} s (archive: {state or 'nothing'})"
 
