@@ -683,3 +683,36 @@ def test_a_check_runs_after_its_base_runs_rerun_in_the_same_call_from_its_final_
         np.testing.assert_allclose(ds["time"].values, np.arange(9) * 0.25)
         np.testing.assert_array_equal(ds["tip_x"].isel(time=slice(0, 5)).values, first["tip_x"].values)
     camp.job_t_end.cache_clear()
+
+
+def test_status_gives_each_running_jobs_reach_pace_and_hours_left(tmp_path):
+    """``reproduce.py --status`` (``live``): a job whose segment has not ended, from its cli.log's progress lines;
+    an ended job and an earlier segment (JOB.part) are not listed; without a campaign holding RUNS, or with no
+    progress line for 15 minutes, the job is marked stopped."""
+    from datetime import datetime
+
+    camp = load_campaign()
+    runs = tmp_path / "runs"
+    lines = "".join(f"[2026-12-25 02:{10 + k:02d}:00,123][torchfrac][INFO] - t = {100 + 8 * k:.1f} / 1500.0 tau: "
+                    f"[0] x=160.0 v=0.90 (x in xi, v in c_s)\n" for k in range(4))
+    for name, code in (("fig3a/base/job0-G2.6", None), ("fig3a/base/job0-G2.6.part", None), ("figS2/base/job0", 0)):
+        d = runs / name
+        d.mkdir(parents=True)
+        (d / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac", "exit_code": code}))
+        (d / "cli.log").write_text("[2026-12-25 02:09:00,000][torchfrac][INFO] - job job0: torch threads 1\n" + lines)
+    (runs / "fig4a" / "dt2" / "job0-ell0.15").mkdir(parents=True)
+    (runs / "fig4a" / "dt2" / "job0-ell0.15" / "reproduce.json").write_text(json.dumps({"exit_code": None}))
+    at = datetime(2026, 12, 25, 2, 14)
+    out = camp.live(runs, now=at)
+    assert out == ["campaign: not running (no reproduce.py holds RUNS)",
+                   ("fig3a/base/job0-G2.6: t = 124 of 1500 tau at 02:13:00, 7.50 s/tau over the last 24 tau, ~2.9 h "
+                    "left at that pace (stopped)"),
+                   "fig4a/dt2/job0-ell0.15: setting up (no progress line yet)"]
+    lock = camp.lock_runs(runs)
+    try:
+        out = camp.live(runs, now=at)
+        assert out[0].startswith("campaign: running, pid ") and out[1].endswith("at that pace")
+        assert camp.live(runs, now=datetime(2026, 12, 25, 3, 0))[1].endswith("(stopped: no progress line since then)")
+    finally:
+        lock.close()
+    assert camp.running_by(runs) is None

@@ -40,6 +40,7 @@ import functools
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import statistics
@@ -951,6 +952,59 @@ def lock_runs(runs: Path):
     f.write(f"pid {os.getpid()}, started {datetime.now(UTC):%Y-%m-%d %H:%M} UTC\n")
     f.flush()
     return f
+
+
+PROGRESS_LINE = re.compile(r"^\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)[,.]\d+\].* t = ([\d.]+) / ([\d.]+) tau")
+"""A run's progress line in its cli.log (torchfrac.progress): the log's local time stamp, t and t_end (tau)."""
+
+
+def running_by(runs: Path) -> str | None:
+    """What the lock file says of the reproduce.py that holds RUNS's lock (pid, start), None where none holds it."""
+    lock = runs / ".reproduce.lock"
+    if not lock.is_file():
+        return None
+    with open(lock, "a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            return f.read().strip() or "pid ?"
+        fcntl.flock(f, fcntl.LOCK_UN)
+    return None
+
+
+def live(runs: Path, window: int = 30, now: datetime | None = None) -> list[str]:
+    """One line per job in RUNS whose segment has not ended (its reproduce.json without an exit code): how far it
+    is (t of t_end tau, from its cli.log's last progress line), its seconds per tau over the last ``window``
+    progress lines and the hours left at that pace; a job whose last line is over 15 minutes old (or whose
+    campaign holds no lock) is marked stopped."""
+    now = now or datetime.now()
+    holder = running_by(runs)
+    out = [f"campaign: {'running, ' + holder if holder else 'not running (no reproduce.py holds RUNS)'}"]
+    for manifest in sorted(runs.glob("*/*/*/reproduce.json")):
+        info = _manifest(manifest.parent)
+        if info.get("exit_code") is not None or manifest.parent.name.endswith(".part"):  # ended, or an earlier
+            continue  # segment (JOB.part, resumed from)
+        name = manifest.parent.relative_to(runs).as_posix()
+        try:
+            text = (manifest.parent / "cli.log").read_text(errors="replace")
+        except OSError:
+            text = ""
+        points = [(datetime.strptime(m[1], "%Y-%m-%d %H:%M:%S"), float(m[2]), float(m[3]))
+                  for m in map(PROGRESS_LINE.match, text.splitlines()) if m][-window:]
+        if not points:
+            out.append(f"{name}: setting up (no progress line yet)")
+            continue
+        (t0_wall, t0, _), (t1_wall, t1, t_end) = points[0], points[-1]
+        line = f"{name}: t = {t1:g} of {t_end:g} tau at {t1_wall:%H:%M:%S}"
+        pace = (t1_wall - t0_wall).total_seconds() / (t1 - t0) if t1 > t0 else math.nan
+        if math.isfinite(pace):
+            line += (f", {pace:.2f} s/tau over the last {t1 - t0:g} tau, ~{(t_end - t1) * pace / 3600:.1f} h left "
+                     f"at that pace")
+        if holder is None or (now - t1_wall).total_seconds() > 900:
+            line += " (stopped: no progress line since then)" if holder else " (stopped)"
+        out.append(line)
+    return out
 
 
 def _manifest(directory: Path) -> dict:

@@ -65,6 +65,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     hours_left,
     is_complete,
     job_t_end,
+    live,
     lock_runs,
     machine,
     overrides,
@@ -530,12 +531,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--background", action="store_true", help="run detached; log to RUNS/reproduce.log")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--dry-run", action="store_true", help="list the runs and commands; run and write nothing")
+    mode.add_argument("--status", action="store_true",
+                      help="the running jobs in RUNS: how far each is, its pace and hours left; run nothing")
     mode.add_argument("--report", action="store_true",
                       help="archive the runs there (complete or so far) and write the document; run nothing")
     a = ap.parse_args(argv)
     runs = (a.runs or default_runs()).expanduser().resolve()
     if a.background:
         return background([*argv, *([] if a.runs else ["--runs", str(runs)])], runs)
+    if a.status:
+        print("\n".join(live(runs)))
+        return 0
     claims = [strain_claim(), *paper_claims()]
     known = [c.key for c in claims]
     if a.claims:
