@@ -604,22 +604,36 @@ def _archived(job, archive: Path, t: float, t_end: float, wall: float = 60.0) ->
 
 def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_restarts_go_last(tmp_path, monkeypatch):
     """RUNS without the kept checkpoints (a new machine): a check from t = 1 of its base run (archived complete) is
-    preceded by the base run's rerun to t = 1 (not archived), and a partial job with nothing to resume from goes
-    last; where RUNS has the checkpoints, the order is the campaign's."""
+    preceded by the base run's rerun to t = 1 (not archived); a partial job with nothing to resume from goes last
+    where its restart adds under a third of its run, and keeps its place among the jobs not started otherwise,
+    behind a check whose rerun has begun; where RUNS has the checkpoints, the order is the campaign's."""
     camp = load_campaign()
     monkeypatch.setattr(camp, "overrides", _tiny_overrides)
     camp.job_t_end.cache_clear()
     runs, archive = tmp_path / "runs", tmp_path / "archive"
-    base, part, fresh = (camp.Job("griffith", i, (), "base") for i in range(3))
+    base, part, fresh, near = (camp.Job("griffith", i, (), "base") for i in range(4))
     check = camp.Job("griffith", 0, (), "dt2", start=1.0)
     _archived(base, archive, 2.0, 2.0)
     _archived(part, archive, 0.5, 2.0)
-    jobs = [base, part, check, fresh]
+    _archived(near, archive, 1.5, 2.0)
+    assert camp.restart_gain(part, {"t": 0.5}) == pytest.approx(0.75)
+    assert camp.restart_gain(near, {"t": 1.5}) == pytest.approx(0.25) and 0.25 < camp.RESTART_MIN_GAIN
+    assert camp.restart_gain(check, {"t": 1.5}) == pytest.approx(0.5)
+    jobs = [base, near, check, fresh]
     rerun = camp.rerun_to_start(check)
     assert rerun.directory(runs) == runs / "griffith" / "base" / "job0.t1" and not rerun.archived
     assert rerun.t_end == 1.0 and rerun.start is None and rerun.keep is None
     assert rerun.directory(runs) / "checkpoint.pt" in check.start_checkpoints(runs)
-    assert camp.on_this_machine(jobs, archive, runs) == (base, rerun, check, fresh, part)
+    assert camp.on_this_machine(jobs, archive, runs) == (base, rerun, check, fresh, near)
+    assert camp.on_this_machine([base, near, part, check, fresh], archive, runs) == (base, part, rerun, check,
+                                                                                      fresh, near)
+    rerun_part = rerun.directory(runs).with_name(rerun.directory(runs).name + ".part")
+    rerun_part.mkdir(parents=True)
+    (rerun_part / "checkpoint.pt").write_bytes(b"")  # the rerun begun (stopped): its check goes first
+    assert camp.on_this_machine([base, near, part, check, fresh], archive, runs) == (base, rerun, check, part,
+                                                                                      fresh, near)
+    shutil.rmtree(rerun_part)
+    jobs = [base, part, check, fresh]
     assert camp.campaign_jobs(archive) == camp.campaign()  # the report's list: no rerun, the campaign's order
     # the plan: the restart's whole run at its own rate (a quarter in 60 s), the rerun's at the slot rate
     assert camp.hours_left(part, archive, 1e6) == pytest.approx(3 * 60.0 / 3600.0)

@@ -337,7 +337,7 @@ def campaign_jobs(archive: Path, runs: Path | None = None) -> tuple[Job, ...]:
 
     With ``runs`` (the jobs to run on this machine), :func:`on_this_machine`: a check whose start checkpoint
     RUNS lacks is preceded by its base run's rerun to that start, and a partial job that would restart from
-    t = 0 goes last."""
+    t = 0 for little of its run goes last."""
     jobs = list(campaign())
     for check in event_checks(jobs, archive):
         at = jobs.index(next(j for j in jobs if (j.preset, j.name, j.variant) == (check.preset, check.name, "base")))
@@ -414,6 +414,18 @@ def _rerun_note(job: Job, resume: Path | None, runs: Path) -> str | None:
             f"{info.get('agreement', 'its agreement with the archived base run not recorded')}")
 
 
+RESTART_MIN_GAIN = 1.0 / 3.0
+"""The share of its run a restart from t = 0 must add past its archived series to keep its place in the order
+(:func:`on_this_machine`): fig4a's ell0/xi = 1.45 member, archived to 1842 of 3000 tau, adds 39 % of a run the
+issue's run 4 needs to its end; 2.9, archived to 4674 of 5000 tau, adds 7 %, for the cost of the whole run."""
+
+
+def restart_gain(job: Job, info: dict) -> float:
+    """The share of the job's run (from its start) a restart from t = 0 adds past its archived manifest ``info``."""
+    t0, t_end = job.start or 0.0, job_t_end(job)
+    return (t_end - max(float(info.get("t") or 0.0), t0)) / (t_end - t0) if t_end > t0 else 0.0
+
+
 def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job, ...]:
     """The order of ``jobs`` for the machine whose run directory is ``runs``:
 
@@ -422,9 +434,12 @@ def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job
       where the base run is archived to at least that start (e.g. fig3a's dt/2 check from t = 1482: ~2 h of
       rerun and ~3.7 h of check in one slot, where the check from t = 0 costs ~8 h);
     - a job archived partial (or complete to an earlier end) that RUNS has nothing to resume from would restart
-      from t = 0: the whole run again, for only what it adds past its archived series. Such restarts go last,
-      in their order, behind the jobs that add new runs."""
-    out, restarts = [], []
+      from t = 0: the whole run again, for what it adds past its archived series. Where that is at least
+      :data:`RESTART_MIN_GAIN` of its run (:func:`restart_gain`), the restart is mostly new work and keeps its
+      place among the jobs not started, behind every job RUNS can go on from (resumable, or a check whose rerun
+      has begun: the work already done there, lost on a machine change, goes first); the others go last, in
+      their order, behind the jobs that add new runs."""
+    out, waiting, restarts = [], [], []
     for job in jobs:
         rec = record(job, archive)
         done = rec is not None and reaches(job, rec[1])
@@ -432,14 +447,19 @@ def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job
             out.append(job)
         elif job.start is not None:
             base = record(dataclasses.replace(job, variant="base", start=None), archive)
+            pair = [job]
             if base is not None and float(base[1].get("t") or 0.0) >= job.start - 1e-9:
-                out.append(rerun_to_start(job))
-            out.append(job)
+                pair.insert(0, rerun_to_start(job))
+            if not resumable(pair[0], runs):
+                out += waiting
+                waiting = []
+            out += pair
         elif rec is not None:
-            restarts.append(job)
+            (waiting if restart_gain(job, rec[1]) >= RESTART_MIN_GAIN else restarts).append(job)
         else:
-            out.append(job)
-    return tuple(out + restarts)
+            out += [*waiting, job]
+            waiting = []
+    return tuple(out + waiting + restarts)
 
 
 def machine() -> str:
