@@ -269,9 +269,19 @@ def test_one_reproduce_runs_jobs_in_a_run_directory_at_a_time_and_a_stop_reaches
 
     camp = load_campaign()
     held = camp.lock_runs(tmp_path)
+    t0 = time.monotonic()
     with pytest.raises(SystemExit, match="another reproduce.py runs jobs"):
-        camp.lock_runs(tmp_path)
+        camp.lock_runs(tmp_path, wait=0.3)
+    assert time.monotonic() - t0 >= 0.3  # it waited before giving up
     held.close()
+    camp.lock_runs(tmp_path).close()
+    # --status's instant look (a shared lock, camp.running_by) does not keep a campaign from starting
+    import fcntl
+    import threading
+
+    peek = open(tmp_path / ".reproduce.lock")  # noqa: SIM115 - closed by the timer
+    fcntl.flock(peek, fcntl.LOCK_SH)
+    threading.Timer(0.3, peek.close).start()
     camp.lock_runs(tmp_path).close()
     with camp.Stop() as stop:
         procs = [subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"]) for _ in range(2)]

@@ -957,17 +957,25 @@ def run_jobs(todo: Sequence[Job], runs: Path, archive: Path, stop_at: float | No
         archive_twin(job, twin, archive)
 
 
-def lock_runs(runs: Path):
+def lock_runs(runs: Path, wait: float = 2.0):
     """An exclusive lock on RUNS/.reproduce.lock (held while the returned file is open); exits where another
-    reproduce.py holds it."""
+    reproduce.py still holds it after ``wait`` seconds (a :func:`running_by` of ``--status`` holds a shared lock
+    for an instant, which must not keep a campaign from starting)."""
     runs.mkdir(parents=True, exist_ok=True)
     f = open(runs / ".reproduce.lock", "a+")  # noqa: SIM115 - held open for the lock's lifetime
-    try:
-        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        f.seek(0)
-        raise SystemExit(f"reproduce: another reproduce.py runs jobs in {runs} ({f.read().strip() or 'pid ?'}); "
-                         "one at a time") from None
+    give_up = time.monotonic() + wait
+    while True:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            break
+        except BlockingIOError:
+            if time.monotonic() >= give_up:
+                f.seek(0)
+                holder = f.read().strip() or "pid ?"
+                f.close()
+                raise SystemExit(f"reproduce: another reproduce.py runs jobs in {runs} ({holder}); "
+                                 "one at a time") from None
+            time.sleep(0.05)
     f.truncate(0)
     f.write(f"pid {os.getpid()}, started {datetime.now(UTC):%Y-%m-%d %H:%M} UTC\n")
     f.flush()
