@@ -642,6 +642,19 @@ def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_r
     (rerun_part / "checkpoint.pt").write_bytes(b"")  # the rerun begun (stopped): its check goes first
     assert camp.on_this_machine([base, near, part, check, fresh], archive, runs) == (base, rerun, check, part,
                                                                                       fresh, near)
+    # the plan counts what is left of a rerun from where it got: its stop's status, its running segment's log
+    whole = camp.hours_left(rerun, archive, 1e6, runs)
+    assert whole == pytest.approx(camp.hours_left(rerun, archive, 1e6)) and whole > 0
+    (rerun_part / "status.json").write_text(json.dumps({"run_status": "stopped", "t": 0.5}))
+    assert camp.reached_in(rerun.directory(runs)) == 0.5
+    nodes, steps = camp.node_steps(rerun)
+    assert camp.hours_left(rerun, archive, 1e6, runs) == pytest.approx(nodes * steps * 0.5 / 1e6 / 3600.0)
+    rerun.directory(runs).mkdir(parents=True)
+    (rerun.directory(runs) / "cli.log").write_text(
+        "[2026-12-25 02:09:00,000][torchfrac][INFO] - t = 0.75 / 1 tau, v = 0.9\n")
+    assert camp.reached_in(rerun.directory(runs)) == 0.75
+    assert camp.hours_left(rerun, archive, 1e6, runs) == pytest.approx(nodes * steps * 0.25 / 1e6 / 3600.0)
+    shutil.rmtree(rerun.directory(runs))
     shutil.rmtree(rerun_part)
     jobs = [base, part, check, fresh]
     assert camp.campaign_jobs(archive) == camp.campaign()  # the report's list: no rerun, the campaign's order

@@ -679,10 +679,15 @@ def hours_left(job: Job, archive: Path, rate: float, runs: Path | None = None) -
     (:func:`time_left`), a job not started at ``rate`` node-steps/s plus its fresh start's relaxation
     (:data:`START_SECONDS_PER_NODE`; none for a job that starts from a checkpoint); 0 for a complete one. With
     ``runs``, a partial job that RUNS has nothing to resume from (:func:`resumable`) restarts: its whole run at
-    its own rate; and a job not archived (:attr:`Job.archived`) that completed there needs none."""
+    its own rate; and a job not archived (:attr:`Job.archived`) needs none where it completed there, the rest of
+    its run from the time it reached there (:func:`reached_in`) where it began."""
     rec = record(job, archive)
     if (rec is not None and reaches(job, rec[1])) or (not job.archived and runs and completed(job.directory(runs))):
         return 0.0
+    if not job.archived and runs is not None and (t := reached_in(job.directory(runs))) > 0.0:
+        nodes, steps = node_steps(job)
+        t0 = job.start or 0.0
+        return nodes * steps * max(0.0, job_t_end(job) - t) / (job_t_end(job) - t0) / rate / 3600.0
     restart = rec is not None and runs is not None and not resumable(job, runs)
     if restart and math.isfinite(left := time_left(rec[1], job.start)):
         t = float(rec[1]["t"])
@@ -695,6 +700,25 @@ def hours_left(job: Job, archive: Path, rate: float, runs: Path | None = None) -
         return nodes * steps / rate / 3600.0
     setup = START_SECONDS_PER_NODE * nodes if job.start is None else 0.0
     return (nodes * steps / rate + setup) / 3600.0
+
+
+def reached_in(directory: Path) -> float:
+    """The time (tau) the run in ``directory`` reached: its running segment's last progress line
+    (:data:`PROGRESS_LINE` in ``cli.log``) or its stopped segment's ``JOB.part/status.json``, the later; 0 where
+    neither says."""
+    t = 0.0
+    try:
+        t = float(json.loads((directory.with_name(directory.name + ".part") / "status.json").read_text())["t"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    try:
+        lines = (directory / "cli.log").read_text(errors="replace").splitlines()
+    except OSError:
+        lines = []
+    for m in map(PROGRESS_LINE.match, reversed(lines)):
+        if m:
+            return max(t, float(m[2]))
+    return t
 
 
 def completed(directory: Path) -> bool:
