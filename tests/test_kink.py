@@ -13,7 +13,7 @@ import pytest
 import torch
 
 import torchfrac
-from torchfrac.analysis.kink import WINDOW, envelopes, excursion_growth, kick_response
+from torchfrac.analysis.kink import WINDOW, envelopes, excursion_growth, kick_response, own_wiggle_history
 from torchfrac.diagnostics.tip import tip_position
 from torchfrac.geometry.perturb import kink, kink_profile, remap_rows
 from torchfrac.simulation import Simulation
@@ -190,3 +190,20 @@ def test_a_wiggle_that_grows_again_out_of_the_paths_own_level_still_grows():
     y = np.where(t > 500.0, 0.42 + 0.05 * np.exp(-s / 8.0) * np.sin(2 * np.pi * d / 18.0) + late, 0.0) + noise
     r = kick_response(t, d, y, 500.0, 26.5)
     assert r["verdict"] == "grows" and r["rate"] > 0, r
+
+
+def test_the_paths_own_wiggle_history_finds_its_early_level_and_where_it_rose():
+    """A straight path's noise-level wiggle (1e-5 xi) that grows tenfold from d = 400 xi on (e-folding 40 xi):
+    early 1e-5, the rise in the window past d = 400 + 40 ln 10 = 492 xi; a path that stays at its level has
+    none; too short a path says nothing."""
+    rng = np.random.default_rng(7)
+    d = np.arange(0.0, 800.0, 0.5)
+    noise = rng.uniform(-1.0, 1.0, d.size)
+    grow = np.where(d > 400.0, np.exp((d - 400.0) / 40.0), 1.0)
+    h = own_wiggle_history(d, 1e-5 * noise * grow)
+    assert h["early"] == pytest.approx(1e-5, rel=0.2)
+    assert 492.0 - WINDOW <= h["rise_d"] <= 492.0 + WINDOW, h
+    assert h["peak"] == pytest.approx(h["last"]) and h["last"] > 1e-3
+    flat = own_wiggle_history(d, 1e-5 * noise)
+    assert math.isnan(flat["rise_d"]) and flat["peak"] < 10 * flat["early"]
+    assert math.isnan(own_wiggle_history(d[:200], noise[:200])["early"])

@@ -591,7 +591,7 @@ def test_a_full_size_run_line_gives_what_the_crack_takes_and_gamma_at_the_onset_
     """run_summary on a synthetic treadmill run: a straight member at a steady speed whose window still gains
     1 Gamma_0 of T + U per unit advance is 'speed steady but not its fields', with its take (band +
     dissipation), never 'Gamma(v_ss) = G0'; an oscillating member gives Gamma(v_c) as J at the onset and as the
-    take over the 100 tau before it."""
+    take over the 100 tau before it; each line says how the path's own wiggle grew."""
     from test_figures import oscillating, run, straight
 
     from torchfrac.analysis import analyse_run
@@ -617,6 +617,9 @@ def test_a_full_size_run_line_gives_what_the_crack_takes_and_gamma_at_the_onset_
     assert "Gamma(v_ss) = G0" not in flat and "Gamma(v_c)" not in flat
     assert "oscillating" in wavy and "Gamma(v_c): J-integral G 1.7 Gamma_0 at the onset, the crack takes 1.27 " \
         "over the 100 tau before it" in wavy, wavy
+    # the path's own wiggle: the straight member's stays at its level, the oscillating one's rises out of it
+    assert "its own wiggle (the largest |tip_y - line| per 26.5 xi of crack) 0.073 xi early, never 10x that" in flat
+    assert "10x that from d = 146 xi, 2.1 xi in its last window" in wavy, wavy
 
 
 def test_a_checks_rate_counts_its_own_steps_from_its_start():

@@ -8,7 +8,8 @@ the path's local line. :func:`excursion_growth` cuts the path after the kick int
 crack length, takes in each the largest |tip_y - its straight-line fit| (the envelope), and fits
 log(envelope) = a + r d over the windows after the first: r (1/xi) is the growth rate per unit crack length,
 negative for decay; 1/|r| the e-folding length. A straight path is not a line to the last digit: the tip
-tracker and the quenched noise leave a wiggle of their own (~2e-3 xi at H = 300 xi), and a kick that has died
+tracker and the quenched noise leave a wiggle of their own (at H = 300 xi ~2e-5 xi early, risen tenfold by d ~
+300-550 xi and ~2e-3 xi later: :func:`own_wiggle_history` of the unkicked path), and a kick that has died
 out sits at that level, where the fit reads noise: :func:`kick_response` measures the same envelope over the
 windows before the kick (``before``), and a path back at it ``decays`` unless the fit finds it growing
 (``back_at``: the crack length after the kick at which it got there). Units: lengths xi.
@@ -151,3 +152,30 @@ def kick_response(time: np.ndarray, d: np.ndarray, tip_y: np.ndarray, t_kick: fl
     return {**excursion_growth(d[after], y[after], d_kick, y_line, window,
                                before=own_wiggle(d[pre], y[pre], d_kick, window)),
             "d_kick": d_kick, "y_line": y_line}
+
+
+RISE = 10.0
+"""The factor over its early level at which :func:`own_wiggle_history` says the path's own wiggle rose."""
+
+EARLY_WINDOWS = 4
+"""Windows, after the first (the start), over whose envelopes (their median) the path's early wiggle is taken."""
+
+
+def own_wiggle_history(d: np.ndarray, tip_y: np.ndarray, window: float = WINDOW,
+                       rise: float = RISE) -> dict[str, float]:
+    """The unkicked path's own wiggle along its length (xi): the :func:`envelopes` of windows of ``window`` xi
+    from d = 0, ``early`` the median of the :data:`EARLY_WINDOWS` after the first (which holds the start),
+    ``rise_d`` the centre of the first later window whose envelope exceeds ``rise`` x early (NaN where none
+    does), ``peak`` the largest envelope and ``last`` the last window's. The level a kicked path returns to, and
+    how a straight crack's noise-level wiggle grows on its own before an onset or a split (or does not)."""
+    d, y = np.asarray(d, dtype=np.float64), np.asarray(tip_y, dtype=np.float64)
+    ok = np.isfinite(d) & np.isfinite(y)
+    centres, env, _ = envelopes(d[ok], y[ok], 0.0, window)
+    out = {"early": math.nan, "rise_d": math.nan, "peak": math.nan, "last": math.nan}
+    if env.size < EARLY_WINDOWS + 1:
+        return out
+    early = float(np.median(env[1:EARLY_WINDOWS + 1]))
+    later = np.flatnonzero(env[EARLY_WINDOWS + 1:] > rise * early)
+    out.update(early=early, peak=float(env.max()), last=float(env[-1]),
+               rise_d=float(centres[EARLY_WINDOWS + 1 + later[0]]) if later.size else math.nan)
+    return out

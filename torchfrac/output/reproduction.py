@@ -30,6 +30,8 @@ import numpy as np
 import xarray as xr
 
 from torchfrac.analysis import analyse_until, crack_budget, fracture_energy, steady_fracture_energy, widening
+from torchfrac.analysis.kink import RISE, own_wiggle_history
+from torchfrac.analysis.kink import WINDOW as KINK_WINDOW
 from torchfrac.derived import GAMMA0_OVER_ECXI, energy_balance
 from torchfrac.output.figures import Member, MissingData, linear_fit, members, onset_G, onset_index, wavelength_points
 
@@ -488,7 +490,8 @@ def run_summary(ds: xr.Dataset) -> list[str]:
     fields are steady: :func:`torchfrac.analysis.steady_fracture_energy`), with its J-integral G, and the
     largest |energy_error| (issue 43's list), and in a treadmill the band's surface energy per unit length early
     and at most, and when it rose (torchfrac.analysis.wake.widening: the band widening a second time, side
-    branches). Units: xi, c_s, Gamma_0."""
+    branches), and the path's own wiggle early, where it rose tenfold and at the end
+    (torchfrac.analysis.kink.own_wiggle_history). Units: xi, c_s, Gamma_0."""
     ms = members({"run": ds})
     ss = steady_fracture_energy(ds) if "v" in ds and "G0_over_Gamma0" in ds else None
     wide = widening(ds) if "surface_energy" in ds and ds.attrs.get("geometry") == "treadmill" else None
@@ -533,13 +536,18 @@ def run_summary(ds: xr.Dataset) -> list[str]:
                 f"; band {_num(early)} -> max {_num(top)} Gamma_0 per unit length, "
                 + (f"widening (+{wide.attrs['rise']:g}) from t = {when:.0f} tau (d = {where:.0f} xi)"
                    if math.isfinite(when) else "no widening"))
+        hist = own_wiggle_history(dd, m.series("tip_y")) if "tip_y" in ds else None
+        wiggle = "" if hist is None or not math.isfinite(hist["early"]) else (
+            f"; its own wiggle (the largest |tip_y - line| per {KINK_WINDOW:g} xi of crack) {hist['early']:.2g} xi "
+            "early, " + (f"{RISE:g}x that from d = {hist['rise_d']:.0f} xi" if math.isfinite(hist["rise_d"])
+                         else f"never {RISE:g}x that") + f", {hist['last']:.2g} xi in its last window")
         J_on, take_on = onset_gamma(ds, m)
         at_onset = (f" (Gamma(v_c): J-integral G {_num(J_on)} Gamma_0 at the onset, the crack takes {_num(take_on)} "
                     f"over the {ONSET_SPAN:g} tau before it)" if math.isfinite(J_on) or math.isfinite(take_on) else "")
         lines.append(
             f"{label}: {m.regime}; v(d) = {vd} (c_s at d in xi); onset_d {_num(m.value('onset_d'))} xi, "
             f"v_c {_num(m.value('v_c'))} c_s{at_onset}, A_sat {_num(m.value('amplitude_sat'))} xi, lambda_sat "
-            f"{_num(m.value('wavelength_sat'))} xi; {gamma}{band}; max |energy_error| {_num(100 * worst, '.2g')} %"
+            f"{_num(m.value('wavelength_sat'))} xi; {gamma}{band}{wiggle}; max |energy_error| {_num(100 * worst, '.2g')} %"
             + (f" (the identity drifts {_num(100 * drift, '.2g')} % of G0 per unit crack advance)"
                if math.isfinite(drift) else ""))
     return lines
