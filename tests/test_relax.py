@@ -1,6 +1,7 @@
 """Static relaxation (torchfrac.relax): converges, lowers the energy, keeps every cell uninverted; multigrid;
 the joint (u, phi) relaxation of the preload start."""
 
+import pytest
 import torch
 
 from torchfrac.diagnostics import tip_position
@@ -197,3 +198,46 @@ def test_a_stopped_multigrid_relaxation_goes_on_with_its_reference_and_counts():
     assert pinfo["stopped"] and pinfo["cycles"] == 2 < info["cycles"]
     u1, info1 = relax(m, part, phi, tol=1e-8, rz_ref=rz0, mirror=mirror, done=(pinfo["iterations"], pinfo["cycles"]))
     assert torch.equal(u1, u) and info1 == info
+
+
+def test_member_sums_are_the_same_to_the_bit_on_any_thread_count():
+    """The relaxation's dot products and energies (relax.member_sum): torch's one-step sum over a member's
+    C x ny x nx elements splits them among the threads, so its rounding depended on the thread count (a 2 M
+    node start differed in the last bits between one and two threads); summing each row whole, then the rows,
+    does not. It is the float64 sum to float32 rounding."""
+    from torchfrac.relax import member_sum
+
+    x = torch.randn((1, 2, 478, 478), generator=torch.Generator().manual_seed(0))  # one member: split by threads
+    threads = torch.get_num_threads()
+    try:
+        sums = []
+        for n in (1, 2, 3):
+            torch.set_num_threads(n)
+            sums.append(member_sum(x))
+    finally:
+        torch.set_num_threads(threads)
+    assert sums[0].shape == (1, 1, 1, 1)
+    assert all(torch.equal(sums[0], s) for s in sums[1:])
+    exact = x.double().sum(dim=(1, 2, 3), keepdim=True)
+    assert torch.allclose(sums[0].double(), exact, rtol=0, atol=1e-5 * x.numel() ** 0.5)
+
+
+@pytest.mark.slow
+def test_the_relaxed_start_is_the_same_to_the_bit_on_one_and_two_threads():
+    """fig3a_small's load on a 100 xi strip (478^2 nodes), whose start differed in the last bits (u to 1.5e-8)
+    between one and two threads before the relaxation's sums were made thread-independent (~30 s each)."""
+    import torchfrac
+    from torchfrac.simulation import Simulation
+
+    threads = torch.get_num_threads()
+    states = []
+    try:
+        for n in (1, 2):
+            torch.set_num_threads(n)
+            cfg = torchfrac.compose(["experiment=fig3a_small", "load.G0_over_Gamma0=2.6", "geometry.H=100.17",
+                                     "geometry.W=100.17", f"solver.threads={n}", "output.progress=false"])
+            states.append(Simulation.from_config(cfg).state)
+    finally:
+        torch.set_num_threads(threads)
+    for name in ("u", "p", "phi", "force", "rate", "strain"):
+        assert torch.equal(getattr(states[0], name), getattr(states[1], name)), name

@@ -114,7 +114,7 @@ class Level:
                                        need_force=False, need_energy=True)
         else:
             Wc, _ = self.strain(u, need_stress=False)
-        return (self.hx * self.hy) * (self.w * Wc).sum(dim=(1, 2, 3), keepdim=True)
+        return (self.hx * self.hy) * member_sum(self.w * Wc)
 
     def preconditioner(self) -> torch.Tensor:
         return 1.0 / cell_avg_T(self.w, self.st)
@@ -179,8 +179,16 @@ def holds_right(model: Model) -> bool:
     return bool((model.free[..., 1, :, -1] == 0).all())
 
 
+def member_sum(x: torch.Tensor) -> torch.Tensor:
+    """The sum over each member's fields ``[B, C, ny, nx] -> [B, 1, 1, 1]``, the same to the bit on any thread
+    count: each row is summed whole by one thread, then the rows (too few to be split among threads). torch's
+    one-step sum over C, ny and nx splits a member's elements among the threads, so its rounding, and with it the
+    relaxed start, depended on ``solver.threads`` (docs/numerics.md)."""
+    return x.sum(dim=3, keepdim=True).sum(dim=(1, 2), keepdim=True)
+
+
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    return (a * b).sum(dim=(1, 2, 3), keepdim=True)
+    return member_sum(a * b)
 
 
 def _amax(a: torch.Tensor) -> torch.Tensor:

@@ -3,7 +3,8 @@
 A sweep run in one process (Hydra's basic launcher, a dt scan, the API in a loop, the test suite) often starts
 many runs from the same seed crack, strip and load, and the relaxation of a small strip takes far longer than
 its first steps. The relaxation is a deterministic function of the model, the given fields, its keyword
-arguments and torch's intra-op thread count (which fixes the order of the reductions), so the first result is
+arguments and torch's intra-op thread count (kept in the key, though the relaxation's own sums no longer depend
+on it: :func:`torchfrac.relax.member_sum`), so the first result is
 kept and handed out again: bitwise what recomputing it would give. Entries are keyed by a SHA-1 of all of
 those, hold copies (a caller may change what it gets), and go oldest first beyond :data:`MAX_BYTES`.
 ``TORCHFRAC_START_CACHE=0`` turns the memo off. :func:`torchfrac.start_file.relaxation` asks it first
