@@ -245,6 +245,9 @@ def test_a_job_whose_end_moved_on_resumes_its_complete_run_from_the_final_checkp
     assert camp.run_job(job, runs, archive, None) == "done before"
     first = json.loads((job.directory(archive) / "reproduce.json").read_text())
     assert first["complete"] and first["t_end"] == 1.0
+    here = first["machine"]
+    assert first["walls"] == {here: pytest.approx(first["wall_s"], abs=0.2)}
+    monkeypatch.setattr(camp, "machine", lambda: "CPU B, 2 cores")  # the next segment runs on another machine
     tiny[1] = "time.t_end=2"
     camp.job_t_end.cache_clear()
     assert camp.job_t_end(job) == 2.0 and not camp.reaches(job, first)
@@ -258,6 +261,10 @@ def test_a_job_whose_end_moved_on_resumes_its_complete_run_from_the_final_checkp
     info = json.loads((job.directory(archive) / "reproduce.json").read_text())
     assert info["complete"] and info["t"] == pytest.approx(2.0) and info["t_end"] == 2.0
     assert info["wall_s"] > first["wall_s"]
+    assert info["machine"] == "CPU B, 2 cores" and set(info["walls"]) == {here, "CPU B, 2 cores"}
+    assert info["walls"][here] == pytest.approx(first["wall_s"], abs=0.2)
+    assert sum(info["walls"].values()) == pytest.approx(info["wall_s"], abs=0.3)
+    assert f"s on {here}, " in camp.wall_text(info) and camp.wall_text(info).endswith(" s on CPU B, 2 cores)")
     with xr.open_dataset(job.directory(archive) / "series.nc") as kept:
         np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
     assert camp.run_job(job, runs, archive, None) == "done before"
@@ -596,6 +603,10 @@ def test_the_plan_gives_each_job_its_hours_left_from_the_archived_rates(tmp_path
     (done.directory(archive) / "reproduce.json").write_text(json.dumps({**info, "machine": "CPU A, 2 cores"}))
     assert camp.slot_rate([done, part, fresh], archive, "CPU A, 2 cores") == pytest.approx(nodes * steps / 100.0)
     assert camp.slot_rate([done, part, fresh], archive, "CPU B, 2 cores") == pytest.approx(rate)
+    # a job whose segments ran on two machines is no one machine's rate
+    mixed = {**info, "machine": "CPU A, 2 cores", "walls": {"CPU B, 2 cores": 40.0, "CPU A, 2 cores": 60.0}}
+    (done.directory(archive) / "reproduce.json").write_text(json.dumps(mixed))
+    assert camp.slot_rate([done, part, fresh], archive, "CPU A, 2 cores") == pytest.approx(rate)
     camp.job_t_end.cache_clear()
 
 
@@ -610,6 +621,18 @@ def _archived(job, archive: Path, t: float, t_end: float, wall: float = 60.0) ->
     d.mkdir(parents=True)
     (d / "series.nc").write_bytes(b"")
     (d / "reproduce.json").write_text(json.dumps({"complete": t >= t_end, "t": t, "t_end": t_end, "wall_s": wall}))
+
+
+def test_walls_per_machine_and_their_text():
+    """A manifest's wall seconds per machine: its ``walls``, else its whole wall_s on its one machine."""
+    camp = load_campaign()
+    assert camp.walls({"wall_s": 9615.4, "machine": "CPU A"}) == {"CPU A": 9615.4}
+    assert camp.walls({"wall_s": None}) == {} and camp.walls({}) == {}
+    assert camp.wall_text({"wall_s": 9615.4, "machine": "CPU A"}) == "9615 s wall on CPU A"
+    assert camp.wall_text({}) == "nan s wall on ?"
+    two = {"wall_s": 12000.0, "machine": "CPU B", "walls": {"CPU A": 9000.0, "CPU B": 3000.0}}
+    assert camp.walls(two) == {"CPU A": 9000.0, "CPU B": 3000.0}
+    assert camp.wall_text(two) == "12000 s wall (9000 s on CPU A, 3000 s on CPU B)"
 
 
 def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_restarts_go_last(tmp_path, monkeypatch):

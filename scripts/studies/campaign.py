@@ -475,6 +475,26 @@ def machine() -> str:
     return text
 
 
+def walls(info: dict) -> dict[str, float]:
+    """Wall seconds per :func:`machine` of a job's manifest: its ``walls`` (written since 2026-12-25, one entry per
+    machine its segments ran on), else its whole ``wall_s`` on its ``machine`` (an older manifest, or a check kept
+    by hand); empty where it gives no wall time."""
+    if isinstance(info.get("walls"), dict):
+        return {str(k): float(v) for k, v in info["walls"].items()}
+    wall = float(info.get("wall_s") or 0.0)
+    return {str(info.get("machine", "?")): wall} if wall > 0 else {}
+
+
+def wall_text(info: dict) -> str:
+    """The manifest's wall time and where it ran: "9615 s wall on CPU A", or for a job whose segments ran on more
+    than one machine "12000 s wall (9000 s on CPU A, 3000 s on CPU B)"."""
+    per = walls(info)
+    total = float(info.get("wall_s") or sum(per.values()) or math.nan)
+    if len(per) <= 1:
+        return f"{total:.0f} s wall on {next(iter(per), info.get('machine', '?'))}"
+    return f"{total:.0f} s wall ({', '.join(f'{w:.0f} s on {m}' for m, w in per.items())})"
+
+
 def job_config(job: Job):
     """The composed config of the job's preset and sweep overrides (before the variant)."""
     return compose([f"experiment={job.preset}", *job.job])
@@ -655,8 +675,8 @@ def node_steps(job: Job) -> tuple[float, float]:
 
 def slot_rate(jobs: Sequence[Job], archive: Path, here: str | None = None) -> float:
     """Node-steps per wall second of one campaign slot: the median over the archived jobs of ``jobs`` (their own
-    steps over their wall time, set-up included; twins left out) that ran on ``here`` (a :func:`machine` text)
-    where there are any, else over all of them; NaN where none is archived. A slot on a Zen 3 VM runs at
+    steps over their wall time, set-up included; twins left out) that ran on ``here`` alone (a :func:`machine`
+    text; :func:`walls`) where there are any, else over all of them; NaN where none is archived. A slot on a Zen 3 VM runs at
     ~0.65x a Zen 5 one's (docs/performance.md)."""
     rates, mine = [], []
     for job in jobs:
@@ -669,7 +689,7 @@ def slot_rate(jobs: Sequence[Job], archive: Path, here: str | None = None) -> fl
         done = (t - (job.start or 0.0)) / (job_t_end(job) - (job.start or 0.0))
         if wall > 0 and done > 0:
             rates.append(nodes * steps * done / wall)
-            if here is not None and info.get("machine") == here:
+            if here is not None and set(walls(info)) == {here}:
                 mine.append(rates[-1])
     return statistics.median(mine or rates) if rates else math.nan
 
@@ -832,20 +852,24 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
             saved_start = d.with_name(d.name + "." + start_file.FILENAME)
             (d / start_file.FILENAME).replace(saved_start)
         shutil.rmtree(d)
+    walls_before: dict[str, float] = {}
     if resume == part:
         wall_before = float(_manifest(part).get("wall_s") or 0.0)
+        walls_before = walls(_manifest(part))
     began = _manifest(part).get("start") if resume == part else _rerun_note(job, resume, runs)
     cmd = command(job, runs, resume, threads)
     d.mkdir(parents=True, exist_ok=True)
     if saved_start is not None:  # the run goes on from it (torchfrac.start_file)
         saved_start.replace(d / start_file.FILENAME)
     print(f"[{datetime.now():%H:%M:%S}] {' '.join(cmd[1:])}", flush=True)
-    t0 = time.time()
+    t0, here = time.time(), machine()
 
     def note(rc: int | None) -> float:
         wall = wall_before + time.time() - t0
+        per = {**walls_before, here: walls_before.get(here, 0.0) + time.time() - t0}
         (d / "reproduce.json").write_text(json.dumps(
-            {"command": "python " + " ".join(cmd[1:]), "wall_s": round(wall, 1), "machine": machine(),
+            {"command": "python " + " ".join(cmd[1:]), "wall_s": round(wall, 1), "machine": here,
+             "walls": {m: round(w, 1) for m, w in per.items()},
              "exit_code": rc, ("finished" if rc is not None else "updated"): datetime.now(UTC).isoformat(
                  timespec="seconds"), **({"start": began} if began else {})}, indent=1))
         return wall

@@ -77,6 +77,7 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     shown,
     slot_rate,
     twins,
+    wall_text,
 )
 
 from torchfrac import __version__
@@ -295,7 +296,7 @@ def run_lines(claim: Claim, side: Side, archive: Path, label: str = "Run") -> li
         twin = f" (the run of `{info['same_as']}`, the same config)" if info.get("same_as") else ""
         lines.append(f"- {label} `{job.directory(archive).relative_to(archive).as_posix()}`{twin}: "
                      f"`{info.get('command', '?')}`; {grid}; "
-                     f"{float(info.get('wall_s') or 'nan'):.0f} s wall on {info.get('machine', '?')}"
+                     f"{wall_text(info)}"
                      + (f", finished {info['finished'][:10]}" if info.get("finished") and is_complete(info) else "")
                      + "".join(f"; {e}" for e in extra))
         lines += [f"  - {m}" for m in summary]
@@ -325,7 +326,7 @@ def check_lines(job: Job, archive: Path) -> list[str]:
         info = json.loads(f.read_text())
         lines.append(f"Check `{f.parent.relative_to(archive).as_posix()}`: {info.get('what', '?')}: "
                      f"{info.get('result', '?')} (`{info.get('command', '?')}`; "
-                     f"{float(info.get('wall_s') or 'nan'):.0f} s wall on {info.get('machine', '?')})")
+                     f"{wall_text(info)})")
     return lines
 
 
