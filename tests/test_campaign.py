@@ -638,8 +638,9 @@ def test_walls_per_machine_and_their_text():
 def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_restarts_go_last(tmp_path, monkeypatch):
     """RUNS without the kept checkpoints (a new machine): a check from t = 1 of its base run (archived complete) is
     preceded by the base run's rerun to t = 1 (not archived); a partial job with nothing to resume from goes last
-    where its restart adds under a third of its run, and keeps its place among the jobs not started otherwise,
-    behind a check whose rerun has begun; where RUNS has the checkpoints, the order is the campaign's."""
+    where its restart adds under a third of its run; otherwise a base run's keeps its place in the order, even
+    ahead of a check whose rerun has begun, and another variant's keeps its place among the jobs not started,
+    behind that check; where RUNS has the checkpoints, the order is the campaign's."""
     camp = load_campaign()
     monkeypatch.setattr(camp, "overrides", _tiny_overrides)
     camp.job_t_end.cache_clear()
@@ -662,8 +663,13 @@ def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_r
                                                                                       fresh, near)
     rerun_part = rerun.directory(runs).with_name(rerun.directory(runs).name + ".part")
     rerun_part.mkdir(parents=True)
-    (rerun_part / "checkpoint.pt").write_bytes(b"")  # the rerun begun (stopped): its check goes first
-    assert camp.on_this_machine([base, near, part, check, fresh], archive, runs) == (base, rerun, check, part,
+    (rerun_part / "checkpoint.pt").write_bytes(b"")  # the rerun begun (stopped): resumable, but a base run's
+    # restart that adds most of its run stays ahead of it (the longest job first)
+    assert camp.on_this_machine([base, near, part, check, fresh], archive, runs) == (base, part, rerun, check,
+                                                                                      fresh, near)
+    w150 = dataclasses.replace(part, variant="w150")  # another variant's restart waits behind the begun rerun
+    _archived(w150, archive, 0.5, 2.0)
+    assert camp.on_this_machine([base, near, w150, check, fresh], archive, runs) == (base, rerun, check, w150,
                                                                                       fresh, near)
     # the plan counts what is left of a rerun from where it got: its stop's status, its running segment's log
     whole = camp.hours_left(rerun, archive, 1e6, runs)

@@ -417,7 +417,8 @@ def _rerun_note(job: Job, resume: Path | None, runs: Path) -> str | None:
 RESTART_MIN_GAIN = 1.0 / 3.0
 """The share of its run a restart from t = 0 must add past its archived series to keep its place in the order
 (:func:`on_this_machine`): fig4a's ell0/xi = 1.45 member, archived to 1842 of 3000 tau, adds 39 % of a run the
-issue's run 4 needs to its end; 2.9, archived to 4674 of 5000 tau, adds 7 %, for the cost of the whole run."""
+issue's run 4 needs to its end; 2.9, archived to 4674 of 5000 tau (past the preset's 3000), adds 7 %, for the
+cost of the whole run."""
 
 
 def restart_gain(job: Job, info: dict) -> float:
@@ -435,10 +436,14 @@ def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job
       rerun and ~3.7 h of check in one slot, where the check from t = 0 costs ~8 h);
     - a job archived partial (or complete to an earlier end) that RUNS has nothing to resume from would restart
       from t = 0: the whole run again, for what it adds past its archived series. Where that is at least
-      :data:`RESTART_MIN_GAIN` of its run (:func:`restart_gain`), the restart is mostly new work and keeps its
-      place among the jobs not started, behind every job RUNS can go on from (resumable, or a check whose rerun
-      has begun: the work already done there, lost on a machine change, goes first); the others go last, in
-      their order, behind the jobs that add new runs."""
+      :data:`RESTART_MIN_GAIN` of its run (:func:`restart_gain`), the restart is mostly new work. A base run's
+      (the issue's run itself, which its checks and kink studies follow) then keeps its place in the campaign's
+      order, ahead of the later jobs even where RUNS can go on from those: the longest job first, so that with
+      two slots it runs beside the first of them (fig4a's 1.45, ~8 h from t = 0 here, beside fig3a's dt/2
+      check, where after both checks it would end ~4 h later). Another variant's keeps its place among the jobs
+      not started, behind every job RUNS can go on from (resumable, or a check whose rerun has begun: the work
+      already done there, lost on a machine change, goes first). The others go last, in their order, behind
+      the jobs that add new runs."""
     out, waiting, restarts = [], [], []
     for job in jobs:
         rec = record(job, archive)
@@ -454,8 +459,14 @@ def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job
                 out += waiting
                 waiting = []
             out += pair
+        elif rec is not None and restart_gain(job, rec[1]) >= RESTART_MIN_GAIN:
+            if job.variant == "base":
+                out += [*waiting, job]
+                waiting = []
+            else:
+                waiting.append(job)
         elif rec is not None:
-            (waiting if restart_gain(job, rec[1]) >= RESTART_MIN_GAIN else restarts).append(job)
+            restarts.append(job)
         else:
             out += [*waiting, job]
             waiting = []
