@@ -166,7 +166,10 @@ FIG4A_29_T_END = 5000.0
 at 0.95 c_s to 3000, its kick decayed in both kink studies, but in both the path's own wiggle grew again over
 their last ~300 tau (t = 3900-4200, d ~ 1000-1070 xi) from ~2e-3 to 7e-3 xi, lambda ~ 22 xi, as 0.58's did
 before its onset at d = 806 xi: whether it is unstable with a slow growth is the unkicked run's answer (~2.4 h
-more in a slot)."""
+more in a slot). Archived to 4674 tau (d = 1194 xi): its own wiggle rose to ~2e-3 xi by d ~ 440 xi (t ~ 1850)
+and stayed at 0.8-3.0e-3 xi over the 750 xi (2800 tau) since, 1.8e-3 in its last windows: neither grown nor
+decayed. The preset's end is behind it; the 326 tau left cost a restart from t = 0 on a new machine, so it runs
+last (:data:`RESTART_MIN_GAIN`)."""
 
 CAMPAIGN_KEEP = 250.0
 """tau between the campaign jobs' kept checkpoints: a check of an event (a split, an onset) can start from
