@@ -768,11 +768,20 @@ def test_status_gives_each_running_jobs_reach_pace_and_hours_left(tmp_path):
         (d / "cli.log").write_text("[2026-12-25 02:09:00,000][torchfrac][INFO] - job job0: torch threads 1\n" + lines)
     (runs / "fig4a" / "dt2" / "job0-ell0.15").mkdir(parents=True)
     (runs / "fig4a" / "dt2" / "job0-ell0.15" / "reproduce.json").write_text(json.dumps({"exit_code": None}))
+    relaxing = runs / "fig4a" / "base" / "job0-ell1.45"
+    relaxing.mkdir(parents=True)
+    (relaxing / "reproduce.json").write_text(json.dumps({"exit_code": None}))
+    (relaxing / "cli.log").write_text(
+        "[2026-12-25 02:09:00,000][torchfrac][INFO] - job job0: torch threads 1\n"
+        "[2026-12-25 02:11:00,000][torchfrac][INFO] - init: relaxing the start: after 2 relaxation(s) of phi, "
+        "40 V-cycles, the last one's largest phi change 0.012, 120 s so far\n")
     at = datetime(2026, 12, 25, 2, 14)
     out = camp.live(runs, now=at)
     assert out == ["campaign: not running (no reproduce.py holds RUNS)",
                    ("fig3a/base/job0-G2.6: t = 124 of 1500 tau at 02:13:00, 7.50 s/tau over the last 24 tau, ~2.9 h "
                     "left at that pace (stopped)"),
+                   ("fig4a/base/job0-ell1.45: setting up, at 02:11:00: relaxing the start: after 2 relaxation(s) of "
+                    "phi, 40 V-cycles, the last one's largest phi change 0.012, 120 s so far"),
                    "fig4a/dt2/job0-ell0.15: setting up (no progress line yet)"]
     lock = camp.lock_runs(runs)
     try:

@@ -125,3 +125,25 @@ def test_a_signal_the_relaxation_had_no_pause_to_stop_at_still_stops_the_run_wit
         start_file.relaxation(one_grid, x, path=path)
     saved = torch.load(path, weights_only=True)["carry"]
     assert saved["stage"] == "done" and torch.equal(saved["result"][0], 2 * x)
+
+
+def test_a_long_relaxation_logs_where_it_stands_and_a_short_one_does_not(tmp_path, monkeypatch, caplog):
+    """Between its saves the start's relaxation logs its progress every start_file.PROGRESS_EVERY seconds (the
+    relaxations of phi done, V-cycles, the last one's largest phi change, seconds so far): none on this strip
+    at the default minute, a line per pause where the interval is zero."""
+    import logging
+
+    from torchfrac import start_file
+
+    monkeypatch.setenv("TORCHFRAC_START_CACHE", "0")
+    with caplog.at_level(logging.INFO, logger="torchfrac"):
+        Simulation.from_config(_cfg(tmp_path, "quiet", "init=preload"))
+    assert not [r for r in caplog.messages if r.startswith("init: relaxing the start")]
+    caplog.clear()
+    monkeypatch.setattr(start_file, "PROGRESS_EVERY", 0.0)
+    with caplog.at_level(logging.INFO, logger="torchfrac"):
+        Simulation.from_config(_cfg(tmp_path, "noted", "init=preload"))
+    lines = [r for r in caplog.messages if r.startswith("init: relaxing the start: ")]
+    assert any(" relaxation of u, after " in r for r in lines), lines
+    outer = [r for r in lines if "relaxation(s) of phi" in r and "largest phi change" in r]
+    assert outer and all(r.endswith(" s so far") for r in lines), lines

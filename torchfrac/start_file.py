@@ -67,29 +67,45 @@ def save(path: Path, key: str, carry: dict[str, Any]) -> float:
 
 
 def describe(carry: dict[str, Any]) -> str:
-    """Where a saved relaxation stands, in words."""
+    """Where a saved relaxation stands, in words (with, between relaxations of phi, the largest phi change of the
+    last one, which stops the members at ``init.phi_tol``)."""
     stage = carry["stage"]
     if stage == "outer":
-        return f"after {carry['outer']} relaxation(s) of phi, {carry['cycles']} V-cycles"
+        change = carry.get("change")
+        last = (f", the last one's largest phi change {float(change.max()):.2g}"
+                if isinstance(change, torch.Tensor) and change.numel() and carry["outer"] > 0 else "")
+        return f"after {carry['outer']} relaxation(s) of phi, {carry['cycles']} V-cycles{last}"
     return f"in its {stage} relaxation of u, after {carry['cycles']} V-cycles"
+
+
+PROGRESS_EVERY = 60.0
+"""Seconds of wall time between the progress lines of a long relaxation (none for one that ends sooner: the
+default run relaxes in ~8 s, a full-size start for ~26 min)."""
 
 
 class Saver:
     """The relaxation's pause hook: saves its carry to ``path`` every ``every`` seconds (None: only at a stop)
-    and, once ``signals`` received one, saves and stops it."""
+    and, once ``signals`` received one, saves and stops it; between saves, logs where it stands every
+    ``progress_every`` seconds (default :data:`PROGRESS_EVERY`)."""
 
-    def __init__(self, path: Path, key: str, every: float | None, signals: StopOnSignals):
+    def __init__(self, path: Path, key: str, every: float | None, signals: StopOnSignals,
+                 progress_every: float | None = None):
         self.path, self.key, self.every, self.signals = path, key, every, signals
-        self.last = time.monotonic()
+        self.progress_every = PROGRESS_EVERY if progress_every is None else progress_every
+        self.began = self.last = self.noted = time.monotonic()
         self.saves = 0
 
     def __call__(self, carry: dict[str, Any]) -> bool:
         stop = self.signals.received is not None
-        if stop or (self.every and time.monotonic() - self.last >= self.every):
+        now = time.monotonic()
+        if stop or (self.every and now - self.last >= self.every):
             secs = save(self.path, self.key, carry)
             self.saves += 1
-            self.last = time.monotonic()
+            self.last = self.noted = time.monotonic()
             log.info("init: the start's relaxation (%s) saved to %s (%.2f s)", describe(carry), self.path, secs)
+        elif now - self.noted >= self.progress_every:
+            self.noted = now
+            log.info("init: relaxing the start: %s, %.0f s so far", describe(carry), now - self.began)
         return stop
 
 

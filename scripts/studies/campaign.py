@@ -1047,6 +1047,10 @@ def lock_runs(runs: Path, wait: float = 2.0):
 PROGRESS_LINE = re.compile(r"^\[(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)[,.]\d+\].* t = ([\d.]+) / ([\d.]+) tau")
 """A run's progress line in its cli.log (torchfrac.progress): the log's local time stamp, t and t_end (tau)."""
 
+INIT_LINE = re.compile(r"^\[\d{4}-\d\d-\d\d (\d\d:\d\d:\d\d)[,.]\d+\]\[torchfrac\]\[INFO\] - init: (.*)$")
+"""A line of the start's set-up in a run's cli.log (torchfrac.build, torchfrac.start_file: its relaxation's
+progress and saves): the log's local time and the text."""
+
 
 def running_by(runs: Path) -> str | None:
     """What the lock file says of the reproduce.py that holds RUNS's lock (pid, start), None where none holds it."""
@@ -1067,7 +1071,8 @@ def live(runs: Path, window: int = 30, now: datetime | None = None) -> list[str]
     """One line per job in RUNS whose segment has not ended (its reproduce.json without an exit code): how far it
     is (t of t_end tau, from its cli.log's last progress line), its seconds per tau over the last ``window``
     progress lines and the hours left at that pace; a job whose last line is over 15 minutes old (or whose
-    campaign holds no lock) is marked stopped."""
+    campaign holds no lock) is marked stopped. A job still setting up gives its last ``init:`` line (its start's
+    relaxation: how far, how long)."""
     now = now or datetime.now()
     holder = running_by(runs)
     out = [f"campaign: {'running, ' + holder if holder else 'not running (no reproduce.py holds RUNS)'}"]
@@ -1083,7 +1088,9 @@ def live(runs: Path, window: int = 30, now: datetime | None = None) -> list[str]
         points = [(datetime.strptime(m[1], "%Y-%m-%d %H:%M:%S"), float(m[2]), float(m[3]))
                   for m in map(PROGRESS_LINE.match, text.splitlines()) if m][-window:]
         if not points:
-            out.append(f"{name}: setting up (no progress line yet)")
+            init = [m for m in map(INIT_LINE.match, text.splitlines()) if m]
+            out.append(f"{name}: setting up" + (f", at {init[-1][1]}: {init[-1][2]}" if init
+                                                else " (no progress line yet)"))
             continue
         (t0_wall, t0, _), (t1_wall, t1, t_end) = points[0], points[-1]
         line = f"{name}: t = {t1:g} of {t_end:g} tau at {t1_wall:%H:%M:%S}"
