@@ -162,6 +162,41 @@ def test_run_job_resumes_a_stopped_job_from_its_checkpoint_and_archives_the_whol
         np.testing.assert_allclose(kept["time"].values, np.arange(9) * 0.25)
 
 
+def test_a_restart_from_t0_keeps_the_archive_it_replaces_and_says_how_the_two_agree(tmp_path, monkeypatch):
+    """A job archived partial whose RUNS is gone (a new machine) restarts from t = 0: run_job first copies the
+    archive to RUNS's JOB.replaced/, and the restart's archive says in ``replaces`` how its series agrees with
+    the replaced one where both reached (the report's run line carries it); a series that differs says by
+    how much."""
+    from torchfrac.config import compose
+    from torchfrac.simulation import Simulation
+
+    camp = load_campaign()
+    monkeypatch.setattr(camp, "overrides", lambda job: TINY)
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    job = camp.Job("griffith", 0, (), "base")
+    cfg = compose(["experiment=griffith", *TINY])
+    cfg.output.path = str(job.directory(runs) / "run.nc")
+    Simulation.from_config(cfg).run(t_end=1.0)
+    assert camp.archive_job(job, runs, archive) == "partial"
+    assert camp.replaced_text(job.directory(runs), job.directory(runs) / "run.nc") is None  # none replaced
+    shutil.rmtree(runs)  # a new machine: nothing to resume from
+    assert not camp.resumable(job, runs)
+    what = camp.run_job(job, runs, archive, None, archive_every=5.0)
+    assert what.startswith("exit 0") and "archive: complete" in what, what
+    kept = job.directory(runs).with_name("job0" + camp.REPLACED)
+    assert json.loads((kept / "reproduce.json").read_text())["t"] == pytest.approx(1.0)
+    info = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    assert info["complete"] and info["replaces"].startswith("a restart from t = 0: "), info
+    assert "the archive it replaced (to 1 tau, " in info["replaces"] and "5 samples to t = 1 tau" in info["replaces"]
+    # a replaced series whose path differs: by how much
+    with xr.open_dataset(kept / "series.nc") as ds:
+        moved = ds.load().assign(tip_y=ds["tip_y"] + 1e-3)
+    moved.to_netcdf(kept / "moved.nc")
+    (kept / "moved.nc").replace(kept / "series.nc")
+    text = camp.replaced_text(job.directory(runs), job.directory(runs) / "run.nc")
+    assert "tip_y to 0.001 xi" in text and "5 samples to t = 1 tau" in text, text
+
+
 def test_a_check_from_a_checkpoint_starts_at_the_base_runs_kept_checkpoint_and_not_without_it(tmp_path, monkeypatch):
     """A job with ``start`` (a numerics check from a point of its base run) starts from
     RUNS/PRESET/base/JOB.tSTART/checkpoint.pt at the check's dt, carries the base run's series before it and is

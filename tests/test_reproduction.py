@@ -387,8 +387,10 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     assert camp.archive_job(job, runs, archive) == "partial"
     assert json.loads((dst / "reproduce.json").read_text())["t"] == t1
     started = "the base run rerun from t = 0 to 1482 tau on this machine (7000 s wall on test CPU, 2 cores), ..."
+    replaces = "a restart from t = 0: identical to the archive it replaced (to 900 tau, ...) over 450 samples"
     (dst / "reproduce.json").write_text(json.dumps({**json.loads((dst / "reproduce.json").read_text()),
-                                                    "start": started}))  # where a run's start came from
+                                                    "start": started, "replaces": replaces}))  # where a run's
+    # start came from; what it says of the archive its restart replaced
     kink = archive / "figS2" / "kink" / "job0" / "sponge"  # scripts/studies/kink.py --archive
     kink.mkdir(parents=True)
     (kink / "kink.json").write_text(json.dumps({
@@ -410,7 +412,7 @@ def test_a_stopped_run_is_archived_as_far_as_it_got_and_replaced_only_by_a_longe
     assert row[5].strip(" |") == f"not shown (1 of 2 jobs; to {t1:.0f} of {T_END:.0f} tau)"
     assert "- Full-size run `figS2/base/job0`: `python -m torchfrac experiment=figS2`" in text
     assert f"to {t1:.0f} of {T_END:.0f} tau, " in text and "cell-updates/s" in text
-    assert f"cell-updates/s; started from {started}" in text
+    assert f"cell-updates/s; started from {started}; {replaces}" in text
     assert "  - G0/Gamma0 1.8, ell0/xi 0.29: straight; v(d) = " in text and "max |energy_error|" in text
     assert "; band 1.05 -> max 1.05 Gamma_0 per unit length, no widening; " in text
     assert "Full size, not run yet: figS2/base/job1, figS2/dt2/job0, figS2/w150/job0, figS2/fine/job0" in text

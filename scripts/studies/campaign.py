@@ -374,28 +374,70 @@ def rerun_to_start(check: Job) -> Job:
                                snapshots=None, archived=False)
 
 
-def rerun_agreement(rerun: Job, archive: Path, runs: Path) -> str:
-    """How the completed rerun's series (:func:`rerun_to_start`) agrees with its base run's archived one over the
-    samples both hold: the largest difference in tip_x, tip_y (xi) and total_energy (relative), or where they are
-    identical, so; what the check's start rests on."""
-    base = record(dataclasses.replace(rerun, label=rerun.name.rsplit(".t", 1)[0], t_end=None), archive)
-    if base is None or not completed(rerun.directory(runs)):
-        return "no comparison (no archived base run or no completed rerun)"
+def series_agreement(old_path: Path, new, what: str) -> str:
+    """How the series ``new`` (a path or an open dataset) agrees with the one in ``old_path`` (``what`` it is, in
+    words) over the samples both hold: the largest difference in tip_x, tip_y (xi) and total_energy (relative
+    to its largest), or where they are identical, so."""
     try:
-        with open_run(base[0]) as old, open_run(rerun.directory(runs) / "run.nc") as new:
-            t = np.intersect1d(np.round(old["time"].values, 9), np.round(new["time"].values, 9))
-            a, b = old.sel(time=t, method="nearest"), new.sel(time=t, method="nearest")
-            worst = {k: float(np.nanmax(np.abs(a[k].values - b[k].values), initial=0.0)) for k in ("tip_x", "tip_y")}
-            e_a, e_b = a["total_energy"].values, b["total_energy"].values
-            worst["total_energy"] = (float(np.nanmax(np.abs(e_a - e_b), initial=0.0))
-                                     / (float(np.nanmax(np.abs(e_a), initial=0.0)) or 1.0))
+        with open_run(old_path) as old:
+            b = open_run(new) if isinstance(new, (str, Path)) else new
+            try:
+                t = np.intersect1d(np.round(old["time"].values, 9), np.round(b["time"].values, 9))
+                x, y = old.sel(time=t, method="nearest"), b.sel(time=t, method="nearest")
+                worst = {k: float(np.nanmax(np.abs(x[k].values - y[k].values), initial=0.0))
+                         for k in ("tip_x", "tip_y")}
+                e_x, e_y = x["total_energy"].values, y["total_energy"].values
+                worst["total_energy"] = (float(np.nanmax(np.abs(e_x - e_y), initial=0.0))
+                                         / (float(np.nanmax(np.abs(e_x), initial=0.0)) or 1.0))
+            finally:
+                if b is not new:
+                    b.close()
     except (OSError, ValueError, KeyError) as e:
         return f"no comparison ({type(e).__name__}: {e})"
     span = f"{len(t)} samples to t = {t[-1]:g} tau" if len(t) else "no common samples"
     if len(t) and not any(worst.values()):
-        return f"identical to the archived base run over {span}"
-    return (f"against the archived base run over {span}: tip_x to {worst['tip_x']:.2g} xi, tip_y to "
+        return f"identical to {what} over {span}"
+    return (f"against {what} over {span}: tip_x to {worst['tip_x']:.2g} xi, tip_y to "
             f"{worst['tip_y']:.2g} xi, total_energy to {worst['total_energy']:.2g} of its largest")
+
+
+def rerun_agreement(rerun: Job, archive: Path, runs: Path) -> str:
+    """How the completed rerun's series (:func:`rerun_to_start`) agrees with its base run's archived one
+    (:func:`series_agreement`); what the check's start rests on."""
+    base = record(dataclasses.replace(rerun, label=rerun.name.rsplit(".t", 1)[0], t_end=None), archive)
+    if base is None or not completed(rerun.directory(runs)):
+        return "no comparison (no archived base run or no completed rerun)"
+    return series_agreement(base[0], rerun.directory(runs) / "run.nc", "the archived base run")
+
+
+REPLACED = ".replaced"
+"""``RUNS/PRESET/VARIANT/JOB.replaced/``: the archived series (series.nc, reproduce.json) that a restart from
+t = 0 (:func:`on_this_machine`: RUNS had nothing to resume from) will replace, copied there by :func:`run_job`
+as the restart begins, so that the restart's archive says how the two runs agree where both reached
+(``replaces`` in its manifest, :func:`replaced_text`): the same command on another CPU, or from a start
+relaxed on another thread count."""
+
+
+def keep_replaced(job: Job, archive: Path, runs: Path) -> None:
+    """The job's archived series into RUNS's ``JOB.replaced/`` (:data:`REPLACED`) before a restart from t = 0."""
+    rec = record(job, archive)
+    if rec is None:
+        return
+    keep = job.directory(runs).with_name(job.directory(runs).name + REPLACED)
+    keep.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(rec[0], keep / "series.nc")
+    (keep / "reproduce.json").write_text(json.dumps(rec[1], indent=1))
+
+
+def replaced_text(src: Path, new) -> str | None:
+    """What a restart's series ``new`` (path or dataset) says of the archived one it replaces (``JOB.replaced/``
+    beside ``src``, the job's run directory); None where it replaces none."""
+    old = src.with_name(src.name + REPLACED)
+    if not (old / "series.nc").is_file():
+        return None
+    info = _manifest(old)
+    what = (f"the archive it replaced (to {float(info.get('t') or math.nan):g} tau, {wall_text(info)})")
+    return "a restart from t = 0: " + series_agreement(old / "series.nc", new, what)
 
 
 RERUN_NOTE = "rerun.json"
@@ -624,6 +666,8 @@ def _archive_job(job: Job, runs: Path, archive: Path) -> str | None:
     write_netcdf(kept, series)  # atomically
     manifest = {**_manifest(path.parent), "complete": complete, "t": t, "t_end": t_end,
                 "run_status": str(ds.attrs.get("run_status", ""))}
+    if (replaces := replaced_text(src, ds)) is not None:
+        manifest["replaces"] = replaces
     (dst / "reproduce.json").write_text(json.dumps(manifest, indent=1))
     return "complete" if reaches(job, manifest) else "partial"
 
@@ -634,7 +678,7 @@ def _refresh_manifest(src: Path, dst: Path) -> None:
     mine, kept = src / "reproduce.json", dst / "reproduce.json"
     if mine.is_file() and (not kept.is_file() or mine.stat().st_mtime > kept.stat().st_mtime):
         have = _manifest(dst)
-        series_keys = {k: have[k] for k in ("complete", "t", "t_end", "run_status") if k in have}
+        series_keys = {k: have[k] for k in ("complete", "t", "t_end", "run_status", "replaces") if k in have}
         kept.write_text(json.dumps({**_manifest(src), **series_keys}, indent=1))
 
 
@@ -859,6 +903,8 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         if resume is None:
             return (f"not started (it starts from the base run's checkpoint at t = {job.start:g} tau, which is "
                     f"not here: {', '.join(shown(p) for p in where)})")
+    if resume is None and job.start is None and job.archived:  # a restart from t = 0 over its partial archive
+        keep_replaced(job, archive, runs)
     saved_start = None
     if d.exists():
         keep_segment(d, d)

@@ -292,6 +292,8 @@ def run_lines(claim: Claim, side: Side, archive: Path, label: str = "Run") -> li
                 extra.append(f"{reach_text(info) or 'complete'}, {run_rate(ds, info, job.start):.3g} cell-updates/s")
                 if info.get("start"):
                     extra.append(f"started from {info['start']}")
+                if info.get("replaces"):
+                    extra.append(info["replaces"])
             summary = [] if side.small else run_summary(ds)
         twin = f" (the run of `{info['same_as']}`, the same config)" if info.get("same_as") else ""
         lines.append(f"- {label} `{job.directory(archive).relative_to(archive).as_posix()}`{twin}: "
