@@ -181,6 +181,16 @@ def test_a_restart_from_t0_keeps_the_archive_it_replaces_and_says_how_the_two_ag
     assert camp.replaced_text(job.directory(runs), job.directory(runs) / "run.nc") is None  # none replaced
     shutil.rmtree(runs)  # a new machine: nothing to resume from
     assert not camp.resumable(job, runs)
+    first = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    # while the restart is behind the archive (here: before its first sample), the archived manifest stays the
+    # replaced run's (no command or wall time of the restart's)
+    camp.keep_replaced(job, archive, runs)
+    job.directory(runs).mkdir(parents=True)
+    (job.directory(runs) / "reproduce.json").write_text(json.dumps({"command": "python -m torchfrac restart",
+                                                                     "wall_s": 5.0, "exit_code": None}))
+    assert camp.archive_job(job, runs, archive) == "partial"
+    assert json.loads((job.directory(archive) / "reproduce.json").read_text()) == first
+    shutil.rmtree(job.directory(runs))
     what = camp.run_job(job, runs, archive, None, archive_every=5.0)
     assert what.startswith("exit 0") and "archive: complete" in what, what
     kept = job.directory(runs).with_name("job0" + camp.REPLACED)

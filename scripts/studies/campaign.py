@@ -674,10 +674,15 @@ def _archive_job(job: Job, runs: Path, archive: Path) -> str | None:
 
 def _refresh_manifest(src: Path, dst: Path) -> None:
     """The run directory's newer reproduce.json (wall time, exit code) into the archived manifest, which keeps
-    what it says of the archived series (complete, t, t_end, run_status)."""
+    what it says of the archived series (complete, t, t_end, run_status); not while the run directory holds a
+    restart from t = 0 that has not yet replaced the archive (its ``JOB.replaced/`` of the same t)."""
     mine, kept = src / "reproduce.json", dst / "reproduce.json"
     if mine.is_file() and (not kept.is_file() or mine.stat().st_mtime > kept.stat().st_mtime):
         have = _manifest(dst)
+        replaced = _manifest(src.with_name(src.name + REPLACED))
+        if replaced and replaced.get("t") == have.get("t"):  # a restart (run_job) behind the run archived: its
+            return  # command and wall time are not that series'
+
         series_keys = {k: have[k] for k in ("complete", "t", "t_end", "run_status", "replaces") if k in have}
         kept.write_text(json.dumps({**_manifest(src), **series_keys}, indent=1))
 
