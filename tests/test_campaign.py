@@ -597,7 +597,7 @@ def test_a_kink_study_job_resumes_its_base_runs_final_checkpoint_kicked_through_
 def test_a_fresh_start_stopped_in_its_relaxation_goes_on_from_its_saved_start(tmp_path, monkeypatch):
     """A fresh job stopped during its static relaxation leaves no checkpoint, only start.pt (torchfrac.start_file):
     run_job starts it afresh in a new directory but hands the run that file, which it reads (here one that is
-    not a readable start, so the run says so and relaxes afresh)."""
+    not a readable start, so the run says so and relaxes afresh), and counts the stopped segment's wall time."""
     camp = load_campaign()
     monkeypatch.setattr(camp, "overrides", lambda job: TINY)
     runs, archive = tmp_path / "runs", tmp_path / "archive"
@@ -606,8 +606,11 @@ def test_a_fresh_start_stopped_in_its_relaxation_goes_on_from_its_saved_start(tm
     d.mkdir(parents=True)
     (d / "reproduce.log").write_text("stopped in the relaxation\n")
     (d / "start.pt").write_bytes(b"not a start")
+    (d / "reproduce.json").write_text(json.dumps({"wall_s": 700.0, "machine": "CPU A", "exit_code": 143}))
     what = camp.run_job(job, runs, archive, None)
     assert what.startswith("exit 0"), what
+    info = json.loads((d / "reproduce.json").read_text())
+    assert info["wall_s"] > 700.0 and info["walls"]["CPU A"] == 700.0 and len(info["walls"]) == 2, info
     assert "is not a readable saved start" in (d / "reproduce.log").read_text()
     assert not d.with_name("job0.start.pt").exists()
     assert not (d / "start.pt").exists() and (d / "checkpoint.pt").is_file()  # the checkpoint supersedes it

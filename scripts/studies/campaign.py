@@ -910,14 +910,15 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
                     f"not here: {', '.join(shown(p) for p in where)})")
     if resume is None and job.start is None and job.archived:  # a restart from t = 0 over its partial archive
         keep_replaced(job, archive, runs)
+    walls_before: dict[str, float] = {}
     saved_start = None
     if d.exists():
         keep_segment(d, d)
-        if resume is None and (d / start_file.FILENAME).is_file():  # a fresh start stopped during its relaxation
-            saved_start = d.with_name(d.name + "." + start_file.FILENAME)
+        if resume is None and (d / start_file.FILENAME).is_file():  # a fresh start stopped during its relaxation:
+            saved_start = d.with_name(d.name + "." + start_file.FILENAME)  # it goes on, and so does its wall time
             (d / start_file.FILENAME).replace(saved_start)
+            wall_before, walls_before = float(_manifest(d).get("wall_s") or 0.0), walls(_manifest(d))
         shutil.rmtree(d)
-    walls_before: dict[str, float] = {}
     if resume == part:
         wall_before = float(_manifest(part).get("wall_s") or 0.0)
         walls_before = walls(_manifest(part))
