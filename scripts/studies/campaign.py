@@ -682,7 +682,6 @@ def _refresh_manifest(src: Path, dst: Path) -> None:
         replaced = _manifest(src.with_name(src.name + REPLACED))
         if replaced and replaced.get("t") == have.get("t"):  # a restart (run_job) behind the run archived: its
             return  # command and wall time are not that series'
-
         series_keys = {k: have[k] for k in ("complete", "t", "t_end", "run_status", "replaces") if k in have}
         kept.write_text(json.dumps({**_manifest(src), **series_keys}, indent=1))
 
