@@ -181,7 +181,9 @@ def test_a_restart_from_t0_keeps_the_archive_it_replaces_and_says_how_the_two_ag
     assert camp.replaced_text(job.directory(runs), job.directory(runs) / "run.nc") is None  # none replaced
     shutil.rmtree(runs)  # a new machine: nothing to resume from
     assert not camp.resumable(job, runs)
-    first = json.loads((job.directory(archive) / "reproduce.json").read_text())
+    first = {**json.loads((job.directory(archive) / "reproduce.json").read_text()), "wall_s": 60.0,
+             "machine": "CPU A"}  # as the campaign's own segment would have written it
+    (job.directory(archive) / "reproduce.json").write_text(json.dumps(first))
     # while the restart is behind the archive (here: before its first sample), the archived manifest stays the
     # replaced run's (no command or wall time of the restart's)
     camp.keep_replaced(job, archive, runs)
@@ -190,6 +192,11 @@ def test_a_restart_from_t0_keeps_the_archive_it_replaces_and_says_how_the_two_ag
                                                                      "wall_s": 5.0, "exit_code": None}))
     assert camp.archive_job(job, runs, archive) == "partial"
     assert json.loads((job.directory(archive) / "reproduce.json").read_text()) == first
+    # the plan: the restart underway needs the rest of its run from where it got, at the replaced run's pace
+    assert camp.replacing(job, first, runs)
+    (job.directory(runs) / "cli.log").write_text("[2026-12-25 02:09:00,000][torchfrac][INFO] - t = 0.5 / 2 tau\n")
+    per_tau = first["wall_s"] / first["t"]
+    assert camp.hours_left(job, archive, 1e6, runs) == pytest.approx(per_tau * (camp.job_t_end(job) - 0.5) / 3600)
     shutil.rmtree(job.directory(runs))
     what = camp.run_job(job, runs, archive, None, archive_every=5.0)
     assert what.startswith("exit 0") and "archive: complete" in what, what
@@ -197,7 +204,8 @@ def test_a_restart_from_t0_keeps_the_archive_it_replaces_and_says_how_the_two_ag
     assert json.loads((kept / "reproduce.json").read_text())["t"] == pytest.approx(1.0)
     info = json.loads((job.directory(archive) / "reproduce.json").read_text())
     assert info["complete"] and info["replaces"].startswith("a restart from t = 0: "), info
-    assert "the archive it replaced (to 1 tau, " in info["replaces"] and "5 samples to t = 1 tau" in info["replaces"]
+    assert "the archive it replaced (to 1 tau, 60 s wall on CPU A)" in info["replaces"]
+    assert "5 samples to t = 1 tau" in info["replaces"]
     # a replaced series whose path differs: by how much
     with xr.open_dataset(kept / "series.nc") as ds:
         moved = ds.load().assign(tip_y=ds["tip_y"] + 1e-3)

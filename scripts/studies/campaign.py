@@ -429,6 +429,14 @@ def keep_replaced(job: Job, archive: Path, runs: Path) -> None:
     (keep / "reproduce.json").write_text(json.dumps(rec[1], indent=1))
 
 
+def replacing(job: Job, info: dict, runs: Path) -> bool:
+    """Whether RUNS holds a restart from t = 0 of the job that has not yet replaced its archive (manifest
+    ``info``): its ``JOB.replaced/`` (:data:`REPLACED`) holds the archive's t."""
+    d = job.directory(runs)
+    replaced = _manifest(d.with_name(d.name + REPLACED))
+    return bool(replaced) and replaced.get("t") == info.get("t")
+
+
 def replaced_text(src: Path, new) -> str | None:
     """What a restart's series ``new`` (path or dataset) says of the archived one it replaces (``JOB.replaced/``
     beside ``src``, the job's run directory); None where it replaces none."""
@@ -680,8 +688,8 @@ def _refresh_manifest(src: Path, dst: Path) -> None:
     if mine.is_file() and (not kept.is_file() or mine.stat().st_mtime > kept.stat().st_mtime):
         have = _manifest(dst)
         replaced = _manifest(src.with_name(src.name + REPLACED))
-        if replaced and replaced.get("t") == have.get("t"):  # a restart (run_job) behind the run archived: its
-            return  # command and wall time are not that series'
+        if replaced and replaced.get("t") == have.get("t"):  # a restart (run_job) behind the run archived
+            return  # (:func:`replacing`): its command and wall time are not that series'
         series_keys = {k: have[k] for k in ("complete", "t", "t_end", "run_status", "replaces") if k in have}
         kept.write_text(json.dumps({**_manifest(src), **series_keys}, indent=1))
 
@@ -761,7 +769,8 @@ def hours_left(job: Job, archive: Path, rate: float, runs: Path | None = None) -
     (:func:`time_left`), a job not started at ``rate`` node-steps/s plus its fresh start's relaxation
     (:data:`START_SECONDS_PER_NODE`; none for a job that starts from a checkpoint); 0 for a complete one. With
     ``runs``, a partial job that RUNS has nothing to resume from (:func:`resumable`) restarts: its whole run at
-    its own rate; and a job not archived (:attr:`Job.archived`) needs none where it completed there, the rest of
+    its own rate, or where that restart is underway (:func:`replacing`) the rest from where it got
+    (:func:`reached_in`); and a job not archived (:attr:`Job.archived`) needs none where it completed there, the rest of
     its run from the time it reached there (:func:`reached_in`) where it began."""
     rec = record(job, archive)
     if (rec is not None and reaches(job, rec[1])) or (not job.archived and runs and completed(job.directory(runs))):
@@ -770,10 +779,11 @@ def hours_left(job: Job, archive: Path, rate: float, runs: Path | None = None) -
         nodes, steps = node_steps(job)
         t0 = job.start or 0.0
         return nodes * steps * max(0.0, job_t_end(job) - t) / (job_t_end(job) - t0) / rate / 3600.0
-    restart = rec is not None and runs is not None and not resumable(job, runs)
+    restart = rec is not None and runs is not None and (not resumable(job, runs) or replacing(job, rec[1], runs))
     if restart and math.isfinite(left := time_left(rec[1], job.start)):
-        t = float(rec[1]["t"])
-        return left * (job_t_end(job) - (job.start or 0.0)) / (job_t_end(job) - t) / 3600.0
+        t, t0 = float(rec[1]["t"]), job.start or 0.0
+        here = max(t0, reached_in(job.directory(runs)))  # a restart underway: from where it got
+        return left * (job_t_end(job) - here) / (job_t_end(job) - t) / 3600.0
     if rec is not None and math.isfinite(left := time_left(rec[1], job.start)):
         return left / 3600.0
     nodes, steps = node_steps(job)
