@@ -202,6 +202,7 @@ def test_a_restart_from_t0_keeps_the_archive_it_replaces_and_says_how_the_two_ag
     assert what.startswith("exit 0") and "archive: complete" in what, what
     kept = job.directory(runs).with_name("job0" + camp.REPLACED)
     assert json.loads((kept / "reproduce.json").read_text())["t"] == pytest.approx(1.0)
+    assert len(list((runs / camp.START_STORE).glob("*.pt"))) == 1  # its start, for the jobs with the same one
     info = json.loads((job.directory(archive) / "reproduce.json").read_text())
     assert info["complete"] and info["replaces"].startswith("a restart from t = 0: "), info
     assert "the archive it replaced (to 1 tau, 60 s wall on CPU A)" in info["replaces"]

@@ -194,3 +194,15 @@ def test_budget_prints_where_a_treadmill_runs_energy_went_and_its_identity_close
     assert budget_tool.main([str(tmp_path / "run.nc"), "--between", "10", "20"]) == 0
     assert "10-20" in capsys.readouterr().out
     assert budget_tool.main([str(tmp_path / "nothing")]) == 2
+
+
+def test_start_cycles_relaxes_a_presets_start_and_counts_its_v_cycles(tmp_path, capsys):
+    """scripts/studies/start_cycles.py: the preset's start under the overrides, its relaxations of phi and
+    V-cycles (those of the u relaxations apart), one line printed."""
+    study = load_script("start_cycles")
+    row = study.main(["griffith", "geometry.H=13.65", "geometry.W=27.3", "geometry.end_margin=4",
+                      "load.G0_over_Gamma0=1.5", "init=preload", "--scratch", str(tmp_path)])
+    assert row["nodes"] == 66 * 131 and row["seconds"] >= 0 and row["converged"]
+    assert row["outer"] >= 1 and row["cycles"] > row["outer"] and row["u_cycles"] == row["cycles"] - row["outer"]
+    out = capsys.readouterr().out
+    assert f"{row['nodes']} nodes" in out and f"({row['u_cycles']} in the u relaxations)" in out

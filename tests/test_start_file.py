@@ -147,3 +147,27 @@ def test_a_long_relaxation_logs_where_it_stands_and_a_short_one_does_not(tmp_pat
     assert any(" relaxation of u, after " in r for r in lines), lines
     outer = [r for r in lines if "relaxation(s) of phi" in r and "largest phi change" in r]
     assert outer and all(r.endswith(" s so far") for r in lines), lines
+
+
+def test_runs_with_the_same_start_share_it_through_the_start_store(tmp_path, monkeypatch, caplog):
+    """With TORCHFRAC_START_STORE a finished start goes to the store under its key, and another run whose
+    relaxation has the same key (here another load above the same preload, G0/Gamma0 = 0.9) takes it from
+    there: bitwise the start it would have relaxed itself; a run with another start relaxes its own."""
+    import logging
+
+    from torchfrac import start_file
+
+    monkeypatch.setenv("TORCHFRAC_START_CACHE", "0")
+    fresh = Simulation.from_config(_cfg(tmp_path, "alone", "init=preload", "load.G0_over_Gamma0=1.8"))
+    store = tmp_path / "store"
+    monkeypatch.setenv(start_file.STORE_ENV, str(store))
+    Simulation.from_config(_cfg(tmp_path, "first", "init=preload"))
+    assert len(list(store.glob("*.pt"))) == 1
+    with caplog.at_level(logging.INFO, logger="torchfrac"):
+        shared = Simulation.from_config(_cfg(tmp_path, "second", "init=preload", "load.G0_over_Gamma0=1.8"))
+    assert any("another run's, from the start store" in m for m in caplog.messages), caplog.messages
+    for f in ("u", "p", "phi"):
+        assert torch.equal(getattr(shared.state, f), getattr(fresh.state, f)), f
+    assert shared.relax_info == fresh.relax_info
+    Simulation.from_config(_cfg(tmp_path, "other", "init=relaxed"))  # another start: its own, stored beside
+    assert len(list(store.glob("*.pt"))) == 2

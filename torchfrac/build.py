@@ -206,6 +206,9 @@ def start(b: Built) -> Start:
     if how == "memo":
         log.info("init: the static relaxation of this start is reused from an identical start earlier in this "
                  "process (torchfrac.start_cache; TORCHFRAC_START_CACHE=0 turns it off)")
+    elif how == "store":
+        log.info("init: the static relaxation of this start is another run's, from the start store %s "
+                 "(torchfrac.start_file, %s)", os.environ.get(start_file.STORE_ENV), start_file.STORE_ENV)
     elif how == "file":
         log.info("init: the static relaxation of this start is the one saved in %s (torchfrac.start_file)",
                  saved["path"])

@@ -37,6 +37,19 @@ log = logging.getLogger("torchfrac")
 FORMAT = "torchfrac-start"
 FILENAME = "start.pt"
 
+STORE_ENV = "TORCHFRAC_START_STORE"
+"""Environment variable naming a directory of finished starts shared by runs (``KEY.pt``, the same format):
+a run whose relaxation has the same key (the same model, fields, arguments and thread count; e.g. fig3b's four
+loads and fig4a's ell0/xi = 1.45 member, which all relax the same preload at G0/Gamma0 = 0.9) takes it from
+there, and a run that finishes one puts it there. Unset: no store (scripts/studies/campaign.py sets it to
+``RUNS/.starts``)."""
+
+
+def store_path(key: str) -> Path | None:
+    """Where the start store (:data:`STORE_ENV`) keeps the finished relaxation ``key``; None without a store."""
+    store = os.environ.get(STORE_ENV)
+    return Path(store) / f"{key}.pt" if store else None
+
 
 def path_for(output_path: str | os.PathLike[str] | None) -> Path | None:
     """Where a run with this ``output.path`` keeps its start: ``start.pt`` beside it (None without one)."""
@@ -83,6 +96,19 @@ PROGRESS_EVERY = 60.0
 default run relaxes in ~8 s, a full-size start for ~26 min)."""
 
 
+def _put(shared: Path | None, key: str, result: tuple) -> None:
+    """A finished relaxation into the start store (where there is one and it lacks it); a store that cannot be
+    written is logged and left."""
+    if shared is None or shared.is_file():
+        return
+    try:
+        shared.parent.mkdir(parents=True, exist_ok=True)
+        save(shared, key, {"stage": "done", "result": result})
+        log.info("init: the start's relaxation put in the start store %s (%s)", shared, STORE_ENV)
+    except OSError as e:
+        log.warning("init: the start store %s cannot take the start (%s); the run goes on", shared, e)
+
+
 class Saver:
     """The relaxation's pause hook: saves its carry to ``path`` every ``every`` seconds (None: only at a stop)
     and, once ``signals`` received one, saves and stops it; between saves, logs where it stands every
@@ -113,9 +139,10 @@ def relaxation(fn: Callable[..., tuple], *args: Any, path: Path | None, every: f
                **kwargs: Any) -> tuple[tuple, str]:
     """``fn(*args, **kwargs)`` (a relaxation with ``pause`` and ``carry``: torchfrac.relax), through the
     in-process memo and, with a ``path``, the file there. Returns ``(result, how)``, how ``"computed"``,
-    ``"memo"`` (an identical start earlier in this process), ``"file"`` (the finished relaxation saved there)
-    or ``"continued"`` (a relaxation stopped part-way, gone on with). Raises StartInterrupted when a
-    SIGINT/SIGTERM stopped it (its state saved)."""
+    ``"memo"`` (an identical start earlier in this process), ``"file"`` (the finished relaxation saved there),
+    ``"store"`` (another run's, from the start store, :data:`STORE_ENV`) or ``"continued"`` (a relaxation
+    stopped part-way, gone on with). A finished relaxation also goes to the store. Raises StartInterrupted
+    when a SIGINT/SIGTERM stopped it (its state saved)."""
     try:
         k = start_cache.key(fn, *args, **kwargs)
     except TypeError:  # an argument without a value to key: neither memo nor file
@@ -123,15 +150,23 @@ def relaxation(fn: Callable[..., tuple], *args: Any, path: Path | None, every: f
     hit = start_cache.lookup(k)
     if hit is not None:
         return hit, "memo"
+    device = next((a.device for a in args if isinstance(a, torch.Tensor)), "cpu")
+    shared = store_path(k)
+    stored = load(shared, k, device) if shared is not None else None
+    if stored is not None and stored["stage"] == "done":
+        result = tuple(stored["result"])
+        start_cache.keep(k, result)
+        return result, "store"
     if path is None:
         result = fn(*args, **kwargs)
         start_cache.keep(k, result)
+        _put(shared, k, result)
         return result, "computed"
-    device = next((a.device for a in args if isinstance(a, torch.Tensor)), "cpu")
     carry = load(path, k, device)
     if carry is not None and carry["stage"] == "done":
         result = tuple(carry["result"])
         start_cache.keep(k, result)
+        _put(shared, k, result)
         return result, "file"
     if carry is not None:
         log.info("init: going on with the start's relaxation saved in %s (%s)", path, describe(carry))
@@ -141,6 +176,7 @@ def relaxation(fn: Callable[..., tuple], *args: Any, path: Path | None, every: f
     if not result[-1].get("stopped"):
         save(path, k, {"stage": "done", "result": result})
         start_cache.keep(k, result)
+        _put(shared, k, result)
     if signals.received is not None:  # also where the relaxation ended before a pause could stop it (one grid)
         raise StartInterrupted(signals.name, path)
     return result, "computed" if carry is None else "continued"

@@ -724,6 +724,13 @@ def time_left(info: dict, start: float | None = None) -> float:
     return (t_end - t) * wall / done
 
 
+START_STORE = ".starts"
+"""``RUNS/.starts/``: the campaign's start store (torchfrac.start_file.STORE_ENV, unless the environment sets
+one): a finished start relaxation is kept there by its key, so the jobs with the same start take it instead of
+relaxing again. fig3b's four loads and fig4a's ell0/xi = 1.45 member relax the same preload (G0/Gamma0 = 0.9;
+~26 min each on the 2.05 M nodes here), fig3a's loads and fig4a's 0.29 member another; 50 MB a start at
+2 M nodes."""
+
 START_SECONDS_PER_NODE = 8e-4
 """Wall seconds per grid node of a fresh start's static relaxation on one thread beside another job (fig4a
 ell0/xi = 1.45, 2.05 M nodes: 19 relaxations, 322 V-cycles, 1570 s on the 2-core AMD EPYC VM, 2026-12-24): the
@@ -950,7 +957,9 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         return wall
 
     with open(d / "reproduce.log", "w") as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+        env = {**os.environ}
+        env.setdefault(start_file.STORE_ENV, str(runs / START_STORE))
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, env=env)
         stop.procs.add(proc)
         note(None)  # the manifest from the start: an archive of this segment's stream before the first
         # archive_every would otherwise carry none (no command, no wall time)

@@ -1,0 +1,59 @@
+"""V-cycles and seconds of a preset's start (its static relaxation, ``torchfrac.build.start``) in other strips
+(docs/notes/full-size-start-relaxation.md).
+
+    python scripts/studies/start_cycles.py fig4a material.ell0_over_xi=[1.45] geometry.H=150.15 geometry.W=150.15
+    python scripts/studies/start_cycles.py fig4a material.ell0_over_xi=[0.29]      # the preset's own size
+
+Each case builds the run of ``experiment=PRESET`` under the given overrides (one member: pass a one-element
+list for a batch preset's swept key) and relaxes its start as the run would, on ``--threads`` threads
+(default 1), with the progress lines of torchfrac.start_file every minute, writing its start file under
+``--scratch``. Prints the nodes, the wall seconds, the relaxations of phi (``outer``) and the V-cycles: all of
+them, and those of the u relaxations alone (all less one per relaxation of phi).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import tempfile
+import time
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("preset", help="an experiment preset, e.g. fig4a")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of the run")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--scratch", type=Path, default=None, help="where the start file goes (default: a temp dir)")
+    a = ap.parse_args(argv)
+    os.environ["TORCHFRAC_START_CACHE"] = "0"  # measure the relaxation, not the memo
+    import torch
+
+    import torchfrac
+    from torchfrac import build
+    from torchfrac.config import resolve
+
+    torch.set_num_threads(a.threads)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    cfg = torchfrac.compose([f"experiment={a.preset}", *a.overrides, "output.progress=false", "output.plot=false",
+                             "output.summary=false"])
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg.output.path = str((a.scratch or Path(tmp)) / "run.nc")
+        built = build.build(resolve(cfg))
+        t0 = time.perf_counter()
+        info = build.start(built).relax_info
+        wall = time.perf_counter() - t0
+    outer, cycles = int(info.get("outer", 0)), int(info.get("cycles", 0))
+    row = {"nodes": built.grid.nx * built.grid.ny, "seconds": round(wall, 1), "outer": outer, "cycles": cycles,
+           "u_cycles": cycles - outer, "converged": bool(info.get("converged", True)),
+           "residual": float(info.get("residual", float("nan")))}
+    print(f"{a.preset} {' '.join(a.overrides)}: {row['nodes']} nodes, {wall:.0f} s, {outer} relaxations of phi, "
+          f"{cycles} V-cycles ({row['u_cycles']} in the u relaxations), converged {row['converged']}, "
+          f"residual {row['residual']:.2g}")
+    return row
+
+
+if __name__ == "__main__":
+    main()
