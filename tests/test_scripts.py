@@ -196,12 +196,20 @@ def test_budget_prints_where_a_treadmill_runs_energy_went_and_its_identity_close
     assert budget_tool.main([str(tmp_path / "nothing")]) == 2
 
 
-def test_start_cycles_relaxes_a_presets_start_and_counts_its_v_cycles(tmp_path, capsys):
+def test_start_cycles_relaxes_a_presets_start_and_counts_its_v_cycles(tmp_path, capsys, monkeypatch):
     """scripts/studies/start_cycles.py: the preset's start under the overrides, its relaxations of phi and
-    V-cycles (those of the u relaxations apart), one line printed."""
+    V-cycles (those of the u relaxations apart), one line printed; it relaxes (no memo, no start store) and
+    leaves the environment as it found it."""
+    import os
+
+    from torchfrac import start_file
+
     study = load_script("start_cycles")
+    monkeypatch.setenv(start_file.STORE_ENV, str(tmp_path / "store"))
+    before = dict(os.environ)
     row = study.main(["griffith", "geometry.H=13.65", "geometry.W=27.3", "geometry.end_margin=4",
-                      "load.G0_over_Gamma0=1.5", "init=preload", "--scratch", str(tmp_path)])
+                      "load.G0_over_Gamma0=1.5", "init=preload", "--scratch", str(tmp_path / "scratch")])
+    assert dict(os.environ) == before and not (tmp_path / "store").exists()
     assert row["nodes"] == 66 * 131 and row["seconds"] >= 0 and row["converged"]
     assert row["outer"] >= 1 and row["cycles"] > row["outer"] and row["u_cycles"] == row["cycles"] - row["outer"]
     out = capsys.readouterr().out

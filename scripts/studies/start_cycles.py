@@ -26,25 +26,32 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("preset", help="an experiment preset, e.g. fig4a")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides of the run")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--scratch", type=Path, default=None, help="where the start file goes (default: a temp dir)")
+    ap.add_argument("--scratch", type=Path, default=None,
+                    help="a fresh directory for the start file (default: a temporary one; a finished start left "
+                         "there would be taken instead of relaxed)")
     a = ap.parse_args(argv)
-    os.environ["TORCHFRAC_START_CACHE"] = "0"  # measure the relaxation, not the memo
     import torch
 
     import torchfrac
-    from torchfrac import build
+    from torchfrac import build, start_cache, start_file
     from torchfrac.config import resolve
 
     torch.set_num_threads(a.threads)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     cfg = torchfrac.compose([f"experiment={a.preset}", *a.overrides, "output.progress=false", "output.plot=false",
                              "output.summary=false"])
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg.output.path = str((a.scratch or Path(tmp)) / "run.nc")
-        built = build.build(resolve(cfg))
-        t0 = time.perf_counter()
-        info = build.start(built).relax_info
-        wall = time.perf_counter() - t0
+    store = os.environ.pop(start_file.STORE_ENV, None)  # measure the relaxation, not the memo or the store
+    start_cache.clear()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            cfg.output.path = str((a.scratch or Path(tmp)) / "run.nc")
+            built = build.build(resolve(cfg))
+            t0 = time.perf_counter()
+            info = build.start(built).relax_info
+            wall = time.perf_counter() - t0
+    finally:
+        if store is not None:
+            os.environ[start_file.STORE_ENV] = store
     outer, cycles = int(info.get("outer", 0)), int(info.get("cycles", 0))
     row = {"nodes": built.grid.nx * built.grid.ny, "seconds": round(wall, 1), "outer": outer, "cycles": cycles,
            "u_cycles": cycles - outer, "converged": bool(info.get("converged", True)),
