@@ -96,9 +96,10 @@ PROGRESS_EVERY = 60.0
 default run relaxes in ~8 s, a full-size start for ~26 min)."""
 
 
-def _put(shared: Path | None, key: str, result: tuple) -> None:
-    """A finished relaxation into the start store (where there is one and it lacks it); a store that cannot be
-    written is logged and left."""
+def _keep(shared: Path | None, key: str, result: tuple) -> None:
+    """A finished relaxation into the in-process memo and the start store (where there is one and it lacks it);
+    a store that cannot be written is logged and left."""
+    start_cache.keep(key, result)
     if shared is None or shared.is_file():
         return
     try:
@@ -159,14 +160,12 @@ def relaxation(fn: Callable[..., tuple], *args: Any, path: Path | None, every: f
         return result, "store"
     if path is None:
         result = fn(*args, **kwargs)
-        start_cache.keep(k, result)
-        _put(shared, k, result)
+        _keep(shared, k, result)
         return result, "computed"
     carry = load(path, k, device)
     if carry is not None and carry["stage"] == "done":
         result = tuple(carry["result"])
-        start_cache.keep(k, result)
-        _put(shared, k, result)
+        _keep(shared, k, result)
         return result, "file"
     if carry is not None:
         log.info("init: going on with the start's relaxation saved in %s (%s)", path, describe(carry))
@@ -175,8 +174,7 @@ def relaxation(fn: Callable[..., tuple], *args: Any, path: Path | None, every: f
         result = fn(*args, pause=Saver(path, k, every, signals), carry=carry, **kwargs)
     if not result[-1].get("stopped"):
         save(path, k, {"stage": "done", "result": result})
-        start_cache.keep(k, result)
-        _put(shared, k, result)
+        _keep(shared, k, result)
     if signals.received is not None:  # also where the relaxation ended before a pause could stop it (one grid)
         raise StartInterrupted(signals.name, path)
     return result, "computed" if carry is None else "continued"

@@ -432,8 +432,12 @@ def keep_replaced(job: Job, archive: Path, runs: Path) -> None:
 def replacing(job: Job, info: dict, runs: Path) -> bool:
     """Whether RUNS holds a restart from t = 0 of the job that has not yet replaced its archive (manifest
     ``info``): its ``JOB.replaced/`` (:data:`REPLACED`) holds the archive's t."""
-    d = job.directory(runs)
-    replaced = _manifest(d.with_name(d.name + REPLACED))
+    return _behind(job.directory(runs), info)
+
+
+def _behind(src: Path, info: dict) -> bool:
+    """:func:`replacing` for the job's run directory ``src``."""
+    replaced = _manifest(src.with_name(src.name + REPLACED))
     return bool(replaced) and replaced.get("t") == info.get("t")
 
 
@@ -687,9 +691,8 @@ def _refresh_manifest(src: Path, dst: Path) -> None:
     mine, kept = src / "reproduce.json", dst / "reproduce.json"
     if mine.is_file() and (not kept.is_file() or mine.stat().st_mtime > kept.stat().st_mtime):
         have = _manifest(dst)
-        replaced = _manifest(src.with_name(src.name + REPLACED))
-        if replaced and replaced.get("t") == have.get("t"):  # a restart (run_job) behind the run archived
-            return  # (:func:`replacing`): its command and wall time are not that series'
+        if _behind(src, have):  # a restart (run_job) behind the run archived: its command and wall time are
+            return  # not that series'
         series_keys = {k: have[k] for k in ("complete", "t", "t_end", "run_status", "replaces") if k in have}
         kept.write_text(json.dumps({**_manifest(src), **series_keys}, indent=1))
 
@@ -908,7 +911,7 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     free = shutil.disk_usage(runs if runs.exists() else runs.parent).free / 2**30
     if free < MIN_FREE_GB:
         return f"not started (disk: {free:.1f} GB free in {runs}, a job needs {MIN_FREE_GB:g})"
-    resume, wall_before = None, 0.0
+    resume = None
     part = d.with_name(d.name + ".part")
     if (d / "checkpoint.pt").is_file():
         if part.exists():
@@ -933,10 +936,9 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
         if resume is None and (d / start_file.FILENAME).is_file():  # a fresh start stopped during its relaxation:
             saved_start = d.with_name(d.name + "." + start_file.FILENAME)  # it goes on, and so does its wall time
             (d / start_file.FILENAME).replace(saved_start)
-            wall_before, walls_before = float(_manifest(d).get("wall_s") or 0.0), walls(_manifest(d))
+            walls_before = walls(_manifest(d))
         shutil.rmtree(d)
     if resume == part:
-        wall_before = float(_manifest(part).get("wall_s") or 0.0)
         walls_before = walls(_manifest(part))
     began = _manifest(part).get("start") if resume == part else _rerun_note(job, resume, runs)
     cmd = command(job, runs, resume, threads)
@@ -947,8 +949,8 @@ def run_job(job: Job, runs: Path, archive: Path, stop_at: float | None, stop: St
     t0, here = time.time(), machine()
 
     def note(rc: int | None) -> float:
-        wall = wall_before + time.time() - t0
         per = {**walls_before, here: walls_before.get(here, 0.0) + time.time() - t0}
+        wall = sum(per.values())
         (d / "reproduce.json").write_text(json.dumps(
             {"command": "python " + " ".join(cmd[1:]), "wall_s": round(wall, 1), "machine": here,
              "walls": {m: round(w, 1) for m, w in per.items()},
