@@ -73,6 +73,7 @@ def test_config_groups_set_what_they_name(override, key, value):
         ("output.checkpoint_interval=-1", "output.checkpoint_interval"),
         ("output.snapshot_times=[1,nan]", "output.snapshot_times[1]"),
         ("init.relax_tol=0", "init.relax_tol"),
+        ("init.seed_max_cycles=-1", "init.seed_max_cycles"),
         ("resume=/nonexistent/checkpoint.pt", "resume"),
     ],
 )

@@ -183,6 +183,27 @@ def test_a_stopped_joint_relaxation_goes_on_to_bitwise_the_uninterrupted_one():
             assert {"initial", "outer", "final"} <= set(stages), stages
 
 
+def test_the_seed_cap_stops_only_the_first_u_relaxation_and_goes_on_bitwise():
+    """relax(max_cycles=N) stops after N V-cycles, unconverged. relax_joint's seed_cycles caps its first u
+    relaxation only: the last one still reaches tol; a cap above the uncapped count changes nothing, bitwise; a
+    capped relaxation stopped at any pause goes on to bitwise the uninterrupted one."""
+    m, u0, phi0 = _strip(13.65, 27.3, [0.9])
+    _, solo = relax(m, u0, phi0, tol=1e-9)
+    assert solo["cycles"] > 3
+    _, capped_u = relax(m, u0, phi0, tol=1e-9, max_cycles=2)
+    assert capped_u["cycles"] == 2 and capped_u["residual"] > 1e-9
+    u, phi, info = relax_joint(m, u0, phi0, tol=1e-9)
+    assert info["seed_cycles"] == solo["cycles"] and info["seed_residual"] == solo["residual"]
+    u1, phi1, info1 = relax_joint(m, u0, phi0, tol=1e-9, seed_cycles=solo["cycles"] + 5)
+    assert torch.equal(u1, u) and torch.equal(phi1, phi) and info1 == info
+    u2, phi2, info2 = relax_joint(m, u0, phi0, tol=1e-9, seed_cycles=2)
+    assert info2["seed_cycles"] == 2 and info2["seed_residual"] > 1e-9
+    assert info2["converged"] and info2["residual"] < 1e-9 and not torch.equal(u2, u)
+    (u3, phi3, info3), stages = _continued(relax_joint, 1, m, u0, phi0, tol=1e-9, seed_cycles=2)
+    assert torch.equal(u3, u2) and torch.equal(phi3, phi2) and info3 == info2
+    assert stages.count("initial") == 1, stages  # one pause in a 2-cycle first relaxation: after its first cycle
+
+
 def test_a_stopped_multigrid_relaxation_goes_on_with_its_reference_and_counts():
     m, u0, phi = _strip(13.65, 27.3, [2.6])
     u, info = relax(m, u0, phi, tol=1e-8)

@@ -371,3 +371,19 @@ def test_resume_accepts_changed_and_missing_diagnostics_keys(tmp_path):
                                       diagnostics__energy_diverged=0.25, resume=str(ck_path)))
     sim.run()
     assert sim.t == pytest.approx(1.5)
+
+
+def test_resume_accepts_a_checkpoint_from_before_init_seed_max_cycles(tmp_path):
+    """init.seed_max_cycles only caps a stage of the start's relaxation, which a resume does not redo: the
+    campaign's checkpoints, written before the key existed, still resume (and with another value of it)."""
+    Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0, output__snapshot_times=[])).run()
+    ck_path = tmp_path / "a/checkpoint.pt"
+    ck = torch.load(ck_path, weights_only=True)
+    ck["config_yaml"] = re.sub(r"\n  seed_max_cycles: [^\n]*", "", ck["config_yaml"])
+    assert "seed_max_cycles" not in ck["config_yaml"]
+    torch.save(ck, ck_path)
+    cfg = _cfg(tmp_path / "b/run.nc", time__t_end=1.5, output__snapshot_times=[], resume=str(ck_path))
+    cfg.init.seed_max_cycles = 7
+    sim = Simulation.from_config(cfg)
+    sim.run()
+    assert sim.t == pytest.approx(1.5)

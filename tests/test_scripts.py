@@ -212,5 +212,7 @@ def test_start_cycles_relaxes_a_presets_start_and_counts_its_v_cycles(tmp_path, 
     assert dict(os.environ) == before and not (tmp_path / "store").exists()
     assert row["nodes"] == 66 * 131 and row["seconds"] >= 0 and row["converged"]
     assert row["outer"] >= 1 and row["cycles"] > row["outer"] and row["u_cycles"] == row["cycles"] - row["outer"]
+    assert 1 <= row["seed_cycles"] <= row["cycles"] and row["seed_residual"] > 0
     out = capsys.readouterr().out
     assert f"{row['nodes']} nodes" in out and f"({row['u_cycles']} in the u relaxations)" in out
+    assert f"the first u relaxation {row['seed_cycles']} V-cycles" in out

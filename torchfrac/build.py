@@ -191,8 +191,14 @@ def start(b: Built) -> Start:
                           for gs, mb in zip(G_s, b.members)])
         eps_s = torch.tensor(eps_s, dtype=torch.float64, device=dev)
         (u, phi, joint), how = start_file.relaxation(relax_joint, m64, stretched_u(grid, eps_s), phi,
-                                                     phi_tol=ini.phi_tol, **saved, **kw)
+                                                     phi_tol=ini.phi_tol, seed_cycles=int(ini.seed_max_cycles) or None,
+                                                     **saved, **kw)
         info = {**joint, "preload": G_s}
+        if joint.get("seed_cycles") is not None and joint["seed_cycles"] >= ini.seed_max_cycles > 0 \
+                and not joint["seed_residual"] <= ini.relax_tol:
+            log.info("init: the first relaxation of u (at the seed crack) stopped at its cap of %d V-cycles "
+                     "(init.seed_max_cycles), at residual %.2g; the last one went to %.2g (init.relax_tol=%g)",
+                     ini.seed_max_cycles, joint["seed_residual"], joint["residual"], ini.relax_tol)
         if not joint["converged"]:
             log.warning("init.start=preload: the seed crack did not come to rest at G0/Gamma0 = %s within %d "
                         "relaxations (largest phi change %.3g > init.phi_tol=%g): the preload is above the "

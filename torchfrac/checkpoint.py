@@ -142,9 +142,10 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
 # absorbing end layers (a boundary treatment the paper does not describe): the kink study switches them off
 # from a steady crack's checkpoint to see whether waves reflected at the window's ends perturb the crack. kick.* is
 # what a resume does to the checkpoint's state (the kink study's sideways kick of the path,
-# torchfrac.config.KickConfig), not a setting of the run the checkpoint is of.
+# torchfrac.config.KickConfig), not a setting of the run the checkpoint is of. init.seed_max_cycles only caps a
+# stage of the start's relaxation, which a resumed run does not redo (its state comes from the checkpoint).
 RESUMABLE_PREFIXES = ("output.", "time.", "solver.", "diagnostics.", "material.void_quench",
-                      "geometry.sponge_strength", "kick.", "resume")
+                      "geometry.sponge_strength", "kick.", "init.seed_max_cycles", "resume")
 
 
 def config_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:

@@ -124,7 +124,9 @@ class InitConfig:
     with preload the stretch rises smoothly over ``ramp_time`` tau (0: at once).
     ``relax_tol``: relative residual of every u relaxation; ``relax_max_iter``: its cap on fine-grid
     iterations; ``multigrid``: multigrid V-cycles (false: single-grid PCG); ``phi_tol``: the preload's
-    phi relaxation ends when a tau of it changes no phi by more than this."""
+    phi relaxation ends when a tau of it changes no phi by more than this; ``seed_max_cycles``: the preload's
+    first u relaxation (at the seed crack, before phi moves) stops after at most this many V-cycles
+    (torchfrac.relax.relax_joint's ``seed_cycles``; 0: no cap)."""
 
     start: str = "preload"
     preload: float = 0.9
@@ -133,6 +135,7 @@ class InitConfig:
     relax_max_iter: int = 3000
     multigrid: bool = True
     phi_tol: float = 1.0e-5
+    seed_max_cycles: int = 60
 
 
 @dataclass
@@ -371,6 +374,7 @@ def _validate_scalars(cfg: DictConfig) -> None:
     _number("init.relax_tol", cfg.init.relax_tol, 0.0, 1.0)
     _number("init.relax_max_iter", cfg.init.relax_max_iter, 0.0, 1e7, lo_open=False)
     _number("init.phi_tol", cfg.init.phi_tol, 0.0, 1.0)
+    _number("init.seed_max_cycles", cfg.init.seed_max_cycles, 0.0, 1e7, lo_open=False)
     _number("output.interval", o.interval, 0.0)
     if o.interval < t.dt:
         raise ConfigError(f"output.interval={o.interval} is below time.dt={t.dt}: must be at least one step")

@@ -388,14 +388,16 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
           check_every: int = 25, max_move: float = 0.1, max_halvings: int = 40, multigrid: bool = True,
           coarsest: int = 16, smooth: int = 5, free_fn: Callable[[int, int], torch.Tensor] | None = None,
           rz_ref: torch.Tensor | None = None, mirror: torch.Tensor | None = None, done: tuple[int, int] = (0, 0),
-          pause: Pause | None = None) -> tuple[torch.Tensor, dict]:
+          pause: Pause | None = None, max_cycles: int | None = None) -> tuple[torch.Tensor, dict]:
     """Return u at static equilibrium and ``{"iterations", "residual", "backtracks", "cycles"}``.
 
     ``residual`` is the relative preconditioned residual sqrt(r.z / r0.z0) on the model's grid (the largest over
     members), r0 that of the given u. With ``multigrid`` (module doc) the grid hierarchy goes down to
     ``coarsest`` cells in each direction, each V-cycle smooths ``smooth`` PCG iterations before and after the
     coarse correction, and ``iterations`` counts the fine grid's PCG iterations (at most ``max_iter``);
-    without it (or on a grid too small to coarsen) it is the single-grid PCG of :func:`cg`. ``free_fn(nx, ny)``
+    without it (or on a grid too small to coarsen) it is the single-grid PCG of :func:`cg`. ``max_cycles`` (multigrid
+    only) also stops it after that many V-cycles, converged or not (``residual`` says how far it got).
+    ``free_fn(nx, ny)``
     gives a coarse grid's free mask (default: the strip's held rows and rollers, and the right column's u_y
     where the fine grid holds it). A member stops at the first
     check (every ``check_every`` iterations, every cycle) where its own residual is below ``tol``, so a batch
@@ -424,14 +426,16 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
     active = res >= tol
     zero = torch.zeros_like(u)
     its, cycles = done
-    while bool(active.any()) and its < max_iter:
+    more_cycles = max_cycles if max_cycles is not None else math.inf
+    while bool(active.any()) and its < max_iter and cycles < more_cycles:
         new, n = _vcycle(levels, 0, u, zero, smooth, kw)
         its += n
         cycles += 1
         u = torch.where(active.view(-1, 1, 1, 1), new, u)
         res = torch.where(active, _residual(fine, u, rz0), res)
         active = active & (res >= tol)
-        if pause is not None and bool(active.any()) and its < max_iter and pause(u, its, cycles):
+        if pause is not None and bool(active.any()) and its < max_iter and cycles < more_cycles \
+                and pause(u, its, cycles):
             return u, {"iterations": its, "residual": float(res.max()), "backtracks": 0, "cycles": cycles,
                        "stopped": True}
     return symmetrize(u, None, mirror)[0], {"iterations": its, "residual": float(res.max()), "backtracks": 0,
@@ -523,8 +527,8 @@ def _local_relax(model: Model, u: torch.Tensor, phi: torch.Tensor, box, n_iter: 
 
 def relax_joint(model: Model, u: torch.Tensor, phi_seed: torch.Tensor, tol: float = 1e-6, phi_tol: float = 1e-5,
                 flow_time: float = 1.0, max_outer: int = 60, sub_flows: int = 10, local_iter: int = 5,
-                local_margin: float = 3.0, pause: Pause | None = None, carry: dict | None = None,
-                **kw) -> tuple[torch.Tensor, torch.Tensor, dict]:
+                local_margin: float = 3.0, seed_cycles: int | None = None, pause: Pause | None = None,
+                carry: dict | None = None, **kw) -> tuple[torch.Tensor, torch.Tensor, dict]:
     """Static equilibrium of u **and** phi: ``min U_h(u, phi)`` over u and ``0 <= phi <= phi_seed``.
 
     Staggered, with u always close to equilibrium: u is relaxed first (:func:`relax`); then each outer
@@ -533,11 +537,15 @@ def relax_joint(model: Model, u: torch.Tensor, phi_seed: torch.Tensor, tol: floa
     ``local_iter`` PCG iterations in the box grown by ``local_margin`` xi (the tip's near field follows the
     tip), and ends with one multigrid V-cycle of u on the whole grid (the far field follows the crack).
     A member stops when an outer iteration changed no phi by more than ``phi_tol``; u is then relaxed to
-    ``tol`` relative to the residual of the given u. A solution exists only below the threshold load; above
+    ``tol`` relative to the residual of the given u. ``seed_cycles`` caps the first relaxation of u (at the seed
+    crack) at that many V-cycles: it only has to bring u near equilibrium for the phase flow, and at a seed
+    whose soft band the coarse grids see softer than it is it can stall far above ``tol`` (fig4a's ell0/xi =
+    1.45 start on 300 x 300 xi: ~5e-5 from its 13th V-cycle to its 300th, docs/notes/full-size-start-relaxation.md);
+    the last relaxation of u is not capped. A solution exists only below the threshold load; above
     it phi keeps breaking (the crack grows) and ``converged`` is False after ``max_outer``.
     Returns ``(u, phi, info)``, info with ``outer``, ``phi_change`` (the last outer iteration's largest phi
     change), ``converged``, ``cycles`` (V-cycles in all), ``iterations`` and ``residual`` (the last u
-    relaxation's).
+    relaxation's), ``seed_cycles`` and ``seed_residual`` (the first u relaxation's).
 
     Stopping and going on: ``pause(carry)`` is called after each V-cycle of the first and last u relaxations
     and after each outer iteration, with ``carry`` the relaxation's state there (a dict of tensors, ints and a
@@ -554,19 +562,20 @@ def relax_joint(model: Model, u: torch.Tensor, phi_seed: torch.Tensor, tol: floa
     near = crack_box(phi_seed, dx, margin=local_margin + 2.0)
     c = dict(carry) if carry is not None else {"stage": "initial", "u": u, "its": 0, "cycles": 0}
 
-    def relax_u(phi: torch.Tensor, which: torch.Tensor) -> tuple[torch.Tensor, dict]:
+    def relax_u(phi: torch.Tensor, which: torch.Tensor, max_cycles: int | None = None) -> tuple[torch.Tensor, dict]:
         """The stage's u relaxation from its carry ``c``, pausable after each V-cycle."""
         hook = None if pause is None else lambda u_, its, cycles: pause({**c, "u": u_, "its": its, "cycles": cycles})
         return relax(model, c["u"], phi, tol=tol, rz_ref=rz0, mirror=which, done=(c["its"], c["cycles"]), pause=hook,
-                     **kw)
+                     max_cycles=max_cycles, **kw)
 
     if c["stage"] == "initial":
-        u, info = relax_u(phi_seed, mirror)
+        u, info = relax_u(phi_seed, mirror, seed_cycles)
         if info.get("stopped"):
             return u, phi_seed, info
         c = {"stage": "outer", "u": u, "phi": phi_seed, "active": torch.ones(u.shape[0], dtype=torch.bool,
              device=u.device), "change": torch.zeros(u.shape[0], dtype=u.dtype, device=u.device), "outer": 0,
-             "cycles": info.get("cycles", 0)}
+             "cycles": info.get("cycles", 0), "seed_cycles": info.get("cycles", 0), "seed_residual": info["residual"]}
+    seed = {k: c.get(k) for k in ("seed_cycles", "seed_residual")}  # None: a carry saved before they were kept
     if c["stage"] == "outer":
         u, phi, active, change, outer, cycles = (c[k] for k in ("u", "phi", "active", "change", "outer", "cycles"))
         keep = model.phi_keep
@@ -585,13 +594,13 @@ def relax_joint(model: Model, u: torch.Tensor, phi_seed: torch.Tensor, tol: floa
             active = active & (change >= phi_tol)
             more = bool(active.any()) and outer < max_outer
             if more and pause is not None and pause({"stage": "outer", "u": u, "phi": phi, "active": active,
-                                                     "change": change, "outer": outer, "cycles": cycles}):
+                                                     "change": change, "outer": outer, "cycles": cycles, **seed}):
                 return u, phi, {"outer": outer, "cycles": cycles, "stopped": True}
         c = {"stage": "final", "u": u, "phi": phi, "its": 0, "cycles": 0, "before": cycles, "outer": outer,
-             "change": change, "converged": not bool(active.any()), "mirror": mirror_members(u, phi)}
+             "change": change, "converged": not bool(active.any()), "mirror": mirror_members(u, phi), **seed}
     u, info = relax_u(c["phi"], c["mirror"])
     cycles = c["before"] + info.get("cycles", 0)
     if info.get("stopped"):
         return u, c["phi"], {"outer": c["outer"], "cycles": cycles, "stopped": True}
     return u, c["phi"], {"outer": c["outer"], "phi_change": float(c["change"].max()), "converged": c["converged"],
-                         "cycles": cycles, "residual": info["residual"], "iterations": info["iterations"]}
+                         "cycles": cycles, "residual": info["residual"], "iterations": info["iterations"], **seed}

@@ -8,3 +8,6 @@ relax_tol: 1.0e-6
 relax_max_iter: 3000
 multigrid: true
 phi_tol: 1.0e-5
+# the first u relaxation (at the seed crack) stops after at most this many V-cycles: it only brings u near
+# equilibrium for the phi relaxation; the last u relaxation still goes to relax_tol (0: no cap)
+seed_max_cycles: 60

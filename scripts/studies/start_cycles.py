@@ -8,7 +8,8 @@ Each case builds the run of ``experiment=PRESET`` under the given overrides (one
 list for a batch preset's swept key) and relaxes its start as the run would, on ``--threads`` threads
 (default 1), with the progress lines of torchfrac.start_file every minute, writing its start file under
 ``--scratch``. Prints the nodes, the wall seconds, the relaxations of phi (``outer``) and the V-cycles: all of
-them, and those of the u relaxations alone (all less one per relaxation of phi).
+them, those of the u relaxations alone (all less one per relaxation of phi) and those of the first u relaxation
+(at the seed crack, capped at ``init.seed_max_cycles``) with the residual it reached.
 """
 
 from __future__ import annotations
@@ -55,10 +56,13 @@ def main(argv: list[str] | None = None) -> dict:
     outer, cycles = int(info.get("outer", 0)), int(info.get("cycles", 0))
     row = {"nodes": built.grid.nx * built.grid.ny, "seconds": round(wall, 1), "outer": outer, "cycles": cycles,
            "u_cycles": cycles - outer, "converged": bool(info.get("converged", True)),
-           "residual": float(info.get("residual", float("nan")))}
+           "residual": float(info.get("residual", float("nan"))), "seed_cycles": info.get("seed_cycles"),
+           "seed_residual": info.get("seed_residual")}
+    seed = ("" if row["seed_cycles"] is None else
+            f"; the first u relaxation {row['seed_cycles']} V-cycles, to residual {row['seed_residual']:.2g}")
     print(f"{a.preset} {' '.join(a.overrides)}: {row['nodes']} nodes, {wall:.0f} s, {outer} relaxations of phi, "
           f"{cycles} V-cycles ({row['u_cycles']} in the u relaxations), converged {row['converged']}, "
-          f"residual {row['residual']:.2g}")
+          f"residual {row['residual']:.2g}{seed}")
     return row
 
 
