@@ -731,13 +731,14 @@ START_STORE = ".starts"
 """``RUNS/.starts/``: the campaign's start store (torchfrac.start_file.STORE_ENV, unless the environment sets
 one): a finished start relaxation is kept there by its key, so the jobs with the same start take it instead of
 relaxing again. fig3b's four loads and fig4a's ell0/xi = 1.45 member relax the same preload (G0/Gamma0 = 0.9;
-~26 min each on the 2.05 M nodes here), fig3a's loads and fig4a's 0.29 member another; 50 MB a start at
-2 M nodes."""
+~11 min each on the 2.05 M nodes here with init.seed_max_cycles, 26 min before it), fig3a's loads and fig4a's
+0.29 member another; 50 MB a start at 2 M nodes."""
 
-START_SECONDS_PER_NODE = 8e-4
-"""Wall seconds per grid node of a fresh start's static relaxation on one thread beside another job (fig4a
-ell0/xi = 1.45, 2.05 M nodes: 19 relaxations, 322 V-cycles, 1570 s on the 2-core AMD EPYC VM, 2026-12-24): the
-plan's estimate of a fresh job's set-up (:func:`hours_left`)."""
+START_SECONDS_PER_NODE = 3.2e-4
+"""Wall seconds per grid node of a fresh start's static relaxation on one thread beside the campaign's two jobs
+(fig4a ell0/xi = 1.45, 2.05 M nodes: 19 relaxations, 88 V-cycles, 639 s on the 2-core Zen 3 VM, 2026-12-25,
+with ``init.seed_max_cycles``; the slowest full-size start measured, docs/notes/full-size-start-relaxation.md):
+the plan's estimate of a fresh job's set-up (:func:`hours_left`)."""
 
 
 def config_work(overrides: Sequence[str]) -> tuple[int, int, int]:
