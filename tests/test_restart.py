@@ -359,14 +359,21 @@ def test_resume_may_switch_the_regularisations_off(tmp_path):
     assert sim.t == pytest.approx(1.5) and ds.attrs["void_quench"] == 0
 
 
-def test_resume_accepts_changed_and_missing_diagnostics_keys(tmp_path):
-    """diagnostics.* only measure and flag: a checkpoint from before a diagnostics key existed still resumes."""
+def _checkpoint_without(tmp_path, key: str):
+    """The 1 tau checkpoint of a run, its config's ``key`` line (two-space indented) taken out: a checkpoint
+    written before that key existed."""
     Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0, output__snapshot_times=[])).run()
     ck_path = tmp_path / "a/checkpoint.pt"
     ck = torch.load(ck_path, weights_only=True)
-    ck["config_yaml"] = re.sub(r"\n  energy_warn: [^\n]*", "", ck["config_yaml"])
-    assert "energy_warn" not in ck["config_yaml"]
+    ck["config_yaml"] = re.sub(rf"\n  {key}: [^\n]*", "", ck["config_yaml"])
+    assert key not in ck["config_yaml"]
     torch.save(ck, ck_path)
+    return ck_path
+
+
+def test_resume_accepts_changed_and_missing_diagnostics_keys(tmp_path):
+    """diagnostics.* only measure and flag: a checkpoint from before a diagnostics key existed still resumes."""
+    ck_path = _checkpoint_without(tmp_path, "energy_warn")
     sim = Simulation.from_config(_cfg(tmp_path / "b/run.nc", time__t_end=1.5, output__snapshot_times=[],
                                       diagnostics__energy_diverged=0.25, resume=str(ck_path)))
     sim.run()
@@ -376,12 +383,7 @@ def test_resume_accepts_changed_and_missing_diagnostics_keys(tmp_path):
 def test_resume_accepts_a_checkpoint_from_before_init_seed_max_cycles(tmp_path):
     """init.seed_max_cycles only caps a stage of the start's relaxation, which a resume does not redo: the
     campaign's checkpoints, written before the key existed, still resume (and with another value of it)."""
-    Simulation.from_config(_cfg(tmp_path / "a/run.nc", time__t_end=1.0, output__snapshot_times=[])).run()
-    ck_path = tmp_path / "a/checkpoint.pt"
-    ck = torch.load(ck_path, weights_only=True)
-    ck["config_yaml"] = re.sub(r"\n  seed_max_cycles: [^\n]*", "", ck["config_yaml"])
-    assert "seed_max_cycles" not in ck["config_yaml"]
-    torch.save(ck, ck_path)
+    ck_path = _checkpoint_without(tmp_path, "seed_max_cycles")
     cfg = _cfg(tmp_path / "b/run.nc", time__t_end=1.5, output__snapshot_times=[], resume=str(ck_path))
     cfg.init.seed_max_cycles = 7
     sim = Simulation.from_config(cfg)

@@ -397,9 +397,8 @@ def relax(model: Model, u: torch.Tensor, phi: torch.Tensor, tol: float = 1e-7, m
     coarse correction, and ``iterations`` counts the fine grid's PCG iterations (at most ``max_iter``);
     without it (or on a grid too small to coarsen) it is the single-grid PCG of :func:`cg`. ``max_cycles`` (multigrid
     only) also stops it after that many V-cycles, converged or not (``residual`` says how far it got).
-    ``free_fn(nx, ny)``
-    gives a coarse grid's free mask (default: the strip's held rows and rollers, and the right column's u_y
-    where the fine grid holds it). A member stops at the first
+    ``free_fn(nx, ny)`` gives a coarse grid's free mask (default: the strip's held rows and rollers, and the right
+    column's u_y where the fine grid holds it). A member stops at the first
     check (every ``check_every`` iterations, every cycle) where its own residual is below ``tol``, so a batch
     member ends exactly where its solo run would. ``rz_ref`` (from :func:`reference_residual`) replaces the
     given u's r0.z0 as the reference, for a warm start that must reach the same equilibrium as a cold one.
