@@ -775,6 +775,29 @@ def test_on_a_new_machine_a_check_follows_its_base_runs_rerun_to_its_start_and_r
     camp.job_t_end.cache_clear()
 
 
+def test_on_a_new_machine_a_check_archived_near_its_end_goes_last_with_its_rerun(tmp_path, monkeypatch):
+    """A check archived to 1.8 of its 1-2 run (a restart adds a fifth, under RESTART_MIN_GAIN) goes last, after
+    its base run's rerun, behind a job not started and a base run's restart; once the rerun has begun, the pair
+    keeps its place."""
+    camp = load_campaign()
+    monkeypatch.setattr(camp, "overrides", _tiny_overrides)
+    camp.job_t_end.cache_clear()
+    runs, archive = tmp_path / "runs", tmp_path / "archive"
+    base, part, fresh = (camp.Job("griffith", i, (), "base") for i in range(3))
+    check = camp.Job("griffith", 0, (), "dt2", start=1.0)
+    _archived(base, archive, 2.0, 2.0)
+    _archived(part, archive, 0.5, 2.0)
+    _archived(check, archive, 1.8, 2.0)
+    assert camp.restart_gain(check, {"t": 1.8}) == pytest.approx(0.2) and 0.2 < camp.RESTART_MIN_GAIN
+    rerun = camp.rerun_to_start(check)
+    assert camp.on_this_machine([base, check, part, fresh], archive, runs) == (base, part, fresh, rerun, check)
+    rerun_part = rerun.directory(runs).with_name(rerun.directory(runs).name + ".part")
+    rerun_part.mkdir(parents=True)
+    (rerun_part / "checkpoint.pt").write_bytes(b"")
+    assert camp.on_this_machine([base, check, part, fresh], archive, runs) == (base, rerun, check, part, fresh)
+    camp.job_t_end.cache_clear()
+
+
 def test_a_check_runs_after_its_base_runs_rerun_in_the_same_call_from_its_final_checkpoint(tmp_path, monkeypatch,
                                                                                           capsys):
     """Two slots: one reruns the base run to the check's start (its series not archived), the other does not

@@ -490,7 +490,10 @@ def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job
     - a check (:attr:`Job.start`) not archived complete whose start checkpoint RUNS lacks (a new machine: kept
       checkpoints stay on the machine that ran the base run) comes after its base run's :func:`rerun_to_start`,
       where the base run is archived to at least that start (e.g. fig3a's dt/2 check from t = 1482: ~2 h of
-      rerun and ~3.7 h of check in one slot, where the check from t = 0 costs ~8 h);
+      rerun and ~3.7 h of check in one slot, where the check from t = 0 costs ~8 h); where the check's archive
+      leaves it less than :data:`RESTART_MIN_GAIN` of its run (from its start) and the rerun has not begun, the
+      pair goes last, with the other restarts (fig3a's dt/2 check, archived to 2606 of 1482-3000 tau, past its
+      split at 2546: 26 % more, for the rerun and the check again);
     - a job archived partial (or complete to an earlier end) that RUNS has nothing to resume from would restart
       from t = 0: the whole run again, for what it adds past its archived series. Where that is at least
       :data:`RESTART_MIN_GAIN` of its run (:func:`restart_gain`), the restart is mostly new work. A base run's
@@ -512,6 +515,9 @@ def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job
             pair = [job]
             if base is not None and float(base[1].get("t") or 0.0) >= job.start - 1e-9:
                 pair.insert(0, rerun_to_start(job))
+            if rec is not None and restart_gain(job, rec[1]) < RESTART_MIN_GAIN and not resumable(pair[0], runs):
+                restarts += pair
+                continue
             if not resumable(pair[0], runs):
                 out += waiting
                 waiting = []
