@@ -45,7 +45,7 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
         assert job.start_checkpoints(Path("/r"))[-1] == kept_by_hand
     assert all(j.keep == (None if j.preset == "figS4" or j.variant != "base" else camp.CAMPAIGN_KEEP) for j in jobs)
     assert {j.variant for j in jobs if j.keep} == {"base"} and any(j.keep for j in jobs)
-    assert camp.job_t_end(jobs[10]) == 3000.0 and camp.job_t_end(jobs[11]) == 2700.0
+    assert camp.job_t_end(jobs[10]) == 3000.0 and camp.job_t_end(jobs[11]) == camp.FIG4A_015_CHECK_END == 2650.0
     assert names.index("figS2/fine/job0") < names.index("fig3a/base/job0-G1.8")
     assert names[-4] == "figS4/base/job0-G3" and len(set(names)) == len(names)
     for job in (jobs[0], jobs[1], jobs[3], jobs[names.index("figS2/dt2/job0")]):
@@ -63,6 +63,19 @@ def test_campaign_runs_issue_43s_jobs_in_its_order_one_member_each():
     assert camp.job_t_end(jobs[2]) == camp.FIGS2_H212_T_END and camp.job_t_end(jobs[0]) == 6000.0
     assert camp.job_t_end(jobs[8]) == camp.FIG4A_058_T_END > 3000.0 == camp.job_t_end(jobs[9])
     assert camp.job_t_end(jobs[6]) == camp.FIG4A_29_T_END > 3000.0 and jobs[6].name == "job0-ell2.9"
+
+
+def test_fig4a_015s_split_check_is_the_event_check_its_archived_base_run_asks_for():
+    """fig4a ell0/xi = 0.15's split check (by hand in the campaign) starts and ends where event_checks' rule puts
+    the check of its archived base run (split at t = 2216 tau): the kept checkpoint at 2000, to 2650."""
+    camp = load_campaign()
+    archive = Path(__file__).resolve().parents[1] / "docs" / "reproduction" / "runs"
+    jobs = camp.campaign()
+    base = next(j for j in jobs if j.preset == "fig4a" and j.variant == "base" and j.name == "job0-ell0.15")
+    check = next(j for j in jobs if j.preset == "fig4a" and j.variant == "dt2" and j.name == "job0-ell0.15")
+    (auto,) = camp.event_checks([base], archive)
+    assert (auto.start, camp.job_t_end(auto)) == (check.start, camp.job_t_end(check)) == (2000.0, 2650.0)
+    assert camp.overrides(auto) == camp.overrides(check)
 
 
 def test_a_job_an_earlier_one_computes_takes_its_archive_instead_of_running(tmp_path):

@@ -190,10 +190,20 @@ CAMPAIGN_SNAPSHOTS = 100.0
 (where the band widens, when side branches form) that the series cannot give; 7-17 MB each at 0.7-2 M nodes."""
 
 
-SPLIT_CHECK_STARTS = {"fig3a": 1482.0, "fig4a": 1056.0}
-"""tau of the base runs' checkpoints the tip-split checks start from (run 2's, split at t = 2568 and band
-widening from 2430; fig4a ell0/xi = 0.15's, split at 2216 and widening from 2156): the stops' checkpoints
-(``JOB.part``), the latest ones kept ahead of the splits, straight cracks at 0.89-0.90 c_s there."""
+SPLIT_CHECK_STARTS = {"fig3a": 1482.0, "fig4a": 2000.0}
+"""tau of the base runs' checkpoints the tip-split checks start from. Run 2's (split at t = 2568, band widening
+from 2430): its stop checkpoint (``JOB.part``) at 1482, the latest kept ahead of the split before the base runs
+kept one every :data:`CAMPAIGN_KEEP`; that check followed the base run (d within 0.05 xi) to t = 2470 and split at
+2546, so what set the split lay in its last ~100 tau. fig4a ell0/xi = 0.15's (split at 2216, widening from 2156):
+its kept checkpoint at 2000, by :func:`event_checks`' rule (the latest kept :data:`EVENT_LEAD` or more ahead of
+the event) since the fourteenth session, once its check had to start again on a new machine: from the base
+run's stop checkpoint at 1056 it cost a 1.5 h rerun and 6.8 h of check in one slot, from 2000 ~2.8 h and ~2.4 h.
+Its first check, from 1056, followed the base run to t = 1732 (tip_x within 0.027 xi, tip_y 1.1e-4 xi; its
+archive to 1732 is in git's history, ddba267)."""
+
+FIG4A_015_CHECK_END = 2650.0
+"""tau fig4a 0.15's split check runs to: :data:`EVENT_AFTER` past its base run's split at 2216, rounded up to
+50 tau, as :func:`event_checks` does (its first check ran to 2700)."""
 
 
 def _sweep_job(preset: str, index: int, variant: str = "base", t_end: float | None = None) -> Job:
@@ -244,7 +254,7 @@ def campaign() -> tuple[Job, ...]:
             _member_job("fig4a", ell, 2.9, t_end=FIG4A_29_T_END), _member_job("fig4a", ell, 0.29),
             _member_job("fig4a", ell, 0.58, t_end=FIG4A_058_T_END), _member_job("fig4a", ell, 1.45),
             _member_job("fig3a", G, 2.6, "dt2", start=SPLIT_CHECK_STARTS["fig3a"]),
-            _member_job("fig4a", ell, 0.15, "dt2", t_end=2700.0, start=SPLIT_CHECK_STARTS["fig4a"]),
+            _member_job("fig4a", ell, 0.15, "dt2", t_end=FIG4A_015_CHECK_END, start=SPLIT_CHECK_STARTS["fig4a"]),
             _member_job("fig4a", ell, 0.58, "w150", t_end=FIG4A_058_T_END), _sweep_job("fig2", 0), _sweep_job("figS2", 0, "fine"),
             *(_member_job("fig3a", G, g) for g in (1.8, 2.2, 3.0)),
             *(_member_job("fig3b", G, g) for g in (2.0, 2.5, 3.0, 3.5)),
