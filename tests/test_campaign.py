@@ -193,7 +193,7 @@ def test_a_restart_from_t0_keeps_the_archive_it_replaces_and_says_how_the_two_ag
     assert camp.archive_job(job, runs, archive) == "partial"
     assert camp.replaced_text(job.directory(runs), job.directory(runs) / "run.nc") is None  # none replaced
     shutil.rmtree(runs)  # a new machine: nothing to resume from
-    assert not camp.resumable(job, runs)
+    assert not camp.resumable(job, runs) and camp.restart_text(job, archive, runs) == "; restarts from t = 0 here"
     first = {**json.loads((job.directory(archive) / "reproduce.json").read_text()), "wall_s": 60.0,
              "machine": "CPU A"}  # as the campaign's own segment would have written it
     (job.directory(archive) / "reproduce.json").write_text(json.dumps(first))
@@ -208,6 +208,7 @@ def test_a_restart_from_t0_keeps_the_archive_it_replaces_and_says_how_the_two_ag
     # the plan: the restart underway needs the rest of its run from where it got, at the replaced run's pace
     assert camp.replacing(job, first, runs)
     (job.directory(runs) / "cli.log").write_text("[2026-12-25 02:09:00,000][torchfrac][INFO] - t = 0.5 / 2 tau\n")
+    assert camp.restart_text(job, archive, runs) == "; restarted from t = 0 here, at 0.5 tau"
     per_tau = first["wall_s"] / first["t"]
     assert camp.hours_left(job, archive, 1e6, runs) == pytest.approx(per_tau * (camp.job_t_end(job) - 0.5) / 3600)
     shutil.rmtree(job.directory(runs))
@@ -244,6 +245,7 @@ def test_a_check_from_a_checkpoint_starts_at_the_base_runs_kept_checkpoint_and_n
     what = camp.run_job(check, runs, archive, None)
     assert what.startswith("not started") and "t = 1 tau" in what and "griffith/base/job0.t1" in what, what
     assert not check.directory(runs).exists() and camp.record(check, archive) is None
+    assert camp.restart_text(check, archive, runs) == "; restarts from t = 1 here"  # --dry-run: from its start
     cfg = compose(["experiment=griffith", *TINY])
     cfg.output.path = str(base.directory(runs) / "run.nc")
     Simulation.from_config(cfg).run(t_end=1.0)

@@ -546,6 +546,16 @@ def on_this_machine(jobs: Sequence[Job], archive: Path, runs: Path) -> tuple[Job
     return tuple(out + waiting + restarts)
 
 
+def restart_text(job: Job, archive: Path, runs: Path) -> str:
+    """What ``--dry-run`` adds to a partial job's line on this machine: "; restarts from t = T here" where RUNS
+    has nothing to resume it from (T its start: 0, or a check's base-run checkpoint), "; restarted from t = 0
+    here, at T tau" for a restart underway (:func:`replacing`), else nothing."""
+    rec = record(job, archive)
+    if rec is not None and replacing(job, rec[1], runs):
+        return f"; restarted from t = 0 here, at {reached_in(job.directory(runs)):g} tau"
+    return f"; restarts from t = {job.start or 0.0:g} here" if not resumable(job, runs) else ""
+
+
 def machine() -> str:
     """The CPU model and core count, and the GPU where torch sees one."""
     text = f"{cpu_model()}, {os.cpu_count()} cores"

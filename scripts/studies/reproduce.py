@@ -70,11 +70,9 @@ from campaign import (  # the sibling script (its folder is on sys.path when run
     machine,
     overrides,
     reach_text,
-    reached_in,
     reaches,
     record,
-    replacing,
-    resumable,
+    restart_text,
     run_jobs,
     shown,
     slot_rate,
@@ -571,12 +569,7 @@ def main(argv: list[str] | None = None) -> int:
             return f", ~{h:.1f} h" if math.isfinite(h) and h > 0 else ""
 
         def again(job: Job) -> str:
-            if not a.campaign:
-                return ""
-            rec = record(job, archive)
-            if rec is not None and replacing(job, rec[1], runs):
-                return f"; restarted from t = 0 here, at {reached_in(job.directory(runs)):g} tau"
-            return "; restarts from t = 0 here" if not resumable(job, runs) else ""
+            return restart_text(job, archive, runs) if a.campaign else ""
 
         for job in todo:
             rec = record(job, archive)
