@@ -886,3 +886,20 @@ def test_status_gives_each_running_jobs_reach_pace_and_hours_left(tmp_path):
     finally:
         lock.close()
     assert camp.running_by(runs) is None
+
+
+def test_the_report_says_a_checks_archive_from_an_earlier_start_is_not_compared_from_the_new_one(tmp_path):
+    """A check whose start moved (fig4a 0.15's, from t = 1056 to 2000 tau) keeps its earlier archive until the new
+    check archives: the report's line under it says so, instead of comparing it with the base run from the new
+    start (which it never reached)."""
+    rep, camp = load_script("reproduce"), load_campaign()
+    real = Path(__file__).resolve().parents[1] / "docs" / "reproduction" / "runs"
+    check = next(j for j in camp.campaign() if j.variant == "dt2" and j.name == "job0-ell0.15")
+    base = dataclasses.replace(check, variant="base", start=None, t_end=None)
+    for job in (base, check):
+        shutil.copytree(job.directory(real), job.directory(tmp_path))
+    info = {"command": "python -m torchfrac ...", "t": 1732.0, "t_end": 2700.0, "wall_s": 10096.6,
+            "start": "the base run rerun from t = 0 to 1056 tau on this machine"}
+    (check.directory(tmp_path) / "reproduce.json").write_text(json.dumps(info))
+    (line,) = rep.base_lines(check, check.directory(tmp_path) / "series.nc", tmp_path)
+    assert "earlier start" in line and "to 1056 tau" in line and "t = 2000 tau" in line, line

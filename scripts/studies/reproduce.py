@@ -315,8 +315,12 @@ def base_lines(job: Job, path: Path, archive: Path) -> list[str]:
     base = record(dataclasses.replace(job, variant="base"), archive)
     if base is None:
         return []
+    own, start = record(job, archive), job.start or 0.0
+    if own is not None and float(own[1].get("t") or 0.0) < start:  # an earlier start's archive of the check
+        return [(f"archived from an earlier start of this check ({own[1].get('start', 'its start not recorded')}), "
+                 f"before it moved to t = {start:g} tau: compared with the base run once the check from there is")]
     with open_run(path, load=True) as ds, open_run(base[0], load=True) as b:
-        return against_base(ds, b, start=job.start or 0.0)
+        return against_base(ds, b, start=start)
 
 
 def check_lines(job: Job, archive: Path) -> list[str]:
